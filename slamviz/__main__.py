@@ -1,0 +1,5 @@
+"""``python -m slamviz`` is the ``slamviz`` command."""
+
+from slamviz.cli import main
+
+raise SystemExit(main())

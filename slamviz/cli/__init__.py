@@ -1,0 +1,39 @@
+"""The ``slamviz`` command: one module per subcommand, user errors turned into exit codes here."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from slamviz import __version__
+from slamviz.cli import eval as eval_cmd
+from slamviz.cli import simulate as simulate_cmd
+from slamviz.errors import SlamvizError
+
+COMMANDS = (eval_cmd, simulate_cmd)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slamviz",
+        description="See how 2D landmark EKF-SLAM thinks: run the filter on a data file of "
+        "controls and range-bearing measurements, evaluate it, record every step for Rerun.",
+    )
+    parser.add_argument("--version", action="version", version=f"slamviz {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for command in COMMANDS:
+        command.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv``, run the command; user errors print one line and give a non-zero exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except SlamvizError as exc:
+        print(f"slamviz: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("slamviz: interrupted", file=sys.stderr)
+        return 130

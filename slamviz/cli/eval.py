@@ -1,0 +1,86 @@
+"""``slamviz eval``: run the filter over a data file and report the final map against truth."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
+from slamviz.engine import EkfSlam
+from slamviz.evaluation import LandmarkErrors, landmark_errors
+from slamviz.report import covariance_text, errors_table, estimates_table, run_header
+from slamviz.runner import run_steps
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "eval",
+        help="run the filter and print the final landmarks (with errors when truth is given)",
+        description="Run EKF-SLAM over DATA and print the final landmark estimates; with --truth "
+        "also each landmark's Euclidean and Mahalanobis distance from its true position.",
+    )
+    add_filter_options(parser)
+    parser.add_argument(
+        "--print-cov",
+        action="store_true",
+        help="also print the covariance after initialisation and at the end (4 decimals)",
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object on stdout and nothing else"
+    )
+    parser.set_defaults(handler=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    dataset, truth = load_inputs(args)
+    engine = EkfSlam(config_from_args(args))
+    steps = run_steps(engine, dataset)
+    next(steps)
+    initial_P = engine.P.copy()
+    for _ in steps:
+        pass
+    errors = None
+    if truth is not None:
+        errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
+    if args.json:
+        json.dump(_as_json(dataset.k, engine, initial_P, errors), sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(run_header(dataset, engine.config))
+    print(errors_table(errors) if errors is not None else estimates_table(engine.landmark_means()))
+    if args.print_cov:
+        print("\ncovariance after initialisation:")
+        print(covariance_text(initial_P))
+        print("\nfinal covariance:")
+        print(covariance_text(engine.P))
+    return 0
+
+
+def _as_json(
+    k: int, engine: EkfSlam, initial_P: np.ndarray, errors: LandmarkErrors | None
+) -> dict[str, object]:
+    config = engine.config
+    out: dict[str, object] = {
+        "k": k,
+        "update": config.update,
+        "init_cross_cov": config.init_cross_cov,
+        "sigmas": config.sigmas.as_dict(),
+        "final_state": engine.x.tolist(),
+        "initial_covariance": initial_P.tolist(),
+        "final_covariance": engine.P.tolist(),
+    }
+    if errors is not None:
+        out["landmarks"] = [
+            {
+                "index": j,
+                "estimate": errors.estimates[j].tolist(),
+                "truth": errors.truth[j].tolist(),
+                "euclidean": float(errors.euclidean[j]),
+                "mahalanobis": float(errors.mahalanobis[j]),
+            }
+            for j in range(k)
+        ]
+    return out

@@ -1,0 +1,89 @@
+"""Options shared by the commands that run the filter: noise sigmas, modes, ground truth."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import fields
+
+import numpy as np
+
+from slamviz.dataset import Dataset, parse_course, parse_truth
+from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, Sigmas
+
+SIGMA_HELP = {
+    "sigma_x": "motion noise along the heading, robot frame (m)",
+    "sigma_y": "motion noise across the heading, robot frame (m)",
+    "sigma_alpha": "motion noise of the turn (rad)",
+    "sigma_beta": "sensor bearing noise (rad)",
+    "sigma_r": "sensor range noise (m)",
+}
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
+    return value
+
+
+def add_sigma_options(parser: argparse.ArgumentParser, prefix: str = "", what: str = "") -> None:
+    """``--{prefix}sigma-x`` ... ``--{prefix}sigma-r``, defaulting to the course's values."""
+    defaults = Sigmas()
+    for f in fields(Sigmas):
+        flag = f"--{prefix}{f.name.replace('_', '-')}"
+        parser.add_argument(
+            flag,
+            dest=f"{prefix.replace('-', '_')}{f.name}",
+            type=positive_float,
+            default=getattr(defaults, f.name),
+            metavar="S",
+            help=f"{what}{SIGMA_HELP[f.name]} (default %(default)s)",
+        )
+
+
+def sigmas_from_args(args: argparse.Namespace, prefix: str = "") -> Sigmas:
+    return Sigmas(**{f.name: getattr(args, f"{prefix}{f.name}") for f in fields(Sigmas)})
+
+
+def add_filter_options(parser: argparse.ArgumentParser) -> None:
+    """The data file, ground truth and every filter setting."""
+    parser.add_argument("data", metavar="DATA", help="data file in the course format")
+    parser.add_argument(
+        "--truth",
+        metavar="T",
+        help="ground-truth landmarks: a file of 'x y' lines in measurement order, "
+        "or inline as \"3,6;3,12;7,8;7,14;11,6;11,12\"",
+    )
+    group = parser.add_argument_group("filter")
+    group.add_argument(
+        "--update",
+        choices=UPDATE_MODES,
+        default="sequential",
+        help="sequential: landmarks one after the other, re-linearising in between (default); "
+        "batch: one stacked update per measurement line",
+    )
+    group.add_argument(
+        "--init-cross-cov",
+        choices=CROSS_COV_MODES,
+        default="zero",
+        help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
+        "(default), or the exact first-order terms",
+    )
+    add_sigma_options(group)
+
+
+def config_from_args(args: argparse.Namespace) -> FilterConfig:
+    return FilterConfig(
+        sigmas=sigmas_from_args(args), update=args.update, init_cross_cov=args.init_cross_cov
+    )
+
+
+def load_inputs(args: argparse.Namespace) -> tuple[Dataset, np.ndarray | None]:
+    """Parse the data file and, if given, the truth (whose size must match the data's k)."""
+    dataset = parse_course(args.data)
+    truth = parse_truth(args.truth, dataset.k) if args.truth is not None else None
+    return dataset, truth

@@ -1,0 +1,261 @@
+"""The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/MODEL.md.
+
+Block operations only: predict touches the 3 pose rows/columns of P (O(k)); a correction forms
+P H^T from the pose and observed landmark columns, factorises S (Cholesky, never inverted) and
+subtracts a symmetric low-rank term, so P stays exactly symmetric. Which state slots belong to
+which landmark is kept in one place (``_slot``), so landmarks are addressed by id.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import cholesky, solve, solve_triangular
+
+from slamviz.dataset import Control, Measurement
+from slamviz.models import (
+    Matrix,
+    Vector,
+    innovation,
+    inverse_measure,
+    inverse_measure_jacobians,
+    measure,
+    measurement_jacobians,
+    motion,
+    motion_jacobian,
+    motion_noise_world,
+    wrap,
+)
+from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, UpdateStep, frozen
+
+POSE = slice(0, 3)
+
+UpdateMode = Literal["sequential", "batch"]
+CrossCov = Literal["zero", "exact"]
+UPDATE_MODES: tuple[UpdateMode, ...] = ("sequential", "batch")
+CROSS_COV_MODES: tuple[CrossCov, ...] = ("zero", "exact")
+
+
+@dataclass(frozen=True)
+class Sigmas:
+    """Noise standard deviations: motion (x, y, alpha in the robot frame) and sensor (beta, r)."""
+
+    sigma_x: float = 0.25
+    sigma_y: float = 0.1
+    sigma_alpha: float = 0.1
+    sigma_beta: float = 0.01
+    sigma_r: float = 0.08
+
+    @property
+    def R(self) -> Matrix:
+        """Motion noise R = diag(sigma_x^2, sigma_y^2, sigma_alpha^2), robot frame."""
+        return np.diag([self.sigma_x, self.sigma_y, self.sigma_alpha]) ** 2
+
+    @property
+    def Q(self) -> Matrix:
+        """Sensor noise Q = diag(sigma_beta^2, sigma_r^2) for one landmark's (beta, r)."""
+        return np.diag([self.sigma_beta, self.sigma_r]) ** 2
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Everything that defines a run of the filter; defaults are the course's (MODEL.md "State")."""
+
+    sigmas: Sigmas = Sigmas()
+    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_pose_sigmas: tuple[float, float, float] = (0.02, 0.02, 0.1)
+    update: UpdateMode = "sequential"
+    init_cross_cov: CrossCov = "zero"
+
+    def __post_init__(self) -> None:
+        if self.update not in UPDATE_MODES:
+            raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")
+        if self.init_cross_cov not in CROSS_COV_MODES:
+            raise ValueError(f"init_cross_cov must be one of {CROSS_COV_MODES}")
+
+
+class EkfSlam:
+    """2D landmark EKF-SLAM with known correspondences (MODEL.md)."""
+
+    def __init__(self, config: FilterConfig = FilterConfig()) -> None:
+        self.config = config
+        self._R = config.sigmas.R
+        self._Q = config.sigmas.Q
+        self._x = np.array(config.initial_pose, dtype=np.float64)
+        self._P = np.diag(np.square(config.initial_pose_sigmas)).astype(np.float64)
+        self._slot: dict[int, int] = {}
+
+    # -- read-only views for sinks -------------------------------------------------------
+    @property
+    def x(self) -> Vector:
+        """The state (3 + 2k,), read-only view."""
+        return _read_only(self._x)
+
+    @property
+    def P(self) -> Matrix:
+        """The covariance (3 + 2k, 3 + 2k), read-only view."""
+        return _read_only(self._P)
+
+    @property
+    def landmark_ids(self) -> tuple[int, ...]:
+        """Landmark ids in state order."""
+        return tuple(self._slot)
+
+    def slot(self, landmark: int) -> int:
+        """Index in x of landmark ``landmark``'s x coordinate (its y follows)."""
+        return self._slot[landmark]
+
+    def pose_belief(self) -> PoseBelief:
+        return PoseBelief(frozen(self._x[POSE]), frozen(self._P[POSE, POSE]))
+
+    def landmark_means(self) -> Matrix:
+        """Landmark positions (k, 2) in state order, read-only view."""
+        return _read_only(self._x[3:].reshape(-1, 2))
+
+    def landmark_covariances(self) -> Matrix:
+        """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
+        starts = 3 + 2 * np.arange(len(self._slot))
+        rows = starts[:, None, None] + np.arange(2)[None, :, None]
+        cols = starts[:, None, None] + np.arange(2)[None, None, :]
+        return self._P[rows, cols]
+
+    # -- the three operations ------------------------------------------------------------
+    def initialise(self, measurement: Measurement) -> InitStep:
+        """Add the measured landmarks to the state (MODEL.md "Landmark initialisation").
+
+        Each new landmark l_i = inverse_measure(pose, z_i) gets the block
+        L_p,i P_pose L_p,i^T + L_z,i Q L_z,i^T; with ``init_cross_cov="exact"`` also the cross
+        terms L_p,i P[pose, :] (pose and existing landmarks) and L_p,i P_pose L_p,j^T (between
+        new ones); with ``"zero"`` (the course run) those cross terms start at zero.
+        """
+        ids = measurement.landmark_ids
+        if known := [i for i in ids if i in self._slot]:
+            raise ValueError(f"landmarks {known} are already in the state")
+        pose, n, m = self._x[POSE].copy(), len(self._x), len(ids)
+        P_pose = self._P[POSE, POSE]
+        means = np.empty(2 * m)
+        L_pose = np.empty((2 * m, 3))
+        sensor_part = np.zeros((2 * m, 2 * m))
+        for i, z in enumerate(measurement.z):
+            block = slice(2 * i, 2 * i + 2)
+            means[block] = inverse_measure(pose, z)
+            L_pose[block], L_z = inverse_measure_jacobians(pose, z)
+            sensor_part[block, block] = L_z @ self._Q @ L_z.T
+        pose_part = L_pose @ P_pose @ L_pose.T
+        if self.config.init_cross_cov == "exact":
+            cross = L_pose @ self._P[POSE, :]
+        else:
+            cross = np.zeros((2 * m, n))
+            pose_part = _block_diagonal_part(pose_part)
+        new_block = _symmetric(pose_part + sensor_part)
+
+        x = np.concatenate([self._x, means])
+        P = np.empty((n + 2 * m, n + 2 * m))
+        P[:n, :n] = self._P
+        P[n:, :n] = cross
+        P[:n, n:] = cross.T
+        P[n:, n:] = new_block
+        self._x, self._P = x, P
+        for i, landmark in enumerate(ids):
+            self._slot[landmark] = n + 2 * i
+        return InitStep(measurement, ids, self.pose_belief())
+
+    def predict(self, control: Control) -> PredictStep:
+        """Apply u = (d, alpha) (MODEL.md "Motion"), touching only the pose rows/columns of P.
+
+        P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map.
+        """
+        prior = self.pose_belief()
+        pose = prior.mean
+        G = motion_jacobian(pose, control.d)
+        self._x[POSE] = motion(pose, control.d, control.alpha)
+        self._x[2] = wrap(self._x[2])
+        P = self._P
+        P[POSE, POSE] = _symmetric(G @ P[POSE, POSE] @ G.T + motion_noise_world(pose[2], self._R))
+        P[POSE, 3:] = G @ P[POSE, 3:]
+        P[3:, POSE] = P[POSE, 3:].T
+        return PredictStep(control, prior, self.pose_belief())
+
+    def update(self, measurement: Measurement) -> UpdateStep:
+        """Correct with every landmark the measurement observes (MODEL.md "Update").
+
+        ``sequential``: one landmark after the other in file order, re-linearising in between;
+        ``batch``: one stacked update of all of them.
+        """
+        if unknown := [i for i in measurement.landmark_ids if i not in self._slot]:
+            raise ValueError(f"landmarks {unknown} are not in the state; initialise them first")
+        prior = self.pose_belief()
+        pairs = list(zip(measurement.landmark_ids, measurement.z))
+        if self.config.update == "batch":
+            innovations, nis = self._correct(pairs)
+        else:
+            innovations, nis = (), 0.0
+            for pair in pairs:
+                one, one_nis = self._correct([pair])
+                innovations += one
+                nis += one_nis
+        return UpdateStep(measurement, prior, self.pose_belief(), innovations, nis, 2 * len(pairs))
+
+    def _correct(self, pairs: list[tuple[int, Vector]]) -> tuple[tuple[Innovation, ...], float]:
+        """One EKF correction with the stacked observations ``pairs`` of (landmark id, z).
+
+        With S = H P H^T + Q = L L^T (Cholesky) and W = P H^T L^-T:
+        x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
+        Only the pose and observed landmark columns of H are ever formed.
+        """
+        x, P, m = self._x, self._P, len(pairs)
+        pose = x[POSE].copy()
+        blocks = [slice(self._slot[j], self._slot[j] + 2) for j, _ in pairs]
+        H_poses, H_landmarks = [], []
+        PHt = np.empty((len(x), 2 * m))
+        nu = np.empty(2 * m)
+        z_hats = []
+        for i, ((_, z), cols) in enumerate(zip(pairs, blocks)):
+            H_pose, H_landmark = measurement_jacobians(pose, x[cols])
+            H_poses.append(H_pose)
+            H_landmarks.append(H_landmark)
+            z_hats.append(measure(pose, x[cols]))
+            PHt[:, 2 * i : 2 * i + 2] = P[:, POSE] @ H_pose.T + P[:, cols] @ H_landmark.T
+            nu[2 * i : 2 * i + 2] = innovation(z, z_hats[-1])
+        S = np.kron(np.eye(m), self._Q)
+        for i, cols in enumerate(blocks):
+            S[2 * i : 2 * i + 2] += H_poses[i] @ PHt[POSE] + H_landmarks[i] @ PHt[cols]
+        S = _symmetric(S)
+        L = cholesky(S, lower=True)
+        W = solve_triangular(L, PHt.T, lower=True).T
+        white = solve_triangular(L, nu, lower=True)
+        x += W @ white
+        x[2] = wrap(x[2])
+        P -= W @ W.T
+        innovations = []
+        for i, ((landmark, z), z_hat) in enumerate(zip(pairs, z_hats)):
+            own = slice(2 * i, 2 * i + 2)
+            S_i = S[own, own]
+            nis_i = float(nu[own] @ solve(S_i, nu[own], assume_a="pos"))
+            innovations.append(
+                Innovation(landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i)
+            )
+        return tuple(innovations), float(white @ white)
+
+
+def _symmetric(M: Matrix) -> Matrix:
+    """(M + M^T) / 2: removes the rounding asymmetry of a small product like G P G^T."""
+    return 0.5 * (M + M.T)
+
+
+def _block_diagonal_part(M: Matrix) -> Matrix:
+    """M with everything outside its 2x2 diagonal blocks set to zero."""
+    m = len(M) // 2
+    mask = np.kron(np.eye(m, dtype=bool), np.ones((2, 2), dtype=bool))
+    return np.where(mask, M, 0.0)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view

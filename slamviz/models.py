@@ -1,0 +1,92 @@
+"""The motion, measurement and initialisation models of ../shared/MODEL.md with their Jacobians.
+
+Plain functions of plain arrays, named as in MODEL.md, so each can be read beside its equation
+and tested against finite differences. Pose p = (x, y, theta); landmark l = (lx, ly);
+measurement z = (beta, r).
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+Vector = npt.NDArray[np.float64]
+Pose = Annotated[Vector, Literal[3]]
+Point2D = Annotated[Vector, Literal[2]]
+Matrix = npt.NDArray[np.float64]
+
+
+def wrap(angle: float | Vector) -> float | Vector:
+    """Map angles into [-pi, pi) (MODEL.md: ``wrap``)."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def motion(pose: Pose, d: float, alpha: float) -> Pose:
+    """x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha (MODEL.md "Motion").
+
+    The heading is left unwrapped here and wrapped by the caller that stores it.
+    """
+    x, y, theta = pose
+    return np.array([x + d * np.cos(theta), y + d * np.sin(theta), theta + alpha])
+
+
+def motion_jacobian(pose: Pose, d: float) -> Matrix:
+    """G = d motion / d pose, 3x3 (MODEL.md "Motion")."""
+    theta = pose[2]
+    return np.array(
+        [[1.0, 0.0, -d * np.sin(theta)], [0.0, 1.0, d * np.cos(theta)], [0.0, 0.0, 1.0]]
+    )
+
+
+def rotation(theta: float) -> Matrix:
+    """Rot(theta) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]: robot-frame (x, y, theta) to world frame."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def motion_noise_world(theta: float, R: Matrix) -> Matrix:
+    """R_world = Rot(theta) R Rot(theta)^T, the robot-frame motion noise R in the world frame."""
+    rot = rotation(theta)
+    return rot @ R @ rot.T
+
+
+def measure(pose: Pose, landmark: Point2D) -> Point2D:
+    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (MODEL.md "Measurement")."""
+    dx, dy = landmark[0] - pose[0], landmark[1] - pose[1]
+    return np.array([wrap(np.arctan2(dy, dx) - pose[2]), np.hypot(dx, dy)])
+
+
+def measurement_jacobians(pose: Pose, landmark: Point2D) -> tuple[Matrix, Matrix]:
+    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (MODEL.md "Measurement")."""
+    dx, dy = landmark[0] - pose[0], landmark[1] - pose[1]
+    q = dx * dx + dy * dy
+    r = np.sqrt(q)
+    H_pose = np.array([[dy / q, -dx / q, -1.0], [-dx / r, -dy / r, 0.0]])
+    H_landmark = np.array([[-dy / q, dx / q], [dx / r, dy / r]])
+    return H_pose, H_landmark
+
+
+def innovation(z: Point2D, z_hat: Point2D) -> Point2D:
+    """nu = z - z_hat with the bearing part wrapped (MODEL.md "Measurement")."""
+    nu = np.asarray(z, dtype=np.float64) - z_hat
+    nu[0] = wrap(nu[0])
+    return nu
+
+
+def inverse_measure(pose: Pose, z: Point2D) -> Point2D:
+    """l = (x + r cos(theta + beta), y + r sin(theta + beta)) (MODEL.md "Landmark initialisation")."""
+    beta, r = z
+    phi = pose[2] + beta
+    return np.array([pose[0] + r * np.cos(phi), pose[1] + r * np.sin(phi)])
+
+
+def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
+    """(L_p, L_z): d l / d pose (2x3) and d l / d z (2x2) (MODEL.md "Landmark initialisation")."""
+    beta, r = z
+    phi = pose[2] + beta
+    c, s = np.cos(phi), np.sin(phi)
+    L_pose = np.array([[1.0, 0.0, -r * s], [0.0, 1.0, r * c]])
+    L_z = np.array([[-r * s, c], [r * c, s]])
+    return L_pose, L_z

@@ -1,0 +1,84 @@
+"""Immutable step results: what one filter operation did, for sinks to render.
+
+A step result holds small things (pose beliefs, innovations); sinks that need the whole state
+read the engine's read-only ``x`` and ``P`` while handling the step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from slamviz.dataset import Control, Measurement
+from slamviz.models import Matrix, Point2D, Pose
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``a``, so a step result cannot change after it is made."""
+    out = np.array(a, dtype=np.float64, copy=True)
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PoseBelief:
+    """The pose mean (3,) and its covariance (3, 3)."""
+
+    mean: Pose
+    cov: Matrix
+
+
+@dataclass(frozen=True, eq=False)
+class Innovation:
+    """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu.
+
+    ``S`` is this landmark's own 2x2 innovation covariance (a block of the stacked S in batch mode).
+    """
+
+    landmark: int
+    z: Point2D
+    z_hat: Point2D
+    nu: Point2D
+    S: Matrix
+    nis: float
+
+
+@dataclass(frozen=True, eq=False)
+class InitStep:
+    """Landmarks initialised from a measurement (MODEL.md "Landmark initialisation")."""
+
+    record: Measurement
+    landmarks: tuple[int, ...]
+    pose: PoseBelief
+    kind: str = field(default="init", init=False)
+
+
+@dataclass(frozen=True, eq=False)
+class PredictStep:
+    """The pose before and after applying a control (MODEL.md "Motion")."""
+
+    record: Control
+    prior: PoseBelief
+    posterior: PoseBelief
+    kind: str = field(default="predict", init=False)
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateStep:
+    """The pose before and after a measurement line, with each landmark's innovation.
+
+    ``nis`` is the NIS of the whole line with ``dof`` = 2m degrees of freedom: the stacked
+    nu^T S^-1 nu in batch mode, the sum of the per-landmark NIS in sequential mode.
+    """
+
+    record: Measurement
+    prior: PoseBelief
+    posterior: PoseBelief
+    innovations: tuple[Innovation, ...]
+    nis: float
+    dof: int
+    kind: str = field(default="update", init=False)
+
+
+Step = InitStep | PredictStep | UpdateStep

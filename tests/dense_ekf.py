@@ -1,0 +1,51 @@
+"""A textbook dense EKF-SLAM written straight from MODEL.md, to check the block engine against.
+
+Full (3+2k)x(3+2k) G, full H, inv(S), (I - K H) P: slow, obvious, independent of slamviz.engine.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def dense_predict(x, P, d, alpha, R):
+    n = len(x)
+    theta = x[2]
+    G = np.eye(n)
+    G[0, 2] = -d * np.sin(theta)
+    G[1, 2] = d * np.cos(theta)
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    F = np.zeros((n, 3))
+    F[:3, :3] = np.eye(3)
+    x = x.copy()
+    x[0] += d * c
+    x[1] += d * s
+    x[2] = _wrap(x[2] + alpha)
+    P = G @ P @ G.T + F @ rot @ R @ rot.T @ F.T
+    return x, P
+
+
+def dense_update(x, P, slots, zs, Q):
+    """One stacked update with landmarks at x[slots[i]:slots[i]+2] measured as zs[i] = (beta, r)."""
+    n, m = len(x), len(slots)
+    H = np.zeros((2 * m, n))
+    nu = np.zeros(2 * m)
+    for i, (s, z) in enumerate(zip(slots, zs)):
+        dx, dy = x[s] - x[0], x[s + 1] - x[1]
+        q = dx * dx + dy * dy
+        r = np.sqrt(q)
+        H[2 * i, [0, 1, 2, s, s + 1]] = [dy / q, -dx / q, -1, -dy / q, dx / q]
+        H[2 * i + 1, [0, 1, 2, s, s + 1]] = [-dx / r, -dy / r, 0, dx / r, dy / r]
+        nu[2 * i] = _wrap(z[0] - _wrap(np.arctan2(dy, dx) - x[2]))
+        nu[2 * i + 1] = z[1] - r
+    S = H @ P @ H.T + np.kron(np.eye(m), Q)
+    K = P @ H.T @ np.linalg.inv(S)
+    x = x + K @ nu
+    x[2] = _wrap(x[2])
+    P = (np.eye(n) - K @ H) @ P
+    return x, P

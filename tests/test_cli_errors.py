@@ -1,0 +1,110 @@
+"""Every rejection of bad input, through the real command: one line naming FILE:LINE, exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+GOOD_FIRST = "1.1\t6.7\t1.3\t12.4\n"
+
+
+def slamviz(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "slamviz", *args], cwd=cwd, capture_output=True, text=True
+    )
+
+
+CASES = [
+    ("empty", b"", "empty.txt:1: expected a first line measuring every landmark", None),
+    ("blank lines only", b"\n  \n\t\n", "blank.txt:1: expected a first line", None),
+    ("first line odd", b"1 2 3\n3 0\n", "odd.txt:1: expected a first line measuring every landmark "
+     "(an even count of beta r numbers), found 3 numbers", None),
+    ("k = 1", b"0.5 4.0\n3 0\n0.4 3.0\n", "k1.txt:1: expected a first line of 2k numbers with "
+     "k >= 2, found 2: with k = 1 a 2-number line could be a control or a measurement", None),
+    ("wrong count", (GOOD_FIRST + "3 0\n1 2 3\n").encode(), "count.txt:3: expected 2 numbers "
+     "(a control d alpha) or 4 (a measurement of 2 landmarks), found 3", None),
+    ("not a number", (GOOD_FIRST + "3 zero\n").encode(), "word.txt:2: expected numbers, found "
+     "'zero' (field 2)", None),
+    ("nan", (GOOD_FIRST + "3 nan\n").encode(), "nan.txt:2: expected finite numbers, found 'nan' "
+     "(field 2)", None),
+    ("infinite", (GOOD_FIRST + "inf 0\n").encode(), "inf.txt:2: expected finite numbers, found "
+     "'inf' (field 1)", None),
+    ("overflow", (GOOD_FIRST + "3 0\n1 1e400 1 2\n").encode(), "overflow.txt:3: expected finite "
+     "numbers, found '1e400' (field 2)", None),
+    ("negative range", (GOOD_FIRST + "3 0\n1 2 0.5 -1\n").encode(), "negative.txt:3: expected a "
+     "positive range for landmark 1 (field 4), found -1.0", None),
+    ("zero range", b"1 0 1 2\n", "zero.txt:1: expected a positive range for landmark 0 (field 2), "
+     "found 0.0", None),
+    ("binary", (GOOD_FIRST + "3 0\n").encode() + b"\x89PNG\x00\xff\n", "binary.txt:3: expected "
+     "text, found binary bytes", None),
+    ("truth count", GOOD_FIRST.encode(), "--truth: expected 2 landmarks (as many as the data file "
+     "measures), found 3", "1,2;3,4;5,6"),
+    ("truth token", GOOD_FIRST.encode(), "--truth:2: expected numbers, found 'y' (field 2)",
+     "1,2;3,y"),
+    ("truth missing", GOOD_FIRST.encode(), "nowhere.txt: expected a readable file, found no such "
+     "file", "nowhere.txt"),
+]
+
+
+@pytest.mark.parametrize("case, content, message, truth", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_gives_one_line_and_exit_2(tmp_path, case, content, message, truth):
+    name = message.split(":")[0] if not message.startswith(("--truth", "nowhere")) else "data.txt"
+    (tmp_path / name).write_bytes(content)
+    args = ["eval", name] + (["--truth", truth] if truth else [])
+    result = slamviz(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("slamviz: " + message), lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_truth_file_with_wrong_count_names_the_file(tmp_path):
+    (tmp_path / "data.txt").write_text(GOOD_FIRST)
+    (tmp_path / "truth.txt").write_text("3 6\n3 12\n7 8\n")
+    result = slamviz("eval", "data.txt", "--truth", "truth.txt", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == (
+        "slamviz: truth.txt: expected 2 landmarks (as many as the data file measures), found 3"
+    )
+
+
+def test_truth_file_with_bad_line_names_file_and_line(tmp_path):
+    (tmp_path / "data.txt").write_text(GOOD_FIRST)
+    (tmp_path / "truth.txt").write_text("3 6\n\n3 12 5\n")
+    result = slamviz("eval", "data.txt", "--truth", "truth.txt", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == "slamviz: truth.txt:3: expected two numbers 'x y', found 3 numbers"
+
+
+def test_missing_data_file(tmp_path):
+    result = slamviz("eval", "absent.txt", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == "slamviz: absent.txt: expected a readable file, found no such file"
+
+
+def test_directory_as_data_file(tmp_path):
+    (tmp_path / "folder").mkdir()
+    result = slamviz("eval", "folder", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == "slamviz: folder: expected a text file, found a directory"
+
+
+def test_unreadable_truth_directory(tmp_path):
+    (tmp_path / "data.txt").write_text(GOOD_FIRST)
+    (tmp_path / "truthdir").mkdir()
+    result = slamviz("eval", "data.txt", "--truth", "truthdir", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.strip() == "slamviz: truthdir: expected a text file, found a directory"
+
+
+def test_bad_option_value_is_a_usage_error(tmp_path):
+    (tmp_path / "data.txt").write_text(GOOD_FIRST)
+    result = slamviz("eval", "data.txt", "--sigma-x", "-1", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "--sigma-x: expected a positive number, found '-1'" in result.stderr
+    assert "Traceback" not in result.stderr
