@@ -12,7 +12,6 @@ from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.linalg import cholesky, solve, solve_triangular
 
 from slamviz.dataset import Control, Measurement
 from slamviz.models import (
@@ -226,9 +225,9 @@ class EkfSlam:
         for i, cols in enumerate(blocks):
             S[2 * i : 2 * i + 2] += H_poses[i] @ PHt[POSE] + H_landmarks[i] @ PHt[cols]
         S = _symmetric(S)
-        L = cholesky(S, lower=True)
-        W = solve_triangular(L, PHt.T, lower=True).T
-        white = solve_triangular(L, nu, lower=True)
+        L = np.linalg.cholesky(S)
+        W = np.linalg.solve(L, PHt.T).T
+        white = np.linalg.solve(L, nu)
         x += W @ white
         x[2] = wrap(x[2])
         P -= W @ W.T
@@ -236,7 +235,7 @@ class EkfSlam:
         for i, ((landmark, z), z_hat) in enumerate(zip(pairs, z_hats)):
             own = slice(2 * i, 2 * i + 2)
             S_i = S[own, own]
-            nis_i = float(nu[own] @ solve(S_i, nu[own], assume_a="pos"))
+            nis_i = float(nu[own] @ np.linalg.solve(S_i, nu[own]))
             innovations.append(
                 Innovation(landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i)
             )

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve
 
 from slamviz.models import Matrix
 
@@ -33,6 +32,6 @@ def landmark_errors(estimates: Matrix, covariances: Matrix, truth: Matrix) -> La
     e = np.asarray(estimates) - np.asarray(truth)
     euclidean = np.linalg.norm(e, axis=1)
     mahalanobis = np.array(
-        [np.sqrt(e_j @ solve(P_jj, e_j, assume_a="pos")) for e_j, P_jj in zip(e, covariances)]
+        [np.sqrt(e_j @ np.linalg.solve(P_jj, e_j)) for e_j, P_jj in zip(e, covariances)]
     )
     return LandmarkErrors(np.array(estimates), np.array(truth), euclidean, mahalanobis)

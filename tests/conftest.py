@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -20,3 +22,10 @@ def course_file() -> Path:
     if not path.is_file():
         pytest.skip(f"{path} is not present")
     return path
+
+
+def slamviz(*args: str, **kwargs) -> subprocess.CompletedProcess[str]:
+    """Run the real command (``python -m slamviz``) and capture its output as text."""
+    return subprocess.run(
+        [sys.executable, "-m", "slamviz", *args], capture_output=True, text=True, **kwargs
+    )

@@ -2,19 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
+from conftest import slamviz
+
 GOOD_FIRST = "1.1\t6.7\t1.3\t12.4\n"
-
-
-def slamviz(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "slamviz", *args], cwd=cwd, capture_output=True, text=True
-    )
 
 
 CASES = [

@@ -3,21 +3,15 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, COURSE_TRUTH
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, COURSE_TRUTH, slamviz
 from slamviz.dataset import parse_course, parse_truth
 from slamviz.engine import EkfSlam, FilterConfig, Sigmas
 from slamviz.evaluation import landmark_errors
 from slamviz.runner import run
-
-
-def slamviz(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "slamviz", *args], capture_output=True, text=True)
 
 
 @pytest.mark.parametrize("update, cross", [("sequential", "zero"), ("batch", "exact")])

@@ -1,0 +1,99 @@
+"""The default layout stored in every recording: history and current world views, P, metrics, text."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from slamviz.dataset import Control, Dataset
+from slamviz.engine import FilterConfig
+from slamviz.models import Matrix, dead_reckoning, inverse_measure
+
+ALL_PAST = rrb.VisibleTimeRange(
+    "step",
+    start=rrb.TimeRangeBoundary.infinite(),
+    end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+)
+NOW_ONLY = rrb.VisibleTimeRanges(
+    rrb.VisibleTimeRange(
+        "step",
+        start=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+        end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+    )
+)
+DIVERGING = rr.components.Colormap.CyanToYellow
+
+
+def world_bounds(dataset: Dataset, config: FilterConfig, truth: Matrix | None) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, the first landmark
+    estimates and the truth, with a margin: known before the filter runs."""
+    controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
+    path = dead_reckoning(np.array(config.initial_pose), controls)
+    points = [path[:, :2], [inverse_measure(path[0], z) for z in dataset.first.z]]
+    if truth is not None:
+        points.append(truth)
+    xy = np.vstack(points)
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    margin = 0.15 * (high - low).max() + 1.0
+    return np.stack([low - margin, high + margin], axis=1)
+
+
+def default_blueprint(bounds: Matrix) -> rrb.Blueprint:
+    """The layout: the world twice (all past steps / the current step), P, metrics, documents."""
+    (x_min, x_max), (y_min, y_max) = bounds
+    # The world is logged under a y-flip (Transform3D at /world), so the view's y is -y.
+    visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+    history = rrb.Spatial2DView(
+        name="History (all past steps)",
+        origin="/",
+        contents=["+ /world/**", "- /world/measurements", "- /world/robot/pose/**"],
+        time_ranges=ALL_PAST,
+        visual_bounds=visual_bounds,
+        overrides={
+            "/world/landmarks/estimates": NOW_ONLY,
+            "/world/robot/trajectory": NOW_ONLY,
+        },
+    )
+    current = rrb.Spatial2DView(
+        name="Current step",
+        origin="/",
+        contents=["+ /world/**"],
+        visual_bounds=visual_bounds,
+        overrides={"/world/measurements": NOW_ONLY},
+    )
+    heatmaps = rrb.Tabs(
+        rrb.TensorView(
+            name="P",
+            origin="/covariance/P",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ),
+        rrb.TensorView(
+            name="Correlation",
+            origin="/covariance/correlation",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ),
+    )
+    metrics = rrb.Tabs(
+        rrb.TimeSeriesView(name="Pose sigma", origin="/metrics/pose_sigma"),
+        rrb.TimeSeriesView(name="NIS", origin="/metrics/nis"),
+        rrb.TimeSeriesView(name="Landmark variance", origin="/metrics/landmark_variance"),
+    )
+    documents = rrb.Tabs(
+        rrb.TextDocumentView(name="Evaluation", origin="/evaluation"),
+        rrb.TextDocumentView(name="About", origin="/description"),
+        rrb.TextLogView(name="Log", origin="/log"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Horizontal(history, current), metrics, row_shares=[3, 1]),
+            rrb.Vertical(heatmaps, documents, row_shares=[1, 1]),
+            column_shares=[3, 1.2],
+        ),
+        rrb.TimePanel(timeline="step", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )

@@ -1,0 +1,70 @@
+"""Where a recording goes: a file written atomically and verified, or a viewer / stream."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import rerun as rr
+import rerun_cli
+import rerun.blueprint as rrb
+
+from slamviz.atomic import atomic_path
+from slamviz.errors import SlamvizError
+
+APPLICATION_ID = "slamviz"
+
+
+def new_stream() -> rr.RecordingStream:
+    """A recording stream of application ``slamviz`` that logs on our timelines only."""
+    rec = rr.RecordingStream(APPLICATION_ID)
+    rec.set_log_time_enabled(False)
+    return rec
+
+
+@contextlib.contextmanager
+def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> Iterator[rr.RecordingStream]:
+    """Record into a temporary file beside ``path``; rename it into place only when the block
+    finished, the footer is written and ``rerun rrd verify`` passes. Otherwise an existing
+    file at ``path`` is left untouched."""
+    with atomic_path(path) as tmp:
+        rec = new_stream()
+        rec.save(tmp, default_blueprint=blueprint)
+        try:
+            yield rec
+        finally:
+            rec.disconnect()  # closes the file and writes its footer
+        verify(tmp, shown_as=str(path))
+
+
+def verify(path: Path, shown_as: str) -> None:
+    """Run ``rerun rrd verify`` on ``path``; a ``SlamvizError`` if it does not pass."""
+    result = subprocess.run(
+        [*rerun_command(), "rrd", "verify", str(path)],
+        capture_output=True,
+        text=True,
+    )
+    if result.returncode != 0 or "1 file verified" not in result.stderr:
+        last = (result.stderr.strip().splitlines() or ["no output"])[-1]
+        raise SlamvizError(f"{shown_as}: the recording failed verification ({last}); nothing written")
+
+
+def rerun_command() -> list[str]:
+    """The ``rerun`` command-line tool that ships with rerun-sdk, run directly when it can be found
+    (its Python launcher, ``python -m rerun_cli``, costs another interpreter start)."""
+    folder = Path(rerun_cli.__file__).parent
+    for binary in (folder / "Rerun.app" / "Contents" / "MacOS" / "Rerun", folder / "rerun", folder / "rerun.exe"):
+        if binary.is_file():
+            return [str(binary)]
+    return [sys.executable, "-m", "rerun_cli"]
+
+
+def display_available() -> bool:
+    """Whether a viewer window could open here."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

@@ -1,0 +1,20 @@
+"""The course's visual language in shades that read on the Rerun viewer's dark background."""
+
+from __future__ import annotations
+
+import rerun as rr
+
+PREDICTED = (255, 90, 255)  # magenta: pose ellipse after predict
+UPDATED = (90, 170, 255)  # blue: pose ellipse after update
+NEW_LANDMARK = (255, 85, 85)  # red: landmark ellipse when initialised
+UPDATED_LANDMARK = (90, 230, 110)  # green: landmark ellipse after an update
+TRUTH = (255, 210, 40)  # gold: ground-truth landmarks
+ESTIMATE = (235, 235, 235)  # landmark means and the current pose
+TRAJECTORY = (190, 190, 190)
+HEADING = (255, 160, 60)
+RAY = (120, 230, 230, 140)  # measurement rays, translucent
+
+LINE = rr.Radius.ui_points(1.5)
+THIN = rr.Radius.ui_points(1.0)
+POINT = rr.Radius.ui_points(4.0)
+TRUTH_POINT = rr.Radius.ui_points(6.0)

@@ -1,0 +1,75 @@
+"""Read a recording back with ``rerun.chunk.RrdReader``: rows of one entity, ordered by step."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from rerun.chunk import RrdReader
+
+
+def rows(path: Path, entity: str) -> list[tuple[int | None, dict]]:
+    """(step, {component column: value}) for every row logged at ``entity``; step None if static."""
+    out = []
+    for chunk in RrdReader(str(path)).stream().filter(content=entity):
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        steps = batch.column("step").to_pylist() if "step" in names else [None] * chunk.num_rows
+        components = [n for n in names if ":" in n]
+        for i in range(chunk.num_rows):
+            out.append((steps[i], {n: batch.column(n)[i].as_py() for n in components}))
+    return sorted(out, key=lambda row: -1 if row[0] is None else row[0])
+
+
+def timeline_values(path: Path, entity: str, timelines: tuple[str, ...]) -> list[tuple]:
+    """For every row of ``entity``, its value on each of ``timelines``."""
+    out = []
+    for chunk in RrdReader(str(path)).stream().filter(content=entity):
+        batch = chunk.to_record_batch()
+        out += zip(*(batch.column(name).to_pylist() for name in timelines))
+    return out
+
+
+def entities(path: Path) -> set[str]:
+    return {chunk.entity_path for chunk in RrdReader(str(path)).stream()}
+
+
+def static_entities(path: Path) -> set[str]:
+    return {chunk.entity_path for chunk in RrdReader(str(path)).stream().filter(is_static=True)}
+
+
+def blueprint_views(path: Path) -> dict[str, str]:
+    """{view display name: view class} from the blueprint stored in the recording."""
+    reader = RrdReader(str(path))
+    (store,) = reader.blueprints()
+    views = {}
+    for chunk in reader.stream(store=store):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            for i in range(chunk.num_rows):
+                name = batch.column("ViewBlueprint:display_name")[i].as_py()
+                kind = batch.column("ViewBlueprint:class_identifier")[i].as_py()
+                views[name[0] if isinstance(name, list) else name] = kind[0] if isinstance(kind, list) else kind
+    return views
+
+
+def rgba(packed: int) -> tuple[int, int, int, int]:
+    """Rerun's packed 0xRRGGBBAA colour as a tuple."""
+    return (packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255, packed & 255
+
+
+def strips(row: dict) -> list[np.ndarray]:
+    return [np.array(s, dtype=np.float64) for s in row["LineStrips2D:strips"]]
+
+
+def tensor(row: dict) -> np.ndarray:
+    data = row["Tensor:data"][0]
+    return np.array(data["buffer"]).reshape(data["shape"])
+
+
+def verify(path: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "rerun_cli", "rrd", "verify", str(path)], capture_output=True, text=True
+    )

@@ -1,0 +1,246 @@
+"""``slamviz play``: the recording read back entity by entity and compared with the engine."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rrd
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+from slamviz.dataset import Control, parse_course, parse_truth
+from slamviz.engine import EkfSlam
+from slamviz.evaluation import landmark_errors
+from slamviz.runner import run_steps
+
+SIGMA = 2.0  # not the default, so the test sees the option work
+ENTITIES = {
+    "/world/robot/trajectory", "/world/robot/pose", "/world/robot/pose/heading",
+    "/world/robot/covariance/predicted", "/world/robot/covariance/updated",
+    "/world/landmarks/estimates", "/world/landmarks/covariance", "/world/landmarks/truth",
+    "/world/measurements", "/covariance/P", "/covariance/correlation",
+    "/metrics/pose_sigma", "/metrics/landmark_variance", "/metrics/nis", "/evaluation", "/log",
+}
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("play") / "out.rrd"
+    result = slamviz(
+        "play", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--save", str(out),
+        "--ellipse-sigma", str(SIGMA),
+    )
+    assert result.returncode == 0, result.stderr
+    assert f"wrote {out}" in result.stdout
+    return out
+
+
+@pytest.fixture(scope="module")
+def engine_states():
+    """(kind, x, P) after every step of the same run, computed here without the recorder."""
+    engine = EkfSlam()
+    return [
+        (step.kind, engine.x.copy(), engine.P.copy())
+        for step in run_steps(engine, parse_course(BUNDLED_DATA))
+    ]
+
+
+def steps_of(recording: Path, entity: str) -> list[int]:
+    return [step for step, _ in rrd.rows(recording, entity)]
+
+
+def is_magenta(c): return c[0] > 200 and c[2] > 200 and c[1] < 150
+def is_blue(c): return c[2] > 200 and c[0] < 150
+def is_red(c): return c[0] > 200 and c[1] < 150 and c[2] < 150
+def is_green(c): return c[1] > 200 and c[0] < 150 and c[2] < 150
+
+
+def test_every_documented_entity_is_recorded(recording):
+    assert ENTITIES <= rrd.entities(recording)
+
+
+def test_recording_verifies(recording):
+    result = rrd.verify(recording)
+    assert result.returncode == 0 and "1 file verified without error" in result.stderr
+
+
+def test_a_blueprint_is_stored(recording):
+    views = rrd.blueprint_views(recording)
+    assert views["History (all past steps)"] == "2D" and views["Current step"] == "2D"
+    assert views["P"] == "Tensor" and views["Correlation"] == "Tensor"
+    assert views["Evaluation"] == "TextDocument" and "TimeSeries" in views.values()
+
+
+def test_pose_ellipses_are_logged_at_their_steps_in_their_colours(recording, engine_states):
+    predicts = [i for i, (kind, _, _) in enumerate(engine_states) if kind == "predict"]
+    updates = [i for i, (kind, _, _) in enumerate(engine_states) if kind in ("init", "update")]
+    predicted = rrd.rows(recording, "world/robot/covariance/predicted")
+    updated = rrd.rows(recording, "world/robot/covariance/updated")
+    assert [s for s, _ in predicted] == predicts
+    assert [s for s, _ in updated] == updates and updates[0] == 0
+    assert all(is_magenta(rrd.rgba(row["LineStrips2D:colors"][0])) for _, row in predicted)
+    assert all(is_blue(rrd.rgba(row["LineStrips2D:colors"][0])) for _, row in updated)
+
+
+def test_landmark_ellipses_are_red_at_initialisation_then_green(recording, engine_states):
+    rows = rrd.rows(recording, "world/landmarks/covariance")
+    expected = [i for i, (kind, _, _) in enumerate(engine_states) if kind in ("init", "update")]
+    assert [s for s, _ in rows] == expected
+    first, *later = rows
+    assert len(first[1]["LineStrips2D:colors"]) == 6
+    assert all(is_red(rrd.rgba(c)) for c in first[1]["LineStrips2D:colors"])
+    for _, row in later:
+        assert all(is_green(rrd.rgba(c)) for c in row["LineStrips2D:colors"])
+
+
+@pytest.mark.parametrize("step", [0, 1, 2, 31, 58])
+def test_ellipses_are_the_n_sigma_contours_of_the_engine_covariance(recording, engine_states, step):
+    kind, x, P = engine_states[step]
+    entity = "world/robot/covariance/" + ("predicted" if kind == "predict" else "updated")
+    (row,) = [r for s, r in rrd.rows(recording, entity) if s == step]
+    (ellipse,) = rrd.strips(row)
+    blocks = [(x[:2], P[:2, :2], ellipse)]
+    if kind != "predict":
+        (lm_row,) = [r for s, r in rrd.rows(recording, "world/landmarks/covariance") if s == step]
+        for j, strip in enumerate(rrd.strips(lm_row)):
+            s = 3 + 2 * j
+            blocks.append((x[s : s + 2], P[s : s + 2, s : s + 2], strip))
+    for mean, cov, points in blocks:
+        e = points - mean
+        # Every point lies on (p - m)^T C^-1 (p - m) = n^2 ...
+        mahalanobis_sq = np.einsum("ij,jk,ik->i", e, np.linalg.inv(cov), e)
+        np.testing.assert_allclose(mahalanobis_sq, SIGMA**2, rtol=1e-4)  # float32 storage
+        # ... and the contour is whole: it reaches n sqrt(lambda_max) along the major axis.
+        reach = np.linalg.norm(e, axis=1).max()
+        assert reach == pytest.approx(SIGMA * np.sqrt(np.linalg.eigvalsh(cov).max()), rel=2e-3)
+        np.testing.assert_allclose(points[0], points[-1])  # closed
+
+
+def test_final_P_and_trajectory_equal_the_engine(recording, engine_states):
+    last_step, last = rrd.rows(recording, "covariance/P")[-1]
+    assert last_step == len(engine_states) - 1
+    np.testing.assert_allclose(rrd.tensor(last), engine_states[-1][2], rtol=1e-6, atol=1e-7)
+    _, correlation = rrd.rows(recording, "covariance/correlation")[-1]
+    P = engine_states[-1][2]
+    sigma = np.sqrt(np.diag(P))
+    np.testing.assert_allclose(rrd.tensor(correlation), P / np.outer(sigma, sigma), atol=1e-6)
+    _, trajectory = rrd.rows(recording, "world/robot/trajectory")[-1]
+    (path,) = rrd.strips(trajectory)
+    np.testing.assert_allclose(path, [x[:2] for _, x, _ in engine_states], atol=1e-5)
+    _, estimates = rrd.rows(recording, "world/landmarks/estimates")[-1]
+    np.testing.assert_allclose(
+        estimates["Points2D:positions"], engine_states[-1][1][3:].reshape(-1, 2), atol=1e-5
+    )
+    assert estimates["Points2D:labels"] == [f"L{j}" for j in range(6)]
+
+
+def test_truth_is_static_and_equals_the_truth_file(recording):
+    assert "/world/landmarks/truth" in rrd.static_entities(recording)
+    ((step, row),) = rrd.rows(recording, "world/landmarks/truth")
+    assert step is None
+    np.testing.assert_allclose(row["Points2D:positions"], parse_truth(str(BUNDLED_TRUTH), 6))
+
+
+def test_measurements_and_nis_only_at_update_steps(recording, engine_states):
+    updates = [i for i, (kind, _, _) in enumerate(engine_states) if kind == "update"]
+    assert steps_of(recording, "world/measurements") == updates
+    assert steps_of(recording, "metrics/nis") == updates
+    for _, row in rrd.rows(recording, "world/measurements"):
+        assert len(rrd.strips(row)) == 6
+    temporal = [(s, row) for s, row in rrd.rows(recording, "metrics/pose_sigma") if s is not None]
+    assert [s for s, _ in temporal] == list(range(len(engine_states)))
+    step, sigmas = temporal[5]
+    np.testing.assert_allclose(sigmas["Scalars:scalars"], np.sqrt(np.diag(engine_states[5][2])[:3]))
+
+
+def test_timelines_step_and_t(recording, engine_states):
+    rows = sorted(rrd.timeline_values(recording, "log", ("step", "t")))
+    kinds = [kind for kind, _, _ in engine_states]
+    expected_t = np.cumsum([kind == "update" for kind in kinds]).tolist()
+    assert rows == list(zip(range(len(kinds)), expected_t))
+
+
+def test_log_lines_name_step_kind_and_source_line(recording):
+    data = parse_course(BUNDLED_DATA)
+    rows = rrd.rows(recording, "log")
+    assert len(rows) == len(data.records) + 1
+    for step, row in rows[1:]:
+        record = data.records[step - 1]
+        kind = "predict" if isinstance(record, Control) else "update"
+        assert row["TextLog:text"][0].startswith(f"step {step} {kind} (line {record.line}):")
+
+
+def test_evaluation_document_holds_the_error_table(recording):
+    ((step, row),) = rrd.rows(recording, "evaluation")
+    assert step is None
+    text = row["TextDocument:text"][0]
+    engine = EkfSlam()
+    for _ in run_steps(engine, parse_course(BUNDLED_DATA)):
+        pass
+    errors = landmark_errors(
+        engine.landmark_means(), engine.landmark_covariances(), parse_truth(str(BUNDLED_TRUTH), 6)
+    )
+    for j in range(6):
+        assert f"| {errors.euclidean[j]:.4f} | {errors.mahalanobis[j]:.4f} |" in text
+
+
+def test_no_sink_and_no_display_writes_the_default_recording(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = slamviz("play", str(BUNDLED_DATA), cwd=tmp_path, env=env, timeout=120)
+    assert result.returncode == 0, result.stderr
+    written = tmp_path / "recordings" / "data.rrd"
+    assert f"wrote {Path('recordings') / 'data.rrd'}" in result.stdout
+    assert rrd.verify(written).returncode == 0
+    assert len(rrd.rows(written, "covariance/P")) == 59
+
+
+def test_bad_input_writes_nothing_and_keeps_an_existing_file(tmp_path):
+    bad = tmp_path / "bad.txt"
+    bad.write_text("1 2 3 4\n3 0\n1 2 3 x\n")
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"precious")
+    result = slamviz("play", str(bad), "--save", str(out))
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"slamviz: {bad}:3: expected numbers, found 'x' (field 4)"
+    assert out.read_bytes() == b"precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.txt", "out.rrd"]
+
+
+def test_sigterm_mid_run_leaves_an_existing_file_byte_identical(tmp_path):
+    data = parse_course(BUNDLED_DATA)
+    long_file = tmp_path / "long.txt"
+    lines = BUNDLED_DATA.read_text().splitlines()
+    long_file.write_text("\n".join([lines[0]] + lines[1:] * 200) + "\n")  # ~11600 records
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"an earlier recording")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "slamviz", "play", str(long_file), "--save", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while not list(tmp_path.glob(".out.rrd.*.part.rrd")) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert list(tmp_path.glob(".out.rrd.*.part.rrd")), "the run never started writing"
+        time.sleep(0.5)  # well into the run
+        assert proc.poll() is None, "the run finished before it could be interrupted"
+        proc.terminate()
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 143, stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert out.read_bytes() == b"an earlier recording"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt", "out.rrd"]
+    assert len(data.records) > 0
+
+
+def test_two_sinks_are_refused(tmp_path):
+    result = slamviz("play", str(BUNDLED_DATA), "--save", str(tmp_path / "a.rrd"), "--stdout")
+    assert result.returncode == 2
+    assert "choose one sink" in result.stderr
