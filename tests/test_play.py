@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -211,7 +212,8 @@ def test_bad_input_writes_nothing_and_keeps_an_existing_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.txt", "out.rrd"]
 
 
-def test_sigterm_mid_run_leaves_an_existing_file_byte_identical(tmp_path):
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_signal_mid_run_leaves_an_existing_file_byte_identical(tmp_path, signum, code):
     data = parse_course(BUNDLED_DATA)
     long_file = tmp_path / "long.txt"
     lines = BUNDLED_DATA.read_text().splitlines()
@@ -229,11 +231,11 @@ def test_sigterm_mid_run_leaves_an_existing_file_byte_identical(tmp_path):
         assert list(tmp_path.glob(".out.rrd.*.part.rrd")), "the run never started writing"
         time.sleep(0.5)  # well into the run
         assert proc.poll() is None, "the run finished before it could be interrupted"
-        proc.terminate()
+        proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 143, stderr
+    assert proc.returncode == code, stderr
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert out.read_bytes() == b"an earlier recording"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt", "out.rrd"]

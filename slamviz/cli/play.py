@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import signal
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -32,10 +30,38 @@ from slamviz.runner import run_steps
 DEFAULT_FOLDER = Path("recordings")
 
 
-class Terminated(SlamvizError):
-    """SIGTERM arrived: stop, keep nothing half-written."""
+class Stopped(SlamvizError):
+    """SIGTERM or Ctrl-C arrived: stop, keep nothing half-written."""
 
-    exit_code = 143
+    def __init__(self, signum: int) -> None:
+        self.exit_code = 128 + signum
+        super().__init__(f"stopped by {signal.Signals(signum).name}; no output written")
+
+
+class StopRequests:
+    """Record SIGTERM and SIGINT instead of raising inside whatever code runs when they arrive
+    (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
+    ``Stopped`` between steps."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        if self.signum is not None:
+            raise Stopped(self.signum)
+
+    def __enter__(self) -> StopRequests:
+        self._previous = {s: signal.signal(s, self._note) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+
+    def _note(self, signum: int, frame: object) -> None:
+        self.signum = signum
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -71,10 +97,12 @@ def main(args: argparse.Namespace) -> int:
     save_to = args.save
     if not chosen and (args.headless or not display_available()):
         save_to = str(DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd")
-    with _terminate_on_sigterm():
+    with StopRequests() as stop:
         if save_to:
             with recording_file(save_to, blueprint) as rec:
-                errors = record(rec, dataset, config, truth, args.ellipse_sigma)
+                errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
+                stop.check()
+            stop.check()  # a signal during the final flush or verification
             say(summary(len(dataset.records) + 1, save_to, errors))
             return 0
         if chosen:
@@ -82,7 +110,7 @@ def main(args: argparse.Namespace) -> int:
         else:
             rec = new_stream()
             rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_command()[0])
-        errors = record(rec, dataset, config, truth, args.ellipse_sigma)
+        errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
         rr.script_teardown(args)
         rec.disconnect()
         say(summary(len(dataset.records) + 1, None, errors), sys.stderr if args.stdout else None)
@@ -95,8 +123,11 @@ def record(
     config: FilterConfig,
     truth: np.ndarray | None,
     ellipse_sigma: float,
+    stop: StopRequests,
 ) -> LandmarkErrors | None:
-    """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known."""
+    """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known.
+
+    ``stop.check()`` runs after every step, so a signal ends the run between steps."""
     recorder = Recorder(rec, ellipse_sigma=ellipse_sigma)
     recorder.log_setup(description(dataset, config, ellipse_sigma), truth)
     engine = EkfSlam(config)
@@ -104,22 +135,9 @@ def record(
         for index, step in enumerate(run_steps(engine, dataset)):
             recorder.log_step(index, step, engine)
             bar.update()
+            stop.check()
     if truth is None:
         return None
     errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
     recorder.log_evaluation(errors)
     return errors
-
-
-@contextlib.contextmanager
-def _terminate_on_sigterm() -> Iterator[None]:
-    """Turn SIGTERM into ``Terminated`` so the atomic output unwinds cleanly."""
-
-    def handler(signum: int, frame: object) -> None:
-        raise Terminated("terminated; no output written")
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
