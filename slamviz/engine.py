@@ -13,7 +13,7 @@ from typing import Literal
 
 import numpy as np
 
-from slamviz.dataset import Control, Measurement
+from slamviz.dataset.records import Control, Measurement
 from slamviz.models import (
     Matrix,
     Vector,
@@ -135,18 +135,24 @@ class EkfSlam:
         ids = measurement.landmark_ids
         if known := [i for i in ids if i in self._slot]:
             raise ValueError(f"landmarks {known} are already in the state")
-        pose, n, m = self._x[POSE].copy(), len(self._x), len(ids)
+        self._augment(list(zip(ids, measurement.z)), exact=self.config.init_cross_cov == "exact")
+        return InitStep(measurement, ids, self.pose_belief())
+
+    def _augment(self, pairs: list[tuple[int, Vector]], exact: bool) -> None:
+        """Append landmarks initialised from (id, z) ``pairs`` at the current pose; ``exact``
+        chooses the first-order cross terms over zeros (see ``initialise``)."""
+        pose, n, m = self._x[POSE].copy(), len(self._x), len(pairs)
         P_pose = self._P[POSE, POSE]
         means = np.empty(2 * m)
         L_pose = np.empty((2 * m, 3))
         sensor_part = np.zeros((2 * m, 2 * m))
-        for i, z in enumerate(measurement.z):
+        for i, (_, z) in enumerate(pairs):
             block = slice(2 * i, 2 * i + 2)
             means[block] = inverse_measure(pose, z)
             L_pose[block], L_z = inverse_measure_jacobians(pose, z)
             sensor_part[block, block] = L_z @ self._Q @ L_z.T
         pose_part = L_pose @ P_pose @ L_pose.T
-        if self.config.init_cross_cov == "exact":
+        if exact:
             cross = L_pose @ self._P[POSE, :]
         else:
             cross = np.zeros((2 * m, n))
@@ -160,9 +166,8 @@ class EkfSlam:
         P[:n, n:] = cross.T
         P[n:, n:] = new_block
         self._x, self._P = x, P
-        for i, landmark in enumerate(ids):
+        for i, (landmark, _) in enumerate(pairs):
             self._slot[landmark] = n + 2 * i
-        return InitStep(measurement, ids, self.pose_belief())
 
     def predict(self, control: Control) -> PredictStep:
         """Apply u = (d, alpha) (MODEL.md "Motion"), touching only the pose rows/columns of P.
@@ -181,16 +186,19 @@ class EkfSlam:
         return PredictStep(control, prior, self.pose_belief())
 
     def update(self, measurement: Measurement) -> UpdateStep:
-        """Correct with every landmark the measurement observes (MODEL.md "Update").
+        """Correct with every known landmark the measurement observes (MODEL.md "Update"), then
+        add the ones seen for the first time, with exact cross-covariances, from the corrected pose.
 
         ``sequential``: one landmark after the other in file order, re-linearising in between;
         ``batch``: one stacked update of all of them.
         """
-        if unknown := [i for i in measurement.landmark_ids if i not in self._slot]:
-            raise ValueError(f"landmarks {unknown} are not in the state; initialise them first")
         prior = self.pose_belief()
-        pairs = list(zip(measurement.landmark_ids, measurement.z))
-        if self.config.update == "batch":
+        observed = list(zip(measurement.landmark_ids, measurement.z))
+        pairs = [(j, z) for j, z in observed if j in self._slot]
+        new = [(j, z) for j, z in observed if j not in self._slot]
+        if not pairs:
+            innovations, nis = (), 0.0
+        elif self.config.update == "batch":
             innovations, nis = self._correct(pairs)
         else:
             innovations, nis = (), 0.0
@@ -198,7 +206,12 @@ class EkfSlam:
                 one, one_nis = self._correct([pair])
                 innovations += one
                 nis += one_nis
-        return UpdateStep(measurement, prior, self.pose_belief(), innovations, nis, 2 * len(pairs))
+        if new:
+            self._augment(new, exact=True)
+        initialised = tuple(j for j, _ in new)
+        return UpdateStep(
+            measurement, prior, self.pose_belief(), innovations, nis, 2 * len(pairs), initialised
+        )
 
     def _correct(self, pairs: list[tuple[int, Vector]]) -> tuple[tuple[Innovation, ...], float]:
         """One EKF correction with the stacked observations ``pairs`` of (landmark id, z).

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slamviz.dataset.records import Truth
+from slamviz.engine import EkfSlam
 from slamviz.models import Matrix
 
 
@@ -13,10 +15,11 @@ from slamviz.models import Matrix
 class LandmarkErrors:
     """Per landmark j: estimate l_j, truth g_j, |e| and sqrt(e^T P_jj^-1 e) with e = l_j - g_j."""
 
-    estimates: Matrix  # (k, 2)
-    truth: Matrix  # (k, 2)
-    euclidean: np.ndarray  # (k,)
-    mahalanobis: np.ndarray  # (k,)
+    ids: tuple[int, ...]
+    estimates: Matrix  # (m, 2)
+    truth: Matrix  # (m, 2)
+    euclidean: np.ndarray  # (m,)
+    mahalanobis: np.ndarray  # (m,)
 
     @property
     def mean_euclidean(self) -> float:
@@ -27,11 +30,16 @@ class LandmarkErrors:
         return float(np.mean(self.mahalanobis))
 
 
-def landmark_errors(estimates: Matrix, covariances: Matrix, truth: Matrix) -> LandmarkErrors:
-    """Euclidean and Mahalanobis distances of each landmark estimate (k, 2) with blocks (k, 2, 2)."""
-    e = np.asarray(estimates) - np.asarray(truth)
+def landmark_errors(engine: EkfSlam, truth: Truth) -> LandmarkErrors:
+    """Euclidean and Mahalanobis distance of every mapped landmark whose truth is known."""
+    order = sorted((j, i) for i, j in enumerate(engine.landmark_ids) if j in truth.landmarks)
+    order = [(i, j) for j, i in order]
+    rows = [i for i, _ in order]
+    ids = tuple(j for _, j in order)
+    estimates = engine.landmark_means()[rows]
+    covariances = engine.landmark_covariances()[rows]
+    true = truth.positions(ids)
+    e = estimates - true
     euclidean = np.linalg.norm(e, axis=1)
-    mahalanobis = np.array(
-        [np.sqrt(e_j @ np.linalg.solve(P_jj, e_j)) for e_j, P_jj in zip(e, covariances)]
-    )
-    return LandmarkErrors(np.array(estimates), np.array(truth), euclidean, mahalanobis)
+    mahalanobis = np.array([np.sqrt(e_j @ np.linalg.solve(P_jj, e_j)) for e_j, P_jj in zip(e, covariances)])
+    return LandmarkErrors(ids, estimates, true, euclidean, mahalanobis)

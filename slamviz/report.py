@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from slamviz.dataset import Dataset
-from slamviz.engine import FilterConfig
+from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.evaluation import LandmarkErrors
 from slamviz.models import Matrix
 
@@ -20,10 +20,12 @@ def run_header(dataset: Dataset, config: FilterConfig) -> str:
     )
 
 
-def estimates_table(estimates: Matrix) -> str:
+def estimates_table(engine: EkfSlam) -> str:
     """The final landmark estimates, one row each."""
     rows = ["landmark   estimate x   estimate y"]
-    rows += [f"L{j:<8d} {x:11.4f}  {y:11.4f}" for j, (x, y) in enumerate(estimates)]
+    rows += [
+        f"L{j:<8d} {x:11.4f}  {y:11.4f}" for j, (x, y) in zip(engine.landmark_ids, engine.landmark_means())
+    ]
     return "\n".join(rows)
 
 
@@ -32,8 +34,8 @@ def errors_table(errors: LandmarkErrors) -> str:
     rows = [
         "landmark   estimate (x, y)       truth (x, y)          euclidean  mahalanobis",
     ]
-    for j, (est, true, e, m) in enumerate(
-        zip(errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis)
+    for j, est, true, e, m in zip(
+        errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
     ):
         rows.append(f"L{j:<8d} {_pair(est)}  {_pair(true)}  {e:9.4f}  {m:11.4f}")
     rows.append(

@@ -1,8 +1,9 @@
-"""Generate runs with known ground truth from the models of ../shared/MODEL.md.
+"""Worlds with full ground truth, simulated with the models of ../shared/MODEL.md.
 
 The true robot follows the motion model with noise drawn from R (robot frame, rotated into the
-world); every measurement is the measurement model of the true state plus noise drawn from Q.
-The same seed gives the same numbers.
+world); every measurement is the measurement model of the true state plus noise drawn from Q,
+for the landmarks the sensor sees (within ``max_range`` and the field of view). The world comes
+from one random stream and the noise from another, so Monte Carlo runs share a world.
 """
 
 from __future__ import annotations
@@ -11,20 +12,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slamviz.dataset import Control, Measurement, Record
+from slamviz.dataset.records import Control, Measurement, Record, Truth, measurement, read_only
 from slamviz.engine import Sigmas
 from slamviz.models import Matrix, measure, motion, rotation, wrap
 
 #: The course's ground-truth landmarks (MODEL.md "Evaluation").
 COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
 DEFAULT_SEED = 16833
+SCENARIOS = ("course", "loop", "random")
 
 
-def course_controls() -> list[tuple[float, float]]:
-    """The course's drive: 3 m straight four times, then 1 m and a 60 degree left turn; five
-    times round, then four more straight legs (29 controls, as in the course file)."""
-    leg = [(3.0, 0.0)] * 4
-    return (leg + [(1.0, np.pi / 3)]) * 5 + leg
+@dataclass(frozen=True, eq=False)
+class World:
+    """What a run happens in: true landmarks (N, 2) and the commanded controls."""
+
+    landmarks: Matrix
+    controls: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Which landmarks are seen: true range at most ``max_range``, |true bearing| at most fov/2."""
+
+    max_range: float = np.inf
+    fov: float = 2 * np.pi  # radians
+
+    def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
+        z = np.array([measure(pose, l) for l in landmarks]).reshape(-1, 2)
+        return (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,32 +48,85 @@ class Simulation:
 
     first: Measurement
     records: tuple[Record, ...]
-    true_poses: Matrix  # (controls + 1, 3): the start, then the pose after each control
-    landmarks: Matrix  # (k, 2)
+    truth: Truth
 
 
-def simulate_course(
-    sigmas: Sigmas = Sigmas(), seed: int = DEFAULT_SEED, start: tuple[float, float, float] = (0, 0, 0)
+def course_world(steps: int | None = None) -> World:
+    """The course: its 6 landmarks; 3 m straight four times, then 1 m and a 60 degree left turn,
+    five times round, then four more straight legs (29 controls, as in the course file);
+    ``steps`` repeats or cuts that pattern."""
+    cycle = [(3.0, 0.0)] * 4 + [(1.0, np.pi / 3)]
+    n = 29 if steps is None else steps
+    return World(np.array(COURSE_LANDMARKS), tuple(cycle[i % len(cycle)] for i in range(n)))
+
+
+def loop_world(landmarks: int, steps: int, rng: np.random.Generator, radius: float = 10.0) -> World:
+    """A circle of ``radius`` driven once in ``steps`` equal controls (36: 1.7 m legs, 10 degree
+    turns), landmarks scattered in a ring around it (inside and outside, within 40% of the radius)."""
+    angle = rng.uniform(0, 2 * np.pi, landmarks)
+    ring = radius * (1 + rng.uniform(-0.4, 0.4, landmarks))
+    centre = np.array([0.0, radius])  # the robot starts at the origin heading along +x
+    points = centre + ring[:, None] * np.stack([np.sin(angle), -np.cos(angle)], axis=1)
+    step = 2 * np.pi / steps
+    chord = 2 * radius * np.sin(step / 2)
+    return World(points, ((chord, step),) * steps)
+
+
+def random_world(landmarks: int, steps: int, rng: np.random.Generator, size: float = 30.0) -> World:
+    """Landmarks uniform in a ``size`` x ``size`` box around the start, and a wandering path of
+    2 m legs that turns back toward the centre when it nears the edge."""
+    points = rng.uniform(-size / 2, size / 2, (landmarks, 2))
+    controls, pose = [], np.zeros(3)
+    for _ in range(steps):
+        d = 2.0
+        alpha = rng.normal(0.0, 0.3)
+        ahead = motion(pose, 3 * d, 0.0)[:2]
+        if np.abs(ahead).max() > 0.4 * size:
+            home = np.arctan2(-pose[1], -pose[0])
+            alpha = float(np.clip(wrap(home - pose[2]), -0.6, 0.6))
+        controls.append((d, float(alpha)))
+        pose = motion(pose, d, alpha)
+    return World(points, tuple(controls))
+
+
+def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.random.Generator) -> World:
+    """The world of ``scenario``; ``landmarks`` and ``steps`` default per scenario."""
+    if scenario == "course":
+        if landmarks not in (None, 6):
+            raise ValueError("the course scenario has its 6 landmarks")
+        return course_world(steps)
+    if scenario == "loop":
+        return loop_world(20 if landmarks is None else landmarks, 36 if steps is None else steps, rng)
+    if scenario == "random":
+        return random_world(30 if landmarks is None else landmarks, 60 if steps is None else steps, rng)
+    raise ValueError(f"unknown scenario {scenario!r}; choose from {SCENARIOS}")
+
+
+def simulate(
+    world: World,
+    sigmas: Sigmas,
+    rng: np.random.Generator,
+    sensor: Sensor = Sensor(),
+    start: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> Simulation:
-    """The course run: every landmark measured at the start and after every control."""
-    rng = np.random.default_rng(seed)
-    landmarks = np.array(COURSE_LANDMARKS)
+    """Drive ``world``'s controls from ``start`` with motion noise and observe what ``sensor`` sees."""
+    landmarks = world.landmarks
     sensor_sigma = np.array([sigmas.sigma_beta, sigmas.sigma_r])
+    motion_sigma = np.array([sigmas.sigma_x, sigmas.sigma_y, sigmas.sigma_alpha])
     line = 1
 
     def observe(pose: np.ndarray) -> Measurement:
-        z = np.array([measure(pose, l) for l in landmarks])
+        ids = np.flatnonzero(sensor.visible(pose, landmarks))
+        z = np.array([measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
         z += rng.normal(size=z.shape) * sensor_sigma
         z[:, 0] = wrap(z[:, 0])
-        z.flags.writeable = False
-        return Measurement(tuple(range(len(landmarks))), z, line)
+        return measurement(tuple(int(j) for j in ids), z, line)
 
     pose = np.array(start, dtype=np.float64)
     poses = [pose]
     first = observe(pose)
     records: list[Record] = []
-    motion_sigma = np.sqrt(np.diag(sigmas.R))
-    for d, alpha in course_controls():
+    for d, alpha in world.controls:
         line += 1
         records.append(Control(d, alpha, line))
         noise = rotation(pose[2]) @ (rng.normal(size=3) * motion_sigma)
@@ -67,4 +135,49 @@ def simulate_course(
         poses.append(pose)
         line += 1
         records.append(observe(pose))
-    return Simulation(first, tuple(records), np.array(poses), landmarks)
+        poses.append(pose)
+    truth = Truth(
+        {j: read_only(landmarks[j].copy()) for j in range(len(landmarks))},
+        read_only(np.array(poses)),
+    )
+    return Simulation(first, tuple(records), truth)
+
+
+def rngs(seed: int, run: int = 0) -> tuple[np.random.Generator, np.random.Generator]:
+    """(world, noise) random streams: the world depends on ``seed`` only, the noise on the run too."""
+    world = np.random.SeedSequence(seed, spawn_key=(0,))
+    noise = np.random.SeedSequence(seed, spawn_key=(1, run))
+    return np.random.default_rng(world), np.random.default_rng(noise)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a simulated run except the noise draw: the world, the sensor, the
+    injected noise, and the true start: exactly at 0, or drawn from N(0, diag(start_sigmas)^2)."""
+
+    name: str = "course"
+    landmarks: int | None = None
+    steps: int | None = None
+    sensor: Sensor = Sensor()
+    sigmas: Sigmas = Sigmas()
+    seed: int = DEFAULT_SEED
+    start_sigmas: tuple[float, float, float] | None = None
+
+    def run(self, run: int = 0) -> Simulation:
+        """Run number ``run``: the same world for every run, fresh noise for each."""
+        world_rng, noise_rng = rngs(self.seed, run)
+        world = make_world(self.name, self.landmarks, self.steps, world_rng)
+        start = np.zeros(3)
+        if self.start_sigmas is not None:
+            start = noise_rng.normal(size=3) * np.array(self.start_sigmas)
+        return simulate(world, self.sigmas, noise_rng, self.sensor, start)
+
+    def settings(self) -> dict[str, str]:
+        """The settings a log file records."""
+        out = {"scenario": self.name, "seed": str(self.seed)}
+        out |= {"landmarks": str(self.landmarks)} if self.landmarks is not None else {}
+        out |= {"steps": str(self.steps)} if self.steps is not None else {}
+        out |= {"range": repr(self.sensor.max_range), "fov_deg": repr(float(np.degrees(self.sensor.fov)))}
+        out |= {"start_sigmas": "none" if self.start_sigmas is None else " ".join(map(repr, self.start_sigmas))}
+        out |= {f"sim_{name}": repr(value) for name, value in self.sigmas.as_dict().items()}
+        return out

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from slamviz.dataset import Control, Measurement
+from slamviz.dataset.records import Control, Measurement
 from slamviz.models import Matrix, Point2D, Pose
 
 
@@ -66,10 +66,11 @@ class PredictStep:
 
 @dataclass(frozen=True, eq=False)
 class UpdateStep:
-    """The pose before and after a measurement line, with each landmark's innovation.
+    """The pose before and after a measurement line, with each known landmark's innovation and
+    the landmarks it saw for the first time (``initialised``, added after the correction).
 
-    ``nis`` is the NIS of the whole line with ``dof`` = 2m degrees of freedom: the stacked
-    nu^T S^-1 nu in batch mode, the sum of the per-landmark NIS in sequential mode.
+    ``nis`` is the NIS of the line's m known landmarks with ``dof`` = 2m degrees of freedom: the
+    stacked nu^T S^-1 nu in batch mode, the sum of the per-landmark NIS in sequential mode.
     """
 
     record: Measurement
@@ -78,6 +79,7 @@ class UpdateStep:
     innovations: tuple[Innovation, ...]
     nis: float
     dof: int
+    initialised: tuple[int, ...] = ()
     kind: str = field(default="update", init=False)
 
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,3 +30,15 @@ def slamviz(*args: str, **kwargs) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "slamviz", *args], capture_output=True, text=True, **kwargs
     )
+
+
+def assert_same_records(expected, actual) -> None:
+    """Two record sequences hold the same controls and measurements (ids and values exactly)."""
+    expected, actual = list(expected), list(actual)
+    assert [type(r) for r in actual] == [type(r) for r in expected]
+    for a, b in zip(expected, actual):
+        if hasattr(a, "z"):
+            assert a.landmark_ids == b.landmark_ids
+            np.testing.assert_array_equal(a.z, b.z)
+        else:
+            assert (a.d, a.alpha) == (b.d, b.alpha)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from conftest import assert_same_records
 from slamviz.dataset import Control, Measurement, format_course, parse_course, parse_truth
 
 
@@ -35,16 +36,13 @@ def test_course_format_round_trips_through_the_parser(tmp_path):
     again = tmp_path / "again.txt"
     again.write_text(format_course(data.first, data.records))
     data2 = parse_course(again)
-    assert [type(r) for r in data2.records] == [type(r) for r in data.records]
-    for a, b in zip((data.first, *data.records), (data2.first, *data2.records)):
-        if isinstance(a, Control):
-            assert (a.d, a.alpha) == (b.d, b.alpha)
-        else:
-            np.testing.assert_array_equal(a.z, b.z)
+    assert_same_records((data.first, *data.records), (data2.first, *data2.records))
 
 
 def test_truth_file_and_inline_list_agree(tmp_path):
     path = tmp_path / "truth.txt"
     path.write_text("3 6\r\n3\t12\n\n7 8\n")
-    np.testing.assert_array_equal(parse_truth(str(path), 3), [[3, 6], [3, 12], [7, 8]])
-    np.testing.assert_array_equal(parse_truth("3,6;3,12;7,8", 3), [[3, 6], [3, 12], [7, 8]])
+    from_file, inline = parse_truth(str(path), 3), parse_truth("3,6;3,12;7,8", 3)
+    for truth in (from_file, inline):
+        assert sorted(truth.landmarks) == [0, 1, 2] and truth.poses is None
+        np.testing.assert_array_equal(truth.positions([0, 1, 2]), [[3, 6], [3, 12], [7, 8]])

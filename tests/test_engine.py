@@ -196,3 +196,53 @@ def test_step_results_and_views_are_read_only():
     with pytest.raises(ValueError):
         engine.x[0] = 1.0
     assert step.landmarks == (0, 1)
+
+
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+def test_a_landmark_seen_late_is_added_after_the_correction_with_exact_cross_terms(update):
+    from slamviz.models import inverse_measure, inverse_measure_jacobians
+
+    rng = np.random.default_rng(8)
+    engine = random_engine(rng, k=3, update=update, cross="zero")
+    engine.predict(Control(1.0, 0.3, 20))
+    known = [measure(engine.x[:3], l) + rng.normal(scale=[0.01, 0.05]) for l in engine.landmark_means()]
+    z_new = np.array([0.7, 4.0])
+    # The same correction without the new landmark, for reference.
+    reference = EkfSlam(engine.config)
+    reference._x, reference._P, reference._slot = engine.x.copy(), engine.P.copy(), dict(engine._slot)
+    reference.update(measurement(known, ids=[0, 1, 2], line=21))
+    step = engine.update(measurement([*known, z_new], ids=[0, 1, 2, 7], line=21))
+    assert step.initialised == (7,) and [i.landmark for i in step.innovations] == [0, 1, 2]
+    assert step.dof == 6 and engine.landmark_ids == (0, 1, 2, 7)
+    n = len(reference.x)
+    np.testing.assert_array_equal(engine.x[:n], reference.x)
+    np.testing.assert_array_equal(engine.P[:n, :n], reference.P)
+    pose, P = reference.x[:3], reference.P
+    L_pose, L_z = inverse_measure_jacobians(pose, z_new)
+    np.testing.assert_allclose(engine.x[n:], inverse_measure(pose, z_new), atol=1e-15)
+    np.testing.assert_allclose(engine.P[n:, :n], L_pose @ P[:3, :], atol=1e-15)
+    np.testing.assert_allclose(
+        engine.P[n:, n:], L_pose @ P[:3, :3] @ L_pose.T + L_z @ engine.config.sigmas.Q @ L_z.T, atol=1e-15
+    )
+    assert np.array_equal(engine.P, engine.P.T)
+
+
+def test_partial_observations_match_the_dense_formulas():
+    rng = np.random.default_rng(12)
+    engine = random_engine(rng, k=6, update="batch")
+    x, P = engine.x.copy(), engine.P.copy()
+    subset = [4, 1, 5]
+    z = [measure(x[:3], x[engine.slot(j) : engine.slot(j) + 2]) + rng.normal(scale=[0.01, 0.05]) for j in subset]
+    engine.update(measurement(z, ids=subset, line=30))
+    x, P = dense_update(x, P, [engine.slot(j) for j in subset], z, engine.config.sigmas.Q)
+    np.testing.assert_allclose(engine.x, x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(engine.P, P, rtol=1e-9, atol=1e-12)
+
+
+def test_a_measurement_that_sees_nothing_changes_nothing():
+    engine = random_engine(np.random.default_rng(2), k=2)
+    x, P = engine.x.copy(), engine.P.copy()
+    step = engine.update(measurement(np.empty((0, 2)), ids=[], line=40))
+    assert step.dof == 0 and step.innovations == () and step.initialised == ()
+    np.testing.assert_array_equal(engine.x, x)
+    np.testing.assert_array_equal(engine.P, P)

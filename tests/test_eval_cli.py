@@ -36,11 +36,11 @@ def test_json_is_one_object_equal_to_the_engine(update, cross):
     assert out["initial_covariance"] == initial.P.tolist()
     assert out["final_covariance"] == engine.P.tolist()
     truth = parse_truth(str(BUNDLED_TRUTH), 6)
-    errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
+    errors = landmark_errors(engine, truth)
     assert [l["index"] for l in out["landmarks"]] == list(range(6))
     for j, row in enumerate(out["landmarks"]):
         assert row["estimate"] == engine.x[3 + 2 * j : 5 + 2 * j].tolist()
-        assert row["truth"] == truth[j].tolist()
+        assert row["truth"] == truth.landmarks[j].tolist()
         assert row["euclidean"] == errors.euclidean[j]
         assert row["mahalanobis"] == errors.mahalanobis[j]
 
@@ -54,8 +54,7 @@ def test_human_table_and_printed_covariances():
     result = slamviz("eval", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--print-cov")
     assert result.returncode == 0
     engine = run(EkfSlam(), parse_course(BUNDLED_DATA))
-    truth = parse_truth(str(BUNDLED_TRUTH), 6)
-    errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
+    errors = landmark_errors(engine, parse_truth(str(BUNDLED_TRUTH), 6))
     lines = result.stdout.splitlines()
     rows = [line for line in lines if line.startswith("L")]
     assert len(rows) == 6

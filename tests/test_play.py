@@ -144,7 +144,9 @@ def test_truth_is_static_and_equals_the_truth_file(recording):
     assert "/world/landmarks/truth" in rrd.static_entities(recording)
     ((step, row),) = rrd.rows(recording, "world/landmarks/truth")
     assert step is None
-    np.testing.assert_allclose(row["Points2D:positions"], parse_truth(str(BUNDLED_TRUTH), 6))
+    np.testing.assert_allclose(
+        row["Points2D:positions"], parse_truth(str(BUNDLED_TRUTH), 6).positions(range(6))
+    )
 
 
 def test_measurements_and_nis_only_at_update_steps(recording, engine_states):
@@ -183,9 +185,7 @@ def test_evaluation_document_holds_the_error_table(recording):
     engine = EkfSlam()
     for _ in run_steps(engine, parse_course(BUNDLED_DATA)):
         pass
-    errors = landmark_errors(
-        engine.landmark_means(), engine.landmark_covariances(), parse_truth(str(BUNDLED_TRUTH), 6)
-    )
+    errors = landmark_errors(engine, parse_truth(str(BUNDLED_TRUTH), 6))
     for j in range(6):
         assert f"| {errors.euclidean[j]:.4f} | {errors.mahalanobis[j]:.4f} |" in text
 

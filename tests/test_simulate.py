@@ -1,25 +1,26 @@
-"""The generator that makes data/data.txt: deterministic, and true to the models."""
+"""The simulator: deterministic, true to the models, and what its writers write parses back."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import dataclasses
 
 import numpy as np
+import pytest
 
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH
-from slamviz.dataset import Control, Dataset, parse_course, parse_truth
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, assert_same_records, slamviz
+from slamviz.dataset import Control, Dataset, format_course, format_log, load, parse_course, parse_truth
 from slamviz.engine import EkfSlam, FilterConfig, Sigmas
 from slamviz.models import measure, wrap
 from slamviz.runner import run
-from slamviz.simulate import COURSE_LANDMARKS, course_controls, simulate_course
+from slamviz.simulate import COURSE_LANDMARKS, Scenario, Sensor
+
+NOISELESS = Sigmas(0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def test_bundled_data_is_what_the_documented_command_writes(tmp_path):
     out, truth = tmp_path / "data.txt", tmp_path / "truth.txt"
-    result = subprocess.run(
-        [sys.executable, "-m", "slamviz", "simulate", "course", "-o", str(out), "--truth-out", str(truth)],
-        capture_output=True, text=True,
+    result = slamviz(
+        "simulate", "course", "--seed", "16833", "-o", str(out), "--truth-out", str(truth)
     )
     assert result.returncode == 0, result.stderr
     assert out.read_bytes() == BUNDLED_DATA.read_bytes()
@@ -30,37 +31,96 @@ def test_course_scenario_shape():
     data = parse_course(BUNDLED_DATA)
     assert data.k == 6
     controls = [(r.d, r.alpha) for r in data.records if isinstance(r, Control)]
-    assert controls == course_controls() and len(controls) == 29
+    assert len(controls) == 29
     assert controls[:5] == [(3.0, 0.0)] * 4 + [(1.0, np.pi / 3)]
-    kinds = [isinstance(r, Control) for r in data.records]
-    assert kinds == [True, False] * 29  # a measurement after every control
-    np.testing.assert_array_equal(parse_truth(str(BUNDLED_TRUTH), 6), COURSE_LANDMARKS)
+    assert controls[-4:] == [(3.0, 0.0)] * 4 and controls.count((1.0, np.pi / 3)) == 5
+    assert [isinstance(r, Control) for r in data.records] == [True, False] * 29
+    np.testing.assert_array_equal(parse_truth(str(BUNDLED_TRUTH), 6).positions(range(6)), COURSE_LANDMARKS)
 
 
-def test_measurements_are_the_model_of_the_truth_plus_the_seeded_noise():
-    sim = simulate_course(seed=4)
-    again = simulate_course(seed=4)
-    noiseless = simulate_course(Sigmas(0.0, 0.0, 0.0, 0.0, 0.0), seed=4)
-    records = (sim.first, *sim.records)
-    measurements = [r for r in records if not isinstance(r, Control)]
-    for pose, m in zip(sim.true_poses, measurements):
-        expected = np.array([measure(pose, l) for l in sim.landmarks])
-        residual = m.z - expected
-        residual[:, 0] = wrap(residual[:, 0])
-        # The residual is the sensor noise: of the size of sigma_beta and sigma_r, never zero.
-        assert np.all(np.abs(residual[:, 0]) < 5 * 0.01) and np.all(np.abs(residual[:, 1]) < 5 * 0.08)
-        assert np.all(residual != 0)
-    for a, b in zip(records, (again.first, *again.records)):
-        np.testing.assert_array_equal(getattr(a, "z", 0), getattr(b, "z", 0))
-    np.testing.assert_array_equal(noiseless.true_poses[1], [3.0, 0.0, 0.0])
-    assert not np.array_equal(sim.true_poses, noiseless.true_poses)
+@pytest.mark.parametrize("name", ["course", "loop", "random"])
+def test_measurements_are_the_model_of_the_truth_plus_the_seeded_noise(name):
+    """Same seed: the sensor residuals z - h(true pose, true landmark) scale exactly with the
+    injected sigmas (the same standard normal draws), and vanish without noise."""
+    base = Scenario(name, sigmas=Sigmas(sigma_beta=0.01, sigma_r=0.08), seed=5)
+    runs = [dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, sigma_beta=f * 0.01, sigma_r=f * 0.08)).run()
+            for f in (1.0, 2.0, 0.0)]
+    residuals = []
+    for sim in runs:
+        steps = (sim.first, *sim.records)
+        rows = []
+        for pose, record in zip(sim.truth.poses, steps):
+            if isinstance(record, Control):
+                continue
+            for j, z in zip(record.landmark_ids, record.z):
+                e = z - measure(pose, sim.truth.landmarks[j])
+                rows.append([wrap(e[0]), e[1]])
+        residuals.append(np.array(rows))
+    one, two, zero = residuals
+    np.testing.assert_allclose(two, 2 * one, atol=1e-12)
+    np.testing.assert_allclose(zero, 0.0, atol=1e-12)
+    normalised = one / [0.01, 0.08]
+    assert abs(normalised.mean()) < 0.2 and 0.8 < normalised.std() < 1.2
+    np.testing.assert_array_equal(runs[0].truth.poses, runs[2].truth.poses)  # motion draws unchanged
 
 
-def test_noise_free_run_through_the_filter_recovers_the_truth():
-    tiny = Sigmas(0.0, 0.0, 0.0, 0.0, 0.0)
-    sim = simulate_course(tiny, seed=1)
+@pytest.mark.parametrize("name, sensor", [
+    ("course", Sensor()), ("loop", Sensor(6.0, np.radians(120))), ("random", Sensor(8.0)),
+])
+def test_noise_free_runs_through_the_filter_recover_the_truth(name, sensor):
+    sim = Scenario(name, sensor=sensor, sigmas=NOISELESS, seed=2).run()
     for update in ("sequential", "batch"):
         engine = EkfSlam(FilterConfig(update=update))
-        run(engine, Dataset("sim", 6, sim.first, sim.records))
-        np.testing.assert_allclose(engine.landmark_means(), sim.landmarks, atol=1e-9)
-        np.testing.assert_allclose(engine.x[:3], sim.true_poses[-1], atol=1e-9)
+        run(engine, Dataset("sim", "log", len(sim.truth.landmarks), sim.first, sim.records, sim.truth))
+        seen = engine.landmark_ids
+        np.testing.assert_allclose(engine.landmark_means(), sim.truth.positions(seen), atol=1e-9)
+        np.testing.assert_allclose(engine.x[:3], sim.truth.poses[-1], atol=1e-9)
+
+
+def test_partial_observation_scenarios_see_landmarks_late():
+    sim = Scenario("loop", sensor=Sensor(6.0, np.radians(120)), seed=2).run()
+    first_seen = {}
+    for step, record in enumerate((sim.first, *sim.records)):
+        for j in getattr(record, "landmark_ids", ()):
+            first_seen.setdefault(j, step)
+    assert 0 < len(sim.first.landmark_ids) < len(sim.truth.landmarks)
+    assert max(first_seen.values()) > 50
+
+
+def test_log_writer_round_trips_through_the_parser(tmp_path):
+    scenario = Scenario("random", sensor=Sensor(8.0), seed=9, start_sigmas=(0.02, 0.02, 0.1))
+    sim = scenario.run()
+    path = tmp_path / "run.log"
+    path.write_text(format_log(sim.first, sim.records, sim.truth, scenario.settings()))
+    data = load(path)
+    assert data.format == "log" and data.settings == scenario.settings()
+    assert_same_records((sim.first, *sim.records), (data.first, *data.records))
+    np.testing.assert_array_equal(data.truth.poses, sim.truth.poses)
+    assert data.truth.landmarks.keys() == sim.truth.landmarks.keys()
+    for j, position in sim.truth.landmarks.items():
+        np.testing.assert_array_equal(data.truth.landmarks[j], position)
+
+
+def test_course_writer_round_trips_through_the_parser(tmp_path):
+    sim = Scenario("loop", seed=3).run()
+    path = tmp_path / "run.txt"
+    path.write_text(format_course(sim.first, sim.records))
+    data = load(path)
+    assert data.format == "course" and data.k == 20
+    assert_same_records((sim.first, *sim.records), (data.first, *data.records))
+
+
+def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
+    paths = [tmp_path / f"{i}.log" for i in range(3)]
+    for path, seed in zip(paths, ("4", "4", "5")):
+        args = ["simulate", "random", "--range", "9", "--format", "log", "--seed", seed, "-o", str(path)]
+        assert slamviz(*args).returncode == 0
+    assert paths[0].read_bytes() == paths[1].read_bytes() != paths[2].read_bytes()
+
+
+def test_course_format_is_refused_when_a_landmark_goes_unseen(tmp_path):
+    out = tmp_path / "x.txt"
+    result = slamviz("simulate", "loop", "--range", "8", "-o", str(out))
+    assert result.returncode == 2 and not out.exists()
+    assert result.stderr.startswith("slamviz: simulate: the course format needs every landmark measured")
+    assert "use --format log" in result.stderr and len(result.stderr.strip().splitlines()) == 1

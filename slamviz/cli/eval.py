@@ -42,15 +42,13 @@ def main(args: argparse.Namespace) -> int:
     initial_P = engine.P.copy()
     for _ in steps:
         pass
-    errors = None
-    if truth is not None:
-        errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
+    errors = landmark_errors(engine, truth) if truth is not None else None
     if args.json:
         json.dump(_as_json(dataset.k, engine, initial_P, errors), sys.stdout)
         sys.stdout.write("\n")
         return 0
     print(run_header(dataset, engine.config))
-    print(errors_table(errors) if errors is not None else estimates_table(engine.landmark_means()))
+    print(errors_table(errors) if errors is not None else estimates_table(engine))
     if args.print_cov:
         print("\ncovariance after initialisation:")
         print(covariance_text(initial_P))
@@ -76,11 +74,13 @@ def _as_json(
         out["landmarks"] = [
             {
                 "index": j,
-                "estimate": errors.estimates[j].tolist(),
-                "truth": errors.truth[j].tolist(),
-                "euclidean": float(errors.euclidean[j]),
-                "mahalanobis": float(errors.mahalanobis[j]),
+                "estimate": est.tolist(),
+                "truth": true.tolist(),
+                "euclidean": float(e),
+                "mahalanobis": float(m),
             }
-            for j in range(k)
+            for j, est, true, e, m in zip(
+                errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
+            )
         ]
     return out

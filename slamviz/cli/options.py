@@ -7,8 +7,9 @@ from dataclasses import fields
 
 import numpy as np
 
-from slamviz.dataset import Dataset, parse_course, parse_truth
+from slamviz.dataset import Dataset, Truth, load, parse_truth
 from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, Sigmas
+from slamviz.errors import SlamvizError
 
 SIGMA_HELP = {
     "sigma_x": "motion noise along the heading, robot frame (m)",
@@ -51,13 +52,25 @@ def sigmas_from_args(args: argparse.Namespace, prefix: str = "") -> Sigmas:
 
 def add_filter_options(parser: argparse.ArgumentParser) -> None:
     """The data file, ground truth and every filter setting."""
-    parser.add_argument("data", metavar="DATA", help="data file in the course format")
+    add_data_options(parser)
+    add_filter_settings(parser)
+
+
+def add_data_options(parser: argparse.ArgumentParser) -> None:
+    """The data file and its ground truth."""
+    parser.add_argument(
+        "data", metavar="DATA", help="data file: the course format or a slamviz log (told by its header)"
+    )
     parser.add_argument(
         "--truth",
         metavar="T",
         help="ground-truth landmarks: a file of 'x y' lines in measurement order, "
         "or inline as \"3,6;3,12;7,8;7,14;11,6;11,12\"",
     )
+
+
+def add_filter_settings(parser: argparse.ArgumentParser) -> None:
+    """Update mode, initial cross-covariance and the filter's noise sigmas."""
     group = parser.add_argument_group("filter")
     group.add_argument(
         "--update",
@@ -74,16 +87,39 @@ def add_filter_options(parser: argparse.ArgumentParser) -> None:
         "(default), or the exact first-order terms",
     )
     add_sigma_options(group)
+    group.add_argument(
+        "--pose-sigmas",
+        type=sigma_triple,
+        default=FilterConfig().initial_pose_sigmas,
+        metavar="SX,SY,STHETA",
+        help="the initial pose's sigmas (default 0.02,0.02,0.1, the course's)",
+    )
+
+
+def sigma_triple(text: str) -> tuple[float, float, float]:
+    """An argparse type: three positive numbers separated by commas."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers SX,SY,STHETA, found {text!r}")
+    x, y, theta = (positive_float(p) for p in parts)
+    return x, y, theta
 
 
 def config_from_args(args: argparse.Namespace) -> FilterConfig:
     return FilterConfig(
-        sigmas=sigmas_from_args(args), update=args.update, init_cross_cov=args.init_cross_cov
+        sigmas=sigmas_from_args(args),
+        initial_pose_sigmas=args.pose_sigmas,
+        update=args.update,
+        init_cross_cov=args.init_cross_cov,
     )
 
 
-def load_inputs(args: argparse.Namespace) -> tuple[Dataset, np.ndarray | None]:
-    """Parse the data file and, if given, the truth (whose size must match the data's k)."""
-    dataset = parse_course(args.data)
-    truth = parse_truth(args.truth, dataset.k) if args.truth is not None else None
-    return dataset, truth
+def load_inputs(args: argparse.Namespace) -> tuple[Dataset, Truth | None]:
+    """Parse the data file and its truth: ``--truth`` (whose size must match the data's k) for
+    the course format, the log's own for a slamviz log."""
+    dataset = load(args.data)
+    if args.truth is None:
+        return dataset, dataset.truth
+    if dataset.format == "log":
+        raise SlamvizError(f"{dataset.path}: a slamviz log carries its own truth; --truth is for course-format files")
+    return dataset, parse_truth(args.truth, dataset.k)

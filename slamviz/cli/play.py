@@ -7,24 +7,17 @@ import signal
 import sys
 from pathlib import Path
 
-import numpy as np
 import rerun as rr
 
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float
 from slamviz.console import Progress, say, summary
-from slamviz.dataset import Dataset
+from slamviz.dataset import Dataset, Truth
 from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.errors import SlamvizError
 from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.recorder import Recorder, default_blueprint, world_bounds
-from slamviz.recorder.documents import description
-from slamviz.recorder.output import (
-    APPLICATION_ID,
-    display_available,
-    new_stream,
-    recording_file,
-    rerun_command,
-)
+from slamviz.recorder.documents import description, evaluation
+from slamviz.recorder.output import open_recording
 from slamviz.runner import run_steps
 
 DEFAULT_FOLDER = Path("recordings")
@@ -90,46 +83,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     dataset, truth = load_inputs(args)  # all parsing before anything is recorded
     config = config_from_args(args)
-    blueprint = default_blueprint(world_bounds(dataset, config, truth))
-    chosen = [flag for flag in ("save", "connect", "serve", "stdout") if getattr(args, flag)]
-    if len(chosen) > 1:
-        raise SlamvizError(f"play: choose one sink, not {' and '.join('--' + c for c in chosen)}")
-    save_to = args.save
-    if not chosen and (args.headless or not display_available()):
-        save_to = str(DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd")
+    blueprint = default_blueprint(
+        world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None
+    )
+    default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     with StopRequests() as stop:
-        if save_to:
-            with recording_file(save_to, blueprint) as rec:
-                errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
-                stop.check()
-            stop.check()  # a signal during the final flush or verification
-            say(summary(len(dataset.records) + 1, save_to, errors))
-            return 0
-        if chosen:
-            rec = rr.script_setup(args, APPLICATION_ID, default_blueprint=blueprint)
-        else:
-            rec = new_stream()
-            rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_command()[0])
-        errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
-        rr.script_teardown(args)
-        rec.disconnect()
-        say(summary(len(dataset.records) + 1, None, errors), sys.stderr if args.stdout else None)
-        return 0
+        with open_recording(args, blueprint, default_path) as (rec, written):
+            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
+            stop.check()
+        stop.check()  # a signal during the final flush or verification
+    say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
+    return 0
 
 
 def record(
     rec: rr.RecordingStream,
     dataset: Dataset,
     config: FilterConfig,
-    truth: np.ndarray | None,
+    truth: Truth | None,
     ellipse_sigma: float,
     stop: StopRequests,
 ) -> LandmarkErrors | None:
     """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known.
 
     ``stop.check()`` runs after every step, so a signal ends the run between steps."""
-    recorder = Recorder(rec, ellipse_sigma=ellipse_sigma)
-    recorder.log_setup(description(dataset, config, ellipse_sigma), truth)
+    recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth)
+    recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
     engine = EkfSlam(config)
     with Progress(len(dataset.records) + 1) as bar:
         for index, step in enumerate(run_steps(engine, dataset)):
@@ -138,6 +117,6 @@ def record(
             stop.check()
     if truth is None:
         return None
-    errors = landmark_errors(engine.landmark_means(), engine.landmark_covariances(), truth)
-    recorder.log_evaluation(errors)
+    errors = landmark_errors(engine, truth)
+    recorder.log_evaluation(evaluation(errors))
     return errors

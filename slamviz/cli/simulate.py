@@ -1,40 +1,119 @@
-"""``slamviz simulate``: write a simulated data file (and its truth) from the models."""
+"""``slamviz simulate``: write a simulated run (course format or slamviz log) from the models."""
 
 from __future__ import annotations
 
 import argparse
 
-from slamviz.atomic import write_text_atomic
-from slamviz.cli.options import add_sigma_options, sigmas_from_args
-from slamviz.dataset import format_course, format_truth
-from slamviz.simulate import DEFAULT_SEED, simulate_course
+import numpy as np
 
-SCENARIOS = ("course",)
+from slamviz.atomic import write_text_atomic
+from slamviz.cli.options import add_sigma_options, positive_float, sigma_triple, sigmas_from_args
+from slamviz.dataset import format_course, format_log, format_truth
+from slamviz.errors import SlamvizError
+from slamviz.simulate import DEFAULT_SEED, SCENARIOS, Scenario, Sensor
+
+SCENARIO_HELP = (
+    "course: the course's 6 landmarks and its 29-control loop; "
+    "loop: a circle of radius 10 m driven once in 36 steps by default, N landmarks (default 20) "
+    "in a ring around it; random: N landmarks (default 30) in a 30 m box and a wandering path "
+    "of 60 2-m steps by default"
+)
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {text!r}")
+    return value
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    """The world, the sensor and the injected noise (shared with ``consistency``)."""
+    parser.add_argument("scenario", choices=SCENARIOS, help=SCENARIO_HELP)
+    group = parser.add_argument_group("simulated world")
+    group.add_argument("--landmarks", type=positive_int, metavar="N", help="landmark count (loop, random)")
+    group.add_argument("--steps", type=positive_int, metavar="N", help="controls to drive")
+    group.add_argument(
+        "--range", type=positive_float, default=np.inf, metavar="R",
+        help="the sensor sees landmarks up to R metres (default: any distance)",
+    )
+    group.add_argument(
+        "--fov", type=positive_float, default=360.0, metavar="DEG",
+        help="the sensor's field of view in degrees, centred on the heading (default 360)",
+    )
+    group.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    add_sigma_options(group, prefix="sim-", what="injected ")
+
+
+def scenario_from_args(
+    args: argparse.Namespace, start_sigmas: tuple[float, float, float] | None
+) -> Scenario:
+    return Scenario(
+        name=args.scenario,
+        landmarks=args.landmarks,
+        steps=args.steps,
+        sensor=Sensor(args.range, np.radians(min(args.fov, 360.0))),
+        sigmas=sigmas_from_args(args, prefix="sim_"),
+        seed=args.seed,
+        start_sigmas=start_sigmas,
+    )
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "simulate",
         help="generate a data file with known ground truth",
-        description="Simulate a run with the models of MODEL.md and write it in the course "
-        "format. Scenario 'course': the course's 6 landmarks and its 29-control loop, every "
-        "landmark measured after every control. The same seed gives the same bytes.",
+        description="Simulate a run with the models of MODEL.md and write it in the course format "
+        "(only when every landmark is seen at every update) or as a slamviz log (landmark ids per "
+        "observation, true poses and landmarks, the settings). The same seed gives the same bytes.",
     )
-    parser.add_argument("scenario", choices=SCENARIOS, help="the world and path to simulate")
+    add_scenario_options(parser)
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="data file to write")
+    parser.add_argument(
+        "--format", choices=("course", "log"), default="course",
+        help="course (default) or log: the slamviz log format, see the README",
+    )
     parser.add_argument(
         "--truth-out", metavar="FILE", help="also write the true landmarks, one 'x y' per line"
     )
     parser.add_argument(
-        "--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)"
+        "--start-sigmas", type=sigma_triple, metavar="SX,SY,STHETA",
+        help="draw the true start from N(0, diag(SX, SY, STHETA)^2) instead of starting exactly at "
+        "0: the filter's prior (--pose-sigmas) says how uncertain its start is, and a fair NEES "
+        "needs a truth drawn from it",
     )
-    add_sigma_options(parser, prefix="sim-", what="injected ")
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    sim = simulate_course(sigmas_from_args(args, prefix="sim_"), seed=args.seed)
-    write_text_atomic(args.output, format_course(sim.first, sim.records))
+    scenario = scenario_from_args(args, args.start_sigmas)
+    try:
+        sim = scenario.run()
+    except ValueError as exc:
+        raise SlamvizError(f"simulate: {exc}") from None
+    if args.format == "course":
+        text = _course_text(sim, scenario)
+    else:
+        text = format_log(sim.first, sim.records, sim.truth, scenario.settings())
+    write_text_atomic(args.output, text)
     if args.truth_out:
-        write_text_atomic(args.truth_out, format_truth(sim.landmarks))
+        write_text_atomic(args.truth_out, format_truth(sim.truth.positions(sorted(sim.truth.landmarks))))
     return 0
+
+
+def _course_text(sim, scenario: Scenario) -> str:
+    """The course format, or a SlamvizError naming the first update that misses a landmark."""
+    every = tuple(range(len(sim.truth.landmarks)))
+    for step, record in enumerate((sim.first, *sim.records)):
+        ids = getattr(record, "landmark_ids", every)
+        if ids != every:
+            missing = sorted(set(every) - set(ids))
+            raise SlamvizError(
+                f"simulate: the course format needs every landmark measured at every update, but "
+                f"landmark {missing[0]} is not seen at step {step} (range {scenario.sensor.max_range:g} m, "
+                f"field of view {np.degrees(scenario.sensor.fov):g} degrees); use --format log"
+            )
+    return format_course(sim.first, sim.records)

@@ -6,7 +6,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slamviz.dataset import Control, Dataset
+from slamviz.dataset import Control, Dataset, Truth
 from slamviz.engine import FilterConfig
 from slamviz.models import Matrix, dead_reckoning, inverse_measure
 
@@ -25,29 +25,37 @@ NOW_ONLY = rrb.VisibleTimeRanges(
 DIVERGING = rr.components.Colormap.CyanToYellow
 
 
-def world_bounds(dataset: Dataset, config: FilterConfig, truth: Matrix | None) -> Matrix:
+def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, the first landmark
     estimates and the truth, with a margin: known before the filter runs."""
     controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
     path = dead_reckoning(np.array(config.initial_pose), controls)
     points = [path[:, :2], [inverse_measure(path[0], z) for z in dataset.first.z]]
     if truth is not None:
-        points.append(truth)
+        points.append(truth.positions(sorted(truth.landmarks)))
+        if truth.poses is not None:
+            points.append(truth.poses[:, :2])
     xy = np.vstack(points)
     low, high = xy.min(axis=0), xy.max(axis=0)
     margin = 0.15 * (high - low).max() + 1.0
     return np.stack([low - margin, high + margin], axis=1)
 
 
-def default_blueprint(bounds: Matrix) -> rrb.Blueprint:
-    """The layout: the world twice (all past steps / the current step), P, metrics, documents."""
+def default_blueprint(bounds: Matrix, pose_truth: bool = False) -> rrb.Blueprint:
+    """The layout: the world twice (all past steps / the current step), P, metrics, documents;
+    with ``pose_truth`` also the NEES and the per-axis errors."""
     (x_min, x_max), (y_min, y_max) = bounds
     # The world is logged under a y-flip (Transform3D at /world), so the view's y is -y.
     visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
     history = rrb.Spatial2DView(
         name="History (all past steps)",
         origin="/",
-        contents=["+ /world/**", "- /world/measurements", "- /world/robot/pose/**"],
+        contents=[
+            "+ /world/**",
+            "- /world/measurements",
+            "- /world/robot/pose/**",
+            "- /world/robot/truth/pose",
+        ],
         time_ranges=ALL_PAST,
         visual_bounds=visual_bounds,
         overrides={
@@ -76,11 +84,18 @@ def default_blueprint(bounds: Matrix) -> rrb.Blueprint:
             view_fit="FillKeepAspectRatio",
         ),
     )
-    metrics = rrb.Tabs(
+    series = [
         rrb.TimeSeriesView(name="Pose sigma", origin="/metrics/pose_sigma"),
         rrb.TimeSeriesView(name="NIS", origin="/metrics/nis"),
         rrb.TimeSeriesView(name="Landmark variance", origin="/metrics/landmark_variance"),
-    )
+    ]
+    if pose_truth:
+        errors = [rrb.TimeSeriesView(name=f"error {a}", origin=f"/metrics/error/{a}") for a in ("x", "y", "theta")]
+        series[1:1] = [
+            rrb.TimeSeriesView(name="NEES", origin="/metrics/nees"),
+            rrb.Horizontal(*errors, name="Pose errors"),
+        ]
+    metrics = rrb.Tabs(*series)
     documents = rrb.Tabs(
         rrb.TextDocumentView(name="Evaluation", origin="/evaluation"),
         rrb.TextDocumentView(name="About", origin="/description"),

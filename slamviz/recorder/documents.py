@@ -51,8 +51,8 @@ def evaluation(errors: LandmarkErrors) -> str:
         "| landmark | estimate | truth | Euclidean | Mahalanobis |",
         "|---|---|---|---:|---:|",
     ]
-    for j, (est, true, e, m) in enumerate(
-        zip(errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis)
+    for j, est, true, e, m in zip(
+        errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
     ):
         rows.append(
             f"| L{j} | ({est[0]:.4f}, {est[1]:.4f}) | ({true[0]:.4f}, {true[1]:.4f}) | {e:.4f} | {m:.4f} |"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import subprocess
@@ -61,6 +62,40 @@ def rerun_command() -> list[str]:
         if binary.is_file():
             return [str(binary)]
     return [sys.executable, "-m", "rerun_cli"]
+
+
+SINK_FLAGS = ("save", "connect", "serve", "stdout")
+
+
+@contextlib.contextmanager
+def open_recording(
+    args: argparse.Namespace, blueprint: rrb.Blueprint, default_path: Path
+) -> Iterator[tuple[rr.RecordingStream, str | None]]:
+    """The stream Rerun's sink flags (``rr.script_add_args``) ask for, and the file it writes.
+
+    ``--save FILE`` writes through ``recording_file``. With no flag a viewer is spawned when a
+    display is available; otherwise (or with ``--headless``) ``default_path`` is written.
+    """
+    chosen = [flag for flag in SINK_FLAGS if getattr(args, flag)]
+    if len(chosen) > 1:
+        raise SlamvizError(f"choose one sink, not {' and '.join('--' + c for c in chosen)}")
+    save_to = args.save
+    if not chosen and (args.headless or not display_available()):
+        save_to = str(default_path)
+    if save_to:
+        with recording_file(save_to, blueprint) as rec:
+            yield rec, save_to
+        return
+    if chosen:
+        rec = rr.script_setup(args, APPLICATION_ID, default_blueprint=blueprint)
+    else:
+        rec = new_stream()
+        rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_command()[0])
+    try:
+        yield rec, None
+    finally:
+        rr.script_teardown(args)
+        rec.disconnect()
 
 
 def display_available() -> bool:

@@ -9,39 +9,78 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from slamviz.consistency import POSE_DOF, pose_error, pose_nees
+from slamviz.dataset.records import Control, Dataset, Truth
 from slamviz.ellipse import ellipse_points
 from slamviz.engine import EkfSlam
-from slamviz.evaluation import LandmarkErrors
-from slamviz.models import Matrix, inverse_measure
-from slamviz.recorder import documents, style
+from slamviz.models import Matrix, dead_reckoning, inverse_measure
+from slamviz.recorder import style
+from slamviz.recorder.documents import log_line
+from slamviz.stats import band
 from slamviz.steps import InitStep, PredictStep, Step, UpdateStep
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
+BAND_NAMES = ["95% band, lower", "95% band, upper"]
+AXES = ("x", "y", "theta")
+
+
+def band_style() -> rr.SeriesLines:
+    """Grey lower and upper lines of a 95% band."""
+    return rr.SeriesLines(names=BAND_NAMES, colors=[style.BAND, style.BAND])
 
 
 class Recorder:
     """Logs every step of a run to ``rec`` (a file, a live viewer or a stream)."""
 
-    def __init__(self, rec: rr.RecordingStream, *, ellipse_sigma: float = 3.0) -> None:
+    def __init__(
+        self, rec: rr.RecordingStream, *, ellipse_sigma: float = 3.0, truth: Truth | None = None
+    ) -> None:
         self.rec = rec
         self.ellipse_sigma = ellipse_sigma
+        self.truth = truth
         self._path: list[np.ndarray] = []
         self._t = 0
         self._updated: set[int] = set()
 
-    def log_setup(self, description: str, truth: Matrix | None) -> None:
-        """Static context: the y-up world, the description document and ground truth."""
+    @property
+    def true_poses(self) -> Matrix | None:
+        return None if self.truth is None else self.truth.poses
+
+    def log_setup(self, description: str, dataset: Dataset, initial_pose: tuple[float, ...]) -> None:
+        """Static context: the y-up world, the description, truth, the dead-reckoned path, and
+        the names of the multi-series metrics."""
         rec = self.rec
         rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         rec.log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
         rec.log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
-        if truth is not None:
+        rec.log("metrics/nis/band", band_style(), static=True)
+        controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
+        path = dead_reckoning(np.array(initial_pose), controls)
+        rec.log(
+            "world/robot/dead_reckoning",
+            rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
+            static=True,
+        )
+        if self.truth is None:
+            return
+        ids = sorted(self.truth.landmarks)
+        rec.log(
+            "world/landmarks/truth",
+            rr.Points2D(self.truth.positions(ids), colors=style.TRUTH, radii=style.TRUTH_POINT),
+            static=True,
+        )
+        if self.true_poses is not None:
             rec.log(
-                "world/landmarks/truth",
-                rr.Points2D(truth, colors=style.TRUTH, radii=style.TRUTH_POINT),
+                "world/robot/truth/trajectory",
+                rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUTH, radii=style.THIN),
                 static=True,
             )
+            rec.log("metrics/nees/band", band_style(), static=True)
+            for axis in AXES:
+                names = [f"error {axis}", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
+                colors = [style.SERIES, style.BAND, style.BAND]
+                rec.log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
     def log_step(self, index: int, step: Step, engine: EkfSlam) -> None:
         """Log step ``index`` (0 = initialisation) after the engine has applied it."""
@@ -54,15 +93,13 @@ class Recorder:
         self._log_landmarks(step, engine)
         self._log_covariance(engine.P)
         self._log_metrics(step, engine)
-        rec.log("log", rr.TextLog(documents.log_line(index, step), level=rr.TextLogLevel.INFO))
+        if self.true_poses is not None:
+            self._log_consistency(step, self.true_poses[index])
+        rec.log("log", rr.TextLog(log_line(index, step), level=rr.TextLogLevel.INFO))
 
-    def log_evaluation(self, errors: LandmarkErrors) -> None:
+    def log_evaluation(self, markdown: str) -> None:
         """The per-landmark error table, static, once the run is over."""
-        self.rec.log(
-            "evaluation",
-            rr.TextDocument(documents.evaluation(errors), media_type=rr.MediaType.MARKDOWN),
-            static=True,
-        )
+        self.rec.log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
 
     # -- one entity family each ------------------------------------------------------------
     def _log_robot(self, step: Step) -> None:
@@ -88,58 +125,54 @@ class Recorder:
             ("predicted", style.PREDICTED) if isinstance(step, PredictStep) else ("updated", style.UPDATED)
         )
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
-        rec.log(
-            f"world/robot/covariance/{kind}",
-            rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE),
-        )
+        rec.log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
-        rays = [
-            np.array([origin[:2], inverse_measure(origin, inn.z)]) for inn in step.innovations
-        ]
+        rays = [np.array([origin[:2], inverse_measure(origin, z)]) for z in step.record.z]
         self.rec.log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
 
     def _log_landmarks(self, step: Step, engine: EkfSlam) -> None:
         rec = self.rec
         ids = engine.landmark_ids
         means = engine.landmark_means()
-        labels = [f"L{j}" for j in ids]
         rec.log(
             "world/landmarks/estimates",
-            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=labels),
+            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=[f"L{j}" for j in ids]),
         )
         if isinstance(step, PredictStep):
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
             self._updated.update(inn.landmark for inn in step.innovations)
-        colors = [
-            style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in ids
-        ]
+        colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in ids]
         ellipses = ellipse_points(means, engine.landmark_covariances(), self.ellipse_sigma)
-        rec.log(
-            "world/landmarks/covariance",
-            rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE),
-        )
+        rec.log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
 
     def _log_covariance(self, P: Matrix) -> None:
         rec = self.rec
         scale = float(np.abs(P).max())
         rec.log("covariance/P", rr.Tensor(P, value_range=(-scale, scale)))
         sigma = np.sqrt(np.diagonal(P))
-        correlation = P / np.outer(sigma, sigma)
-        rec.log(
-            "covariance/correlation",
-            rr.Tensor(correlation, value_range=(-1.0, 1.0)),
-        )
+        rec.log("covariance/correlation", rr.Tensor(P / np.outer(sigma, sigma), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
         rec = self.rec
         rec.log("metrics/pose_sigma", rr.Scalars(np.sqrt(np.diagonal(engine.P)[:3])))
-        landmark_variance = float(np.trace(engine.P[3:, 3:]))
-        rec.log("metrics/landmark_variance", rr.Scalars(landmark_variance))
-        if isinstance(step, UpdateStep):
+        rec.log("metrics/landmark_variance", rr.Scalars(float(np.trace(engine.P[3:, 3:]))))
+        if isinstance(step, UpdateStep) and step.dof:
             rec.log("metrics/nis", rr.Scalars(step.nis))
+            rec.log("metrics/nis/band", rr.Scalars(band(step.dof)))
+
+    def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
+        """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
+        rec = self.rec
+        belief = step.pose if isinstance(step, InitStep) else step.posterior
+        rec.log("metrics/nees", rr.Scalars(pose_nees(belief, true_pose)))
+        rec.log("metrics/nees/band", rr.Scalars(band(POSE_DOF)))
+        bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
+        rec.log("world/robot/truth/pose", rr.Points2D([true_pose[:2]], colors=style.TRUTH, radii=style.POINT))
+        for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
+            rec.log(f"metrics/error/{axis}", rr.Scalars([e, b, -b]))

@@ -14,7 +14,11 @@ TRAJECTORY = (190, 190, 190)
 HEADING = (255, 160, 60)
 RAY = (120, 230, 230, 140)  # measurement rays, translucent
 
+BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
+SERIES = (90, 220, 230)  # the statistic itself
+
 LINE = rr.Radius.ui_points(1.5)
 THIN = rr.Radius.ui_points(1.0)
 POINT = rr.Radius.ui_points(4.0)
 TRUTH_POINT = rr.Radius.ui_points(6.0)
+DEAD_RECKONING = (150, 120, 255, 160)  # violet, translucent: the controls integrated alone

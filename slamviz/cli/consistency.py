@@ -1,0 +1,91 @@
+"""``slamviz consistency``: Monte Carlo NEES and NIS against their chi-square bands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import rerun as rr
+
+from slamviz.cli.options import add_filter_settings, config_from_args
+from slamviz.cli.simulate import add_scenario_options, positive_int, scenario_from_args
+from slamviz.consistency import Averaged, dof_summary
+from slamviz.console import say
+from slamviz.errors import SlamvizError
+from slamviz.montecarlo import Consistency, monte_carlo
+from slamviz.recorder.consistency import consistency_blueprint, log_consistency
+from slamviz.recorder.output import open_recording
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "consistency",
+        help="Monte Carlo NEES / NIS of the filter on a simulated world, against their bands",
+        description="Simulate SCENARIO --runs times (the same world, fresh noise each run, the "
+        "true start drawn from the filter's prior --pose-sigmas), filter every run in parallel "
+        "processes, and report the average pose NEES (3 dof) and NIS per step against the "
+        "two-sided 95%% band of an N-run average. --sim-sigma-* set the noise injected; "
+        "--sigma-* the filter's. With the course's heading prior (0.1 rad) EKF-SLAM turns "
+        "inconsistent within a few updates: it gains spurious information along the unobservable "
+        "heading of the whole map; a tight prior such as --pose-sigmas 0.001,0.001,0.001 shows "
+        "the filter's consistency otherwise.",
+    )
+    add_scenario_options(parser)
+    add_filter_settings(parser)
+    parser.add_argument("--runs", type=positive_int, default=50, metavar="N", help="runs (default 50)")
+    parser.add_argument(
+        "--workers", type=positive_int, metavar="W", help="processes (default: one per core)"
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rr.script_add_args(parser)
+    parser.set_defaults(handler=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    scenario = scenario_from_args(args, start_sigmas=config.initial_pose_sigmas)
+    try:
+        scenario.run(0)  # a bad world fails here, before any process starts
+    except ValueError as exc:
+        raise SlamvizError(f"consistency: {exc}") from None
+    result = monte_carlo(scenario, config, args.runs, args.workers)
+    default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
+    with open_recording(args, consistency_blueprint(), default_path) as (rec, written):
+        log_consistency(rec, result, _summary(result, scenario.name))
+    if args.json:
+        json.dump(_as_json(result), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        say(_summary(result, scenario.name), sys.stderr if args.stdout else None)
+        if written:
+            say(f"slamviz: wrote {written}", sys.stderr if args.stdout else None)
+    return 0
+
+
+def _summary(result: Consistency, scenario: str) -> str:
+    lines = [f"consistency of {scenario}: {result.runs} runs, {len(result.nees.mean)} steps"]
+    for name, averaged in (("NEES", result.nees), ("NIS", result.nis)):
+        dof = dof_summary(averaged)
+        dof_text = f"{dof} dof" if not isinstance(dof, list) else "dof varying with the landmarks seen"
+        band = averaged.band_summary()
+        band_text = "per step" if isinstance(dof, list) else f"[{band[0]:.3f}, {band[1]:.3f}]"
+        lines.append(
+            f"{name} ({dof_text}): 95% band of the {result.runs}-run mean {band_text}; "
+            f"inside at {100 * averaged.fraction_in_band():.1f}% of the steps that have one"
+        )
+    return "\n".join(lines)
+
+
+def _as_json(result: Consistency) -> dict[str, object]:
+    def entry(averaged: Averaged) -> dict[str, object]:
+        return {
+            "dof": dof_summary(averaged),
+            "band": averaged.band_summary(),
+            "mean_per_step": [None if math.isnan(v) else v for v in averaged.mean.tolist()],
+            "fraction_in_band": averaged.fraction_in_band(),
+        }
+
+    return {"runs": result.runs, "nees": entry(result.nees), "nis": entry(result.nis)}

@@ -1,0 +1,76 @@
+"""The typed records every data format parses into; nothing downstream sees text."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+
+@dataclass(frozen=True)
+class Control:
+    """Odometry u = (d, alpha): drive d along the heading, then turn alpha (MODEL.md "Motion")."""
+
+    d: float
+    alpha: float
+    line: int
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """Range-bearing observations z = (beta, r) of the landmarks ``landmark_ids``.
+
+    ``z`` has shape (m, 2), one row (beta, r) per observed landmark, in file order.
+    """
+
+    landmark_ids: tuple[int, ...]
+    z: npt.NDArray[np.float64] = field(repr=False)
+    line: int
+
+
+Record = Control | Measurement
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """Ground truth: landmark positions by id and, when known, the true pose at every step.
+
+    ``poses`` has shape (steps, 3): row 0 is the pose of the first measurement, row i the pose
+    after record i (a control moves it; a measurement is taken where the robot is).
+    """
+
+    landmarks: dict[int, npt.NDArray[np.float64]]
+    poses: npt.NDArray[np.float64] | None = None
+
+    def positions(self, ids: tuple[int, ...] | list[int]) -> npt.NDArray[np.float64]:
+        """True positions (m, 2) of the landmarks ``ids``."""
+        return np.array([self.landmarks[j] for j in ids]).reshape(-1, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """A parsed data file: its format, k landmarks, the first measurement and the records after it."""
+
+    path: str
+    format: str
+    k: int
+    first: Measurement
+    records: tuple[Record, ...]
+    truth: Truth | None = None
+    settings: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def controls(self) -> int:
+        return sum(isinstance(r, Control) for r in self.records)
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only: records cannot change after parsing."""
+    a.flags.writeable = False
+    return a
+
+
+def measurement(ids: tuple[int, ...], values: list[float] | np.ndarray, line: int) -> Measurement:
+    """A Measurement with a read-only (m, 2) array of (beta, r) rows."""
+    return Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 2)), line)

@@ -1,0 +1,67 @@
+"""Monte Carlo consistency: many simulated runs of one world, filtered, NEES and NIS per step.
+
+Runs execute in separate processes (spawned, so nothing of the parent's threads is inherited);
+each run draws fresh noise on the same world (``Scenario.run``).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from itertools import repeat
+
+import numpy as np
+
+from slamviz.consistency import POSE_DOF, Averaged, average, pose_nees
+from slamviz.dataset.records import Dataset
+from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.runner import run_steps
+from slamviz.simulate import Scenario
+from slamviz.steps import InitStep, UpdateStep
+
+
+@dataclass(frozen=True, eq=False)
+class RunStatistics:
+    """One run: pose NEES after every step; NIS and its dof at update steps (NaN / 0 elsewhere)."""
+
+    nees: np.ndarray
+    nis: np.ndarray
+    nis_dof: np.ndarray
+
+
+def filter_run(scenario: Scenario, config: FilterConfig, run: int) -> RunStatistics:
+    """Simulate run ``run`` of ``scenario`` and filter it with ``config``."""
+    sim = scenario.run(run)
+    dataset = Dataset("simulated", "log", len(sim.truth.landmarks), sim.first, sim.records, sim.truth)
+    steps = len(sim.records) + 1
+    nees, nis, nis_dof = np.empty(steps), np.full(steps, np.nan), np.zeros(steps, dtype=int)
+    engine = EkfSlam(config)
+    for i, step in enumerate(run_steps(engine, dataset)):
+        belief = step.pose if isinstance(step, InitStep) else step.posterior
+        nees[i] = pose_nees(belief, sim.truth.poses[i])
+        if isinstance(step, UpdateStep) and step.dof:
+            nis[i], nis_dof[i] = step.nis, step.dof
+    return RunStatistics(nees, nis, nis_dof)
+
+
+@dataclass(frozen=True, eq=False)
+class Consistency:
+    """The N-run averages of NEES (3 dof) and NIS, each with its per-step 95% band."""
+
+    runs: int
+    nees: Averaged
+    nis: Averaged
+
+
+def monte_carlo(scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None) -> Consistency:
+    """``runs`` filtered runs in ``workers`` processes (default: one per core), averaged per step."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        results = list(
+            pool.map(filter_run, repeat(scenario), repeat(config), range(runs), chunksize=max(1, runs // 8))
+        )
+    nees = np.stack([r.nees for r in results])
+    nis = np.stack([r.nis for r in results])
+    nis_dof = np.stack([r.nis_dof for r in results])
+    return Consistency(runs, average(nees, np.full(nees.shape, POSE_DOF)), average(nis, nis_dof))

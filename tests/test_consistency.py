@@ -1,0 +1,72 @@
+"""Monte Carlo consistency: a filter told the true noise is consistent; one told a tenth is not."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import rrd
+from conftest import slamviz
+from slamviz.consistency import average
+from slamviz.engine import FilterConfig, Sigmas
+from slamviz.montecarlo import monte_carlo
+from slamviz.simulate import Scenario
+from slamviz.stats import band
+
+MODERATE = Sigmas(sigma_x=0.05, sigma_y=0.02, sigma_alpha=0.01, sigma_beta=0.01, sigma_r=0.05)
+TIGHT_PRIOR = (0.001, 0.001, 0.001)  # see the consistency command's help: the course's 0.1 rad
+# heading prior makes EKF-SLAM inconsistent by itself, which is not what this test is about.
+LOOP = Scenario("loop", steps=100, sigmas=MODERATE, seed=21, start_sigmas=TIGHT_PRIOR)
+
+
+@pytest.fixture(scope="module")
+def honest():
+    return monte_carlo(LOOP, FilterConfig(sigmas=MODERATE, initial_pose_sigmas=TIGHT_PRIOR), runs=50)
+
+
+def test_matched_noise_keeps_the_average_nees_in_its_band(honest):
+    lo, hi = band(3, 50)
+    assert honest.nees.bands[0] == pytest.approx([lo, hi])
+    assert honest.nees.fraction_in_band() >= 0.9
+    assert honest.nis.fraction_in_band() >= 0.9
+
+
+def test_a_tenth_of_the_motion_noise_fails_clearly():
+    told = dataclasses.replace(MODERATE, sigma_x=0.005, sigma_y=0.002, sigma_alpha=0.001)
+    result = monte_carlo(LOOP, FilterConfig(sigmas=told, initial_pose_sigmas=TIGHT_PRIOR), runs=50)
+    assert result.nees.fraction_in_band() < 0.2
+    assert np.nanmean(result.nees.mean) > 5 * band(3, 50)[1]
+
+
+def test_average_sums_dof_across_runs_that_saw_different_landmarks():
+    values = np.array([[2.0, np.nan], [6.0, 4.0]])
+    dofs = np.array([[2, 0], [4, 4]])
+    averaged = average(values, dofs)
+    np.testing.assert_allclose(averaged.mean, [4.0, 2.0])
+    np.testing.assert_allclose(averaged.dof, [3.0, 2.0])
+    np.testing.assert_allclose(averaged.bands[0], np.array(band(6, 1)) / 2)
+    np.testing.assert_allclose(averaged.bands[1], np.array(band(4, 1)) / 2)
+
+
+def test_command_json_and_recording(tmp_path):
+    out = tmp_path / "c.rrd"
+    args = ["consistency", "loop", "--runs", "6", "--steps", "20", "--range", "8", "--workers", "2",
+            "--pose-sigmas", "0.001,0.001,0.001", "--json", "--save", str(out)]
+    result = slamviz(*args, timeout=300)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["runs"] == 6
+    nees, nis = report["nees"], report["nis"]
+    assert nees["dof"] == 3 and nees["band"] == pytest.approx(list(band(3, 6)))
+    assert len(nees["mean_per_step"]) == 41 and 0 <= nees["fraction_in_band"] <= 1
+    assert nis["mean_per_step"][1] is None  # step 1 is a predict: no NIS
+    # The recording holds the averaged curves and their bands, step by step.
+    means = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, "consistency/nees/mean") if s is not None]
+    assert [s for s, _ in means] == list(range(41))
+    np.testing.assert_allclose([v for _, v in means], nees["mean_per_step"], rtol=1e-12)
+    bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "consistency/nees/band") if s is not None]
+    np.testing.assert_allclose(bands[0], nees["band"])
+    assert "consistency of loop: 6 runs" in rrd.rows(out, "consistency/summary")[0][1]["TextDocument:text"][0]

@@ -1,0 +1,75 @@
+"""``play`` on a simulated log: landmarks first seen late, true and dead-reckoned paths, NEES."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import rrd
+from conftest import slamviz
+from slamviz.consistency import pose_nees
+from slamviz.dataset import load
+from slamviz.engine import EkfSlam
+from slamviz.runner import run_steps
+from slamviz.stats import band
+from test_play import is_green, is_red
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("log")
+    log, out = folder / "loop.log", folder / "loop.rrd"
+    made = slamviz("simulate", "loop", "--range", "6", "--fov", "120", "--format", "log", "--seed", "2",
+                   "--start-sigmas", "0.02,0.02,0.1", "-o", str(log))
+    assert made.returncode == 0, made.stderr
+    played = slamviz("play", str(log), "--save", str(out))
+    assert played.returncode == 0, played.stderr
+    return load(log), out
+
+
+def test_a_landmark_seen_late_is_red_when_initialised_then_green(run):
+    data, out = run
+    engine = EkfSlam()
+    states = [(step, engine.landmark_ids) for step in run_steps(engine, data)]
+    late = [(i, step.initialised[0]) for i, (step, _) in enumerate(states) if getattr(step, "initialised", ())]
+    index, landmark = next((i, j) for i, j in late if i > 20)
+    rows = dict(rrd.rows(out, "world/landmarks/covariance"))
+    def colour_at(step):
+        ids = states[step][1]
+        return rrd.rgba(rows[step]["LineStrips2D:colors"][ids.index(landmark)])
+    assert is_red(colour_at(index))
+    seen_again = next(
+        i for i in range(index + 1, len(states))
+        if states[i][0].kind == "update" and landmark in [n.landmark for n in states[i][0].innovations]
+    )
+    assert is_green(colour_at(seen_again))
+    assert all(is_red(colour_at(i)) for i in rows if index <= i < seen_again)
+
+
+def test_true_path_dead_reckoning_and_nees_are_recorded(run):
+    data, out = run
+    static = rrd.static_entities(out)
+    assert {"/world/robot/truth/trajectory", "/world/robot/dead_reckoning", "/world/landmarks/truth"} <= static
+    ((_, truth_row),) = rrd.rows(out, "world/robot/truth/trajectory")
+    np.testing.assert_allclose(rrd.strips(truth_row)[0], data.truth.poses[:, :2], atol=1e-5)
+    engine = EkfSlam()
+    expected = []
+    for i, step in enumerate(run_steps(engine, data)):
+        belief = step.pose if step.kind == "init" else step.posterior
+        expected.append(pose_nees(belief, data.truth.poses[i]))
+    nees = [r["Scalars:scalars"][0] for s, r in rrd.rows(out, "metrics/nees")]
+    np.testing.assert_allclose(nees, expected, rtol=1e-6)
+    bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/nees/band") if s is not None]
+    np.testing.assert_allclose(bands[0], band(3))
+    error_x = [r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/error/x") if s is not None]
+    assert len(error_x) == len(expected) and all(e[1] == -e[2] > 0 for e in error_x)
+
+
+def test_nis_band_follows_the_landmarks_seen(run):
+    data, out = run
+    engine = EkfSlam()
+    dofs = {i: step.dof for i, step in enumerate(run_steps(engine, data)) if step.kind == "update" and step.dof}
+    bands = {s: r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/nis/band") if s is not None}
+    assert bands.keys() == dofs.keys() and len(set(dofs.values())) > 1
+    for step, dof in dofs.items():
+        np.testing.assert_allclose(bands[step], band(dof))
