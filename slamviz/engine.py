@@ -8,6 +8,7 @@ which landmark is kept in one place (``_slot``), so landmarks are addressed by i
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Literal
 
@@ -27,7 +28,7 @@ from slamviz.models import (
     motion_noise_world,
     wrap,
 )
-from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, UpdateStep, frozen
+from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 POSE = slice(0, 3)
 
@@ -118,10 +119,15 @@ class EkfSlam:
 
     def landmark_covariances(self) -> Matrix:
         """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
-        starts = 3 + 2 * np.arange(len(self._slot))
-        rows = starts[:, None, None] + np.arange(2)[None, :, None]
-        cols = starts[:, None, None] + np.arange(2)[None, None, :]
-        return self._P[rows, cols]
+        return self.snapshot_view().landmark_covariances()
+
+    def snapshot_view(self) -> StateSnapshot:
+        """The current state as a ``StateSnapshot`` of read-only views (no copy)."""
+        return StateSnapshot(self.x, self.P, self.landmark_ids)
+
+    def snapshot(self) -> StateSnapshot:
+        """A copy of the current state that later steps do not change."""
+        return StateSnapshot(frozen(self._x), frozen(self._P), self.landmark_ids)
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
@@ -185,27 +191,29 @@ class EkfSlam:
         P[3:, POSE] = P[POSE, 3:].T
         return PredictStep(control, prior, self.pose_belief())
 
-    def update(self, measurement: Measurement) -> UpdateStep:
+    def update(
+        self, measurement: Measurement, on_correction: Callable[[tuple[Innovation, ...]], None] | None = None
+    ) -> UpdateStep:
         """Correct with every known landmark the measurement observes (MODEL.md "Update"), then
         add the ones seen for the first time, with exact cross-covariances, from the corrected pose.
 
         ``sequential``: one landmark after the other in file order, re-linearising in between;
-        ``batch``: one stacked update of all of them.
+        ``batch``: one stacked update of all of them. ``on_correction`` is called after each
+        correction (each landmark in sequential mode) with its innovations, while the engine
+        holds the state that correction produced.
         """
         prior = self.pose_belief()
         observed = list(zip(measurement.landmark_ids, measurement.z))
         pairs = [(j, z) for j, z in observed if j in self._slot]
         new = [(j, z) for j, z in observed if j not in self._slot]
-        if not pairs:
-            innovations, nis = (), 0.0
-        elif self.config.update == "batch":
-            innovations, nis = self._correct(pairs)
-        else:
-            innovations, nis = (), 0.0
-            for pair in pairs:
-                one, one_nis = self._correct([pair])
-                innovations += one
-                nis += one_nis
+        groups = [pairs] if self.config.update == "batch" and pairs else [[pair] for pair in pairs]
+        innovations, nis = (), 0.0
+        for group in groups:
+            done, group_nis = self._correct(group)
+            innovations += done
+            nis += group_nis
+            if on_correction is not None:
+                on_correction(done)
         if new:
             self._augment(new, exact=True)
         initialised = tuple(j for j, _ in new)
@@ -244,13 +252,17 @@ class EkfSlam:
         x += W @ white
         x[2] = wrap(x[2])
         P -= W @ W.T
+        posterior = self.pose_belief()
         innovations = []
-        for i, ((landmark, z), z_hat) in enumerate(zip(pairs, z_hats)):
+        for i, ((landmark, z), z_hat, cols) in enumerate(zip(pairs, z_hats, blocks)):
             own = slice(2 * i, 2 * i + 2)
             S_i = S[own, own]
             nis_i = float(nu[own] @ np.linalg.solve(S_i, nu[own]))
             innovations.append(
-                Innovation(landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i)
+                Innovation(
+                    landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i,
+                    posterior, frozen(P[cols, cols]),
+                )
             )
         return tuple(innovations), float(white @ white)
 

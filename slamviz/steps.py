@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from slamviz.dataset.records import Control, Measurement
-from slamviz.models import Matrix, Point2D, Pose
+from slamviz.models import Matrix, Point2D, Pose, Vector
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -31,7 +31,8 @@ class PoseBelief:
 
 @dataclass(frozen=True, eq=False)
 class Innovation:
-    """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu.
+    """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu,
+    with the pose and this landmark's 2x2 covariance right after the correction it was part of.
 
     ``S`` is this landmark's own 2x2 innovation covariance (a block of the stacked S in batch mode).
     """
@@ -42,6 +43,8 @@ class Innovation:
     nu: Point2D
     S: Matrix
     nis: float
+    posterior: PoseBelief
+    landmark_cov: Matrix
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,3 +87,24 @@ class UpdateStep:
 
 
 Step = InitStep | PredictStep | UpdateStep
+
+
+@dataclass(frozen=True, eq=False)
+class StateSnapshot:
+    """A copy of a filter's x and P after a step, read like the engine's own state views."""
+
+    x: Vector
+    P: Matrix
+    landmark_ids: tuple[int, ...]
+
+    def slot(self, landmark: int) -> int:
+        return 3 + 2 * self.landmark_ids.index(landmark)
+
+    def landmark_means(self) -> Matrix:
+        return self.x[3:].reshape(-1, 2)
+
+    def landmark_covariances(self) -> Matrix:
+        starts = 3 + 2 * np.arange(len(self.landmark_ids))
+        rows = starts[:, None, None] + np.arange(2)[None, :, None]
+        cols = starts[:, None, None] + np.arange(2)[None, None, :]
+        return self.P[rows, cols]

@@ -11,9 +11,10 @@ from slamviz.cli import eval as eval_cmd
 from slamviz.cli import play as play_cmd
 from slamviz.cli import simulate as simulate_cmd
 from slamviz.cli import snapshot as snapshot_cmd
+from slamviz.cli import sweep as sweep_cmd
 from slamviz.errors import SlamvizError
 
-COMMANDS = (play_cmd, eval_cmd, simulate_cmd, consistency_cmd, snapshot_cmd)
+COMMANDS = (play_cmd, eval_cmd, sweep_cmd, simulate_cmd, consistency_cmd, snapshot_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -18,6 +18,9 @@ from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.recorder import Recorder, default_blueprint, world_bounds
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.output import open_recording
+from slamviz.recorder.recorder import log_difference
+from slamviz.student import load_student
+from slamviz.student_run import TOLERANCE, judge, run_student
 from slamviz.runner import run_steps
 
 DEFAULT_FOLDER = Path("recordings")
@@ -76,6 +79,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="draw N-sigma covariance ellipses (default %(default)s, as the course)",
     )
+    parser.add_argument(
+        "--filter",
+        metavar="STUDENT.py",
+        help="run your own filter (the course's warp2pi, init_landmarks, predict, update) instead "
+        "of slamviz's, recorded the same way, beside the reference: the console names the first "
+        "step and function that departs from it; exit 1 if one does",
+    )
+    parser.add_argument(
+        "--substeps",
+        action="store_true",
+        help="also record each landmark's correction as its own tick on a 'substep' timeline "
+        "(sequential update mode), to watch the filter absorb one observation at a time",
+    )
     rr.script_add_args(parser)
     parser.set_defaults(handler=main)
 
@@ -83,16 +99,52 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     dataset, truth = load_inputs(args)  # all parsing before anything is recorded
     config = config_from_args(args)
+    if args.substeps and config.update != "sequential":
+        raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     blueprint = default_blueprint(
         world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None
     )
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
+    if args.filter:
+        return _play_student(args, dataset, truth, config, blueprint, default_path)
     with StopRequests() as stop:
         with open_recording(args, blueprint, default_path) as (rec, written):
-            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop)
+            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps)
             stop.check()
         stop.check()  # a signal during the final flush or verification
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
+    return 0
+
+
+def _play_student(args, dataset, truth, config, blueprint, default_path) -> int:
+    """``--filter``: record the student's run and its difference from the reference; report."""
+    student = load_student(args.filter)
+    run = run_student(student, dataset, config)
+    verdict = judge(run, dataset, config)
+    blueprint = default_blueprint(world_bounds(dataset, config, truth), pose_truth=False, comparison=True)
+    with open_recording(args, blueprint, default_path) as (rec, written):
+        recorder = Recorder(rec, ellipse_sigma=args.ellipse_sigma, truth=truth)
+        recorder.log_setup(description(dataset, config, args.ellipse_sigma), dataset, config.initial_pose)
+        for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
+            recorder.log_step(index, step, state)
+            log_difference(rec, state.x - x_ref, state.P - P_ref)
+        errors = landmark_errors(run.steps[-1][1], truth) if truth is not None and run.steps else None
+        if errors is not None:
+            recorder.log_evaluation(evaluation(errors))
+    out = sys.stderr if args.stdout else None
+    say(summary(len(run.steps), written, errors), out)
+    name = f"slamviz: student filter {args.filter}"
+    if run.failure is not None:
+        failure = run.failure
+        say(f"{name}: {failure.function} failed at step {len(run.steps)} (line {run.failed_record_line}): "
+            f"{failure.message}" + (f"\n{failure.details}" if failure.details else ""), out)
+        return 1
+    if verdict.departure is not None:
+        say(f"{name}, compared with the reference in {verdict.mode} update mode (the closer of the two): "
+            f"{verdict.departure.describe()}", out)
+        return 1
+    say(f"{name} follows the reference in {verdict.mode} update mode: no departure beyond "
+        f"{TOLERANCE:g} (relative) over {len(run.steps)} steps", out)
     return 0
 
 
@@ -103,15 +155,17 @@ def record(
     truth: Truth | None,
     ellipse_sigma: float,
     stop: StopRequests,
+    substeps: bool = False,
 ) -> LandmarkErrors | None:
     """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known.
 
     ``stop.check()`` runs after every step, so a signal ends the run between steps."""
-    recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth)
+    recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps)
     recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
     engine = EkfSlam(config)
     with Progress(len(dataset.records) + 1) as bar:
-        for index, step in enumerate(run_steps(engine, dataset)):
+        on_correction = (lambda innovations: recorder.log_substep(innovations, engine)) if substeps else None
+        for index, step in enumerate(run_steps(engine, dataset, on_correction)):
             recorder.log_step(index, step, engine)
             bar.update()
             stop.check()

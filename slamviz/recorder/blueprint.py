@@ -41,9 +41,10 @@ def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) ->
     return np.stack([low - margin, high + margin], axis=1)
 
 
-def default_blueprint(bounds: Matrix, pose_truth: bool = False) -> rrb.Blueprint:
+def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool = False) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
-    with ``pose_truth`` also the NEES and the per-axis errors."""
+    with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
+    difference from the reference (P difference heatmap, largest state error)."""
     (x_min, x_max), (y_min, y_max) = bounds
     # The world is logged under a y-flip (Transform3D at /world), so the view's y is -y.
     visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
@@ -70,7 +71,7 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False) -> rrb.Blueprint
         visual_bounds=visual_bounds,
         overrides={"/world/measurements": NOW_ONLY},
     )
-    heatmaps = rrb.Tabs(
+    tensors = [
         rrb.TensorView(
             name="P",
             origin="/covariance/P",
@@ -83,7 +84,15 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False) -> rrb.Blueprint
             scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
             view_fit="FillKeepAspectRatio",
         ),
-    )
+    ]
+    if comparison:
+        tensors.insert(0, rrb.TensorView(
+            name="P - reference P",
+            origin="/compare/P_difference",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ))
+    heatmaps = rrb.Tabs(*tensors)
     series = [
         rrb.TimeSeriesView(name="Pose sigma", origin="/metrics/pose_sigma"),
         rrb.TimeSeriesView(name="NIS", origin="/metrics/nis"),
@@ -95,8 +104,11 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False) -> rrb.Blueprint
             rrb.TimeSeriesView(name="NEES", origin="/metrics/nees"),
             rrb.Horizontal(*errors, name="Pose errors"),
         ]
+    if comparison:
+        series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
     metrics = rrb.Tabs(*series)
     documents = rrb.Tabs(
+        rrb.TextDocumentView(name="Narration", origin="/narration"),
         rrb.TextDocumentView(name="Evaluation", origin="/evaluation"),
         rrb.TextDocumentView(name="About", origin="/description"),
         rrb.TextLogView(name="Log", origin="/log"),

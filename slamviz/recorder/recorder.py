@@ -17,12 +17,21 @@ from slamviz.models import Matrix, dead_reckoning, inverse_measure
 from slamviz.recorder import style
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
-from slamviz.steps import InitStep, PredictStep, Step, UpdateStep
+from slamviz.recorder.narration import correlations_created, narrate, narrate_correction, state_names
+from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
 BAND_NAMES = ["95% band, lower", "95% band, upper"]
 AXES = ("x", "y", "theta")
+NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
+
+
+def log_difference(rec: rr.RecordingStream, dx: np.ndarray, dP: Matrix) -> None:
+    """A student's state minus the reference's at this step: the largest |dx| and the P difference."""
+    rec.log("compare/state_error", rr.Scalars(float(np.abs(dx).max())))
+    scale = max(float(np.abs(dP).max()), 1e-12)
+    rec.log("compare/P_difference", rr.Tensor(dP, value_range=(-scale, scale)))
 
 
 def band_style() -> rr.SeriesLines:
@@ -34,14 +43,30 @@ class Recorder:
     """Logs every step of a run to ``rec`` (a file, a live viewer or a stream)."""
 
     def __init__(
-        self, rec: rr.RecordingStream, *, ellipse_sigma: float = 3.0, truth: Truth | None = None
+        self,
+        rec: rr.RecordingStream,
+        *,
+        ellipse_sigma: float = 3.0,
+        truth: Truth | None = None,
+        substeps: bool = False,
+        prefix: str = "",
     ) -> None:
         self.rec = rec
+        self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
+        self.substeps = substeps
         self.ellipse_sigma = ellipse_sigma
         self.truth = truth
         self._path: list[np.ndarray] = []
         self._t = 0
+        self._substep = 0
+        self._index = 0  # the step being recorded
         self._updated: set[int] = set()
+        self._landmark_cov: dict[int, Matrix] = {}  # each landmark's block after the last step
+        self._previous_P: Matrix | None = None  # kept for narration while P is small
+        self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
+
+    def _log(self, path: str, *args: object, **kwargs: object) -> None:
+        self.rec.log(self.prefix + path, *args, **kwargs)
 
     @property
     def true_poses(self) -> Matrix | None:
@@ -50,14 +75,13 @@ class Recorder:
     def log_setup(self, description: str, dataset: Dataset, initial_pose: tuple[float, ...]) -> None:
         """Static context: the y-up world, the description, truth, the dead-reckoned path, and
         the names of the multi-series metrics."""
-        rec = self.rec
-        rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-        rec.log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
-        rec.log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
-        rec.log("metrics/nis/band", band_style(), static=True)
+        self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        self._log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
+        self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
+        self._log("metrics/nis/band", band_style(), static=True)
         controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
         path = dead_reckoning(np.array(initial_pose), controls)
-        rec.log(
+        self._log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
             static=True,
@@ -65,54 +89,77 @@ class Recorder:
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)
-        rec.log(
+        self._log(
             "world/landmarks/truth",
             rr.Points2D(self.truth.positions(ids), colors=style.TRUTH, radii=style.TRUTH_POINT),
             static=True,
         )
         if self.true_poses is not None:
-            rec.log(
+            self._log(
                 "world/robot/truth/trajectory",
                 rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUTH, radii=style.THIN),
                 static=True,
             )
-            rec.log("metrics/nees/band", band_style(), static=True)
+            self._log("metrics/nees/band", band_style(), static=True)
             for axis in AXES:
                 names = [f"error {axis}", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
                 colors = [style.SERIES, style.BAND, style.BAND]
-                rec.log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
+                self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
+
+    def log_substep(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
+        """One correction of the update being made (``EkfSlam.update``'s ``on_correction``), as its
+        own tick on the ``substep`` timeline only: the pose and landmark ellipses right after it."""
+        rec = self.rec
+        self._substep += 1
+        rec.disable_timeline("step")
+        rec.disable_timeline("t")
+        rec.set_time("substep", sequence=self._substep)
+        pose = innovations[-1].posterior
+        self._log("world/robot/pose", rr.Points2D([pose.mean[:2]], colors=style.ESTIMATE, radii=style.POINT))
+        ellipse = ellipse_points(pose.mean[:2], pose.cov[:2, :2], self.ellipse_sigma)
+        self._log("world/robot/covariance/updated", rr.LineStrips2D(ellipse[None], colors=style.UPDATED, radii=style.LINE))
+        self._updated.update(inn.landmark for inn in innovations)
+        self._log_landmark_ellipses(engine)
+        lines = [narrate_correction(inn, self._last_pose, self._landmark_cov.get(inn.landmark)) for inn in innovations]
+        self._last_pose = pose
+        self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
     def log_step(self, index: int, step: Step, engine: EkfSlam) -> None:
         """Log step ``index`` (0 = initialisation) after the engine has applied it."""
         rec = self.rec
         if isinstance(step, UpdateStep):
             self._t += 1
+        if not (isinstance(step, UpdateStep) and step.innovations and self.substeps):
+            self._substep += 1  # an update's last correction already took its tick
         rec.set_time("step", sequence=index)
         rec.set_time("t", sequence=self._t)
+        if self.substeps:
+            rec.set_time("substep", sequence=self._substep)
         self._log_robot(step)
         self._log_landmarks(step, engine)
         self._log_covariance(engine.P)
         self._log_metrics(step, engine)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
-        rec.log("log", rr.TextLog(log_line(index, step), level=rr.TextLogLevel.INFO))
+        self._log("log", rr.TextLog(log_line(index, step), level=rr.TextLogLevel.INFO))
+        self._log_narration(index, step, engine)
+        self._index = index + 1
 
     def log_evaluation(self, markdown: str) -> None:
         """The per-landmark error table, static, once the run is over."""
-        self.rec.log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
+        self._log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
 
     # -- one entity family each ------------------------------------------------------------
     def _log_robot(self, step: Step) -> None:
-        rec = self.rec
         pose = step.pose if isinstance(step, InitStep) else step.posterior
         xy, theta = pose.mean[:2], pose.mean[2]
         self._path.append(xy)
-        rec.log(
+        self._log(
             "world/robot/trajectory",
             rr.LineStrips2D(np.array(self._path)[None], colors=style.TRAJECTORY, radii=style.THIN),
         )
-        rec.log("world/robot/pose", rr.Points2D([xy], colors=style.ESTIMATE, radii=style.POINT))
-        rec.log(
+        self._log("world/robot/pose", rr.Points2D([xy], colors=style.ESTIMATE, radii=style.POINT))
+        self._log(
             "world/robot/pose/heading",
             rr.Arrows2D(
                 origins=[xy],
@@ -125,7 +172,7 @@ class Recorder:
             ("predicted", style.PREDICTED) if isinstance(step, PredictStep) else ("updated", style.UPDATED)
         )
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
-        rec.log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
+        self._log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
 
@@ -133,46 +180,59 @@ class Recorder:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
         rays = [np.array([origin[:2], inverse_measure(origin, z)]) for z in step.record.z]
-        self.rec.log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
+        self._log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
 
     def _log_landmarks(self, step: Step, engine: EkfSlam) -> None:
-        rec = self.rec
         ids = engine.landmark_ids
         means = engine.landmark_means()
-        rec.log(
+        self._log(
             "world/landmarks/estimates",
             rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=[f"L{j}" for j in ids]),
         )
         if isinstance(step, PredictStep):
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
-            self._updated.update(inn.landmark for inn in step.innovations)
-        colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in ids]
-        ellipses = ellipse_points(means, engine.landmark_covariances(), self.ellipse_sigma)
-        rec.log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
+            self._updated.update(set(step.record.landmark_ids) - set(step.initialised))
+        self._log_landmark_ellipses(engine)
+
+    def _log_landmark_ellipses(self, engine: EkfSlam) -> None:
+        """Every landmark's ellipse: red until its first update, green after."""
+        colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in engine.landmark_ids]
+        ellipses = ellipse_points(engine.landmark_means(), engine.landmark_covariances(), self.ellipse_sigma)
+        self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
+
+    def _log_narration(self, index: int, step: Step, engine: EkfSlam) -> None:
+        P = engine.P
+        created = []
+        if isinstance(step, UpdateStep) and step.innovations:
+            observed = {i for inn in step.innovations for i in (engine.slot(inn.landmark), engine.slot(inn.landmark) + 1)}
+            names = state_names(engine.landmark_ids)
+            created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
+        text = narrate(index, step, self._landmark_cov, created)
+        self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+        self._landmark_cov = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
+        self._last_pose = step.pose if isinstance(step, InitStep) else step.posterior
+        self._previous_P = P.copy() if len(P) <= NARRATION_MAX_STATE else None
 
     def _log_covariance(self, P: Matrix) -> None:
-        rec = self.rec
         scale = float(np.abs(P).max())
-        rec.log("covariance/P", rr.Tensor(P, value_range=(-scale, scale)))
+        self._log("covariance/P", rr.Tensor(P, value_range=(-scale, scale)))
         sigma = np.sqrt(np.diagonal(P))
-        rec.log("covariance/correlation", rr.Tensor(P / np.outer(sigma, sigma), value_range=(-1.0, 1.0)))
+        self._log("covariance/correlation", rr.Tensor(P / np.outer(sigma, sigma), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
-        rec = self.rec
-        rec.log("metrics/pose_sigma", rr.Scalars(np.sqrt(np.diagonal(engine.P)[:3])))
-        rec.log("metrics/landmark_variance", rr.Scalars(float(np.trace(engine.P[3:, 3:]))))
+        self._log("metrics/pose_sigma", rr.Scalars(np.sqrt(np.diagonal(engine.P)[:3])))
+        self._log("metrics/landmark_variance", rr.Scalars(float(np.trace(engine.P[3:, 3:]))))
         if isinstance(step, UpdateStep) and step.dof:
-            rec.log("metrics/nis", rr.Scalars(step.nis))
-            rec.log("metrics/nis/band", rr.Scalars(band(step.dof)))
+            self._log("metrics/nis", rr.Scalars(step.nis))
+            self._log("metrics/nis/band", rr.Scalars(band(step.dof)))
 
     def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
         """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
-        rec = self.rec
         belief = step.pose if isinstance(step, InitStep) else step.posterior
-        rec.log("metrics/nees", rr.Scalars(pose_nees(belief, true_pose)))
-        rec.log("metrics/nees/band", rr.Scalars(band(POSE_DOF)))
+        self._log("metrics/nees", rr.Scalars(pose_nees(belief, true_pose)))
+        self._log("metrics/nees/band", rr.Scalars(band(POSE_DOF)))
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
-        rec.log("world/robot/truth/pose", rr.Points2D([true_pose[:2]], colors=style.TRUTH, radii=style.POINT))
+        self._log("world/robot/truth/pose", rr.Points2D([true_pose[:2]], colors=style.TRUTH, radii=style.POINT))
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
-            rec.log(f"metrics/error/{axis}", rr.Scalars([e, b, -b]))
+            self._log(f"metrics/error/{axis}", rr.Scalars([e, b, -b]))

@@ -1,0 +1,110 @@
+"""``slamviz sweep``: one setting changed at a time, every run side by side in one recording."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float
+from slamviz.cli.simulate import positive_int
+from slamviz.console import say
+from slamviz.dataset import Truth
+from slamviz.errors import SlamvizError
+from slamviz.recorder.blueprint import world_bounds
+from slamviz.recorder.output import open_recording
+from slamviz.recorder.sweep import log_sweep, sweep_blueprint
+from slamviz.sweep import PARAMETERS, RunResult, parse_param, plan, run_all, sigma_study
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "sweep",
+        help="a parameter study: runs with one filter setting changed at a time, side by side",
+        description="Filter DATA once per value of each --param (one parameter changed at a time, "
+        "the rest as the other options say), or with --study sigmas each of the five noise sigmas "
+        "at 0.1x, 1x and 10x (15 runs). Runs execute in parallel processes. One recording holds "
+        "every run under runs/<name>/ with play's entities, a grid of history views per "
+        f"parameter and a comparison table, which is also printed. Parameters: {', '.join(PARAMETERS)}.",
+    )
+    add_filter_options(parser)
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--param", action="append", metavar="NAME=V1,V2,...", help="a parameter and its values (repeatable)")
+    what.add_argument("--study", choices=("sigmas",), help="sigmas: each sigma at 0.1x, 1x, 10x")
+    parser.add_argument("--ellipse-sigma", type=positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
+    parser.add_argument("--workers", type=positive_int, metavar="W", help="processes (default: one per core)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rr.script_add_args(parser)
+    parser.set_defaults(handler=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    dataset, truth = load_inputs(args)
+    config = config_from_args(args)
+    if args.study == "sigmas":
+        runs = sigma_study(config.sigmas)
+    else:
+        try:
+            runs = plan([parse_param(text) for text in args.param])
+        except ValueError as exc:
+            raise SlamvizError(f"sweep: --param {exc}") from None
+    if len({r.name for r in runs}) != len(runs):
+        raise SlamvizError("sweep: two runs would have the same name; list each value once")
+    results = run_all(dataset, truth, config, runs, args.workers)
+    table = comparison_table(results, truth)
+    blueprint = sweep_blueprint(results, world_bounds(dataset, config, truth))
+    default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
+    with open_recording(args, blueprint, default_path) as (rec, written):
+        log_sweep(rec, results, dataset, config, truth, args.ellipse_sigma, table)
+    out = sys.stderr if args.stdout else None
+    if args.json:
+        json.dump({"runs": [_run_json(r) for r in results]}, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        say(table, out)
+    if written:
+        say(f"slamviz: {len(results)} runs; wrote {written}", sys.stderr if args.json or args.stdout else None)
+    return 0
+
+
+def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
+    """Markdown: per run, the final pose sigmas, the mean landmark errors, the mean NIS/dof and
+    (with true poses) the mean NEES."""
+    truth = any(r.errors is not None for r in results)
+    poses = truth_data is not None and truth_data.poses is not None
+    head = "| run | sigma x (m) | sigma y (m) | sigma theta (rad) |"
+    rule = "|---|---:|---:|---:|"
+    if truth:
+        head += " mean Euclidean (m) | mean Mahalanobis |"
+        rule += "---:|---:|"
+    head += " mean NIS / dof |" + (" mean NEES |" if poses else "")
+    rule += "---:|" + ("---:|" if poses else "")
+    rows = [head, rule]
+    for r in results:
+        sigma = np.sqrt(np.diag(r.final.P)[:3])
+        row = f"| {r.run.name} | {sigma[0]:.4f} | {sigma[1]:.4f} | {sigma[2]:.4f} |"
+        if truth:
+            row += f" {r.errors.mean_euclidean:.4f} | {r.errors.mean_mahalanobis:.4f} |"
+        nis = r.mean_nis_per_dof
+        row += f" {'n/a' if math.isnan(nis) else f'{nis:.3f}'} |"
+        if poses:
+            row += f" {r.mean_nees(truth_data):.3f} |"
+        rows.append(row)
+    return "\n".join(rows)
+
+
+def _run_json(result: RunResult) -> dict[str, object]:
+    out: dict[str, object] = {
+        "name": result.run.name,
+        "params": {result.run.parameter: result.run.value},
+        "final_state": result.final.x.tolist(),
+    }
+    if result.errors is not None:
+        out["mean_euclidean"] = result.errors.mean_euclidean
+        out["mean_mahalanobis"] = result.errors.mean_mahalanobis
+    return out

@@ -1,0 +1,75 @@
+"""The recording of a parameter study: every run under ``runs/<name>/``, side by side."""
+
+from __future__ import annotations
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from slamviz.dataset.records import Dataset, Truth
+from slamviz.engine import FilterConfig
+from slamviz.models import Matrix
+from slamviz.recorder.blueprint import ALL_PAST, NOW_ONLY
+from slamviz.recorder.documents import description, evaluation
+from slamviz.recorder.recorder import Recorder
+from slamviz.sweep import RunResult
+
+
+def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
+    """One tab per parameter: its runs' history views in a grid with the same bounds; the
+    landmark variance of every run in one plot; the comparison table."""
+    (x_min, x_max), (y_min, y_max) = bounds
+    visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+    by_parameter: dict[str, list[RunResult]] = {}
+    for result in results:
+        by_parameter.setdefault(result.run.parameter, []).append(result)
+    tabs = []
+    for parameter, group in by_parameter.items():
+        views = [
+            rrb.Spatial2DView(
+                name=r.run.name,
+                origin=f"/runs/{r.run.path}",
+                contents=["+ $origin/world/**", "- $origin/world/measurements", "- $origin/world/robot/pose/**"],
+                time_ranges=ALL_PAST,
+                visual_bounds=visual_bounds,
+                overrides={
+                    f"/runs/{r.run.path}/world/landmarks/estimates": NOW_ONLY,
+                    f"/runs/{r.run.path}/world/robot/trajectory": NOW_ONLY,
+                },
+            )
+            for r in group
+        ]
+        tabs.append(rrb.Grid(*views, name=parameter, grid_columns=min(3, len(views))))
+    variance = rrb.TimeSeriesView(
+        name="Landmark variance, every run",
+        origin="/runs",
+        contents=[f"+ /runs/{r.run.path}/metrics/landmark_variance" for r in results],
+    )
+    table = rrb.TextDocumentView(name="Comparison", origin="/sweep/comparison")
+    return rrb.Blueprint(
+        rrb.Vertical(rrb.Tabs(*tabs), rrb.Horizontal(variance, table, column_shares=[1, 1]), row_shares=[3, 2]),
+        rrb.TimePanel(timeline="step", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )
+
+
+def log_sweep(
+    rec: rr.RecordingStream,
+    results: list[RunResult],
+    dataset: Dataset,
+    config: FilterConfig,
+    truth: Truth | None,
+    ellipse_sigma: float,
+    table: str,
+) -> None:
+    """Every run with play's entities under its prefix, then the comparison table."""
+    for result in results:
+        run_config = result.run.config(config)
+        recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth, prefix=f"runs/{result.run.path}/")
+        recorder.log_setup(description(dataset, run_config, ellipse_sigma), dataset, run_config.initial_pose)
+        rec.log(f"runs/{result.run.path}/metrics/landmark_variance", rr.SeriesLines(names=[result.run.name]), static=True)
+        for index, (step, state) in enumerate(result.steps):
+            recorder.log_step(index, step, state)
+        if result.errors is not None:
+            recorder.log_evaluation(evaluation(result.errors))
+    rec.log("sweep/comparison", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)

@@ -1,0 +1,113 @@
+"""Parameter studies: the same data filtered with one setting changed at a time, runs in parallel."""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, fields
+from itertools import repeat
+
+import numpy as np
+
+from slamviz.dataset.records import Dataset, Truth
+from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, EkfSlam, FilterConfig, Sigmas
+from slamviz.evaluation import LandmarkErrors, landmark_errors
+from slamviz.runner import run_steps
+from slamviz.consistency import pose_nees
+from slamviz.steps import InitStep, StateSnapshot, Step, UpdateStep
+
+SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
+PARAMETERS = SIGMA_NAMES + ("update", "init_cross_cov")
+STUDY_FACTORS = (0.1, 1.0, 10.0)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of a study: its name, the parameter it varies and the value."""
+
+    name: str
+    parameter: str
+    value: float | str
+
+    @property
+    def path(self) -> str:
+        """The run's entity path segment: its name without the '=' Rerun would escape."""
+        return self.name.replace("=", "_")
+
+    def config(self, base: FilterConfig) -> FilterConfig:
+        if self.parameter in SIGMA_NAMES:
+            return dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, **{self.parameter: float(self.value)}))
+        return dataclasses.replace(base, **{self.parameter: self.value})
+
+
+def parse_param(text: str) -> tuple[str, list[float | str]]:
+    """``NAME=V1,V2,...`` with NAME a filter option (``sigma_x`` or ``sigma-x``); a ValueError says why not."""
+    name, sep, values = text.partition("=")
+    name = name.strip().replace("-", "_")
+    if not sep or not values.strip():
+        raise ValueError(f"expected NAME=V1,V2,..., found {text!r}")
+    if name not in PARAMETERS:
+        raise ValueError(f"{name!r} is not a filter option; choose from {', '.join(PARAMETERS)}")
+    items = [v.strip() for v in values.split(",") if v.strip()]
+    if name == "update" or name == "init_cross_cov":
+        allowed = UPDATE_MODES if name == "update" else CROSS_COV_MODES
+        if bad := [v for v in items if v not in allowed]:
+            raise ValueError(f"{name} takes {', '.join(allowed)}, not {', '.join(bad)}")
+        return name, items
+    try:
+        numbers = [float(v) for v in items]
+    except ValueError:
+        raise ValueError(f"{name} takes numbers, found {values!r}") from None
+    if any(not np.isfinite(v) or v <= 0 for v in numbers):
+        raise ValueError(f"{name} takes positive numbers, found {values!r}")
+    return name, numbers
+
+
+def plan(params: list[tuple[str, list[float | str]]]) -> list[Run]:
+    """One run per value of each parameter (one parameter changed at a time)."""
+    return [Run(f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}", name, value)
+            for name, values in params for value in values]
+
+
+def sigma_study(base: Sigmas) -> list[Run]:
+    """Each sigma at 0.1x, 1x and 10x its value in ``base``, the others unchanged (15 runs)."""
+    return plan([(name, [getattr(base, name) * f for f in STUDY_FACTORS]) for name in SIGMA_NAMES])
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """A filtered run: every step with the state after it, and the errors against truth."""
+
+    run: Run
+    steps: list[tuple[Step, StateSnapshot]]
+    errors: LandmarkErrors | None
+
+    @property
+    def final(self) -> StateSnapshot:
+        return self.steps[-1][1]
+
+    def mean_nees(self, truth: Truth | None) -> float:
+        """The pose NEES averaged over the steps (NaN without true poses)."""
+        if truth is None or truth.poses is None:
+            return float("nan")
+        beliefs = [s.pose if isinstance(s, InitStep) else s.posterior for s, _ in self.steps]
+        return float(np.mean([pose_nees(b, p) for b, p in zip(beliefs, truth.poses)]))
+
+    @property
+    def mean_nis_per_dof(self) -> float:
+        updates = [s for s, _ in self.steps if isinstance(s, UpdateStep) and s.dof]
+        return float(np.mean([s.nis / s.dof for s in updates])) if updates else float("nan")
+
+
+def filter_run(dataset: Dataset, truth: Truth | None, config: FilterConfig, run: Run) -> RunResult:
+    """Filter ``dataset`` with ``run``'s setting applied to ``config``."""
+    engine = EkfSlam(run.config(config))
+    steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
+    return RunResult(run, steps, landmark_errors(engine, truth) if truth is not None else None)
+
+
+def run_all(dataset: Dataset, truth: Truth | None, config: FilterConfig, runs: list[Run], workers: int | None = None) -> list[RunResult]:
+    """Every run, in spawned worker processes (default: one per core), in the order given."""
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(filter_run, repeat(dataset), repeat(truth), repeat(config), runs))

@@ -1,0 +1,76 @@
+"""Step-by-step narration and ``play --substeps``, read back from the recording."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+import rrd
+from rerun.chunk import RrdReader
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+from slamviz.dataset import load
+from slamviz.engine import EkfSlam
+from slamviz.runner import run_steps
+
+
+@pytest.fixture(scope="module")
+def substeps(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sub") / "sub.rrd"
+    result = slamviz("play", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--substeps", "--save", str(out))
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def substep_rows(path, entity):
+    """(step or None, substep, row) of every row of ``entity``."""
+    rows = []
+    for chunk in RrdReader(str(path)).stream().filter(content=entity):
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        steps = batch.column("step").to_pylist() if "step" in names else [None] * chunk.num_rows
+        subs = batch.column("substep").to_pylist()
+        for i in range(chunk.num_rows):
+            rows.append((steps[i], subs[i], {n: batch.column(n)[i].as_py() for n in names if ":" in n}))
+    return rows
+
+
+def test_each_landmark_correction_is_a_substep_and_the_last_equals_the_update(substeps):
+    data = load(BUNDLED_DATA)
+    engine = EkfSlam()
+    kinds = [step.kind for step in run_steps(engine, data)]
+    rows = substep_rows(substeps, "world/robot/covariance/updated")
+    corrections = [(sub, row) for step, sub, row in rows if step is None]
+    updates = {step: (sub, row) for step, sub, row in rows if step is not None}
+    assert len(corrections) == 6 * kinds.count("update")  # one tick per landmark
+    by_tick = dict(corrections)
+    for step, (sub, row) in updates.items():
+        if kinds[step] != "update":
+            continue
+        # The update is recorded at the tick of its last correction, with the same ellipse.
+        np.testing.assert_array_equal(rrd.strips(by_tick[sub])[0], rrd.strips(row)[0])
+        # ... and its six corrections are the six ticks up to it, one landmark each.
+        assert all(tick in by_tick for tick in range(sub - 5, sub + 1))
+
+
+def test_narration_explains_each_step_with_its_numbers(substeps):
+    data = load(BUNDLED_DATA)
+    engine = EkfSlam()
+    steps = list(run_steps(engine, data))
+    texts = {s: r["TextDocument:text"][0] for s, r in rrd.rows(substeps, "narration") if s is not None}
+    assert sorted(texts) == list(range(len(steps)))
+    predict, update = steps[1], steps[2]
+    assert f"drive {predict.record.d:.3f} m" in texts[1] and "uncertainty only grows" in texts[1]
+    sigma_after = np.sqrt(np.diag(predict.posterior.cov))
+    assert f"y {sigma_after[1]:.3f} m" in texts[1]
+    for inn in update.innovations:
+        line = next(l for l in texts[2].splitlines() if l.startswith(f"- **L{inn.landmark}**"))
+        assert f"bearing {np.degrees(inn.nu[0]):+.2f} deg" in line and f"range {inn.nu[1]:+.3f} m" in line
+        assert f"NIS {inn.nis:.2f}" in line
+    assert re.search(r"New strong correlations \(\|rho\| >= 0.5\): \S+", texts[2])
+
+
+def test_substeps_need_the_sequential_mode(tmp_path):
+    result = slamviz("play", str(BUNDLED_DATA), "--substeps", "--update", "batch", "--save", str(tmp_path / "x.rrd"))
+    assert result.returncode == 2 and "--substeps" in result.stderr

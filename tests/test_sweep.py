@@ -1,0 +1,72 @@
+"""``slamviz sweep``: a study's runs equal separate evals, and its table equals the runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import rrd
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+
+FLAG = {"sigma_x": "--sigma-x", "sigma_y": "--sigma-y", "sigma_alpha": "--sigma-alpha",
+        "sigma_beta": "--sigma-beta", "sigma_r": "--sigma-r"}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "study.rrd"
+    result = slamviz("sweep", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--study", "sigmas",
+                     "--json", "--save", str(out), timeout=300)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout), out
+
+
+def test_the_sigma_study_has_fifteen_runs_each_equal_to_its_own_eval(study):
+    report, _ = study
+    runs = report["runs"]
+    assert len(runs) == 15
+    assert {name for r in runs for name in r["params"]} == set(FLAG)
+    for run in runs:
+        (name, value), = run["params"].items()
+        alone = json.loads(slamviz("eval", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--json",
+                                   FLAG[name], repr(value)).stdout)
+        assert run["final_state"] == alone["final_state"], run["name"]
+        assert run["mean_euclidean"] == pytest.approx(np.mean([l["euclidean"] for l in alone["landmarks"]]), rel=1e-12)
+        assert run["mean_mahalanobis"] == pytest.approx(np.mean([l["mahalanobis"] for l in alone["landmarks"]]), rel=1e-12)
+    defaults = {"sigma_x": 0.25, "sigma_y": 0.1, "sigma_alpha": 0.1, "sigma_beta": 0.01, "sigma_r": 0.08}
+    for name, default in defaults.items():
+        values = sorted(v for r in runs for n, v in r["params"].items() if n == name)
+        np.testing.assert_allclose(values, [0.1 * default, default, 10 * default])
+
+
+def test_one_recording_holds_every_run_and_the_table_equals_the_runs(study):
+    report, out = study
+    entities = rrd.entities(out)
+    for run in report["runs"]:
+        assert f"/runs/{run['name'].replace('=', '_')}/world/robot/covariance/updated" in entities
+        _, last = rrd.rows(out, f"runs/{run['name'].replace('=', '_')}/covariance/P")[-1]
+        final = rrd.tensor(last)
+        x = run["final_state"]
+        assert final.shape == (len(x), len(x))
+    ((_, doc),) = rrd.rows(out, "sweep/comparison")
+    table = doc["TextDocument:text"][0].splitlines()[2:]
+    assert len(table) == 15
+    for line, run in zip(table, report["runs"]):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[0] == run["name"]
+        _, last = rrd.rows(out, f"runs/{run['name'].replace('=', '_')}/covariance/P")[-1]
+        sigma = np.sqrt(np.diag(rrd.tensor(last))[:3])
+        np.testing.assert_allclose([float(c) for c in cells[1:4]], sigma, atol=5e-5)
+        assert float(cells[4]) == pytest.approx(run["mean_euclidean"], abs=5e-5)
+        assert float(cells[5]) == pytest.approx(run["mean_mahalanobis"], abs=5e-5)
+    views = rrd.blueprint_views(out)
+    assert sum(kind == "2D" for kind in views.values()) == 15 and "Comparison" in views
+
+
+def test_param_values_are_checked(tmp_path):
+    result = slamviz("sweep", str(BUNDLED_DATA), "--param", "sigma_q=1,2", "--save", str(tmp_path / "x.rrd"))
+    assert result.returncode == 2 and "'sigma_q' is not a filter option" in result.stderr
+    result = slamviz("sweep", str(BUNDLED_DATA), "--param", "update=sideways", "--save", str(tmp_path / "x.rrd"))
+    assert result.returncode == 2 and "update takes sequential, batch, not sideways" in result.stderr
