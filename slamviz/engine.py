@@ -1,9 +1,11 @@
 """The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/MODEL.md.
 
-Block operations only: predict touches the 3 pose rows/columns of P (O(k)); a correction forms
-P H^T from the pose and observed landmark columns, factorises S (Cholesky, never inverted) and
-subtracts a symmetric low-rank term, so P stays exactly symmetric. Which state slots belong to
-which landmark is kept in one place (``_slot``), so landmarks are addressed by id.
+Block operations only, in place: predict touches the 3 pose rows/columns of P (O(k)); a
+correction forms P H^T from the pose and observed landmark columns (O(k m)), factorises S
+(Cholesky, never inverted) and subtracts the symmetric rank-2m term W W^T from P (BLAS syrk).
+Only the lower triangle of the stored P is kept current (syrk writes one triangle; mirroring the
+other would cost more than the update); ``P`` materialises the exactly symmetric matrix for
+readers. Which state slots belong to which landmark is kept in one place (``_slot``).
 """
 
 from __future__ import annotations
@@ -98,8 +100,17 @@ class EkfSlam:
 
     @property
     def P(self) -> Matrix:
-        """The covariance (3 + 2k, 3 + 2k), read-only view."""
-        return _read_only(self._P)
+        """The covariance (3 + 2k, 3 + 2k), exactly symmetric, built from the stored lower
+        triangle: a fresh read-only array, O(k^2) (use ``variances`` and
+        ``landmark_covariances`` for the cheap parts)."""
+        lower = np.tril(self._P)
+        full = lower + np.tril(self._P, -1).T
+        full.flags.writeable = False
+        return full
+
+    def variances(self) -> Vector:
+        """The diagonal of P (3 + 2k,), read-only view."""
+        return _read_only(np.diagonal(self._P))
 
     @property
     def landmark_ids(self) -> tuple[int, ...]:
@@ -111,7 +122,7 @@ class EkfSlam:
         return self._slot[landmark]
 
     def pose_belief(self) -> PoseBelief:
-        return PoseBelief(frozen(self._x[POSE]), frozen(self._P[POSE, POSE]))
+        return PoseBelief(frozen(self._x[POSE]), frozen(self._block(POSE)))
 
     def landmark_means(self) -> Matrix:
         """Landmark positions (k, 2) in state order, read-only view."""
@@ -119,15 +130,27 @@ class EkfSlam:
 
     def landmark_covariances(self) -> Matrix:
         """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
-        return self.snapshot_view().landmark_covariances()
-
-    def snapshot_view(self) -> StateSnapshot:
-        """The current state as a ``StateSnapshot`` of read-only views (no copy)."""
-        return StateSnapshot(self.x, self.P, self.landmark_ids)
+        d = np.diagonal(self._P)[3:]
+        off = np.diagonal(self._P, -1)[3::2]  # P[s + 1, s] of every landmark slot s
+        blocks = np.empty((len(d) // 2, 2, 2))
+        blocks[:, 0, 0], blocks[:, 1, 1] = d[0::2], d[1::2]
+        blocks[:, 0, 1] = blocks[:, 1, 0] = off
+        return blocks
 
     def snapshot(self) -> StateSnapshot:
         """A copy of the current state that later steps do not change."""
-        return StateSnapshot(frozen(self._x), frozen(self._P), self.landmark_ids)
+        return StateSnapshot(frozen(self._x), self.P, self.landmark_ids)
+
+    # -- reading the lower-triangle storage ----------------------------------------------
+    def _block(self, rows: slice) -> Matrix:
+        """The symmetric diagonal block P[rows, rows] (a copy)."""
+        B = self._P[rows, rows]
+        return np.tril(B) + np.tril(B, -1).T
+
+    def _columns(self, cols: slice) -> Matrix:
+        """P[:, cols] (n x w, a copy) for a contiguous slot range, from the lower triangle."""
+        a, b = cols.start, cols.stop
+        return np.concatenate([self._P[cols, :a].T, self._block(cols), self._P[b:, cols]])
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
@@ -148,7 +171,7 @@ class EkfSlam:
         """Append landmarks initialised from (id, z) ``pairs`` at the current pose; ``exact``
         chooses the first-order cross terms over zeros (see ``initialise``)."""
         pose, n, m = self._x[POSE].copy(), len(self._x), len(pairs)
-        P_pose = self._P[POSE, POSE]
+        P_pose = self._block(POSE)
         means = np.empty(2 * m)
         L_pose = np.empty((2 * m, 3))
         sensor_part = np.zeros((2 * m, 2 * m))
@@ -159,17 +182,16 @@ class EkfSlam:
             sensor_part[block, block] = L_z @ self._Q @ L_z.T
         pose_part = L_pose @ P_pose @ L_pose.T
         if exact:
-            cross = L_pose @ self._P[POSE, :]
+            cross = L_pose @ self._columns(POSE).T
         else:
             cross = np.zeros((2 * m, n))
             pose_part = _block_diagonal_part(pose_part)
         new_block = _symmetric(pose_part + sensor_part)
 
         x = np.concatenate([self._x, means])
-        P = np.empty((n + 2 * m, n + 2 * m))
+        P = np.zeros((n + 2 * m, n + 2 * m))
         P[:n, :n] = self._P
         P[n:, :n] = cross
-        P[:n, n:] = cross.T
         P[n:, n:] = new_block
         self._x, self._P = x, P
         for i, (landmark, _) in enumerate(pairs):
@@ -178,7 +200,8 @@ class EkfSlam:
     def predict(self, control: Control) -> PredictStep:
         """Apply u = (d, alpha) (MODEL.md "Motion"), touching only the pose rows/columns of P.
 
-        P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map.
+        P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map;
+        P_map,map is not touched.
         """
         prior = self.pose_belief()
         pose = prior.mean
@@ -186,9 +209,8 @@ class EkfSlam:
         self._x[POSE] = motion(pose, control.d, control.alpha)
         self._x[2] = wrap(self._x[2])
         P = self._P
-        P[POSE, POSE] = _symmetric(G @ P[POSE, POSE] @ G.T + motion_noise_world(pose[2], self._R))
-        P[POSE, 3:] = G @ P[POSE, 3:]
-        P[3:, POSE] = P[POSE, 3:].T
+        P[POSE, POSE] = _symmetric(G @ self._block(POSE) @ G.T + motion_noise_world(pose[2], self._R))
+        P[3:, POSE] = P[3:, POSE] @ G.T  # the map-pose block, (G P_pose,map)^T, in the lower triangle
         return PredictStep(control, prior, self.pose_belief())
 
     def update(
@@ -230,6 +252,7 @@ class EkfSlam:
         """
         x, P, m = self._x, self._P, len(pairs)
         pose = x[POSE].copy()
+        P_pose_cols = self._columns(POSE)
         blocks = [slice(self._slot[j], self._slot[j] + 2) for j, _ in pairs]
         H_poses, H_landmarks = [], []
         PHt = np.empty((len(x), 2 * m))
@@ -240,7 +263,7 @@ class EkfSlam:
             H_poses.append(H_pose)
             H_landmarks.append(H_landmark)
             z_hats.append(measure(pose, x[cols]))
-            PHt[:, 2 * i : 2 * i + 2] = P[:, POSE] @ H_pose.T + P[:, cols] @ H_landmark.T
+            PHt[:, 2 * i : 2 * i + 2] = P_pose_cols @ H_pose.T + self._columns(cols) @ H_landmark.T
             nu[2 * i : 2 * i + 2] = innovation(z, z_hats[-1])
         S = np.kron(np.eye(m), self._Q)
         for i, cols in enumerate(blocks):
@@ -251,7 +274,7 @@ class EkfSlam:
         white = np.linalg.solve(L, nu)
         x += W @ white
         x[2] = wrap(x[2])
-        P -= W @ W.T
+        downdate_lower(P, W)
         posterior = self.pose_belief()
         innovations = []
         for i, ((landmark, z), z_hat, cols) in enumerate(zip(pairs, z_hats, blocks)):
@@ -261,10 +284,27 @@ class EkfSlam:
             innovations.append(
                 Innovation(
                     landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i,
-                    posterior, frozen(P[cols, cols]),
+                    posterior, frozen(self._block(cols)),
                 )
             )
         return tuple(innovations), float(white @ white)
+
+
+#: From this state size on, the downdate calls BLAS syrk in place (importing scipy.linalg.blas
+#: once, ~0.1 s); below it, numpy's W @ W.T (a syrk too, into a temporary) costs less than that.
+SYRK_FROM = 200
+
+
+def downdate_lower(P: Matrix, W: Matrix) -> None:
+    """P -= W W^T on (at least) the lower triangle of C-ordered P, in place (MODEL.md "Update":
+    (I - K H) P = P - K S K^T = P - W W^T)."""
+    if len(P) < SYRK_FROM:
+        P -= W @ W.T
+        return
+    from scipy.linalg.blas import dsyrk
+
+    # P's C-order lower triangle is the Fortran-order upper triangle of the same memory (P.T).
+    dsyrk(-1.0, np.asfortranarray(W), beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
 
 
 def _symmetric(M: Matrix) -> Matrix:

@@ -100,6 +100,9 @@ class StateSnapshot:
     def slot(self, landmark: int) -> int:
         return 3 + 2 * self.landmark_ids.index(landmark)
 
+    def variances(self) -> Vector:
+        return np.diagonal(self.P)
+
     def landmark_means(self) -> Matrix:
         return self.x[3:].reshape(-1, 2)
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from slamviz import __version__
+from slamviz.cli import check as check_cmd
 from slamviz.cli import consistency as consistency_cmd
 from slamviz.cli import eval as eval_cmd
 from slamviz.cli import play as play_cmd
@@ -14,7 +15,7 @@ from slamviz.cli import snapshot as snapshot_cmd
 from slamviz.cli import sweep as sweep_cmd
 from slamviz.errors import SlamvizError
 
-COMMANDS = (play_cmd, eval_cmd, sweep_cmd, simulate_cmd, consistency_cmd, snapshot_cmd)
+COMMANDS = (play_cmd, eval_cmd, check_cmd, sweep_cmd, simulate_cmd, consistency_cmd, snapshot_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:

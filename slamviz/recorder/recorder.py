@@ -221,8 +221,9 @@ class Recorder:
         self._log("covariance/correlation", rr.Tensor(P / np.outer(sigma, sigma), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
-        self._log("metrics/pose_sigma", rr.Scalars(np.sqrt(np.diagonal(engine.P)[:3])))
-        self._log("metrics/landmark_variance", rr.Scalars(float(np.trace(engine.P[3:, 3:]))))
+        variances = engine.variances()
+        self._log("metrics/pose_sigma", rr.Scalars(np.sqrt(variances[:3])))
+        self._log("metrics/landmark_variance", rr.Scalars(float(variances[3:].sum())))
         if isinstance(step, UpdateStep) and step.dof:
             self._log("metrics/nis", rr.Scalars(step.nis))
             self._log("metrics/nis/band", rr.Scalars(band(step.dof)))
