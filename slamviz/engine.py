@@ -248,51 +248,69 @@ class EkfSlam:
 
         With S = H P H^T + Q = L L^T (Cholesky) and W = P H^T L^-T:
         x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
-        Only the pose and observed landmark columns of H are ever formed.
+        Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
         """
         x, P, m = self._x, self._P, len(pairs)
         pose = x[POSE].copy()
-        P_pose_cols = self._columns(POSE)
-        blocks = [slice(self._slot[j], self._slot[j] + 2) for j, _ in pairs]
-        H_poses, H_landmarks = [], []
-        PHt = np.empty((len(x), 2 * m))
-        nu = np.empty(2 * m)
-        z_hats = []
-        for i, ((_, z), cols) in enumerate(zip(pairs, blocks)):
-            H_pose, H_landmark = measurement_jacobians(pose, x[cols])
-            H_poses.append(H_pose)
-            H_landmarks.append(H_landmark)
-            z_hats.append(measure(pose, x[cols]))
-            PHt[:, 2 * i : 2 * i + 2] = P_pose_cols @ H_pose.T + self._columns(cols) @ H_landmark.T
-            nu[2 * i : 2 * i + 2] = innovation(z, z_hats[-1])
-        S = np.kron(np.eye(m), self._Q)
-        for i, cols in enumerate(blocks):
-            S[2 * i : 2 * i + 2] += H_poses[i] @ PHt[POSE] + H_landmarks[i] @ PHt[cols]
-        S = _symmetric(S)
+        starts = np.array([self._slot[j] for j, _ in pairs])
+        idx = (starts[:, None] + np.arange(2)).ravel()  # the observed state entries, (2m,)
+        z = np.array([zj for _, zj in pairs], dtype=np.float64)
+        landmarks = x[idx].reshape(m, 2)
+        H_pose, H_landmark = measurement_jacobians(pose, landmarks)  # (m, 2, 3), (m, 2, 2)
+        z_hat = measure(pose, landmarks)
+        nu = innovation(z, z_hat).ravel()
+        len(x)
+        # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T,
+        # read from the lower triangle: rows above the landmark from its rows, the rest from its columns.
+        PHt = self._columns(POSE) @ H_pose.reshape(2 * m, 3).T
+        for i, s in enumerate(starts):
+            own = slice(2 * i, 2 * i + 2)
+            PHt[:s, own] += (H_landmark[i] @ P[s : s + 2, :s]).T
+            PHt[s:, own] += P[s:, s : s + 2] @ H_landmark[i].T
+            PHt[s, own] += (P[s + 1, s] - P[s, s + 1]) * H_landmark[i][:, 1]  # P[s, s+1] is stale: its lower twin
+        # S = H P H^T + Q, from the rows of P H^T at the pose and the observed entries.
+        S = (H_pose.reshape(2 * m, 3) @ PHt[POSE]).reshape(m, 2, 2 * m)
+        S += np.matmul(H_landmark, PHt[idx].reshape(m, 2, 2 * m))
+        S = _symmetric(S.reshape(2 * m, 2 * m) + np.kron(np.eye(m), self._Q))
         L = np.linalg.cholesky(S)
-        W = np.linalg.solve(L, PHt.T).T
-        white = np.linalg.solve(L, nu)
+        W = solve_lower(L, PHt.T).T
+        white = solve_lower(L, nu)
         x += W @ white
         x[2] = wrap(x[2])
         downdate_lower(P, W)
+        return self._innovations(pairs, z, z_hat, nu.reshape(m, 2), S, starts), float(white @ white)
+
+    def _innovations(self, pairs, z, z_hat, nu, S, starts) -> tuple[Innovation, ...]:
+        """The per-landmark results of a correction, sharing read-only arrays."""
+        m = len(pairs)
+        S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
+        nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
+        z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
         posterior = self.pose_belief()
-        innovations = []
-        for i, ((landmark, z), z_hat, cols) in enumerate(zip(pairs, z_hats, blocks)):
-            own = slice(2 * i, 2 * i + 2)
-            S_i = S[own, own]
-            nis_i = float(nu[own] @ np.linalg.solve(S_i, nu[own]))
-            innovations.append(
-                Innovation(
-                    landmark, frozen(z), frozen(z_hat), frozen(nu[own]), frozen(S_i), nis_i,
-                    posterior, frozen(self._block(cols)),
-                )
-            )
-        return tuple(innovations), float(white @ white)
+        d = np.diagonal(self._P)
+        off = np.diagonal(self._P, -1)
+        own = np.empty((m, 2, 2))
+        own[:, 0, 0], own[:, 1, 1] = d[starts], d[starts + 1]
+        own[:, 0, 1] = own[:, 1, 0] = off[starts]
+        own = frozen(own)
+        return tuple(
+            Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i])
+            for i, (j, _) in enumerate(pairs)
+        )
 
 
 #: From this state size on, the downdate calls BLAS syrk in place (importing scipy.linalg.blas
 #: once, ~0.1 s); below it, numpy's W @ W.T (a syrk too, into a temporary) costs less than that.
 SYRK_FROM = 200
+
+
+def solve_lower(L: Matrix, B: Matrix) -> Matrix:
+    """L^-1 B for lower-triangular L: LAPACK's triangular solve at scale, numpy's solve below."""
+    if B.shape[-1] < SYRK_FROM:
+        return np.linalg.solve(L, B)
+    from scipy.linalg import solve_triangular
+
+    return solve_triangular(L, B, lower=True, check_finite=False)
 
 
 def downdate_lower(P: Matrix, W: Matrix) -> None:

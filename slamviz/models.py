@@ -53,25 +53,36 @@ def motion_noise_world(theta: float, R: Matrix) -> Matrix:
 
 
 def measure(pose: Pose, landmark: Point2D) -> Point2D:
-    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (MODEL.md "Measurement")."""
-    dx, dy = landmark[0] - pose[0], landmark[1] - pose[1]
-    return np.array([wrap(np.arctan2(dy, dx) - pose[2]), np.hypot(dx, dy)])
+    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (MODEL.md "Measurement").
+
+    ``landmark`` (2,) gives (2,); landmarks (m, 2) give (m, 2)."""
+    dx, dy = _offsets(pose, landmark)
+    return np.stack([wrap(np.arctan2(dy, dx) - pose[2]), np.hypot(dx, dy)], axis=-1)
 
 
 def measurement_jacobians(pose: Pose, landmark: Point2D) -> tuple[Matrix, Matrix]:
-    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (MODEL.md "Measurement")."""
-    dx, dy = landmark[0] - pose[0], landmark[1] - pose[1]
+    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (MODEL.md "Measurement").
+
+    Landmarks (m, 2) give stacks (m, 2, 3) and (m, 2, 2)."""
+    dx, dy = _offsets(pose, landmark)
     q = dx * dx + dy * dy
     r = np.sqrt(q)
-    H_pose = np.array([[dy / q, -dx / q, -1.0], [-dx / r, -dy / r, 0.0]])
-    H_landmark = np.array([[-dy / q, dx / q], [dx / r, dy / r]])
+    zero = np.zeros_like(q)
+    H_pose = np.stack([np.stack([dy / q, -dx / q, zero - 1.0], -1), np.stack([-dx / r, -dy / r, zero], -1)], -2)
+    H_landmark = np.stack([np.stack([-dy / q, dx / q], -1), np.stack([dx / r, dy / r], -1)], -2)
     return H_pose, H_landmark
 
 
+def _offsets(pose: Pose, landmark: Point2D) -> tuple[Vector, Vector]:
+    """(dx, dy) = landmark - robot position, for one landmark or a stack of them."""
+    landmark = np.asarray(landmark, dtype=np.float64)
+    return landmark[..., 0] - pose[0], landmark[..., 1] - pose[1]
+
+
 def innovation(z: Point2D, z_hat: Point2D) -> Point2D:
-    """nu = z - z_hat with the bearing part wrapped (MODEL.md "Measurement")."""
+    """nu = z - z_hat with the bearing part wrapped (MODEL.md "Measurement"); (2,) or (m, 2)."""
     nu = np.asarray(z, dtype=np.float64) - z_hat
-    nu[0] = wrap(nu[0])
+    nu[..., 0] = wrap(nu[..., 0])
     return nu
 
 

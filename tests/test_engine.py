@@ -246,3 +246,31 @@ def test_a_measurement_that_sees_nothing_changes_nothing():
     assert step.dof == 0 and step.innovations == () and step.initialised == ()
     np.testing.assert_array_equal(engine.x, x)
     np.testing.assert_array_equal(engine.P, P)
+
+
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+def test_the_in_place_syrk_path_matches_the_dense_formulas_at_scale(update):
+    """From SYRK_FROM states on the downdate is BLAS syrk on the lower triangle only."""
+    from slamviz.engine import SYRK_FROM
+
+    rng = np.random.default_rng(31)
+    k = (SYRK_FROM - 3) // 2 + 10
+    engine = random_engine(rng, k=k, update=update)
+    assert len(engine.x) >= SYRK_FROM
+    for step in range(3):
+        x, P = engine.x.copy(), engine.P.copy()
+        engine.predict(Control(1.5, 0.2, 50 + step))
+        x, P = dense_predict(x, P, 1.5, 0.2, engine.config.sigmas.R)
+        subset = [int(j) for j in rng.choice(k, size=20, replace=False)]
+        z = [measure(x[:3], x[engine.slot(j) : engine.slot(j) + 2]) + rng.normal(scale=[0.01, 0.05]) for j in subset]
+        engine.update(measurement(z, ids=subset, line=60 + step))
+        slots = [engine.slot(j) for j in subset]
+        if update == "batch":
+            x, P = dense_update(x, P, slots, z, engine.config.sigmas.Q)
+        else:
+            for s, z_j in zip(slots, z):
+                x, P = dense_update(x, P, [s], [z_j], engine.config.sigmas.Q)
+        scale = np.abs(P).max()
+        np.testing.assert_allclose(engine.x, x, rtol=1e-9, atol=1e-12)
+        assert np.abs(engine.P - P).max() <= 1e-9 * scale
+        assert np.array_equal(engine.P, engine.P.T)

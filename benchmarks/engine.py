@@ -1,0 +1,150 @@
+"""Engine speed at scale: slamviz's in-place block EKF against the dense textbook one and the floor.
+
+For each map size, a random world with k landmarks, all in the state with full correlations;
+one step = one predict and one update observing 20 landmarks. Figures per step, medians:
+  slamviz  the engine (predict O(k) on the pose rows/columns; update: P H^T from the observed
+           columns, Cholesky of S, in-place rank-2m syrk downdate)
+  dense    the textbook formulas on full matrices: G P G^T with a full G, a full H, inv(S), (I - K H) P
+  floor    the bare in-place rank-2m syrk on a P of that size, which any exact update must do
+The dense baseline is checked to give the same x and P as slamviz (1e-9 relative) before it is
+timed. Peak memory is what Python's tracemalloc sees during slamviz's steps (P included).
+
+    python benchmarks/engine.py [--sizes 10,100,500,1000,2000] [--observed 20] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+import tracemalloc
+
+import numpy as np
+from scipy.linalg.blas import dsyrk
+
+from slamviz.dataset.records import Control, measurement
+from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.models import measure, wrap
+
+
+def world(k: int, mode: str, seed: int = 1) -> tuple[EkfSlam, np.ndarray]:
+    """An engine with k landmarks, initialised with exact cross terms (a dense P)."""
+    rng = np.random.default_rng(seed)
+    landmarks = rng.uniform(-50, 50, (k, 2))
+    engine = EkfSlam(FilterConfig(init_cross_cov="exact", update=mode))
+    engine.initialise(measurement(tuple(range(k)), [measure(engine.x[:3], l) for l in landmarks], 1))
+    return engine, landmarks
+
+
+def observation(engine: EkfSlam, landmarks: np.ndarray, observed: int, rng: np.random.Generator):
+    ids = tuple(int(j) for j in rng.choice(len(landmarks), size=min(observed, len(landmarks)), replace=False))
+    z = [measure(engine.x[:3], landmarks[j]) + rng.normal(scale=[0.01, 0.08]) for j in ids]
+    return measurement(ids, z, 2)
+
+
+def dense_step(x, P, control: Control, m, R, Q, slots):
+    """Predict and update with full matrices, as textbooks write them."""
+    n = len(x)
+    theta, d = x[2], control.d
+    G = np.eye(n)
+    G[0, 2], G[1, 2] = -d * np.sin(theta), d * np.cos(theta)
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+    F = np.zeros((n, 3))
+    F[:3] = np.eye(3)
+    x = x.copy()
+    x[0] += d * c
+    x[1] += d * s
+    x[2] = wrap(x[2] + control.alpha)
+    P = G @ P @ G.T + F @ rot @ R @ rot.T @ F.T
+    H = np.zeros((2 * len(slots), n))
+    nu = np.zeros(2 * len(slots))
+    for i, (slot, z) in enumerate(zip(slots, m.z)):
+        dx, dy = x[slot] - x[0], x[slot + 1] - x[1]
+        q = dx * dx + dy * dy
+        r = np.sqrt(q)
+        H[2 * i, [0, 1, 2, slot, slot + 1]] = [dy / q, -dx / q, -1, -dy / q, dx / q]
+        H[2 * i + 1, [0, 1, 2, slot, slot + 1]] = [-dx / r, -dy / r, 0, dx / r, dy / r]
+        nu[2 * i] = wrap(z[0] - wrap(np.arctan2(dy, dx) - x[2]))
+        nu[2 * i + 1] = z[1] - r
+    S = H @ P @ H.T + np.kron(np.eye(len(slots)), Q)
+    K = P @ H.T @ np.linalg.inv(S)
+    x = x + K @ nu
+    x[2] = wrap(x[2])
+    P = (np.eye(n) - K @ H) @ P
+    return x, P
+
+
+def timed(fn, repeats: int) -> float:
+    fn()  # warm up: first calls pay for imports and allocations
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def row(k: int, observed: int, mode: str, repeats: int) -> dict[str, float | int | str]:
+    rng = np.random.default_rng(k)
+    engine, landmarks = world(k, mode)
+    control = Control(1.0, 0.05, 2)
+    m = observation(engine, landmarks, observed, rng)
+    # Check the dense baseline against slamviz on one step.
+    x0, P0 = engine.x.copy(), engine.P.copy()
+    slots = [engine.slot(j) for j in m.landmark_ids]
+    engine.predict(control)
+    engine.update(m)
+    if mode == "batch":
+        x_dense, P_dense = dense_step(x0, P0, control, m, engine.config.sigmas.R, engine.config.sigmas.Q, slots)
+        scale = np.abs(P_dense).max()
+        assert np.abs(engine.P - P_dense).max() <= 1e-9 * scale, "dense baseline disagrees with slamviz"
+        assert np.abs(engine.x - x_dense).max() <= 1e-9 * max(1.0, np.abs(x_dense).max())
+    n = len(engine.x)
+
+    def slamviz_step():
+        engine.predict(control)
+        engine.update(m)
+
+    tracemalloc.start()
+    slamviz_step()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    slamviz_s = timed(slamviz_step, repeats)
+    dense_s = timed(lambda: dense_step(x0, P0, control, m, engine.config.sigmas.R, engine.config.sigmas.Q, slots),
+                    max(1, repeats // 10) if n > 1500 else max(2, repeats // 3)) if mode == "batch" else float("nan")
+    P_floor = np.asfortranarray(P0)
+    W = np.asfortranarray(np.random.default_rng(0).normal(size=(n, 2 * len(slots))) * 1e-3)
+    floor_s = timed(lambda: dsyrk(-1.0, W, beta=1.0, c=P_floor, overwrite_c=True, trans=0, lower=0), repeats)
+    return {
+        "landmarks": k, "observed": len(slots), "mode": mode,
+        "slamviz_ms": 1e3 * slamviz_s, "dense_ms": 1e3 * dense_s, "floor_ms": 1e3 * floor_s,
+        "peak_mib": (peak + P0.nbytes) / 2**20, "p_mib": P0.nbytes / 2**20,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", default="10,100,500,1000,2000", help="landmark counts (comma separated)")
+    parser.add_argument("--observed", type=int, default=20, help="landmarks observed per update (default 20)")
+    parser.add_argument("--repeats", type=int, default=30, help="timed repetitions per figure (default 30)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object with 'rows'")
+    args = parser.parse_args()
+    rows = []
+    for k in (int(s) for s in args.sizes.split(",")):
+        for mode in ("batch", "sequential"):
+            rows.append(row(k, args.observed, mode, args.repeats))
+    if args.json:
+        print(json.dumps({"rows": rows}))
+        return
+    print(f"{'landmarks':>9} {'mode':>10} {'slamviz ms':>10} {'dense ms':>10} {'floor ms':>9} "
+          f"{'/floor':>7} {'dense/':>8} {'peak MiB':>9} {'P MiB':>7}")
+    for r in rows:
+        print(f"{r['landmarks']:>9} {r['mode']:>10} {r['slamviz_ms']:>10.3f} {r['dense_ms']:>10.1f} "
+              f"{r['floor_ms']:>9.3f} {r['slamviz_ms'] / r['floor_ms']:>7.2f} "
+              f"{r['dense_ms'] / r['slamviz_ms']:>8.1f} {r['peak_mib']:>9.1f} {r['p_mib']:>7.1f}")
+
+
+if __name__ == "__main__":
+    main()
