@@ -7,6 +7,8 @@ import numpy as np
 from slamviz.models import Matrix
 
 SAMPLES = 64
+SAMPLES_AT_SCALE = 24  # for maps of more than MANY landmarks: 1000 smooth ellipses cost too much
+MANY = 100
 
 
 def ellipse_points(mean: Matrix, cov: Matrix, n_sigma: float, samples: int = SAMPLES) -> Matrix:

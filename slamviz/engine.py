@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -143,9 +144,9 @@ class EkfSlam:
 
     # -- reading the lower-triangle storage ----------------------------------------------
     def _block(self, rows: slice) -> Matrix:
-        """The symmetric diagonal block P[rows, rows] (a copy)."""
+        """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""
         B = self._P[rows, rows]
-        return np.tril(B) + np.tril(B, -1).T
+        return np.where(_lower_mask(len(B)), B, B.T)
 
     def _columns(self, cols: slice) -> Matrix:
         """P[:, cols] (n x w, a copy) for a contiguous slot range, from the lower triangle."""
@@ -302,6 +303,12 @@ class EkfSlam:
 #: From this state size on, the downdate calls BLAS syrk in place (importing scipy.linalg.blas
 #: once, ~0.1 s); below it, numpy's W @ W.T (a syrk too, into a temporary) costs less than that.
 SYRK_FROM = 200
+
+
+@lru_cache(maxsize=8)
+def _lower_mask(n: int) -> np.ndarray:
+    """True on and below the diagonal of an n x n matrix."""
+    return np.tri(n, dtype=bool)
 
 
 def solve_lower(L: Matrix, B: Matrix) -> Matrix:

@@ -10,6 +10,7 @@ from pathlib import Path
 import rerun as rr
 
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float
+from slamviz.cli.simulate import positive_int
 from slamviz.console import Progress, say, summary
 from slamviz.dataset import Dataset, Truth
 from slamviz.engine import EkfSlam, FilterConfig
@@ -87,6 +88,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "step and function that departs from it; exit 1 if one does",
     )
     parser.add_argument(
+        "--heatmap-every",
+        type=positive_int,
+        metavar="N",
+        help="log the P and correlation heatmaps every N steps and at the last (default: every "
+        "step up to 100 landmarks, else about 20 times per run); above 512 states they are "
+        "max-abs pooled to 512 x 512 and stored as float16",
+    )
+    parser.add_argument(
         "--substeps",
         action="store_true",
         help="also record each landmark's correction as its own tick on a 'substep' timeline "
@@ -109,7 +118,7 @@ def main(args: argparse.Namespace) -> int:
         return _play_student(args, dataset, truth, config, blueprint, default_path)
     with StopRequests() as stop:
         with open_recording(args, blueprint, default_path) as (rec, written):
-            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps)
+            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps, args.heatmap_every)
             stop.check()
         stop.check()  # a signal during the final flush or verification
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
@@ -148,6 +157,15 @@ def _play_student(args, dataset, truth, config, blueprint, default_path) -> int:
     return 0
 
 
+HEATMAPS_AT_SCALE = 20
+
+
+def default_heatmap_every(k: int, steps: int) -> int:
+    """Every step for maps up to 100 landmarks; else about 20 heatmaps per run (one of a
+    1000-landmark P costs ~20 ms: materialise, normalise, pool twice)."""
+    return 1 if k <= 100 else max(1, steps // HEATMAPS_AT_SCALE)
+
+
 def record(
     rec: rr.RecordingStream,
     dataset: Dataset,
@@ -156,17 +174,22 @@ def record(
     ellipse_sigma: float,
     stop: StopRequests,
     substeps: bool = False,
+    heatmap_every: int | None = None,
 ) -> LandmarkErrors | None:
     """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known.
 
     ``stop.check()`` runs after every step, so a signal ends the run between steps."""
-    recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps)
+    steps = len(dataset.records) + 1
+    recorder = Recorder(
+        rec, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps,
+        heatmap_every=heatmap_every or default_heatmap_every(dataset.k, steps),
+    )
     recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
     engine = EkfSlam(config)
     with Progress(len(dataset.records) + 1) as bar:
         on_correction = (lambda innovations: recorder.log_substep(innovations, engine)) if substeps else None
         for index, step in enumerate(run_steps(engine, dataset, on_correction)):
-            recorder.log_step(index, step, engine)
+            recorder.log_step(index, step, engine, last=index == steps - 1)
             bar.update()
             stop.check()
     if truth is None:

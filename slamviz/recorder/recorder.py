@@ -11,10 +11,11 @@ import rerun as rr
 
 from slamviz.consistency import POSE_DOF, pose_error, pose_nees
 from slamviz.dataset.records import Control, Dataset, Truth
-from slamviz.ellipse import ellipse_points
+from slamviz.ellipse import MANY, SAMPLES, SAMPLES_AT_SCALE, ellipse_points
 from slamviz.engine import EkfSlam
 from slamviz.models import Matrix, dead_reckoning, inverse_measure
 from slamviz.recorder import style
+from slamviz.recorder.heatmap import heatmap
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
 from slamviz.recorder.narration import correlations_created, narrate, narrate_correction, state_names
@@ -50,8 +51,10 @@ class Recorder:
         truth: Truth | None = None,
         substeps: bool = False,
         prefix: str = "",
+        heatmap_every: int = 1,
     ) -> None:
         self.rec = rec
+        self.heatmap_every = heatmap_every
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps = substeps
         self.ellipse_sigma = ellipse_sigma
@@ -124,8 +127,9 @@ class Recorder:
         self._last_pose = pose
         self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
-    def log_step(self, index: int, step: Step, engine: EkfSlam) -> None:
-        """Log step ``index`` (0 = initialisation) after the engine has applied it."""
+    def log_step(self, index: int, step: Step, engine: EkfSlam, last: bool = False) -> None:
+        """Log step ``index`` (0 = initialisation) after the engine has applied it; the heatmaps
+        every ``heatmap_every`` steps and at the ``last``."""
         rec = self.rec
         if isinstance(step, UpdateStep):
             self._t += 1
@@ -137,7 +141,8 @@ class Recorder:
             rec.set_time("substep", sequence=self._substep)
         self._log_robot(step)
         self._log_landmarks(step, engine)
-        self._log_covariance(engine.P)
+        if last or index % self.heatmap_every == 0:
+            self._log_covariance(engine.P)
         self._log_metrics(step, engine)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
@@ -198,13 +203,16 @@ class Recorder:
     def _log_landmark_ellipses(self, engine: EkfSlam) -> None:
         """Every landmark's ellipse: red until its first update, green after."""
         colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in engine.landmark_ids]
-        ellipses = ellipse_points(engine.landmark_means(), engine.landmark_covariances(), self.ellipse_sigma)
+        means = engine.landmark_means()
+        samples = SAMPLES if len(means) <= MANY else SAMPLES_AT_SCALE
+        ellipses = ellipse_points(means, engine.landmark_covariances(), self.ellipse_sigma, samples)
         self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
 
     def _log_narration(self, index: int, step: Step, engine: EkfSlam) -> None:
-        P = engine.P
+        small = len(engine.x) <= NARRATION_MAX_STATE
+        P = engine.P if small else None
         created = []
-        if isinstance(step, UpdateStep) and step.innovations:
+        if small and isinstance(step, UpdateStep) and step.innovations:
             observed = {i for inn in step.innovations for i in (engine.slot(inn.landmark), engine.slot(inn.landmark) + 1)}
             names = state_names(engine.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
@@ -212,13 +220,14 @@ class Recorder:
         self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
         self._landmark_cov = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
         self._last_pose = step.pose if isinstance(step, InitStep) else step.posterior
-        self._previous_P = P.copy() if len(P) <= NARRATION_MAX_STATE else None
+        self._previous_P = P
 
     def _log_covariance(self, P: Matrix) -> None:
+        """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps."""
         scale = float(np.abs(P).max())
-        self._log("covariance/P", rr.Tensor(P, value_range=(-scale, scale)))
+        self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
         sigma = np.sqrt(np.diagonal(P))
-        self._log("covariance/correlation", rr.Tensor(P / np.outer(sigma, sigma), value_range=(-1.0, 1.0)))
+        self._log("covariance/correlation", rr.Tensor(heatmap(P / np.outer(sigma, sigma)), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
         variances = engine.variances()

@@ -1,0 +1,79 @@
+"""Recording at scale: a simulated 1000-landmark run of 500 steps, filtered alone and recorded.
+
+The world: 1000 landmarks in a 60 m box, a wandering path of 250 controls (500 steps with the
+measurements), a sensor of 6 m range that sees about 20 landmarks per update.
+  filter_only_s  the engine over the parsed data, nothing recorded
+  recording_s    play's recording of the same run to a file (heatmaps at the default cadence),
+                 including the final flush and the verification
+  rrd_mib        the recording's size
+Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB.
+
+    python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from slamviz.cli.play import StopRequests, record
+from slamviz.dataset import Dataset
+from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.recorder import default_blueprint, world_bounds
+from slamviz.recorder.output import recording_file
+from slamviz.runner import run
+from slamviz.simulate import Sensor, random_world, rngs, simulate
+
+
+def scenario(landmarks: int, controls: int) -> Dataset:
+    world_rng, noise_rng = rngs(7)
+    world = random_world(landmarks, controls, world_rng, size=60.0)
+    config = FilterConfig()
+    sim = simulate(world, dataclasses.replace(config.sigmas), noise_rng, Sensor(max_range=6.0))
+    k = len({j for r in (sim.first, *sim.records) for j in getattr(r, "landmark_ids", ())})
+    return Dataset("simulated", "log", k, sim.first, sim.records, sim.truth)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--landmarks", type=int, default=1000)
+    parser.add_argument("--controls", type=int, default=250)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    data = scenario(args.landmarks, args.controls)
+    seen = [len(r.landmark_ids) for r in data.records if hasattr(r, "landmark_ids")]
+    config = FilterConfig()
+    start = time.perf_counter()
+    engine = run(EkfSlam(config), data)
+    filter_only = time.perf_counter() - start
+    blueprint = default_blueprint(world_bounds(data, config, data.truth), pose_truth=True)
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "big.rrd"
+        start = time.perf_counter()
+        with StopRequests() as stop, recording_file(out, blueprint) as rec:
+            record(rec, data, config, data.truth, 3.0, stop)
+        recording = time.perf_counter() - start
+        size = out.stat().st_size / 2**20
+    result = {
+        "landmarks_mapped": len(engine.landmark_ids), "steps": len(data.records) + 1,
+        "observed_per_update": float(np.mean(seen)), "filter_only_s": filter_only,
+        "recording_s": recording, "ratio": recording / filter_only, "rrd_mib": size,
+    }
+    if args.json:
+        print(json.dumps(result))
+        return
+    print(f"{result['landmarks_mapped']} landmarks mapped, {result['steps']} steps, "
+          f"{result['observed_per_update']:.1f} observed per update on average")
+    print(f"filter only   {filter_only:7.2f} s")
+    print(f"recording     {recording:7.2f} s   ratio {recording / filter_only:.2f} (goal: at most 1.3)")
+    print(f"rrd           {size:7.1f} MiB (goal: at most 200)")
+
+
+if __name__ == "__main__":
+    main()

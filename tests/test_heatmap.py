@@ -1,0 +1,39 @@
+"""Heatmap pooling keeps each block's entry of largest magnitude, with its sign."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slamviz.recorder.heatmap import compact, pooled
+
+
+def test_pooling_keeps_the_max_abs_entry_of_each_block():
+    rng = np.random.default_rng(4)
+    n, limit = 1203, 512  # blocks of 3, the last one partial
+    M = rng.normal(size=(n, n))
+    M[700, 5] = -50.0  # a strong negative entry must survive as itself
+    small = pooled(M, limit)
+    b = 3
+    assert small.shape == (401, 401) and small.shape[0] <= limit
+    for i, j in [(0, 0), (233, 1), (400, 400), (700 // b, 5 // b)]:
+        block = M[i * b : (i + 1) * b, j * b : (j + 1) * b]
+        assert small[i, j] == block.flat[np.abs(block).argmax()]
+    assert small[700 // b, 5 // b] == -50.0
+
+
+def test_small_matrices_pass_through_and_float16_only_where_safe():
+    M = np.arange(16.0).reshape(4, 4)
+    assert pooled(M) is M or np.array_equal(pooled(M), M)
+    assert compact(M).dtype == np.float16
+    assert compact(M * 1e-6).dtype == np.float32  # float16 would flush these to zero
+    np.testing.assert_allclose(compact(M).astype(float), M, rtol=1e-3)
+
+
+def test_what_is_logged_is_exact_when_small_and_pooled_when_large():
+    from slamviz.recorder.heatmap import LIMIT, heatmap
+
+    small = np.random.default_rng(1).normal(size=(LIMIT, LIMIT))
+    assert heatmap(small).dtype == np.float64 and np.array_equal(heatmap(small), small)
+    large = np.random.default_rng(2).normal(size=(LIMIT + 1, LIMIT + 1))
+    logged = heatmap(large)
+    assert logged.shape == (257, 257) and logged.dtype == np.float16
