@@ -19,12 +19,13 @@ def narrate(index: int, step: Step, landmark_cov_before: dict[int, Matrix], new_
         return head + _initialised(step.landmarks, step.pose) + "\n"
     if isinstance(step, PredictStep):
         return head + _predict(step) + "\n"
-    body = [_update_intro(step)]
     joint = len({id(inn.posterior) for inn in step.innovations}) == 1 and len(step.innovations) > 1
     before = step.prior
+    items = []
     for inn in step.innovations:
-        body.append("- " + narrate_correction(inn, None if joint else before, landmark_cov_before.get(inn.landmark)))
+        items.append("- " + narrate_correction(inn, None if joint else before, landmark_cov_before.get(inn.landmark)))
         before = inn.posterior
+    body = [_update_intro(step), "\n".join(items)] if items else [_update_intro(step)]
     if joint:
         body.append(
             f"All at once (batch): pose sigma {_sigmas(step.prior.cov)} -> {_sigmas(step.posterior.cov)}."
@@ -37,7 +38,7 @@ def narrate(index: int, step: Step, landmark_cov_before: dict[int, Matrix], new_
             + (f" and {len(new_correlations) - MAX_LISTED} more." if len(new_correlations) > MAX_LISTED else ".")
             + " Every update ties the landmarks it sees to the pose and, through it, to each other."
         )
-    return head + "\n".join(body) + "\n"
+    return head + "\n\n".join(body) + "\n"  # paragraphs, the landmarks as one list
 
 
 def narrate_correction(inn: Innovation, before: PoseBelief | None, landmark_cov_before: Matrix | None) -> str:
