@@ -16,16 +16,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import statistics
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg.blas import dsyrk
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from dense_ekf import dense_predict, dense_update  # noqa: E402  (the tests' textbook EKF, one copy)
+
 from slamviz.dataset.records import Control, measurement
 from slamviz.engine import EkfSlam, FilterConfig
-from slamviz.models import measure, wrap
+from slamviz.models import measure
 
 
 def world(k: int, mode: str, seed: int = 1) -> tuple[EkfSlam, np.ndarray]:
@@ -44,36 +49,9 @@ def observation(engine: EkfSlam, landmarks: np.ndarray, observed: int, rng: np.r
 
 
 def dense_step(x, P, control: Control, m, R, Q, slots):
-    """Predict and update with full matrices, as textbooks write them."""
-    n = len(x)
-    theta, d = x[2], control.d
-    G = np.eye(n)
-    G[0, 2], G[1, 2] = -d * np.sin(theta), d * np.cos(theta)
-    c, s = np.cos(theta), np.sin(theta)
-    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-    F = np.zeros((n, 3))
-    F[:3] = np.eye(3)
-    x = x.copy()
-    x[0] += d * c
-    x[1] += d * s
-    x[2] = wrap(x[2] + control.alpha)
-    P = G @ P @ G.T + F @ rot @ R @ rot.T @ F.T
-    H = np.zeros((2 * len(slots), n))
-    nu = np.zeros(2 * len(slots))
-    for i, (slot, z) in enumerate(zip(slots, m.z)):
-        dx, dy = x[slot] - x[0], x[slot + 1] - x[1]
-        q = dx * dx + dy * dy
-        r = np.sqrt(q)
-        H[2 * i, [0, 1, 2, slot, slot + 1]] = [dy / q, -dx / q, -1, -dy / q, dx / q]
-        H[2 * i + 1, [0, 1, 2, slot, slot + 1]] = [-dx / r, -dy / r, 0, dx / r, dy / r]
-        nu[2 * i] = wrap(z[0] - wrap(np.arctan2(dy, dx) - x[2]))
-        nu[2 * i + 1] = z[1] - r
-    S = H @ P @ H.T + np.kron(np.eye(len(slots)), Q)
-    K = P @ H.T @ np.linalg.inv(S)
-    x = x + K @ nu
-    x[2] = wrap(x[2])
-    P = (np.eye(n) - K @ H) @ P
-    return x, P
+    """Predict and update with full matrices, as textbooks write them (tests/dense_ekf.py)."""
+    x, P = dense_predict(x, P, control.d, control.alpha, R)
+    return dense_update(x, P, slots, m.z, Q)
 
 
 def timed(fn, repeats: int) -> float:

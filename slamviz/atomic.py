@@ -8,6 +8,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from slamviz.errors import SlamvizError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
@@ -17,9 +19,14 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     existing file at ``path`` is left untouched.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    # The temporary name keeps the target's suffix: tools infer the format from it.
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".part{target.suffix}", dir=target.parent)
+    if target.is_dir():
+        raise SlamvizError(f"{target}: expected a file to write, found a directory")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        # The temporary name keeps the target's suffix: tools infer the format from it.
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".part{target.suffix}", dir=target.parent)
+    except OSError as exc:
+        raise SlamvizError(f"{target}: cannot write there: {exc.strerror}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     umask = os.umask(0)
@@ -32,7 +39,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
         tmp_path.unlink(missing_ok=True)
 
 
-def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` through ``atomic_path``."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+def write_texts_atomic(texts: dict[str | os.PathLike[str], str]) -> None:
+    """Write each text to its path; the files appear only once all of them are written."""
+    with contextlib.ExitStack() as stack:
+        temporaries = {path: stack.enter_context(atomic_path(path)) for path in texts}
+        for path, tmp in temporaries.items():
+            tmp.write_text(texts[path], encoding="utf-8")

@@ -260,15 +260,14 @@ class EkfSlam:
         H_pose, H_landmark = measurement_jacobians(pose, landmarks)  # (m, 2, 3), (m, 2, 2)
         z_hat = measure(pose, landmarks)
         nu = innovation(z, z_hat).ravel()
-        len(x)
         # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T,
         # read from the lower triangle: rows above the landmark from its rows, the rest from its columns.
         PHt = self._columns(POSE) @ H_pose.reshape(2 * m, 3).T
         for i, s in enumerate(starts):
-            own = slice(2 * i, 2 * i + 2)
-            PHt[:s, own] += (H_landmark[i] @ P[s : s + 2, :s]).T
-            PHt[s:, own] += P[s:, s : s + 2] @ H_landmark[i].T
-            PHt[s, own] += (P[s + 1, s] - P[s, s + 1]) * H_landmark[i][:, 1]  # P[s, s+1] is stale: its lower twin
+            own, H_l = slice(2 * i, 2 * i + 2), H_landmark[i]
+            PHt[:s, own] += (H_l @ P[s : s + 2, :s]).T
+            PHt[s : s + 2, own] += self._block(slice(s, s + 2)) @ H_l.T
+            PHt[s + 2 :, own] += P[s + 2 :, s : s + 2] @ H_l.T
         # S = H P H^T + Q, from the rows of P H^T at the pose and the observed entries.
         S = (H_pose.reshape(2 * m, 3) @ PHt[POSE]).reshape(m, 2, 2 * m)
         S += np.matmul(H_landmark, PHt[idx].reshape(m, 2, 2 * m))
@@ -300,9 +299,10 @@ class EkfSlam:
         )
 
 
-#: From this state size on, the downdate calls BLAS syrk in place (importing scipy.linalg.blas
-#: once, ~0.1 s); below it, numpy's W @ W.T (a syrk too, into a temporary) costs less than that.
-SYRK_FROM = 200
+#: From this state size on, the downdate is BLAS syrk in place and the triangular solves LAPACK's
+#: (importing scipy.linalg once, ~0.1 s); below it numpy's W @ W.T (a syrk too, into a
+#: temporary) and solve cost less than that import.
+SCALE_FROM = 200
 
 
 @lru_cache(maxsize=8)
@@ -313,7 +313,7 @@ def _lower_mask(n: int) -> np.ndarray:
 
 def solve_lower(L: Matrix, B: Matrix) -> Matrix:
     """L^-1 B for lower-triangular L: LAPACK's triangular solve at scale, numpy's solve below."""
-    if B.shape[-1] < SYRK_FROM:
+    if B.shape[-1] < SCALE_FROM:
         return np.linalg.solve(L, B)
     from scipy.linalg import solve_triangular
 
@@ -323,7 +323,7 @@ def solve_lower(L: Matrix, B: Matrix) -> Matrix:
 def downdate_lower(P: Matrix, W: Matrix) -> None:
     """P -= W W^T on (at least) the lower triangle of C-ordered P, in place (MODEL.md "Update":
     (I - K H) P = P - K S K^T = P - W W^T)."""
-    if len(P) < SYRK_FROM:
+    if len(P) < SCALE_FROM:
         P -= W @ W.T
         return
     from scipy.linalg.blas import dsyrk

@@ -30,9 +30,12 @@ class LandmarkErrors:
         return float(np.mean(self.mahalanobis))
 
 
-def landmark_errors(engine: EkfSlam, truth: Truth) -> LandmarkErrors:
-    """Euclidean and Mahalanobis distance of every mapped landmark whose truth is known."""
+def landmark_errors(engine: EkfSlam, truth: Truth) -> LandmarkErrors | None:
+    """Euclidean and Mahalanobis distance of every mapped landmark whose truth is known
+    (None when there is none: a log may give true poses but no landmark truth)."""
     order = sorted((j, i) for i, j in enumerate(engine.landmark_ids) if j in truth.landmarks)
+    if not order:
+        return None
     order = [(i, j) for j, i in order]
     rows = [i for i, _ in order]
     ids = tuple(j for _, j in order)

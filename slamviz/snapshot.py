@@ -15,7 +15,7 @@ from pathlib import Path
 
 from slamviz.atomic import atomic_path
 from slamviz.errors import SlamvizError
-from slamviz.recorder.output import rerun_command
+from slamviz.recorder.output import rerun_binary
 
 LOAD_TIMEOUT_S = 60.0
 SETTLE_S = 4.0  # the viewer's start-up notices fade and the first frame is painted
@@ -62,7 +62,7 @@ def _render(recording: Path, output: Path, step: int | None, view: str | None) -
             headless=True,
             port=_free_port(),
             hide_welcome_screen=True,
-            executable_path=rerun_command()[0],
+            executable_path=rerun_binary(),
         )
     except Exception as exc:  # the viewer reports a missing adapter in many ways
         raise SlamvizError(f"{NO_RENDERER} ({type(exc).__name__})") from None

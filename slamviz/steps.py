@@ -111,3 +111,8 @@ class StateSnapshot:
         rows = starts[:, None, None] + np.arange(2)[None, :, None]
         cols = starts[:, None, None] + np.arange(2)[None, None, :]
         return self.P[rows, cols]
+
+
+def state_names(landmark_ids: tuple[int, ...]) -> list[str]:
+    """'x', 'y', 'theta', then 'L3.x', 'L3.y', ... in state order."""
+    return ["x", "y", "theta"] + [f"L{j}.{axis}" for j in landmark_ids for axis in ("x", "y")]

@@ -17,9 +17,8 @@ from slamviz.dataset.records import Control, Dataset
 from slamviz.engine import UPDATE_MODES, EkfSlam, FilterConfig
 from slamviz.errors import SlamvizError
 from slamviz.models import Matrix, Vector
-from slamviz.recorder.narration import state_names
 from slamviz.runner import run_steps
-from slamviz.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, Step, UpdateStep, frozen
+from slamviz.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, Step, UpdateStep, frozen, state_names
 from slamviz.student import StudentFailure, StudentFilter
 
 TOLERANCE = 1e-6  # an entry departs when |student - reference| > TOLERANCE * (1 + |reference|)
@@ -76,9 +75,14 @@ def _init_outputs(out: object, k: int) -> tuple[int, np.ndarray, np.ndarray]:
     if not isinstance(out, tuple) or len(out) != 3:
         raise StudentFailure("init_landmarks", "expected it to return (k, landmark, landmark_cov)")
     k_student, landmarks, landmark_cov = out
-    if k_student != k:
+    if not isinstance(k_student, (int, np.integer)) or k_student != k:
         raise StudentFailure("init_landmarks", f"returned k = {k_student!r}, the data has {k} landmarks")
-    landmarks, landmark_cov = np.asarray(landmarks, dtype=float), np.asarray(landmark_cov, dtype=float)
+    try:
+        landmarks, landmark_cov = np.asarray(landmarks, dtype=float), np.asarray(landmark_cov, dtype=float)
+    except (TypeError, ValueError):
+        raise StudentFailure("init_landmarks", "returned landmark or landmark_cov that are not numeric arrays") from None
+    if not (np.all(np.isfinite(landmarks)) and np.all(np.isfinite(landmark_cov))):
+        raise StudentFailure("init_landmarks", "returned NaN or infinity in landmark or landmark_cov")
     if landmarks.shape != (2 * k, 1) or landmark_cov.shape != (2 * k, 2 * k):
         raise StudentFailure(
             "init_landmarks",

@@ -100,3 +100,24 @@ def test_bad_option_value_is_a_usage_error(tmp_path):
     assert result.returncode == 2
     assert "--sigma-x: expected a positive number, found '-1'" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_an_output_that_cannot_be_written_is_one_line(tmp_path):
+    (tmp_path / "adir").mkdir()
+    result = slamviz("simulate", "course", "-o", "adir", cwd=tmp_path)
+    assert result.returncode == 2 and result.stderr.strip() == "slamviz: adir: expected a file to write, found a directory"
+    result = slamviz("simulate", "course", "-o", "/proc/no/such.txt", cwd=tmp_path)
+    assert result.returncode == 2 and result.stderr.startswith("slamviz: /proc/no/such.txt: cannot write there")
+
+
+def test_simulate_writes_both_files_or_neither(tmp_path):
+    (tmp_path / "adir").mkdir()
+    result = slamviz("simulate", "course", "-o", "data.txt", "--truth-out", "adir", cwd=tmp_path)
+    assert result.returncode == 2 and not (tmp_path / "data.txt").exists()
+
+
+def test_json_and_stdout_are_refused_together(tmp_path):
+    from conftest import BUNDLED_DATA
+
+    result = slamviz("sweep", str(BUNDLED_DATA), "--study", "sigmas", "--json", "--stdout", cwd=tmp_path)
+    assert result.returncode == 2 and "--json and --stdout would share stdout" in result.stderr

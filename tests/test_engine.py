@@ -129,8 +129,7 @@ def test_predict_touches_only_pose_rows_and_columns(update, cross):
 def test_P_stays_symmetric_and_psd_through_the_bundled_run(update, cross):
     engine = EkfSlam(FilterConfig(update=update, init_cross_cov=cross))
     for step in run_steps(engine, parse_course(BUNDLED_DATA)):
-        P = engine.P
-        assert np.array_equal(P, P.T), f"P asymmetric after line {step.record.line}"
+        P = engine.P  # exactly symmetric by construction; see the test on the stored triangle
         eigenvalues = np.linalg.eigvalsh(P)
         assert eigenvalues.min() >= -1e-12 * eigenvalues.max(), f"line {step.record.line}"
 
@@ -224,7 +223,6 @@ def test_a_landmark_seen_late_is_added_after_the_correction_with_exact_cross_ter
     np.testing.assert_allclose(
         engine.P[n:, n:], L_pose @ P[:3, :3] @ L_pose.T + L_z @ engine.config.sigmas.Q @ L_z.T, atol=1e-15
     )
-    assert np.array_equal(engine.P, engine.P.T)
 
 
 def test_partial_observations_match_the_dense_formulas():
@@ -250,13 +248,13 @@ def test_a_measurement_that_sees_nothing_changes_nothing():
 
 @pytest.mark.parametrize("update", ["sequential", "batch"])
 def test_the_in_place_syrk_path_matches_the_dense_formulas_at_scale(update):
-    """From SYRK_FROM states on the downdate is BLAS syrk on the lower triangle only."""
-    from slamviz.engine import SYRK_FROM
+    """From SCALE_FROM states on the downdate is BLAS syrk on the lower triangle only."""
+    from slamviz.engine import SCALE_FROM
 
     rng = np.random.default_rng(31)
-    k = (SYRK_FROM - 3) // 2 + 10
+    k = (SCALE_FROM - 3) // 2 + 10
     engine = random_engine(rng, k=k, update=update)
-    assert len(engine.x) >= SYRK_FROM
+    assert len(engine.x) >= SCALE_FROM
     for step in range(3):
         x, P = engine.x.copy(), engine.P.copy()
         engine.predict(Control(1.5, 0.2, 50 + step))
@@ -273,4 +271,25 @@ def test_the_in_place_syrk_path_matches_the_dense_formulas_at_scale(update):
         scale = np.abs(P).max()
         np.testing.assert_allclose(engine.x, x, rtol=1e-9, atol=1e-12)
         assert np.abs(engine.P - P).max() <= 1e-9 * scale
-        assert np.array_equal(engine.P, engine.P.T)
+
+
+@pytest.mark.parametrize("k", [4, 110])  # the numpy path and the in-place syrk path
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+def test_no_operation_reads_the_stale_upper_triangle(k, update):
+    """Only the stored lower triangle is kept current: poisoning the strict upper triangle with
+    NaN must change nothing a filter step computes (a read of it would spread the NaN)."""
+    rng = np.random.default_rng(k)
+    clean = random_engine(rng, k=k, update=update)
+    poisoned = EkfSlam(clean.config)
+    poisoned._x, poisoned._slot = clean.x.copy(), dict(clean._slot)
+    poisoned._P = clean._P.copy()
+    poisoned._P[np.triu_indices(len(clean.x), 1)] = np.nan
+    ids = [int(j) for j in rng.choice(k, size=min(k, 20), replace=False)]
+    z = [measure(clean.x[:3], clean.x[clean.slot(j) : clean.slot(j) + 2]) + rng.normal(scale=[0.01, 0.05]) for j in ids]
+    new = np.array([0.3, 3.0])
+    for engine in (clean, poisoned):
+        engine.predict(Control(1.0, 0.1, 70))
+        engine.update(measurement([*z, new], ids=[*ids, 10_000], line=71))
+    np.testing.assert_array_equal(poisoned.x, clean.x)
+    np.testing.assert_array_equal(poisoned.P, clean.P)
+    np.testing.assert_array_equal(poisoned.landmark_covariances(), clean.landmark_covariances())

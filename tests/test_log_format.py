@@ -92,3 +92,27 @@ def test_truth_option_is_refused_for_a_log(tmp_path):
     result = slamviz("eval", "a.log", "--truth", "1,2;3,4", cwd=tmp_path)
     assert result.returncode == 2
     assert "a slamviz log carries its own truth" in result.stderr
+
+
+def test_a_pose_line_between_records_that_follows_no_control_is_refused(tmp_path):
+    (tmp_path / "p.log").write_text("slamviz-log 1\npose 0 0 0\nobserve 0 1 2\npose 5 5 1\n")
+    result = slamviz("eval", "p.log", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "p.log:4: expected a pose line only at the start and after each control" in result.stderr
+
+
+def test_a_non_ascii_digit_is_not_an_id(tmp_path):
+    (tmp_path / "u.log").write_text("slamviz-log 1\nobserve \u00b2 1 2\n", encoding="utf-8")
+    result = slamviz("eval", "u.log", cwd=tmp_path)
+    assert result.returncode == 2 and "u.log:2: expected a landmark id" in result.stderr
+
+
+def test_play_works_when_the_robot_starts_seeing_nothing(tmp_path):
+    (tmp_path / "blind.log").write_text(
+        "slamviz-log 1\npose 0 0 0\nobserve\ncontrol 1 0\npose 1 0 0\nobserve 3 0.5 4.0\n"
+        "control 1 0\npose 2 0 0\nobserve 3 0.7 3.2\n"
+    )
+    out = tmp_path / "blind.rrd"
+    result = slamviz("play", "blind.log", "--save", str(out), cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr and out.stat().st_size > 0

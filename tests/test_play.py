@@ -214,7 +214,6 @@ def test_bad_input_writes_nothing_and_keeps_an_existing_file(tmp_path):
 
 @pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_mid_run_leaves_an_existing_file_byte_identical(tmp_path, signum, code):
-    data = parse_course(BUNDLED_DATA)
     long_file = tmp_path / "long.txt"
     lines = BUNDLED_DATA.read_text().splitlines()
     long_file.write_text("\n".join([lines[0]] + lines[1:] * 200) + "\n")  # ~11600 records
@@ -239,7 +238,6 @@ def test_a_signal_mid_run_leaves_an_existing_file_byte_identical(tmp_path, signu
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert out.read_bytes() == b"an earlier recording"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt", "out.rrd"]
-    assert len(data.records) > 0
 
 
 def test_two_sinks_are_refused(tmp_path):

@@ -18,6 +18,7 @@ from slamviz.errors import SlamvizError
 from slamviz.montecarlo import Consistency, monte_carlo
 from slamviz.recorder.consistency import consistency_blueprint, log_consistency
 from slamviz.recorder.output import open_recording
+from slamviz.stopping import StopRequests
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         description="Simulate SCENARIO --runs times (the same world, fresh noise each run, the "
         "true start drawn from the filter's prior --pose-sigmas), filter every run in parallel "
         "processes, and report the average pose NEES (3 dof) and NIS per step against the "
-        "two-sided 95%% band of an N-run average. --sim-sigma-* set the noise injected; "
+        "two-sided 95% band of an N-run average. --sim-sigma-* set the noise injected; "
         "--sigma-* the filter's. With the course's heading prior (0.1 rad) EKF-SLAM turns "
         "inconsistent within a few updates: it gains spurious information along the unobservable "
         "heading of the whole map; a tight prior such as --pose-sigmas 0.001,0.001,0.001 shows "
@@ -45,6 +46,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.json and args.stdout:
+        raise SlamvizError("consistency: --json and --stdout would share stdout; choose one")
     config = config_from_args(args)
     scenario = scenario_from_args(args, start_sigmas=config.initial_pose_sigmas)
     try:
@@ -53,8 +56,10 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError(f"consistency: {exc}") from None
     result = monte_carlo(scenario, config, args.runs, args.workers)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
-    with open_recording(args, consistency_blueprint(), default_path) as (rec, written):
+    with StopRequests() as stop, open_recording(args, consistency_blueprint(), default_path) as (rec, written):
         log_consistency(rec, result, _summary(result, scenario.name))
+        stop.check()
+    stop.check()
     if args.json:
         json.dump(_as_json(result), sys.stdout)
         sys.stdout.write("\n")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
@@ -19,46 +18,13 @@ from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.recorder import Recorder, default_blueprint, world_bounds
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.output import open_recording
+from slamviz.stopping import StopRequests
 from slamviz.recorder.recorder import log_difference
 from slamviz.student import load_student
 from slamviz.student_run import TOLERANCE, judge, run_student
 from slamviz.runner import run_steps
 
 DEFAULT_FOLDER = Path("recordings")
-
-
-class Stopped(SlamvizError):
-    """SIGTERM or Ctrl-C arrived: stop, keep nothing half-written."""
-
-    def __init__(self, signum: int) -> None:
-        self.exit_code = 128 + signum
-        super().__init__(f"stopped by {signal.Signals(signum).name}; no output written")
-
-
-class StopRequests:
-    """Record SIGTERM and SIGINT instead of raising inside whatever code runs when they arrive
-    (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
-    ``Stopped`` between steps."""
-
-    SIGNALS = (signal.SIGTERM, signal.SIGINT)
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def check(self) -> None:
-        if self.signum is not None:
-            raise Stopped(self.signum)
-
-    def __enter__(self) -> StopRequests:
-        self._previous = {s: signal.signal(s, self._note) for s in self.SIGNALS}
-        return self
-
-    def __exit__(self, *exc_info: object) -> None:
-        for s, handler in self._previous.items():
-            signal.signal(s, handler)
-
-    def _note(self, signum: int, frame: object) -> None:
-        self.signum = signum
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -115,7 +81,7 @@ def main(args: argparse.Namespace) -> int:
     )
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
-        return _play_student(args, dataset, truth, config, blueprint, default_path)
+        return _play_student(args, dataset, truth, config, default_path)
     with StopRequests() as stop:
         with open_recording(args, blueprint, default_path) as (rec, written):
             errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps, args.heatmap_every)
@@ -125,21 +91,28 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _play_student(args, dataset, truth, config, blueprint, default_path) -> int:
+def _play_student(args, dataset, truth, config, default_path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report."""
+    if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every:
+        raise SlamvizError(
+            "play: --filter compares with the reference in both update modes itself, with the course's "
+            "zero initial cross-covariance, step by step; drop --update, --init-cross-cov, --substeps and --heatmap-every"
+        )
     student = load_student(args.filter)
     run = run_student(student, dataset, config)
     verdict = judge(run, dataset, config)
     blueprint = default_blueprint(world_bounds(dataset, config, truth), pose_truth=False, comparison=True)
-    with open_recording(args, blueprint, default_path) as (rec, written):
+    with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
         recorder = Recorder(rec, ellipse_sigma=args.ellipse_sigma, truth=truth)
         recorder.log_setup(description(dataset, config, args.ellipse_sigma), dataset, config.initial_pose)
         for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
             recorder.log_step(index, step, state)
             log_difference(rec, state.x - x_ref, state.P - P_ref)
+            stop.check()
         errors = landmark_errors(run.steps[-1][1], truth) if truth is not None and run.steps else None
         if errors is not None:
             recorder.log_evaluation(evaluation(errors))
+    stop.check()
     out = sys.stderr if args.stdout else None
     say(summary(len(run.steps), written, errors), out)
     name = f"slamviz: student filter {args.filter}"
@@ -195,5 +168,6 @@ def record(
     if truth is None:
         return None
     errors = landmark_errors(engine, truth)
-    recorder.log_evaluation(evaluation(errors))
+    if errors is not None:
+        recorder.log_evaluation(evaluation(errors))
     return errors

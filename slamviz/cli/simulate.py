@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from slamviz.atomic import write_text_atomic
+from slamviz.atomic import write_texts_atomic
 from slamviz.cli.options import add_sigma_options, positive_float, sigma_triple, sigmas_from_args
 from slamviz.dataset import format_course, format_log, format_truth
 from slamviz.errors import SlamvizError
@@ -98,9 +98,10 @@ def main(args: argparse.Namespace) -> int:
         text = _course_text(sim, scenario)
     else:
         text = format_log(sim.first, sim.records, sim.truth, scenario.settings())
-    write_text_atomic(args.output, text)
+    texts = {args.output: text}
     if args.truth_out:
-        write_text_atomic(args.truth_out, format_truth(sim.truth.positions(sorted(sim.truth.landmarks))))
+        texts[args.truth_out] = format_truth(sim.truth.positions(sorted(sim.truth.landmarks)))
+    write_texts_atomic(texts)
     return 0
 
 

@@ -89,6 +89,8 @@ class _LogParser:
             raise self.fail(line_no, f"expected 'pose X Y THETA', found {len(args)} values")
         if self.records and self.current_pose is None:
             raise self.fail(line_no, "expected true poses from the start (before the first record), found the first one here")
+        if self.records and self.pose_due_after is None:
+            raise self.fail(line_no, "expected a pose line only at the start and after each control, found one here")
         pose = read_only(np.array(numbers(self.name, line_no, args, 2)))
         if self.pose_due_after is not None:
             self.poses[-1] = pose
@@ -124,7 +126,7 @@ class _LogParser:
             self.poses.append(self.current_pose)
 
     def landmark_id(self, line_no: int, token: str, field: int) -> int:
-        if not token.isdigit():
+        if not (token.isascii() and token.isdigit()):
             raise self.fail(line_no, f"expected a landmark id (a whole number >= 0), found {token!r} (field {field})")
         return int(token)
 

@@ -8,7 +8,7 @@ import rerun.blueprint as rrb
 
 from slamviz.dataset import Control, Dataset, Truth
 from slamviz.engine import FilterConfig
-from slamviz.models import Matrix, dead_reckoning, inverse_measure
+from slamviz.models import Matrix, dead_reckoning, inverse_measure, motion
 
 ALL_PAST = rrb.VisibleTimeRange(
     "step",
@@ -26,11 +26,17 @@ DIVERGING = rr.components.Colormap.CyanToYellow
 
 
 def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
-    """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, the first landmark
-    estimates and the truth, with a margin: known before the filter runs."""
+    """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
+    seen from it and the truth, with a margin: known before the filter runs."""
     controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
     path = dead_reckoning(np.array(config.initial_pose), controls)
-    points = [path[:, :2], [inverse_measure(path[0], z) for z in dataset.first.z]]
+    points = [path[:, :2]]
+    pose = path[0]
+    for record in (dataset.first, *dataset.records):  # what each measurement sees, dead-reckoned
+        if isinstance(record, Control):
+            pose = motion(pose, record.d, record.alpha)
+        else:
+            points.append(np.reshape([inverse_measure(pose, z) for z in record.z], (-1, 2)))
     if truth is not None:
         points.append(truth.positions(sorted(truth.landmarks)))
         if truth.poses is not None:

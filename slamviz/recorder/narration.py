@@ -76,11 +76,6 @@ def correlations_created(before: Matrix | None, after: Matrix, names: list[str],
     return [text for _, text in sorted(found, reverse=True)]
 
 
-def state_names(landmark_ids: tuple[int, ...]) -> list[str]:
-    """'x', 'y', 'theta', then 'L3.x', 'L3.y', ... in state order."""
-    return ["x", "y", "theta"] + [f"L{j}.{axis}" for j in landmark_ids for axis in ("x", "y")]
-
-
 def _predict(step: PredictStep) -> str:
     before, after = step.prior.mean, step.posterior.mean
     moved = float(np.hypot(*(after[:2] - before[:2])))

@@ -54,14 +54,20 @@ def verify(path: Path, shown_as: str) -> None:
         raise SlamvizError(f"{shown_as}: the recording failed verification ({last}); nothing written")
 
 
-def rerun_command() -> list[str]:
-    """The ``rerun`` command-line tool that ships with rerun-sdk, run directly when it can be found
-    (its Python launcher, ``python -m rerun_cli``, costs another interpreter start)."""
+def rerun_binary() -> str | None:
+    """The ``rerun`` executable that ships with rerun-sdk, if it is where rerun_cli keeps it."""
     folder = Path(rerun_cli.__file__).parent
     for binary in (folder / "Rerun.app" / "Contents" / "MacOS" / "Rerun", folder / "rerun", folder / "rerun.exe"):
         if binary.is_file():
-            return [str(binary)]
-    return [sys.executable, "-m", "rerun_cli"]
+            return str(binary)
+    return None
+
+
+def rerun_command() -> list[str]:
+    """The ``rerun`` command-line tool, run directly when it can be found (its Python launcher,
+    ``python -m rerun_cli``, costs another interpreter start)."""
+    binary = rerun_binary()
+    return [binary] if binary else [sys.executable, "-m", "rerun_cli"]
 
 
 SINK_FLAGS = ("save", "connect", "serve", "stdout")
@@ -88,9 +94,10 @@ def open_recording(
         return
     if chosen:
         rec = rr.script_setup(args, APPLICATION_ID, default_blueprint=blueprint)
+        rec.set_log_time_enabled(False)
     else:
         rec = new_stream()
-        rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_command()[0])
+        rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_binary())
     try:
         yield rec, None
     finally:

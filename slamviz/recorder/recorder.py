@@ -18,8 +18,8 @@ from slamviz.recorder import style
 from slamviz.recorder.heatmap import heatmap
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
-from slamviz.recorder.narration import correlations_created, narrate, narrate_correction, state_names
-from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep
+from slamviz.recorder.narration import correlations_created, narrate, narrate_correction
+from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep, state_names
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
