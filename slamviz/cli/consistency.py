@@ -8,10 +8,9 @@ import math
 import sys
 from pathlib import Path
 
-import rerun as rr
 
-from slamviz.cli.options import add_filter_settings, config_from_args
-from slamviz.cli.simulate import add_scenario_options, positive_int, scenario_from_args
+from slamviz.cli.options import add_filter_settings, add_study_outputs, config_from_args, positive_int
+from slamviz.cli.simulate import add_scenario_options, scenario_from_args
 from slamviz.consistency import Averaged, dof_summary
 from slamviz.console import say
 from slamviz.errors import SlamvizError
@@ -37,11 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_scenario_options(parser)
     add_filter_settings(parser)
     parser.add_argument("--runs", type=positive_int, default=50, metavar="N", help="runs (default 50)")
-    parser.add_argument(
-        "--workers", type=positive_int, metavar="W", help="processes (default: one per core)"
-    )
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    rr.script_add_args(parser)
+    add_study_outputs(parser)
     parser.set_defaults(handler=main)
 
 

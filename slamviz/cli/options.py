@@ -31,6 +31,25 @@ def positive_float(text: str) -> float:
     return value
 
 
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {text!r}")
+    return value
+
+
+def add_study_outputs(parser: argparse.ArgumentParser) -> None:
+    """Worker processes, --json and Rerun's sink flags, for the commands that run many filters."""
+    import rerun as rr
+
+    parser.add_argument("--workers", type=positive_int, metavar="W", help="processes (default: one per core)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rr.script_add_args(parser)
+
+
 def add_sigma_options(parser: argparse.ArgumentParser, prefix: str = "", what: str = "") -> None:
     """``--{prefix}sigma-x`` ... ``--{prefix}sigma-r``, defaulting to the course's values."""
     defaults = Sigmas()

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import rerun as rr
 
-from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float
-from slamviz.cli.simulate import positive_int
+from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float, positive_int
 from slamviz.console import Progress, say, summary
 from slamviz.dataset import Dataset, Truth
 from slamviz.engine import EkfSlam, FilterConfig

@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from slamviz.atomic import write_texts_atomic
-from slamviz.cli.options import add_sigma_options, positive_float, sigma_triple, sigmas_from_args
+from slamviz.cli.options import add_sigma_options, positive_float, positive_int, sigma_triple, sigmas_from_args
 from slamviz.dataset import format_course, format_log, format_truth
 from slamviz.errors import SlamvizError
 from slamviz.simulate import DEFAULT_SEED, SCENARIOS, Scenario, Sensor
@@ -18,16 +18,6 @@ SCENARIO_HELP = (
     "in a ring around it; random: N landmarks (default 30) in a 30 m box and a wandering path "
     "of 60 2-m steps by default"
 )
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {text!r}")
-    return value
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:

@@ -9,10 +9,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 
-from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float
-from slamviz.cli.simulate import positive_int
+from slamviz.cli.options import add_filter_options, add_study_outputs, config_from_args, load_inputs, positive_float
 from slamviz.console import say
 from slamviz.dataset import Truth
 from slamviz.errors import SlamvizError
@@ -38,9 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     what.add_argument("--param", action="append", metavar="NAME=V1,V2,...", help="a parameter and its values (repeatable)")
     what.add_argument("--study", choices=("sigmas",), help="sigmas: each sigma at 0.1x, 1x, 10x")
     parser.add_argument("--ellipse-sigma", type=positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
-    parser.add_argument("--workers", type=positive_int, metavar="W", help="processes (default: one per core)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    rr.script_add_args(parser)
+    add_study_outputs(parser)
     parser.set_defaults(handler=main)
 
 
