@@ -18,7 +18,7 @@ from slamviz.consistency import pose_nees
 from slamviz.steps import InitStep, StateSnapshot, Step, UpdateStep
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
-PARAMETERS = SIGMA_NAMES + ("update", "init_cross_cov")
+PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov")
 STUDY_FACTORS = (0.1, 1.0, 10.0)
 
 
@@ -28,21 +28,24 @@ class Run:
 
     name: str
     parameter: str
-    value: float | str
+    value: float | str | tuple[float, float, float]
 
     @property
     def path(self) -> str:
-        """The run's entity path segment: its name without the '=' Rerun would escape."""
-        return self.name.replace("=", "_")
+        """The run's entity path segment: its name without the '=' and ':' Rerun would escape."""
+        return self.name.replace("=", "_").replace(":", "-")
 
     def config(self, base: FilterConfig) -> FilterConfig:
         if self.parameter in SIGMA_NAMES:
             return dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, **{self.parameter: float(self.value)}))
+        if self.parameter == "pose_sigmas":
+            return dataclasses.replace(base, initial_pose_sigmas=self.value)
         return dataclasses.replace(base, **{self.parameter: self.value})
 
 
 def parse_param(text: str) -> tuple[str, list[float | str]]:
-    """``NAME=V1,V2,...`` with NAME a filter option (``sigma_x`` or ``sigma-x``); a ValueError says why not."""
+    """``NAME=V1,V2,...`` with NAME a filter option (``sigma_x`` or ``sigma-x``; the values of
+    ``pose_sigmas`` are triples ``SX:SY:STHETA``); a ValueError says why not."""
     name, sep, values = text.partition("=")
     name = name.strip().replace("-", "_")
     if not sep or not values.strip():
@@ -55,19 +58,31 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
         if bad := [v for v in items if v not in allowed]:
             raise ValueError(f"{name} takes {', '.join(allowed)}, not {', '.join(bad)}")
         return name, items
+    if name == "pose_sigmas":
+        triples = [tuple(v.split(":")) for v in items]
+        if any(len(t) != 3 for t in triples):
+            raise ValueError(f"pose_sigmas takes triples SX:SY:STHETA, found {values!r}")
+        items = [v for t in triples for v in t]
     try:
         numbers = [float(v) for v in items]
     except ValueError:
         raise ValueError(f"{name} takes numbers, found {values!r}") from None
     if any(not np.isfinite(v) or v <= 0 for v in numbers):
         raise ValueError(f"{name} takes positive numbers, found {values!r}")
+    if name == "pose_sigmas":
+        return name, [tuple(numbers[i : i + 3]) for i in range(0, len(numbers), 3)]
     return name, numbers
 
 
-def plan(params: list[tuple[str, list[float | str]]]) -> list[Run]:
+def plan(params: list[tuple[str, list]]) -> list[Run]:
     """One run per value of each parameter (one parameter changed at a time)."""
-    return [Run(f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}", name, value)
-            for name, values in params for value in values]
+    return [Run(f"{name}={_text(value)}", name, value) for name, values in params for value in values]
+
+
+def _text(value: float | str | tuple[float, ...]) -> str:
+    if isinstance(value, tuple):
+        return ":".join(f"{v:g}" for v in value)
+    return f"{value:g}" if isinstance(value, float) else value
 
 
 def sigma_study(base: Sigmas) -> list[Run]:

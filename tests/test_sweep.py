@@ -70,3 +70,17 @@ def test_param_values_are_checked(tmp_path):
     assert result.returncode == 2 and "'sigma_q' is not a filter option" in result.stderr
     result = slamviz("sweep", str(BUNDLED_DATA), "--param", "update=sideways", "--save", str(tmp_path / "x.rrd"))
     assert result.returncode == 2 and "update takes sequential, batch, not sideways" in result.stderr
+
+
+def test_every_filter_option_can_be_swept():
+    from slamviz.engine import FilterConfig
+    from slamviz.sweep import parse_param, plan
+
+    runs = plan([parse_param("pose_sigmas=0.001:0.001:0.001,0.02:0.02:0.1"), parse_param("init-cross-cov=exact"),
+                 parse_param("sigma-r=0.5")])
+    assert [r.name for r in runs] == ["pose_sigmas=0.001:0.001:0.001", "pose_sigmas=0.02:0.02:0.1",
+                                      "init_cross_cov=exact", "sigma_r=0.5"]
+    configs = [r.config(FilterConfig()) for r in runs]
+    assert configs[0].initial_pose_sigmas == (0.001, 0.001, 0.001)
+    assert configs[2].init_cross_cov == "exact" and configs[3].sigmas.sigma_r == 0.5
+    assert runs[0].path == "pose_sigmas_0.001-0.001-0.001"

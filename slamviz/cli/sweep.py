@@ -102,7 +102,7 @@ def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
 def _run_json(result: RunResult) -> dict[str, object]:
     out: dict[str, object] = {
         "name": result.run.name,
-        "params": {result.run.parameter: result.run.value},
+        "params": {result.run.parameter: list(result.run.value) if isinstance(result.run.value, tuple) else result.run.value},
         "final_state": result.final.x.tolist(),
     }
     if result.errors is not None:
