@@ -22,12 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.cli.play import StopRequests, record
 from slamviz.dataset import Dataset
 from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.recorder import default_blueprint, world_bounds
 from slamviz.recorder.output import recording_file
+from slamviz.recorder.session import record
 from slamviz.runner import run
+from slamviz.stopping import StopRequests
 from slamviz.simulate import Sensor, random_world, rngs, simulate
 
 

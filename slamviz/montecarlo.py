@@ -1,13 +1,11 @@
 """Monte Carlo consistency: many simulated runs of one world, filtered, NEES and NIS per step.
 
-Runs execute in separate processes (spawned, so nothing of the parent's threads is inherited);
-each run draws fresh noise on the same world (``Scenario.run``).
+Runs execute in worker processes (``parallel_map``); each run draws fresh noise on the same
+world (``Scenario.run``).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from itertools import repeat
 
@@ -16,6 +14,7 @@ import numpy as np
 from slamviz.consistency import POSE_DOF, Averaged, average, pose_nees
 from slamviz.dataset.records import Dataset
 from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.parallel import parallel_map
 from slamviz.runner import run_steps
 from slamviz.simulate import Scenario
 from slamviz.steps import InitStep, UpdateStep
@@ -30,7 +29,7 @@ class RunStatistics:
     nis_dof: np.ndarray
 
 
-def filter_run(scenario: Scenario, config: FilterConfig, run: int) -> RunStatistics:
+def consistency_run(scenario: Scenario, config: FilterConfig, run: int) -> RunStatistics:
     """Simulate run ``run`` of ``scenario`` and filter it with ``config``."""
     sim = scenario.run(run)
     dataset = Dataset("simulated", "log", len(sim.truth.landmarks), sim.first, sim.records, sim.truth)
@@ -56,11 +55,9 @@ class Consistency:
 
 def monte_carlo(scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None) -> Consistency:
     """``runs`` filtered runs in ``workers`` processes (default: one per core), averaged per step."""
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        results = list(
-            pool.map(filter_run, repeat(scenario), repeat(config), range(runs), chunksize=max(1, runs // 8))
-        )
+    results = parallel_map(
+        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8)
+    )
     nees = np.stack([r.nees for r in results])
     nis = np.stack([r.nis for r in results])
     nis_dof = np.stack([r.nis_dof for r in results])

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, fields
 from itertools import repeat
 
@@ -13,6 +11,7 @@ import numpy as np
 from slamviz.dataset.records import Dataset, Truth
 from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, EkfSlam, FilterConfig, Sigmas
 from slamviz.evaluation import LandmarkErrors, landmark_errors
+from slamviz.parallel import parallel_map
 from slamviz.runner import run_steps
 from slamviz.consistency import pose_nees
 from slamviz.steps import InitStep, StateSnapshot, Step, UpdateStep
@@ -115,7 +114,7 @@ class RunResult:
         return float(np.mean([s.nis / s.dof for s in updates])) if updates else float("nan")
 
 
-def filter_run(dataset: Dataset, truth: Truth | None, config: FilterConfig, run: Run) -> RunResult:
+def sweep_run(dataset: Dataset, truth: Truth | None, config: FilterConfig, run: Run) -> RunResult:
     """Filter ``dataset`` with ``run``'s setting applied to ``config``."""
     engine = EkfSlam(run.config(config))
     steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
@@ -124,5 +123,4 @@ def filter_run(dataset: Dataset, truth: Truth | None, config: FilterConfig, run:
 
 def run_all(dataset: Dataset, truth: Truth | None, config: FilterConfig, runs: list[Run], workers: int | None = None) -> list[RunResult]:
     """Every run, in spawned worker processes (default: one per core), in the order given."""
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(filter_run, repeat(dataset), repeat(truth), repeat(config), runs))
+    return parallel_map(sweep_run, repeat(dataset), repeat(truth), repeat(config), runs, workers=workers)

@@ -8,20 +8,24 @@ from pathlib import Path
 
 import rerun as rr
 
-from slamviz.cli.options import add_filter_options, config_from_args, load_inputs, positive_float, positive_int
-from slamviz.console import Progress, say, summary
-from slamviz.dataset import Dataset, Truth
-from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.cli.options import (
+    add_filter_options,
+    config_from_args,
+    load_inputs,
+    positive_float,
+    positive_int,
+)
+from slamviz.console import say, summary
 from slamviz.errors import SlamvizError
-from slamviz.evaluation import LandmarkErrors, landmark_errors
+from slamviz.evaluation import landmark_errors
 from slamviz.recorder import Recorder, default_blueprint, world_bounds
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.output import open_recording
-from slamviz.stopping import StopRequests
 from slamviz.recorder.recorder import log_difference
+from slamviz.recorder.session import record
+from slamviz.stopping import StopRequests
 from slamviz.student import load_student
 from slamviz.student_run import TOLERANCE, judge, run_student
-from slamviz.runner import run_steps
 
 DEFAULT_FOLDER = Path("recordings")
 
@@ -127,46 +131,3 @@ def _play_student(args, dataset, truth, config, default_path) -> int:
     say(f"{name} follows the reference in {verdict.mode} update mode: no departure beyond "
         f"{TOLERANCE:g} (relative) over {len(run.steps)} steps", out)
     return 0
-
-
-HEATMAPS_AT_SCALE = 20
-
-
-def default_heatmap_every(k: int, steps: int) -> int:
-    """Every step for maps up to 100 landmarks; else about 20 heatmaps per run (one of a
-    1000-landmark P costs ~20 ms: materialise, normalise, pool twice)."""
-    return 1 if k <= 100 else max(1, steps // HEATMAPS_AT_SCALE)
-
-
-def record(
-    rec: rr.RecordingStream,
-    dataset: Dataset,
-    config: FilterConfig,
-    truth: Truth | None,
-    ellipse_sigma: float,
-    stop: StopRequests,
-    substeps: bool = False,
-    heatmap_every: int | None = None,
-) -> LandmarkErrors | None:
-    """Run the filter over ``dataset`` and log every step; the evaluation too when truth is known.
-
-    ``stop.check()`` runs after every step, so a signal ends the run between steps."""
-    steps = len(dataset.records) + 1
-    recorder = Recorder(
-        rec, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps,
-        heatmap_every=heatmap_every or default_heatmap_every(dataset.k, steps),
-    )
-    recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
-    engine = EkfSlam(config)
-    with Progress(len(dataset.records) + 1) as bar:
-        on_correction = (lambda innovations: recorder.log_substep(innovations, engine)) if substeps else None
-        for index, step in enumerate(run_steps(engine, dataset, on_correction)):
-            recorder.log_step(index, step, engine, last=index == steps - 1)
-            bar.update()
-            stop.check()
-    if truth is None:
-        return None
-    errors = landmark_errors(engine, truth)
-    if errors is not None:
-        recorder.log_evaluation(evaluation(errors))
-    return errors

@@ -51,25 +51,8 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
     difference from the reference (P difference heatmap, largest state error)."""
-    (x_min, x_max), (y_min, y_max) = bounds
-    # The world is logged under a y-flip (Transform3D at /world), so the view's y is -y.
-    visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
-    history = rrb.Spatial2DView(
-        name="History (all past steps)",
-        origin="/",
-        contents=[
-            "+ /world/**",
-            "- /world/measurements",
-            "- /world/robot/pose/**",
-            "- /world/robot/truth/pose",
-        ],
-        time_ranges=ALL_PAST,
-        visual_bounds=visual_bounds,
-        overrides={
-            "/world/landmarks/estimates": NOW_ONLY,
-            "/world/robot/trajectory": NOW_ONLY,
-        },
-    )
+    visual_bounds = y_up_bounds(bounds)
+    history = history_view("History (all past steps)", "", visual_bounds)
     current = rrb.Spatial2DView(
         name="Current step",
         origin="/",
@@ -125,8 +108,44 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
             rrb.Vertical(heatmaps, documents, row_shares=[1, 1]),
             column_shares=[3, 1.2],
         ),
+        *panels(),
+    )
+
+
+def y_up_bounds(bounds: Matrix) -> rrb.VisualBounds2D:
+    """View bounds for world bounds [[x_min, x_max], [y_min, y_max]]: the world is logged under a
+    y-flip (Transform3D at .../world), so the view's y is -y."""
+    (x_min, x_max), (y_min, y_max) = bounds
+    return rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+
+
+def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> rrb.Spatial2DView:
+    """The world under ``prefix`` ("" or "/runs/<name>") with every past step's ellipses at once,
+    like the course's figure; the current pose, rays and moving means only at the cursor."""
+    origin = prefix or "/"
+    return rrb.Spatial2DView(
+        name=name,
+        origin=origin,
+        contents=[
+            f"+ {prefix}/world/**",
+            f"- {prefix}/world/measurements",
+            f"- {prefix}/world/robot/pose/**",
+            f"- {prefix}/world/robot/truth/pose",
+        ],
+        time_ranges=ALL_PAST,
+        visual_bounds=visual_bounds,
+        overrides={
+            f"{prefix}/world/landmarks/estimates": NOW_ONLY,
+            f"{prefix}/world/robot/trajectory": NOW_ONLY,
+        },
+    )
+
+
+def panels() -> tuple:
+    """The viewer's panels as every slamviz layout leaves them: the time panel on ``step``,
+    collapsed like the blueprint and selection panels, so the views get the room."""
+    return (
         rrb.TimePanel(timeline="step", state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
     )

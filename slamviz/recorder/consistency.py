@@ -9,6 +9,7 @@ import rerun.blueprint as rrb
 from slamviz.consistency import Averaged
 from slamviz.montecarlo import Consistency
 from slamviz.recorder import style
+from slamviz.recorder.blueprint import panels
 from slamviz.recorder.recorder import band_style
 
 
@@ -20,9 +21,7 @@ def consistency_blueprint() -> rrb.Blueprint:
             rrb.TextDocumentView(name="Summary", origin="/consistency/summary"),
             row_shares=[2, 2, 1],
         ),
-        rrb.TimePanel(timeline="step", state="collapsed"),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
+        *panels(),
     )
 
 

@@ -35,3 +35,9 @@ def compact(M: Matrix) -> Matrix:
 def heatmap(M: Matrix) -> Matrix:
     """What a heatmap logs: M itself up to LIMIT rows (exact); pooled and compacted above."""
     return np.asarray(M) if len(M) <= LIMIT else compact(pooled(M))
+
+
+def correlation(P: Matrix) -> Matrix:
+    """P normalised to correlations: P_ij / (sigma_i sigma_j)."""
+    sigma = np.sqrt(np.diagonal(P))
+    return P / np.outer(sigma, sigma)

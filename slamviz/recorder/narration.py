@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from slamviz.models import Matrix
+from slamviz.recorder.heatmap import correlation
 from slamviz.stats import band
 from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep
 
@@ -62,7 +63,7 @@ def correlations_created(before: Matrix | None, after: Matrix, names: list[str],
     among rows ``involving`` (the pose and the observed landmarks), strongest first."""
     if before is None or before.shape != after.shape:
         return []
-    rho_before, rho_after = _correlation(before), _correlation(after)
+    rho_before, rho_after = correlation(before), correlation(after)
     rows = sorted(involving)
     found = []
     for i in rows:
@@ -121,11 +122,6 @@ def _sigmas(cov: Matrix) -> str:
 def _pair(cov: Matrix) -> str:
     s = np.sqrt(np.diagonal(cov))
     return f"({s[0]:.3f}, {s[1]:.3f})"
-
-
-def _correlation(P: Matrix) -> Matrix:
-    s = np.sqrt(np.diagonal(P))
-    return P / np.outer(s, s)
 
 
 def _same_block(i: int, j: int) -> bool:

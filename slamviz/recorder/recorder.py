@@ -15,7 +15,7 @@ from slamviz.ellipse import MANY, SAMPLES, SAMPLES_AT_SCALE, ellipse_points
 from slamviz.engine import EkfSlam
 from slamviz.models import Matrix, dead_reckoning, inverse_measure
 from slamviz.recorder import style
-from slamviz.recorder.heatmap import heatmap
+from slamviz.recorder.heatmap import correlation, heatmap
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
 from slamviz.recorder.narration import correlations_created, narrate, narrate_correction
@@ -226,8 +226,7 @@ class Recorder:
         """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps."""
         scale = float(np.abs(P).max())
         self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
-        sigma = np.sqrt(np.diagonal(P))
-        self._log("covariance/correlation", rr.Tensor(heatmap(P / np.outer(sigma, sigma)), value_range=(-1.0, 1.0)))
+        self._log("covariance/correlation", rr.Tensor(heatmap(correlation(P)), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
         variances = engine.variances()

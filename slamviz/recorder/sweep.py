@@ -8,7 +8,7 @@ import rerun.blueprint as rrb
 from slamviz.dataset.records import Dataset, Truth
 from slamviz.engine import FilterConfig
 from slamviz.models import Matrix
-from slamviz.recorder.blueprint import ALL_PAST, NOW_ONLY
+from slamviz.recorder.blueprint import history_view, panels, y_up_bounds
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.recorder import Recorder
 from slamviz.sweep import RunResult
@@ -17,27 +17,13 @@ from slamviz.sweep import RunResult
 def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
     """One tab per parameter: its runs' history views in a grid with the same bounds; the
     landmark variance of every run in one plot; the comparison table."""
-    (x_min, x_max), (y_min, y_max) = bounds
-    visual_bounds = rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+    visual_bounds = y_up_bounds(bounds)
     by_parameter: dict[str, list[RunResult]] = {}
     for result in results:
         by_parameter.setdefault(result.run.parameter, []).append(result)
     tabs = []
     for parameter, group in by_parameter.items():
-        views = [
-            rrb.Spatial2DView(
-                name=r.run.name,
-                origin=f"/runs/{r.run.path}",
-                contents=["+ $origin/world/**", "- $origin/world/measurements", "- $origin/world/robot/pose/**"],
-                time_ranges=ALL_PAST,
-                visual_bounds=visual_bounds,
-                overrides={
-                    f"/runs/{r.run.path}/world/landmarks/estimates": NOW_ONLY,
-                    f"/runs/{r.run.path}/world/robot/trajectory": NOW_ONLY,
-                },
-            )
-            for r in group
-        ]
+        views = [history_view(r.run.name, f"/runs/{r.run.path}", visual_bounds) for r in group]
         tabs.append(rrb.Grid(*views, name=parameter, grid_columns=min(3, len(views))))
     variance = rrb.TimeSeriesView(
         name="Landmark variance, every run",
@@ -47,9 +33,7 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
     table = rrb.TextDocumentView(name="Comparison", origin="/sweep/comparison")
     return rrb.Blueprint(
         rrb.Vertical(rrb.Tabs(*tabs), rrb.Horizontal(variance, table, column_shares=[1, 1]), row_shares=[3, 2]),
-        rrb.TimePanel(timeline="step", state="collapsed"),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
+        *panels(),
     )
 
 
