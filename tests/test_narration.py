@@ -74,3 +74,27 @@ def test_narration_explains_each_step_with_its_numbers(substeps):
 def test_substeps_need_the_sequential_mode(tmp_path):
     result = slamviz("play", str(BUNDLED_DATA), "--substeps", "--update", "batch", "--save", str(tmp_path / "x.rrd"))
     assert result.returncode == 2 and "--substeps" in result.stderr
+
+
+def test_sequential_narration_chains_each_landmarks_sigma_from_the_correction_before_it(substeps):
+    """In sequential mode landmark L1's 'before' is its block after L0's correction, not before
+    the update: earlier corrections shrink later landmarks too."""
+    data = load(BUNDLED_DATA)
+    engine = EkfSlam()
+    blocks_before = {}
+
+    def note(innovations):
+        blocks_before.setdefault(len(blocks_before), dict(zip(engine.landmark_ids, engine.landmark_covariances())))
+
+    steps = []
+    for step in run_steps(engine, data, note):
+        steps.append(step)
+        if len(steps) == 3:
+            break
+    update = steps[2]
+    after_first = blocks_before[0]  # every landmark's block after L0's correction
+    second = update.innovations[1]
+    expected = np.sqrt(np.diagonal(after_first[second.landmark]))
+    texts = {s: r["TextDocument:text"][0] for s, r in rrd.rows(substeps, "narration") if s is not None}
+    line = next(l for l in texts[2].splitlines() if l.startswith(f"- **L{second.landmark}**"))
+    assert f"L{second.landmark} sigma (x, y) ({expected[0]:.3f}, {expected[1]:.3f}) ->" in line

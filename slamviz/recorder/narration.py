@@ -14,7 +14,8 @@ MAX_LISTED = 6
 
 
 def narrate(index: int, step: Step, landmark_cov_before: dict[int, Matrix], new_correlations: list[str]) -> str:
-    """Markdown for step ``index``: what the filter just did and what it changed."""
+    """Markdown for step ``index``: what the filter just did and what it changed;
+    ``landmark_cov_before`` holds each corrected landmark's block just before its correction."""
     head = f"### Step {index}: {step.kind} (line {step.record.line})\n\n"
     if isinstance(step, InitStep):
         return head + _initialised(step.landmarks, step.pose) + "\n"

@@ -65,6 +65,8 @@ class Recorder:
         self._index = 0  # the step being recorded
         self._updated: set[int] = set()
         self._landmark_cov: dict[int, Matrix] = {}  # each landmark's block after the last step
+        self._cov_now: dict[int, Matrix] = {}  # ... after the last correction of the update under way
+        self._before: dict[int, Matrix] = {}  # each corrected landmark's block just before its correction
         self._previous_P: Matrix | None = None  # kept for narration while P is small
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
 
@@ -109,9 +111,21 @@ class Recorder:
                 colors = [style.SERIES, style.BAND, style.BAND]
                 self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
-    def log_substep(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
-        """One correction of the update being made (``EkfSlam.update``'s ``on_correction``), as its
-        own tick on the ``substep`` timeline only: the pose and landmark ellipses right after it."""
+    def on_correction(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
+        """``EkfSlam.update``'s hook: note each landmark's block just before its correction (for
+        the narration: in sequential mode earlier corrections shrink later landmarks too) and,
+        with ``substeps``, record the correction as its own tick."""
+        current = self._cov_now or self._landmark_cov
+        for inn in innovations:
+            if inn.landmark in current:
+                self._before[inn.landmark] = current[inn.landmark]
+        self._cov_now = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
+        if self.substeps:
+            self._log_substep(innovations, engine)
+
+    def _log_substep(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
+        """One correction as its own tick on the ``substep`` timeline only: the pose and landmark
+        ellipses right after it, and its narration."""
         rec = self.rec
         self._substep += 1
         rec.disable_timeline("step")
@@ -123,7 +137,7 @@ class Recorder:
         self._log("world/robot/covariance/updated", rr.LineStrips2D(ellipse[None], colors=style.UPDATED, radii=style.LINE))
         self._updated.update(inn.landmark for inn in innovations)
         self._log_landmark_ellipses(engine)
-        lines = [narrate_correction(inn, self._last_pose, self._landmark_cov.get(inn.landmark)) for inn in innovations]
+        lines = [narrate_correction(inn, self._last_pose, self._before.get(inn.landmark)) for inn in innovations]
         self._last_pose = pose
         self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
@@ -216,9 +230,10 @@ class Recorder:
             observed = {i for inn in step.innovations for i in (engine.slot(inn.landmark), engine.slot(inn.landmark) + 1)}
             names = state_names(engine.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
-        text = narrate(index, step, self._landmark_cov, created)
+        text = narrate(index, step, self._landmark_cov | self._before, created)
         self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
         self._landmark_cov = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
+        self._cov_now, self._before = {}, {}
         self._last_pose = step.pose if isinstance(step, InitStep) else step.posterior
         self._previous_P = P
 

@@ -43,7 +43,9 @@ def record(
     recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
     engine = EkfSlam(config)
     with Progress(len(dataset.records) + 1) as bar:
-        on_correction = (lambda innovations: recorder.log_substep(innovations, engine)) if substeps else None
+        def on_correction(innovations):
+            recorder.on_correction(innovations, engine)
+
         for index, step in enumerate(run_steps(engine, dataset, on_correction)):
             recorder.log_step(index, step, engine, last=index == steps - 1)
             bar.update()
