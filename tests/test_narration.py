@@ -77,24 +77,23 @@ def test_substeps_need_the_sequential_mode(tmp_path):
 
 
 def test_sequential_narration_chains_each_landmarks_sigma_from_the_correction_before_it(substeps):
-    """In sequential mode landmark L1's 'before' is its block after L0's correction, not before
-    the update: earlier corrections shrink later landmarks too."""
+    """In sequential mode a landmark's 'before' is its block after the previous landmark's
+    correction, not before the update: earlier corrections shrink later landmarks too (from the
+    second update on, once the landmarks are correlated with the pose)."""
     data = load(BUNDLED_DATA)
     engine = EkfSlam()
-    blocks_before = {}
+    after = []
 
     def note(innovations):
-        blocks_before.setdefault(len(blocks_before), dict(zip(engine.landmark_ids, engine.landmark_covariances())))
+        after.append(dict(zip(engine.landmark_ids, engine.landmark_covariances())))
 
-    steps = []
-    for step in run_steps(engine, data, note):
-        steps.append(step)
-        if len(steps) == 3:
-            break
-    update = steps[2]
-    after_first = blocks_before[0]  # every landmark's block after L0's correction
+    steps = list(run_steps(engine, data, note))[:5]
+    update = steps[4]
+    first_of_update = 6  # the second update's corrections follow the first update's six
     second = update.innovations[1]
-    expected = np.sqrt(np.diagonal(after_first[second.landmark]))
+    chained = np.sqrt(np.diagonal(after[first_of_update][second.landmark]))
     texts = {s: r["TextDocument:text"][0] for s, r in rrd.rows(substeps, "narration") if s is not None}
-    line = next(l for l in texts[2].splitlines() if l.startswith(f"- **L{second.landmark}**"))
-    assert f"L{second.landmark} sigma (x, y) ({expected[0]:.3f}, {expected[1]:.3f}) ->" in line
+    line = next(l for l in texts[4].splitlines() if l.startswith(f"- **L{second.landmark}**"))
+    assert f"L{second.landmark} sigma (x, y) ({chained[0]:.4f}, {chained[1]:.4f}) ->" in line
+    unchained = np.sqrt(np.diagonal(after[first_of_update - 1][second.landmark]))
+    assert f"({unchained[0]:.4f}, {unchained[1]:.4f}) ->" not in line  # the figure the bug gave

@@ -122,7 +122,7 @@ def _sigmas(cov: Matrix) -> str:
 
 def _pair(cov: Matrix) -> str:
     s = np.sqrt(np.diagonal(cov))
-    return f"({s[0]:.3f}, {s[1]:.3f})"
+    return f"({s[0]:.4f}, {s[1]:.4f})"
 
 
 def _same_block(i: int, j: int) -> bool:
