@@ -9,15 +9,14 @@ import sys
 from pathlib import Path
 
 
-from slamviz.cli.options import add_filter_settings, add_study_outputs, config_from_args, positive_int
+from slamviz.cli.options import add_filter_settings, add_study_outputs, check_study_outputs, config_from_args, positive_int
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
 from slamviz.consistency import Averaged, dof_summary
 from slamviz.console import say
 from slamviz.errors import SlamvizError
 from slamviz.montecarlo import Consistency, monte_carlo
 from slamviz.recorder.consistency import consistency_blueprint, log_consistency
-from slamviz.recorder.output import open_recording
-from slamviz.stopping import StopRequests
+from slamviz.recorder.output import write_recording
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -41,8 +40,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.json and args.stdout:
-        raise SlamvizError("consistency: --json and --stdout would share stdout; choose one")
+    check_study_outputs(args, "consistency")
     config = config_from_args(args)
     scenario = scenario_from_args(args, start_sigmas=config.initial_pose_sigmas)
     try:
@@ -51,10 +49,9 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError(f"consistency: {exc}") from None
     result = monte_carlo(scenario, config, args.runs, args.workers)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
-    with StopRequests() as stop, open_recording(args, consistency_blueprint(), default_path) as (rec, written):
-        log_consistency(rec, result, _summary(result, scenario.name))
-        stop.check()
-    stop.check()
+    written = write_recording(
+        args, consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
+    )
     if args.json:
         json.dump(_as_json(result), sys.stdout)
         sys.stdout.write("\n")

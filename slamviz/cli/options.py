@@ -50,6 +50,12 @@ def add_study_outputs(parser: argparse.ArgumentParser) -> None:
     rr.script_add_args(parser)
 
 
+def check_study_outputs(args: argparse.Namespace, command: str) -> None:
+    """--json and --stdout cannot share stdout; say so before any run starts."""
+    if args.json and args.stdout:
+        raise SlamvizError(f"{command}: --json and --stdout would share stdout; choose one")
+
+
 def add_sigma_options(parser: argparse.ArgumentParser, prefix: str = "", what: str = "") -> None:
     """``--{prefix}sigma-x`` ... ``--{prefix}sigma-r``, defaulting to the course's values."""
     defaults = Sigmas()

@@ -10,13 +10,19 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.cli.options import add_filter_options, add_study_outputs, config_from_args, load_inputs, positive_float
+from slamviz.cli.options import (
+    add_filter_options,
+    add_study_outputs,
+    check_study_outputs,
+    config_from_args,
+    load_inputs,
+    positive_float,
+)
 from slamviz.console import say
 from slamviz.dataset import Truth
 from slamviz.errors import SlamvizError
 from slamviz.recorder.blueprint import world_bounds
-from slamviz.recorder.output import open_recording
-from slamviz.stopping import StopRequests
+from slamviz.recorder.output import write_recording
 from slamviz.recorder.sweep import log_sweep, sweep_blueprint
 from slamviz.sweep import PARAMETERS, RunResult, parse_param, plan, run_all, sigma_study
 
@@ -41,8 +47,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.json and args.stdout:
-        raise SlamvizError("sweep: --json and --stdout would share stdout; choose one")
+    check_study_outputs(args, "sweep")
     dataset, truth = load_inputs(args)
     config = config_from_args(args)
     if args.study == "sigmas":
@@ -58,10 +63,9 @@ def main(args: argparse.Namespace) -> int:
     table = comparison_table(results, truth)
     blueprint = sweep_blueprint(results, world_bounds(dataset, config, truth))
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
-    with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
-        log_sweep(rec, results, dataset, config, truth, args.ellipse_sigma, table)
-        stop.check()
-    stop.check()
+    written = write_recording(
+        args, blueprint, default_path, lambda rec: log_sweep(rec, results, dataset, config, truth, args.ellipse_sigma, table)
+    )
     out = sys.stderr if args.stdout else None
     if args.json:
         json.dump({"runs": [_run_json(r) for r in results]}, sys.stdout)

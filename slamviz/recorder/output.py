@@ -7,7 +7,7 @@ import contextlib
 import os
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import rerun as rr
@@ -103,6 +103,20 @@ def open_recording(
     finally:
         rr.script_teardown(args)
         rec.disconnect()
+
+
+def write_recording(
+    args: argparse.Namespace, blueprint: rrb.Blueprint, default_path: Path, log: Callable[[rr.RecordingStream], None]
+) -> str | None:
+    """``log`` into the stream ``open_recording`` opens, stopping cleanly on SIGTERM / Ctrl-C;
+    returns the file written, if any."""
+    from slamviz.stopping import StopRequests
+
+    with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
+        log(rec)
+        stop.check()
+    stop.check()
+    return written
 
 
 def display_available() -> bool:
