@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -31,7 +30,16 @@ from slamviz.models import (
     motion_noise_world,
     wrap,
 )
-from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
+from slamviz.steps import (
+    InitStep,
+    Innovation,
+    PoseBelief,
+    PredictStep,
+    StateSnapshot,
+    UpdateStep,
+    frozen,
+    landmark_blocks,
+)
 
 POSE = slice(0, 3)
 
@@ -104,8 +112,7 @@ class EkfSlam:
         """The covariance (3 + 2k, 3 + 2k), exactly symmetric, built from the stored lower
         triangle: a fresh read-only array, O(k^2) (use ``variances`` and
         ``landmark_covariances`` for the cheap parts)."""
-        lower = np.tril(self._P)
-        full = lower + np.tril(self._P, -1).T
+        full = _from_lower(self._P)
         full.flags.writeable = False
         return full
 
@@ -131,12 +138,7 @@ class EkfSlam:
 
     def landmark_covariances(self) -> Matrix:
         """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
-        d = np.diagonal(self._P)[3:]
-        off = np.diagonal(self._P, -1)[3::2]  # P[s + 1, s] of every landmark slot s
-        blocks = np.empty((len(d) // 2, 2, 2))
-        blocks[:, 0, 0], blocks[:, 1, 1] = d[0::2], d[1::2]
-        blocks[:, 0, 1] = blocks[:, 1, 0] = off
-        return blocks
+        return landmark_blocks(self._P, 3 + 2 * np.arange(len(self._slot)))
 
     def snapshot(self) -> StateSnapshot:
         """A copy of the current state that later steps do not change."""
@@ -145,8 +147,7 @@ class EkfSlam:
     # -- reading the lower-triangle storage ----------------------------------------------
     def _block(self, rows: slice) -> Matrix:
         """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""
-        B = self._P[rows, rows]
-        return np.where(_lower_mask(len(B)), B, B.T)
+        return _from_lower(self._P[rows, rows])
 
     def _columns(self, cols: slice) -> Matrix:
         """P[:, cols] (n x w, a copy) for a contiguous slot range, from the lower triangle."""
@@ -260,14 +261,10 @@ class EkfSlam:
         H_pose, H_landmark = measurement_jacobians(pose, landmarks)  # (m, 2, 3), (m, 2, 2)
         z_hat = measure(pose, landmarks)
         nu = innovation(z, z_hat).ravel()
-        # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T,
-        # read from the lower triangle: rows above the landmark from its rows, the rest from its columns.
+        # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T.
         PHt = self._columns(POSE) @ H_pose.reshape(2 * m, 3).T
         for i, s in enumerate(starts):
-            own, H_l = slice(2 * i, 2 * i + 2), H_landmark[i]
-            PHt[:s, own] += (H_l @ P[s : s + 2, :s]).T
-            PHt[s : s + 2, own] += self._block(slice(s, s + 2)) @ H_l.T
-            PHt[s + 2 :, own] += P[s + 2 :, s : s + 2] @ H_l.T
+            PHt[:, 2 * i : 2 * i + 2] += self._columns(slice(s, s + 2)) @ H_landmark[i].T
         # S = H P H^T + Q, from the rows of P H^T at the pose and the observed entries.
         S = (H_pose.reshape(2 * m, 3) @ PHt[POSE]).reshape(m, 2, 2 * m)
         S += np.matmul(H_landmark, PHt[idx].reshape(m, 2, 2 * m))
@@ -287,12 +284,7 @@ class EkfSlam:
         nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
         z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
         posterior = self.pose_belief()
-        d = np.diagonal(self._P)
-        off = np.diagonal(self._P, -1)
-        own = np.empty((m, 2, 2))
-        own[:, 0, 0], own[:, 1, 1] = d[starts], d[starts + 1]
-        own[:, 0, 1] = own[:, 1, 0] = off[starts]
-        own = frozen(own)
+        own = frozen(landmark_blocks(self._P, starts))
         return tuple(
             Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i])
             for i, (j, _) in enumerate(pairs)
@@ -305,10 +297,9 @@ class EkfSlam:
 SCALE_FROM = 200
 
 
-@lru_cache(maxsize=8)
-def _lower_mask(n: int) -> np.ndarray:
-    """True on and below the diagonal of an n x n matrix."""
-    return np.tri(n, dtype=bool)
+def _from_lower(B: Matrix) -> Matrix:
+    """The symmetric matrix whose lower triangle is B's (a new array)."""
+    return np.where(np.tri(len(B), dtype=bool), B, B.T)
 
 
 def solve_lower(L: Matrix, B: Matrix) -> Matrix:

@@ -107,10 +107,17 @@ class StateSnapshot:
         return self.x[3:].reshape(-1, 2)
 
     def landmark_covariances(self) -> Matrix:
-        starts = 3 + 2 * np.arange(len(self.landmark_ids))
-        rows = starts[:, None, None] + np.arange(2)[None, :, None]
-        cols = starts[:, None, None] + np.arange(2)[None, None, :]
-        return self.P[rows, cols]
+        return landmark_blocks(self.P, 3 + 2 * np.arange(len(self.landmark_ids)))
+
+
+def landmark_blocks(P: Matrix, starts: np.ndarray) -> Matrix:
+    """The 2x2 diagonal blocks (m, 2, 2) of P at state indices ``starts``, read from the
+    diagonal and the lower neighbour P[s + 1, s] only (the engine keeps just the lower triangle)."""
+    d, off = np.diagonal(P), np.diagonal(P, -1)
+    blocks = np.empty((len(starts), 2, 2))
+    blocks[:, 0, 0], blocks[:, 1, 1] = d[starts], d[starts + 1]
+    blocks[:, 0, 1] = blocks[:, 1, 0] = off[starts]
+    return blocks
 
 
 def state_names(landmark_ids: tuple[int, ...]) -> list[str]:
