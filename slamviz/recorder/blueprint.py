@@ -8,7 +8,7 @@ import rerun.blueprint as rrb
 
 from slamviz.dataset import Control, Dataset, Truth
 from slamviz.engine import FilterConfig
-from slamviz.models import Matrix, dead_reckoning, inverse_measure, motion
+from slamviz.models import Matrix, inverse_measure, motion
 
 ALL_PAST = rrb.VisibleTimeRange(
     "step",
@@ -28,13 +28,12 @@ DIVERGING = rr.components.Colormap.CyanToYellow
 def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
     seen from it and the truth, with a margin: known before the filter runs."""
-    controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
-    path = dead_reckoning(np.array(config.initial_pose), controls)
-    points = [path[:, :2]]
-    pose = path[0]
-    for record in (dataset.first, *dataset.records):  # what each measurement sees, dead-reckoned
+    pose = np.array(config.initial_pose, dtype=np.float64)
+    points = [pose[None, :2]]
+    for record in (dataset.first, *dataset.records):  # the dead-reckoned path and what it sees
         if isinstance(record, Control):
             pose = motion(pose, record.d, record.alpha)
+            points.append(pose[None, :2])
         else:
             points.append(np.reshape([inverse_measure(pose, z) for z in record.z], (-1, 2)))
     if truth is not None:
