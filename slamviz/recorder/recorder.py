@@ -132,9 +132,7 @@ class Recorder:
         rec.disable_timeline("t")
         rec.set_time("substep", sequence=self._substep)
         pose = innovations[-1].posterior
-        self._log("world/robot/pose", rr.Points2D([pose.mean[:2]], colors=style.ESTIMATE, radii=style.POINT))
-        ellipse = ellipse_points(pose.mean[:2], pose.cov[:2, :2], self.ellipse_sigma)
-        self._log("world/robot/covariance/updated", rr.LineStrips2D(ellipse[None], colors=style.UPDATED, radii=style.LINE))
+        self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
         self._log_landmark_ellipses(engine)
         lines = [narrate_correction(inn, self._last_pose, self._before.get(inn.landmark)) for inn in innovations]
@@ -177,7 +175,7 @@ class Recorder:
             "world/robot/trajectory",
             rr.LineStrips2D(np.array(self._path)[None], colors=style.TRAJECTORY, radii=style.THIN),
         )
-        self._log("world/robot/pose", rr.Points2D([xy], colors=style.ESTIMATE, radii=style.POINT))
+        self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated")
         self._log(
             "world/robot/pose/heading",
             rr.Arrows2D(
@@ -187,13 +185,16 @@ class Recorder:
                 radii=style.THIN,
             ),
         )
-        kind, color = (
-            ("predicted", style.PREDICTED) if isinstance(step, PredictStep) else ("updated", style.UPDATED)
-        )
-        ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
-        self._log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
+
+    def _log_pose(self, pose: PoseBelief, kind: str) -> None:
+        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise."""
+        xy = pose.mean[:2]
+        self._log("world/robot/pose", rr.Points2D([xy], colors=style.ESTIMATE, radii=style.POINT))
+        color = style.PREDICTED if kind == "predicted" else style.UPDATED
+        ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
+        self._log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
