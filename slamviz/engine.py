@@ -16,20 +16,9 @@ from typing import Literal
 
 import numpy as np
 
-from slamviz.dataset.records import Control, Measurement
-from slamviz.models import (
-    Matrix,
-    Vector,
-    innovation,
-    inverse_measure,
-    inverse_measure_jacobians,
-    measure,
-    measurement_jacobians,
-    motion,
-    motion_jacobian,
-    motion_noise_world,
-    wrap,
-)
+from slamviz.dataset.records import Measurement, Motion
+from slamviz.filter_models import Models, course_models
+from slamviz.models import Matrix, Vector, wrap
 from slamviz.steps import (
     InitStep,
     Innovation,
@@ -91,12 +80,13 @@ class FilterConfig:
 
 
 class EkfSlam:
-    """2D landmark EKF-SLAM with known correspondences (MODEL.md)."""
+    """2D landmark EKF-SLAM with known correspondences (MODEL.md), in the motion and measurement
+    ``models`` of the data (``filter_models.models_for``; default: the course's, with the
+    config's sigmas)."""
 
-    def __init__(self, config: FilterConfig = FilterConfig()) -> None:
+    def __init__(self, config: FilterConfig = FilterConfig(), models: Models | None = None) -> None:
         self.config = config
-        self._R = config.sigmas.R
-        self._Q = config.sigmas.Q
+        self.models = models or course_models(config.sigmas)
         self._x = np.array(config.initial_pose, dtype=np.float64)
         self._P = np.diag(np.square(config.initial_pose_sigmas)).astype(np.float64)
         self._slot: dict[int, int] = {}
@@ -159,29 +149,29 @@ class EkfSlam:
         """Add the measured landmarks to the state (MODEL.md "Landmark initialisation").
 
         Each new landmark l_i = inverse_measure(pose, z_i) gets the block
-        L_p,i P_pose L_p,i^T + L_z,i Q L_z,i^T; with ``init_cross_cov="exact"`` also the cross
+        L_p,i P_pose L_p,i^T + L_z,i Q_i L_z,i^T; with ``init_cross_cov="exact"`` also the cross
         terms L_p,i P[pose, :] (pose and existing landmarks) and L_p,i P_pose L_p,j^T (between
         new ones); with ``"zero"`` (the course run) those cross terms start at zero.
         """
         ids = measurement.landmark_ids
         if known := [i for i in ids if i in self._slot]:
             raise ValueError(f"landmarks {known} are already in the state")
-        self._augment(list(zip(ids, measurement.z)), exact=self.config.init_cross_cov == "exact")
+        Q = self.models.measurement.noise(measurement)
+        self._augment(list(zip(ids, measurement.z, Q)), exact=self.config.init_cross_cov == "exact")
         return InitStep(measurement, ids, self.pose_belief())
 
-    def _augment(self, pairs: list[tuple[int, Vector]], exact: bool) -> None:
-        """Append landmarks initialised from (id, z) ``pairs`` at the current pose; ``exact``
+    def _augment(self, triples: list[tuple[int, Vector, Matrix]], exact: bool) -> None:
+        """Append landmarks initialised from (id, z, Q) ``triples`` at the current pose; ``exact``
         chooses the first-order cross terms over zeros (see ``initialise``)."""
-        pose, n, m = self._x[POSE].copy(), len(self._x), len(pairs)
+        pose, n, m = self._x[POSE].copy(), len(self._x), len(triples)
         P_pose = self._block(POSE)
         means = np.empty(2 * m)
         L_pose = np.empty((2 * m, 3))
         sensor_part = np.zeros((2 * m, 2 * m))
-        for i, (_, z) in enumerate(pairs):
+        for i, (_, z, Q) in enumerate(triples):
             block = slice(2 * i, 2 * i + 2)
-            means[block] = inverse_measure(pose, z)
-            L_pose[block], L_z = inverse_measure_jacobians(pose, z)
-            sensor_part[block, block] = L_z @ self._Q @ L_z.T
+            means[block], L_pose[block], L_z = self.models.measurement.initialise(pose, z)
+            sensor_part[block, block] = L_z @ Q @ L_z.T
         pose_part = L_pose @ P_pose @ L_pose.T
         if exact:
             cross = L_pose @ self._columns(POSE).T
@@ -196,22 +186,21 @@ class EkfSlam:
         P[n:, :n] = cross
         P[n:, n:] = new_block
         self._x, self._P = x, P
-        for i, (landmark, _) in enumerate(pairs):
+        for i, (landmark, _, _) in enumerate(triples):
             self._slot[landmark] = n + 2 * i
 
-    def predict(self, control: Control) -> PredictStep:
-        """Apply u = (d, alpha) (MODEL.md "Motion"), touching only the pose rows/columns of P.
+    def predict(self, control: Motion) -> PredictStep:
+        """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
 
         P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map;
         P_map,map is not touched.
         """
         prior = self.pose_belief()
-        pose = prior.mean
-        G = motion_jacobian(pose, control.d)
-        self._x[POSE] = motion(pose, control.d, control.alpha)
+        moved, G, R_world = self.models.motion.move(prior.mean, control)
+        self._x[POSE] = moved
         self._x[2] = wrap(self._x[2])
         P = self._P
-        P[POSE, POSE] = _symmetric(G @ self._block(POSE) @ G.T + motion_noise_world(pose[2], self._R))
+        P[POSE, POSE] = _symmetric(G @ self._block(POSE) @ G.T + R_world)
         P[3:, POSE] = P[3:, POSE] @ G.T  # the map-pose block, (G P_pose,map)^T, in the lower triangle
         return PredictStep(control, prior, self.pose_belief())
 
@@ -227,10 +216,10 @@ class EkfSlam:
         holds the state that correction produced.
         """
         prior = self.pose_belief()
-        observed = list(zip(measurement.landmark_ids, measurement.z))
-        pairs = [(j, z) for j, z in observed if j in self._slot]
-        new = [(j, z) for j, z in observed if j not in self._slot]
-        groups = [pairs] if self.config.update == "batch" and pairs else [[pair] for pair in pairs]
+        observed = list(zip(measurement.landmark_ids, measurement.z, self.models.measurement.noise(measurement)))
+        known = [obs for obs in observed if obs[0] in self._slot]
+        new = [obs for obs in observed if obs[0] not in self._slot]
+        groups = [known] if self.config.update == "batch" and known else [[obs] for obs in known]
         innovations, nis = (), 0.0
         for group in groups:
             done, group_nis = self._correct(group)
@@ -240,27 +229,28 @@ class EkfSlam:
                 on_correction(done)
         if new:
             self._augment(new, exact=True)
-        initialised = tuple(j for j, _ in new)
+        initialised = tuple(j for j, _, _ in new)
         return UpdateStep(
-            measurement, prior, self.pose_belief(), innovations, nis, 2 * len(pairs), initialised
+            measurement, prior, self.pose_belief(), innovations, nis, 2 * len(known), initialised
         )
 
-    def _correct(self, pairs: list[tuple[int, Vector]]) -> tuple[tuple[Innovation, ...], float]:
-        """One EKF correction with the stacked observations ``pairs`` of (landmark id, z).
+    def _correct(self, observed: list[tuple[int, Vector, Matrix]]) -> tuple[tuple[Innovation, ...], float]:
+        """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q).
 
         With S = H P H^T + Q = L L^T (Cholesky) and W = P H^T L^-T:
         x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
         Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
         """
-        x, P, m = self._x, self._P, len(pairs)
+        x, P, m = self._x, self._P, len(observed)
         pose = x[POSE].copy()
-        starts = np.array([self._slot[j] for j, _ in pairs])
+        ids = [j for j, _, _ in observed]
+        starts = np.array([self._slot[j] for j in ids])
         idx = (starts[:, None] + np.arange(2)).ravel()  # the observed state entries, (2m,)
-        z = np.array([zj for _, zj in pairs], dtype=np.float64)
+        z = np.array([zj for _, zj, _ in observed], dtype=np.float64)
         landmarks = x[idx].reshape(m, 2)
-        H_pose, H_landmark = measurement_jacobians(pose, landmarks)  # (m, 2, 3), (m, 2, 2)
-        z_hat = measure(pose, landmarks)
-        nu = innovation(z, z_hat).ravel()
+        model = self.models.measurement
+        z_hat, H_pose, H_landmark = model.predict(pose, landmarks)  # (m, 2), (m, 2, 3), (m, 2, 2)
+        nu = model.innovation(z, z_hat).ravel()
         # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T.
         PHt = self._columns(POSE) @ H_pose.reshape(2 * m, 3).T
         for i, s in enumerate(starts):
@@ -268,18 +258,20 @@ class EkfSlam:
         # S = H P H^T + Q, from the rows of P H^T at the pose and the observed entries.
         S = (H_pose.reshape(2 * m, 3) @ PHt[POSE]).reshape(m, 2, 2 * m)
         S += np.matmul(H_landmark, PHt[idx].reshape(m, 2, 2 * m))
-        S = _symmetric(S.reshape(2 * m, 2 * m) + np.kron(np.eye(m), self._Q))
+        diagonal = np.arange(m)
+        S.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += [Q for _, _, Q in observed]  # + blockdiag(Q_i)
+        S = _symmetric(S.reshape(2 * m, 2 * m))
         L = np.linalg.cholesky(S)
         W = solve_lower(L, PHt.T).T
         white = solve_lower(L, nu)
         x += W @ white
         x[2] = wrap(x[2])
         downdate_lower(P, W)
-        return self._innovations(pairs, z, z_hat, nu.reshape(m, 2), S, starts), float(white @ white)
+        return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts), float(white @ white)
 
-    def _innovations(self, pairs, z, z_hat, nu, S, starts) -> tuple[Innovation, ...]:
+    def _innovations(self, ids, z, z_hat, nu, S, starts) -> tuple[Innovation, ...]:
         """The per-landmark results of a correction, sharing read-only arrays."""
-        m = len(pairs)
+        m = len(ids)
         S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
         nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
         z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
@@ -287,7 +279,7 @@ class EkfSlam:
         own = frozen(landmark_blocks(self._P, starts))
         return tuple(
             Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i])
-            for i, (j, _) in enumerate(pairs)
+            for i, j in enumerate(ids)
         )
 
 

@@ -101,11 +101,3 @@ def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
     L_pose = np.array([[1.0, 0.0, -r * s], [0.0, 1.0, r * c]])
     L_z = np.array([[-r * s, c], [r * c, s]])
     return L_pose, L_z
-
-
-def dead_reckoning(start: Pose, controls: list[tuple[float, float]]) -> Matrix:
-    """Poses (n + 1, 3) from integrating the controls with ``motion`` alone, no corrections."""
-    poses = [np.asarray(start, dtype=np.float64)]
-    for d, alpha in controls:
-        poses.append(motion(poses[-1], d, alpha))
-    return np.array(poses)

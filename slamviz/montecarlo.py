@@ -17,7 +17,7 @@ from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.parallel import parallel_map
 from slamviz.runner import run_steps
 from slamviz.simulate import Scenario
-from slamviz.steps import InitStep, UpdateStep
+from slamviz.steps import UpdateStep
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,7 +37,7 @@ def consistency_run(scenario: Scenario, config: FilterConfig, run: int) -> RunSt
     nees, nis, nis_dof = np.empty(steps), np.full(steps, np.nan), np.zeros(steps, dtype=int)
     engine = EkfSlam(config)
     for i, step in enumerate(run_steps(engine, dataset)):
-        belief = step.pose if isinstance(step, InitStep) else step.posterior
+        belief = step.posterior
         nees[i] = pose_nees(belief, sim.truth.poses[i])
         if isinstance(step, UpdateStep) and step.dof:
             nis[i], nis_dof[i] = step.nis, step.dof

@@ -4,9 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 
-from slamviz.dataset import Control, Dataset
-from slamviz.engine import EkfSlam
+from slamviz.dataset import Dataset, Measurement
+from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.filter_models import models_for
 from slamviz.steps import Innovation, Step
+
+
+def engine_for(dataset: Dataset, config: FilterConfig) -> EkfSlam:
+    """A filter in the motion and measurement models ``dataset`` is written in."""
+    return EkfSlam(config, models_for(dataset, config.sigmas))
 
 
 def run_steps(
@@ -16,10 +22,10 @@ def run_steps(
     (``on_correction``: see ``EkfSlam.update``)."""
     yield engine.initialise(dataset.first)
     for record in dataset.records:
-        if isinstance(record, Control):
-            yield engine.predict(record)
-        else:
+        if isinstance(record, Measurement):
             yield engine.update(record, on_correction)
+        else:
+            yield engine.predict(record)
 
 
 def run(engine: EkfSlam, dataset: Dataset) -> EkfSlam:

@@ -56,6 +56,11 @@ class InitStep:
     pose: PoseBelief
     kind: str = field(default="init", init=False)
 
+    @property
+    def posterior(self) -> PoseBelief:
+        """The pose after this step, as every step has it (initialisation leaves it as it was)."""
+        return self.pose
+
 
 @dataclass(frozen=True, eq=False)
 class PredictStep:

@@ -9,12 +9,12 @@ from itertools import repeat
 import numpy as np
 
 from slamviz.dataset.records import Dataset, Truth
-from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, EkfSlam, FilterConfig, Sigmas
+from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, Sigmas
 from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.parallel import parallel_map
-from slamviz.runner import run_steps
+from slamviz.runner import engine_for, run_steps
 from slamviz.consistency import pose_nees
-from slamviz.steps import InitStep, StateSnapshot, Step, UpdateStep
+from slamviz.steps import StateSnapshot, Step, UpdateStep
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
 PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov")
@@ -105,7 +105,7 @@ class RunResult:
         """The pose NEES averaged over the steps (NaN without true poses)."""
         if truth is None or truth.poses is None:
             return float("nan")
-        beliefs = [s.pose if isinstance(s, InitStep) else s.posterior for s, _ in self.steps]
+        beliefs = [s.posterior for s, _ in self.steps]
         return float(np.mean([pose_nees(b, p) for b, p in zip(beliefs, truth.poses)]))
 
     @property
@@ -116,7 +116,7 @@ class RunResult:
 
 def sweep_run(dataset: Dataset, truth: Truth | None, config: FilterConfig, run: Run) -> RunResult:
     """Filter ``dataset`` with ``run``'s setting applied to ``config``."""
-    engine = EkfSlam(run.config(config))
+    engine = engine_for(dataset, run.config(config))
     steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
     return RunResult(run, steps, landmark_errors(engine, truth) if truth is not None else None)
 

@@ -24,10 +24,12 @@ def rows(path: Path, entity: str) -> list[tuple[int | None, dict]]:
 
 
 def timeline_values(path: Path, entity: str, timelines: tuple[str, ...]) -> list[tuple]:
-    """For every row of ``entity``, its value on each of ``timelines``."""
+    """For every row of ``entity`` that has all of ``timelines`` (static rows have none), its value on each."""
     out = []
     for chunk in RrdReader(str(path)).stream().filter(content=entity):
         batch = chunk.to_record_batch()
+        if not set(timelines) <= set(batch.schema.names):
+            continue
         out += zip(*(batch.column(name).to_pylist() for name in timelines))
     return out
 

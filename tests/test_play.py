@@ -130,9 +130,11 @@ def test_final_P_and_trajectory_equal_the_engine(recording, engine_states):
     P = engine_states[-1][2]
     sigma = np.sqrt(np.diag(P))
     np.testing.assert_allclose(rrd.tensor(correlation), P / np.outer(sigma, sigma), atol=1e-6)
-    _, trajectory = rrd.rows(recording, "world/robot/trajectory")[-1]
-    (path,) = rrd.strips(trajectory)
-    np.testing.assert_allclose(path, [x[:2] for _, x, _ in engine_states], atol=1e-5)
+    segments = [rrd.strips(row)[0] for _, row in rrd.rows(recording, "world/robot/trajectory")]
+    assert all(len(s) == 2 for s in segments)  # one segment per step, not the whole path again
+    path = [segments[0][0]] + [s[1] for s in segments]  # each starts where the previous ended
+    np.testing.assert_allclose([s[0] for s in segments[1:]], [s[1] for s in segments[:-1]])
+    np.testing.assert_allclose(path[1:], [x[:2] for _, x, _ in engine_states], atol=1e-5)
     _, estimates = rrd.rows(recording, "world/landmarks/estimates")[-1]
     np.testing.assert_allclose(
         estimates["Points2D:positions"], engine_states[-1][1][3:].reshape(-1, 2), atol=1e-5

@@ -8,15 +8,20 @@ import sys
 
 from slamviz import __version__
 from slamviz.cli import check as check_cmd
+from slamviz.cli import compare as compare_cmd
 from slamviz.cli import consistency as consistency_cmd
 from slamviz.cli import eval as eval_cmd
+from slamviz.cli import fetch_path as fetch_path_cmd
 from slamviz.cli import play as play_cmd
 from slamviz.cli import simulate as simulate_cmd
 from slamviz.cli import snapshot as snapshot_cmd
 from slamviz.cli import sweep as sweep_cmd
 from slamviz.errors import SlamvizError
 
-COMMANDS = (play_cmd, eval_cmd, check_cmd, sweep_cmd, simulate_cmd, consistency_cmd, snapshot_cmd)
+COMMANDS = (
+    play_cmd, eval_cmd, check_cmd, sweep_cmd, simulate_cmd, consistency_cmd, compare_cmd, snapshot_cmd,
+    fetch_path_cmd,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -12,7 +12,7 @@ from slamviz.cli.options import add_filter_options, config_from_args, load_input
 from slamviz.engine import EkfSlam
 from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.report import covariance_text, errors_table, estimates_table, run_header
-from slamviz.runner import run_steps
+from slamviz.runner import engine_for, run_steps
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     dataset, truth = load_inputs(args)
-    engine = EkfSlam(config_from_args(args))
+    engine = engine_for(dataset, config_from_args(args, dataset))
     steps = run_steps(engine, dataset)
     next(steps)
     initial_P = engine.P.copy()
@@ -66,6 +66,7 @@ def _as_json(
         "update": config.update,
         "init_cross_cov": config.init_cross_cov,
         "sigmas": config.sigmas.as_dict(),
+        "landmark_ids": list(engine.landmark_ids),
         "final_state": engine.x.tolist(),
         "initial_covariance": initial_P.tolist(),
         "final_covariance": engine.P.tolist(),

@@ -8,8 +8,10 @@ from dataclasses import fields
 import numpy as np
 
 from slamviz.dataset import Dataset, Truth, load, parse_truth
+from slamviz.datasets import NAMED, dataset_path, is_named
 from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, Sigmas
 from slamviz.errors import SlamvizError
+from slamviz.filter_models import ORIGIN_SIGMAS, RELATIVE_POSE_FORMATS
 
 SIGMA_HELP = {
     "sigma_x": "motion noise along the heading, robot frame (m)",
@@ -84,7 +86,10 @@ def add_filter_options(parser: argparse.ArgumentParser) -> None:
 def add_data_options(parser: argparse.ArgumentParser) -> None:
     """The data file and its ground truth."""
     parser.add_argument(
-        "data", metavar="DATA", help="data file: the course format or a slamviz log (told by its header)"
+        "data",
+        metavar="DATA",
+        help="data file: the course format, a slamviz log or an iSAM file (told by its first line); "
+        f"or a named dataset: {', '.join(NAMED)} (see 'slamviz fetch-path')",
     )
     parser.add_argument(
         "--truth",
@@ -111,13 +116,13 @@ def add_filter_settings(parser: argparse.ArgumentParser) -> None:
         help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
         "(default), or the exact first-order terms",
     )
-    add_sigma_options(group)
+    add_sigma_options(group, what="course model: ")
     group.add_argument(
         "--pose-sigmas",
         type=sigma_triple,
-        default=FilterConfig().initial_pose_sigmas,
         metavar="SX,SY,STHETA",
-        help="the initial pose's sigmas (default 0.02,0.02,0.1, the course's)",
+        help="the initial pose's sigmas (default 0.02,0.02,0.1, the course's; for iSAM files, whose "
+        "first pose is the map's origin, 0.001,0.001,0.001)",
     )
 
 
@@ -130,21 +135,31 @@ def sigma_triple(text: str) -> tuple[float, float, float]:
     return x, y, theta
 
 
-def config_from_args(args: argparse.Namespace) -> FilterConfig:
+def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -> FilterConfig:
+    """The filter settings of the command line; the initial pose's sigmas default by ``dataset``."""
     return FilterConfig(
         sigmas=sigmas_from_args(args),
-        initial_pose_sigmas=args.pose_sigmas,
+        initial_pose_sigmas=args.pose_sigmas or default_pose_sigmas(dataset),
         update=args.update,
         init_cross_cov=args.init_cross_cov,
     )
 
 
+def default_pose_sigmas(dataset: Dataset | None) -> tuple[float, float, float]:
+    """The course's (MODEL.md "State"), or ``ORIGIN_SIGMAS`` for data whose first pose is the origin."""
+    if dataset is not None and dataset.format in RELATIVE_POSE_FORMATS:
+        return ORIGIN_SIGMAS
+    return FilterConfig().initial_pose_sigmas
+
+
 def load_inputs(args: argparse.Namespace) -> tuple[Dataset, Truth | None]:
     """Parse the data file and its truth: ``--truth`` (whose size must match the data's k) for
-    the course format, the log's own for a slamviz log."""
-    dataset = load(args.data)
+    the course format, the log's own for a slamviz log; DATA may name a shipped dataset."""
+    dataset = load(dataset_path(args.data) if is_named(args.data) else args.data)
     if args.truth is None:
         return dataset, dataset.truth
     if dataset.format == "log":
         raise SlamvizError(f"{dataset.path}: a slamviz log carries its own truth; --truth is for course-format files")
+    if dataset.format in RELATIVE_POSE_FORMATS:
+        raise SlamvizError(f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have")
     return dataset, parse_truth(args.truth, dataset.k)

@@ -18,6 +18,7 @@ from slamviz.cli.options import (
 from slamviz.console import say, summary
 from slamviz.errors import SlamvizError
 from slamviz.evaluation import landmark_errors
+from slamviz.filter_models import RELATIVE_POSE_FORMATS, course_models
 from slamviz.recorder import Recorder, default_blueprint, world_bounds
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.output import open_recording
@@ -76,13 +77,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     dataset, truth = load_inputs(args)  # all parsing before anything is recorded
-    config = config_from_args(args)
+    config = config_from_args(args, dataset)
     if args.substeps and config.update != "sequential":
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     blueprint = default_blueprint(
         world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None
     )
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
+    if args.filter and dataset.format in RELATIVE_POSE_FORMATS:
+        raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
     if args.filter:
         return _play_student(args, dataset, truth, config, default_path)
     with StopRequests() as stop:
@@ -106,7 +109,7 @@ def _play_student(args, dataset, truth, config, default_path) -> int:
     verdict = judge(run, dataset, config)
     blueprint = default_blueprint(world_bounds(dataset, config, truth), pose_truth=False, comparison=True)
     with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
-        recorder = Recorder(rec, ellipse_sigma=args.ellipse_sigma, truth=truth)
+        recorder = Recorder(rec, course_models(config.sigmas), ellipse_sigma=args.ellipse_sigma, truth=truth)
         recorder.log_setup(description(dataset, config, args.ellipse_sigma), dataset, config.initial_pose)
         for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
             recorder.log_step(index, step, state)

@@ -49,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     check_study_outputs(args, "sweep")
     dataset, truth = load_inputs(args)
-    config = config_from_args(args)
+    config = config_from_args(args, dataset)
     if args.study == "sigmas":
         runs = sigma_study(config.sigmas)
     else:

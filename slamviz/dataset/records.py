@@ -18,18 +18,32 @@ class Control:
 
 
 @dataclass(frozen=True, eq=False)
-class Measurement:
-    """Range-bearing observations z = (beta, r) of the landmarks ``landmark_ids``.
+class Odometry:
+    """A relative pose delta = (dx, dy, dtheta) in the robot frame, composed with the pose,
+    and its covariance ``cov`` (3x3) (README, "The Victoria Park model")."""
 
-    ``z`` has shape (m, 2), one row (beta, r) per observed landmark, in file order.
+    delta: npt.NDArray[np.float64] = field(repr=False)
+    cov: npt.NDArray[np.float64] = field(repr=False)
+    line: int
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """Observations z of the landmarks ``landmark_ids``.
+
+    ``z`` has shape (m, 2), one row per observed landmark, in file order: range-bearing
+    (beta, r) for the course model, the point (x, y) in the robot frame for the Victoria Park
+    model. ``cov`` (m, 2, 2) is each row's noise when the file gives it (else the filter's Q).
     """
 
     landmark_ids: tuple[int, ...]
     z: npt.NDArray[np.float64] = field(repr=False)
     line: int
+    cov: npt.NDArray[np.float64] | None = field(default=None, repr=False)
 
 
-Record = Control | Measurement
+Motion = Control | Odometry
+Record = Control | Odometry | Measurement
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +76,7 @@ class Dataset:
 
     @property
     def controls(self) -> int:
-        return sum(isinstance(r, Control) for r in self.records)
+        return sum(not isinstance(r, Measurement) for r in self.records)
 
 
 def read_only(a: np.ndarray) -> np.ndarray:

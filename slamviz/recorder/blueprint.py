@@ -6,15 +6,17 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slamviz.dataset import Control, Dataset, Truth
+from slamviz.dataset import Dataset, Measurement, Truth
 from slamviz.engine import FilterConfig
-from slamviz.models import Matrix, inverse_measure, motion
+from slamviz.filter_models import models_for
+from slamviz.models import Matrix
 
 ALL_PAST = rrb.VisibleTimeRange(
     "step",
     start=rrb.TimeRangeBoundary.infinite(),
     end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
 )
+ALL_PAST_ONLY = rrb.VisibleTimeRanges(ALL_PAST)
 NOW_ONLY = rrb.VisibleTimeRanges(
     rrb.VisibleTimeRange(
         "step",
@@ -28,14 +30,15 @@ DIVERGING = rr.components.Colormap.CyanToYellow
 def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
     seen from it and the truth, with a margin: known before the filter runs."""
+    models = models_for(dataset, config.sigmas)
     pose = np.array(config.initial_pose, dtype=np.float64)
     points = [pose[None, :2]]
     for record in (dataset.first, *dataset.records):  # the dead-reckoned path and what it sees
-        if isinstance(record, Control):
-            pose = motion(pose, record.d, record.alpha)
-            points.append(pose[None, :2])
+        if isinstance(record, Measurement):
+            points.append(models.points(pose, record))
         else:
-            points.append(np.reshape([inverse_measure(pose, z) for z in record.z], (-1, 2)))
+            pose = models.motion.move(pose, record)[0]
+            points.append(pose[None, :2])
     if truth is not None:
         points.append(truth.positions(sorted(truth.landmarks)))
         if truth.poses is not None:
@@ -57,7 +60,7 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
         origin="/",
         contents=["+ /world/**"],
         visual_bounds=visual_bounds,
-        overrides={"/world/measurements": NOW_ONLY},
+        overrides={"/world/measurements": NOW_ONLY, "/world/robot/trajectory": ALL_PAST_ONLY},
     )
     tensors = [
         rrb.TensorView(
@@ -120,7 +123,8 @@ def y_up_bounds(bounds: Matrix) -> rrb.VisualBounds2D:
 
 def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> rrb.Spatial2DView:
     """The world under ``prefix`` ("" or "/runs/<name>") with every past step's ellipses at once,
-    like the course's figure; the current pose, rays and moving means only at the cursor."""
+    like the course's figure (and every trajectory segment: the path so far); the current pose,
+    rays and moving means only at the cursor."""
     origin = prefix or "/"
     return rrb.Spatial2DView(
         name=name,
@@ -133,10 +137,7 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
         ],
         time_ranges=ALL_PAST,
         visual_bounds=visual_bounds,
-        overrides={
-            f"{prefix}/world/landmarks/estimates": NOW_ONLY,
-            f"{prefix}/world/robot/trajectory": NOW_ONLY,
-        },
+        overrides={f"{prefix}/world/landmarks/estimates": NOW_ONLY},
     )
 
 

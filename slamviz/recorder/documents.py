@@ -7,12 +7,16 @@ import numpy as np
 from slamviz.dataset import Dataset
 from slamviz.engine import FilterConfig
 from slamviz.evaluation import LandmarkErrors
+from slamviz.filter_models import RELATIVE_POSE_FORMATS, Models
 from slamviz.steps import InitStep, PredictStep, Step
 
 
 def description(dataset: Dataset, config: FilterConfig, ellipse_sigma: float) -> str:
     """What the recording shows, with links that select the entities in the viewer."""
-    sigmas = ", ".join(f"{name} = {value:g}" for name, value in config.sigmas.as_dict().items())
+    if dataset.format in RELATIVE_POSE_FORMATS:
+        sigmas = "relative-pose odometry and robot-frame points, each with the noise its line gives"
+    else:
+        sigmas = ", ".join(f"{name} = {value:g}" for name, value in config.sigmas.as_dict().items())
     n = f"{ellipse_sigma:g}"
     return f"""# EKF-SLAM on `{dataset.path}`
 
@@ -63,16 +67,17 @@ def evaluation(errors: LandmarkErrors) -> str:
     return "\n".join(rows) + "\n"
 
 
-def log_line(index: int, step: Step) -> str:
-    """One line: the step, its kind, its source line and its numbers."""
+def log_line(index: int, step: Step, models: Models) -> str:
+    """One line: the step, its kind, its source line and its numbers (in the words of ``models``)."""
     head = f"step {index} {step.kind} (line {step.record.line}):"
     if isinstance(step, InitStep):
-        return f"{head} initialised landmarks {', '.join(f'L{j}' for j in step.landmarks)} from {_pose(step.pose.mean)}"
+        listed = ", ".join(f"L{j}" for j in step.landmarks) or "no landmarks"
+        return f"{head} initialised {listed} from {_pose(step.pose.mean)}"
     sigma_before = np.sqrt(np.diagonal(step.prior.cov))
     sigma_after = np.sqrt(np.diagonal(step.posterior.cov))
     change = f"pose {_pose(step.posterior.mean)}, sigma {_triple(sigma_before)} -> {_triple(sigma_after)}"
     if isinstance(step, PredictStep):
-        return f"{head} u = (d {step.record.d:.4f}, alpha {step.record.alpha:.4f}); {change}"
+        return f"{head} {models.motion.describe(step.record)}; {change}"
     return f"{head} {len(step.innovations)} landmarks, NIS {step.nis:.3f} ({step.dof} dof); {change}"
 
 

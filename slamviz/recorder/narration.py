@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.filter_models import Models
 from slamviz.models import Matrix
 from slamviz.recorder.heatmap import correlation
 from slamviz.stats import band
@@ -13,19 +14,22 @@ STRONG = 0.5  # |correlation| from which a correlation is called strong
 MAX_LISTED = 6
 
 
-def narrate(index: int, step: Step, landmark_cov_before: dict[int, Matrix], new_correlations: list[str]) -> str:
-    """Markdown for step ``index``: what the filter just did and what it changed;
-    ``landmark_cov_before`` holds each corrected landmark's block just before its correction."""
+def narrate(
+    index: int, step: Step, models: Models, landmark_cov_before: dict[int, Matrix], new_correlations: list[str]
+) -> str:
+    """Markdown for step ``index``: what the filter just did and what it changed, in the words
+    of its ``models``; ``landmark_cov_before`` holds each corrected landmark's block just before
+    its correction."""
     head = f"### Step {index}: {step.kind} (line {step.record.line})\n\n"
     if isinstance(step, InitStep):
         return head + _initialised(step.landmarks, step.pose) + "\n"
     if isinstance(step, PredictStep):
-        return head + _predict(step) + "\n"
+        return head + _predict(step, models) + "\n"
     joint = len({id(inn.posterior) for inn in step.innovations}) == 1 and len(step.innovations) > 1
     before = step.prior
     items = []
     for inn in step.innovations:
-        items.append("- " + narrate_correction(inn, None if joint else before, landmark_cov_before.get(inn.landmark)))
+        items.append("- " + narrate_correction(inn, models, None if joint else before, landmark_cov_before.get(inn.landmark)))
         before = inn.posterior
     body = [_update_intro(step), "\n".join(items)] if items else [_update_intro(step)]
     if joint:
@@ -43,13 +47,15 @@ def narrate(index: int, step: Step, landmark_cov_before: dict[int, Matrix], new_
     return head + "\n\n".join(body) + "\n"  # paragraphs, the landmarks as one list
 
 
-def narrate_correction(inn: Innovation, before: PoseBelief | None, landmark_cov_before: Matrix | None) -> str:
+def narrate_correction(
+    inn: Innovation, models: Models, before: PoseBelief | None, landmark_cov_before: Matrix | None
+) -> str:
     """One landmark's correction: its innovation, NIS, and the sigmas it shrank (the pose's
     only when ``before`` is given: in batch mode the landmarks share one correction)."""
     lo, hi = band(2)
     verdict = "inside" if lo <= inn.nis <= hi else "OUTSIDE"
     parts = [
-        f"**L{inn.landmark}**: innovation bearing {np.degrees(inn.nu[0]):+.2f} deg, range {inn.nu[1]:+.3f} m; "
+        f"**L{inn.landmark}**: innovation {models.measurement.describe(inn.nu)}; "
         f"NIS {inn.nis:.2f}, {verdict} its 95% band [{lo:.2f}, {hi:.2f}] for 2 dof"
     ]
     if before is not None:
@@ -78,11 +84,11 @@ def correlations_created(before: Matrix | None, after: Matrix, names: list[str],
     return [text for _, text in sorted(found, reverse=True)]
 
 
-def _predict(step: PredictStep) -> str:
+def _predict(step: PredictStep, models: Models) -> str:
     before, after = step.prior.mean, step.posterior.mean
     moved = float(np.hypot(*(after[:2] - before[:2])))
     return (
-        f"The control says: drive {step.record.d:.3f} m, then turn {np.degrees(step.record.alpha):+.1f} deg. "
+        f"The control says: {models.motion.describe(step.record)}. "
         f"The pose moved {moved:.3f} m, from ({before[0]:.3f}, {before[1]:.3f}) to ({after[0]:.3f}, {after[1]:.3f}), "
         f"heading {np.degrees(before[2]):.1f} -> {np.degrees(after[2]):.1f} deg. Nothing was measured, so "
         f"uncertainty only grows: pose sigma {_sigmas(step.prior.cov)} -> {_sigmas(step.posterior.cov)}. "
@@ -107,6 +113,8 @@ def _update_intro(step: UpdateStep) -> str:
 
 
 def _initialised(ids: tuple[int, ...], pose: PoseBelief) -> str:
+    if not ids:
+        return "The first pose saw no landmark: the map starts empty and grows with the first sightings."
     listed = ", ".join(f"L{j}" for j in ids)
     return (
         f"Landmarks seen for the first time ({listed}) were placed where the measurement says, seen "

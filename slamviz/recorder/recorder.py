@@ -10,16 +10,17 @@ import numpy as np
 import rerun as rr
 
 from slamviz.consistency import POSE_DOF, pose_error, pose_nees
-from slamviz.dataset.records import Control, Dataset, Truth
+from slamviz.dataset.records import Dataset, Measurement, Truth
 from slamviz.ellipse import MANY, SAMPLES, SAMPLES_AT_SCALE, ellipse_points
 from slamviz.engine import EkfSlam
-from slamviz.models import Matrix, dead_reckoning, inverse_measure
+from slamviz.filter_models import Models
+from slamviz.models import Matrix
 from slamviz.recorder import style
 from slamviz.recorder.heatmap import correlation, heatmap
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
 from slamviz.recorder.narration import correlations_created, narrate, narrate_correction
-from slamviz.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep, state_names
+from slamviz.steps import Innovation, PoseBelief, PredictStep, Step, UpdateStep, state_names
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
@@ -46,6 +47,7 @@ class Recorder:
     def __init__(
         self,
         rec: rr.RecordingStream,
+        models: Models,
         *,
         ellipse_sigma: float = 3.0,
         truth: Truth | None = None,
@@ -54,12 +56,13 @@ class Recorder:
         heatmap_every: int = 1,
     ) -> None:
         self.rec = rec
+        self.models = models  # the filter's, for words, rays and dead reckoning
         self.heatmap_every = heatmap_every
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps = substeps
         self.ellipse_sigma = ellipse_sigma
         self.truth = truth
-        self._path: list[np.ndarray] = []
+        self._last_xy: np.ndarray | None = None  # the trajectory's end so far
         self._t = 0
         self._substep = 0
         self._index = 0  # the step being recorded
@@ -84,8 +87,8 @@ class Recorder:
         self._log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
         self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
         self._log("metrics/nis/band", band_style(), static=True)
-        controls = [(r.d, r.alpha) for r in dataset.records if isinstance(r, Control)]
-        path = dead_reckoning(np.array(initial_pose), controls)
+        controls = [r for r in dataset.records if not isinstance(r, Measurement)]
+        path = self.models.dead_reckoning(np.array(initial_pose), controls)
         self._log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
@@ -135,7 +138,9 @@ class Recorder:
         self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
         self._log_landmark_ellipses(engine)
-        lines = [narrate_correction(inn, self._last_pose, self._before.get(inn.landmark)) for inn in innovations]
+        lines = [
+            narrate_correction(inn, self.models, self._last_pose, self._before.get(inn.landmark)) for inn in innovations
+        ]
         self._last_pose = pose
         self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
@@ -158,7 +163,7 @@ class Recorder:
         self._log_metrics(step, engine)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
-        self._log("log", rr.TextLog(log_line(index, step), level=rr.TextLogLevel.INFO))
+        self._log("log", rr.TextLog(log_line(index, step, self.models), level=rr.TextLogLevel.INFO))
         self._log_narration(index, step, engine)
         self._index = index + 1
 
@@ -168,13 +173,11 @@ class Recorder:
 
     # -- one entity family each ------------------------------------------------------------
     def _log_robot(self, step: Step) -> None:
-        pose = step.pose if isinstance(step, InitStep) else step.posterior
+        pose = step.posterior
         xy, theta = pose.mean[:2], pose.mean[2]
-        self._path.append(xy)
-        self._log(
-            "world/robot/trajectory",
-            rr.LineStrips2D(np.array(self._path)[None], colors=style.TRAJECTORY, radii=style.THIN),
-        )
+        segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
+        self._last_xy = xy
+        self._log("world/robot/trajectory", rr.LineStrips2D([segment], colors=style.TRAJECTORY, radii=style.THIN))
         self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated")
         self._log(
             "world/robot/pose/heading",
@@ -199,7 +202,7 @@ class Recorder:
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
-        rays = [np.array([origin[:2], inverse_measure(origin, z)]) for z in step.record.z]
+        rays = [np.array([origin[:2], point]) for point in self.models.points(origin, step.record)]
         self._log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
 
     def _log_landmarks(self, step: Step, engine: EkfSlam) -> None:
@@ -231,11 +234,11 @@ class Recorder:
             observed = {i for inn in step.innovations for i in (engine.slot(inn.landmark), engine.slot(inn.landmark) + 1)}
             names = state_names(engine.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
-        text = narrate(index, step, self._landmark_cov | self._before, created)
+        text = narrate(index, step, self.models, self._landmark_cov | self._before, created)
         self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
         self._landmark_cov = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
         self._cov_now, self._before = {}, {}
-        self._last_pose = step.pose if isinstance(step, InitStep) else step.posterior
+        self._last_pose = step.posterior
         self._previous_P = P
 
     def _log_covariance(self, P: Matrix) -> None:
@@ -254,7 +257,7 @@ class Recorder:
 
     def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
         """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
-        belief = step.pose if isinstance(step, InitStep) else step.posterior
+        belief = step.posterior
         self._log("metrics/nees", rr.Scalars(pose_nees(belief, true_pose)))
         self._log("metrics/nees/band", rr.Scalars(band(POSE_DOF)))
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))

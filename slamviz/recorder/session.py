@@ -6,11 +6,11 @@ import rerun as rr
 
 from slamviz.console import Progress
 from slamviz.dataset import Dataset, Truth
-from slamviz.engine import EkfSlam, FilterConfig
+from slamviz.engine import FilterConfig
 from slamviz.evaluation import LandmarkErrors, landmark_errors
 from slamviz.recorder.documents import description, evaluation
 from slamviz.recorder.recorder import Recorder
-from slamviz.runner import run_steps
+from slamviz.runner import engine_for, run_steps
 from slamviz.stopping import StopRequests
 
 HEATMAPS_AT_SCALE = 20
@@ -36,12 +36,12 @@ def record(
 
     ``stop.check()`` runs after every step, so a signal ends the run between steps."""
     steps = len(dataset.records) + 1
+    engine = engine_for(dataset, config)
     recorder = Recorder(
-        rec, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps,
+        rec, engine.models, ellipse_sigma=ellipse_sigma, truth=truth, substeps=substeps,
         heatmap_every=heatmap_every or default_heatmap_every(dataset.k, steps),
     )
     recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
-    engine = EkfSlam(config)
     with Progress(len(dataset.records) + 1) as bar:
         def on_correction(innovations):
             recorder.on_correction(innovations, engine)

@@ -22,3 +22,5 @@ THIN = rr.Radius.ui_points(1.0)
 POINT = rr.Radius.ui_points(4.0)
 TRUTH_POINT = rr.Radius.ui_points(6.0)
 DEAD_RECKONING = (150, 120, 255, 160)  # violet, translucent: the controls integrated alone
+BATCH = (255, 210, 40)  # gold, like truth: the batch optimum is the reference a filter is judged by
+DIFFERENCE = (255, 85, 85, 200)  # red: from a filter's landmark to the reference's

@@ -5,6 +5,7 @@ from __future__ import annotations
 import rerun as rr
 import rerun.blueprint as rrb
 
+from slamviz.filter_models import models_for
 from slamviz.dataset.records import Dataset, Truth
 from slamviz.engine import FilterConfig
 from slamviz.models import Matrix
@@ -49,7 +50,8 @@ def log_sweep(
     """Every run with play's entities under its prefix, then the comparison table."""
     for result in results:
         run_config = result.run.config(config)
-        recorder = Recorder(rec, ellipse_sigma=ellipse_sigma, truth=truth, prefix=f"runs/{result.run.path}/")
+        models = models_for(dataset, run_config.sigmas)
+        recorder = Recorder(rec, models, ellipse_sigma=ellipse_sigma, truth=truth, prefix=f"runs/{result.run.path}/")
         recorder.log_setup(description(dataset, run_config, ellipse_sigma), dataset, run_config.initial_pose)
         rec.log(f"runs/{result.run.path}/metrics/landmark_variance", rr.SeriesLines(names=[result.run.name]), static=True)
         for index, (step, state) in enumerate(result.steps):

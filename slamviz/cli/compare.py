@@ -1,0 +1,112 @@
+"""``slamviz compare``: the EKF against the batch optimum of the same problem (gtsam)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from slamviz.cli.options import (
+    add_filter_options,
+    check_study_outputs,
+    config_from_args,
+    load_inputs,
+    positive_float,
+)
+from slamviz.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
+from slamviz.console import say
+from slamviz.dataset import Dataset, Measurement
+from slamviz.errors import SlamvizError
+from slamviz.filter_models import RELATIVE_POSE_FORMATS, models_for
+from slamviz.recorder.compare import compare_blueprint, log_comparison
+from slamviz.recorder.output import write_recording
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "compare",
+        help="the EKF against the batch optimum of the same problem (needs slamviz[datasets])",
+        description="Filter DATA (an iSAM file such as victoria-park) with the EKF, solve the same "
+        "problem as a factor graph (every pose and landmark, the same prior, odometry and "
+        "measurement model) with gtsam's Levenberg-Marquardt, and report the landmarks' RMS "
+        "difference, the mean Mahalanobis distance of that difference under the EKF's own "
+        "covariance (about 1.25 for a consistent filter) and both run times. The recording shows "
+        "both maps and trajectories and the pose difference along the way; without a sink flag "
+        "it is written to recordings/<DATA stem>-compare.rrd.",
+    )
+    add_filter_options(parser)
+    parser.add_argument(
+        "--ellipse-sigma", type=positive_float, default=3.0, metavar="N",
+        help="draw the EKF's N-sigma landmark ellipses (default %(default)s)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    rr.script_add_args(parser)
+    parser.set_defaults(handler=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    check_study_outputs(args, "compare")
+    dataset, _ = load_inputs(args)
+    if dataset.format not in RELATIVE_POSE_FORMATS:
+        raise SlamvizError(f"compare: {dataset.path} is not an iSAM file; the batch solution is built for those")
+    config = config_from_args(args, dataset)
+    comparison = compare(dataset, config)
+    controls = [r for r in dataset.records if not isinstance(r, Measurement)]
+    dead_reckoning = models_for(dataset, config.sigmas).dead_reckoning(np.array(config.initial_pose), controls)
+    text = summary(dataset, config.update, comparison)
+    default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
+    written = write_recording(
+        args, compare_blueprint(comparison, dead_reckoning), default_path,
+        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
+    )
+    if args.json:
+        json.dump(as_json(dataset, comparison), sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    out = sys.stderr if args.stdout else None
+    say(text, out)
+    if written:
+        say(f"slamviz: wrote {written}", out)
+    return 0
+
+
+def summary(dataset: Dataset, update: str, c: Comparison) -> str:
+    """The figures, one per line."""
+    observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
+    worst = int(np.argmax(c.distances))
+    d = c.pose_differences[-1]
+    return "\n".join([
+        f"{dataset.path}: {len(c.ekf_poses)} poses, {len(c.ids)} landmarks, {observations} observations",
+        f"{'EKF (' + update + ' update)':28s}{c.ekf_seconds:.2f} s",
+        f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
+        f"final error {c.batch.error:.6g})",
+        f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {c.distances[worst]:.3f} m (L{c.ids[worst]})",
+        f"{'mean Mahalanobis distance':28s}{np.mean(c.mahalanobis):.2f} under the EKF's covariance "
+        f"(about {CONSISTENT_MEAN_MAHALANOBIS:.2f} if it were consistent)",
+        f"{'final pose, EKF - batch':28s}dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad",
+    ])
+
+
+def markdown(text: str) -> str:
+    lines = text.splitlines()
+    return "# EKF against the batch optimum\n\n" + lines[0] + "\n\n```\n" + "\n".join(lines[1:]) + "\n```\n"
+
+
+def as_json(dataset: Dataset, c: Comparison) -> dict[str, object]:
+    return {
+        "data": dataset.path,
+        "poses": len(c.ekf_poses),
+        "landmarks": len(c.ids),
+        "ekf_s": c.ekf_seconds,
+        "batch_s": c.batch.seconds,
+        "batch_iterations": c.batch.iterations,
+        "batch_error": c.batch.error,
+        "landmark_rms_m": c.rms,
+        "landmark_max_m": float(c.distances.max()),
+        "mean_mahalanobis": float(np.mean(c.mahalanobis)),
+        "final_pose_difference": c.pose_differences[-1].tolist(),
+    }

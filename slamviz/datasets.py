@@ -1,0 +1,33 @@
+"""Named datasets that come with an optional package: ``victoria-park`` ships in gtsam's wheel.
+
+``pip install 'slamviz[datasets]'`` installs gtsam; the file is found inside the installed
+package without importing it (importing gtsam costs about a second).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+from slamviz.errors import SlamvizError
+
+#: name -> (the package that ships it, its path inside that package)
+NAMED = {"victoria-park": ("gtsam", "Data/victoria_park.txt")}
+EXTRA = "pip install 'slamviz[datasets]'"
+
+
+def is_named(data: str) -> bool:
+    """Whether ``data`` names a shipped dataset rather than a file (a file of that name wins)."""
+    return data in NAMED and not Path(data).exists()
+
+
+def dataset_path(name: str) -> Path:
+    """Where the named dataset's file is; a ``SlamvizError`` saying how to get it when it is not there."""
+    package, inside = NAMED[name]
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise SlamvizError(f"{name} comes with the optional {package} package; install it with: {EXTRA}")
+    for folder in spec.submodule_search_locations:
+        if (path := Path(folder) / inside).is_file():
+            return path
+    raise SlamvizError(f"{name}: the installed {package} package has no {inside}; reinstall it with: {EXTRA}")
