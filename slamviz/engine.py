@@ -1,8 +1,10 @@
 """The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/MODEL.md.
 
 Block operations only, in place: predict touches the 3 pose rows/columns of P (O(k)); a
-correction forms P H^T from the pose and observed landmark columns (O(k m)), factorises S
-(Cholesky, never inverted) and subtracts the symmetric rank-2m term W W^T from P (BLAS syrk).
+correction forms H P = (P H^T)^T from the pose and observed landmark rows (O(k m)), factorises S
+(Cholesky, never inverted), solves W^T = L^-1 H P in place (BLAS trsm) and subtracts the
+symmetric rank-2m term W W^T from P (BLAS syrk). Everything is formed row-wise (2m x n), so the
+BLAS calls take it as it lies in memory, with no copy.
 Only the lower triangle of the stored P is kept current (syrk writes one triangle; mirroring the
 other would cost more than the update); ``P`` materialises the exactly symmetric matrix for
 readers. Which state slots belong to which landmark is kept in one place (``_slot``).
@@ -139,10 +141,22 @@ class EkfSlam:
         """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""
         return _from_lower(self._P[rows, rows])
 
-    def _columns(self, cols: slice) -> Matrix:
-        """P[:, cols] (n x w, a copy) for a contiguous slot range, from the lower triangle."""
-        a, b = cols.start, cols.stop
-        return np.concatenate([self._P[cols, :a].T, self._block(cols), self._P[b:, cols]])
+    def _pose_rows(self) -> Matrix:
+        """P[pose, :] (3 x n, a copy), from the lower triangle."""
+        return np.concatenate([self._block(POSE), self._P[3:, POSE].T], axis=1)
+
+    def _landmark_rows(self, starts: np.ndarray) -> Matrix:
+        """P[idx, :] (2m x n, a copy) for the landmarks whose x sits at ``starts``, idx their 2m
+        entries, from the lower triangle: each landmark's rows left of its 2x2 block are its own
+        two rows, the rest its two columns (read strided, both at once)."""
+        P = self._P
+        rows = np.empty((2 * len(starts), len(P)))
+        for i, s in enumerate(starts):
+            pair = rows[2 * i : 2 * i + 2]
+            pair[:, :s] = P[s : s + 2, :s]
+            pair[:, s:] = P[s:, s : s + 2].T
+            pair[1, s] = P[s + 1, s]  # the block's upper entry P[s, s + 1] is stale; mirror it
+        return rows
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
@@ -174,7 +188,7 @@ class EkfSlam:
             sensor_part[block, block] = L_z @ Q @ L_z.T
         pose_part = L_pose @ P_pose @ L_pose.T
         if exact:
-            cross = L_pose @ self._columns(POSE).T
+            cross = L_pose @ self._pose_rows()
         else:
             cross = np.zeros((2 * m, n))
             pose_part = _block_diagonal_part(pose_part)
@@ -237,7 +251,7 @@ class EkfSlam:
     def _correct(self, observed: list[tuple[int, Vector, Matrix]]) -> tuple[tuple[Innovation, ...], float]:
         """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q).
 
-        With S = H P H^T + Q = L L^T (Cholesky) and W = P H^T L^-T:
+        With S = H P H^T + Q = L L^T (Cholesky) and W^T = L^-1 H P:
         x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
         Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
         """
@@ -251,22 +265,21 @@ class EkfSlam:
         model = self.models.measurement
         z_hat, H_pose, H_landmark = model.predict(pose, landmarks)  # (m, 2), (m, 2, 3), (m, 2, 2)
         nu = model.innovation(z, z_hat).ravel()
-        # P H^T: the pose columns times H_p^T, plus each landmark's two columns times its H_l^T.
-        PHt = self._columns(POSE) @ H_pose.reshape(2 * m, 3).T
-        for i, s in enumerate(starts):
-            PHt[:, 2 * i : 2 * i + 2] += self._columns(slice(s, s + 2)) @ H_landmark[i].T
-        # S = H P H^T + Q, from the rows of P H^T at the pose and the observed entries.
-        S = (H_pose.reshape(2 * m, 3) @ PHt[POSE]).reshape(m, 2, 2 * m)
-        S += np.matmul(H_landmark, PHt[idx].reshape(m, 2, 2 * m))
+        # H P (= (P H^T)^T, 2m x n): H_p times the pose rows, plus each landmark's H_l times its
+        # two rows; row-wise, so every later product reads memory in order.
+        H_p, n = H_pose.reshape(2 * m, 3), len(x)
+        HP = H_p @ self._pose_rows()
+        HP += np.matmul(H_landmark, self._landmark_rows(starts).reshape(m, 2, n)).reshape(2 * m, n)
+        # S = H (P H^T) + Q, from the columns of H P at the pose and the observed entries.
+        S = H_p @ HP[:, POSE].T + np.matmul(H_landmark, HP[:, idx].T.reshape(m, 2, 2 * m)).reshape(2 * m, 2 * m)
         diagonal = np.arange(m)
         S.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += [Q for _, _, Q in observed]  # + blockdiag(Q_i)
-        S = _symmetric(S.reshape(2 * m, 2 * m))
-        L = np.linalg.cholesky(S)
-        W = solve_lower(L, PHt.T).T
+        L = np.linalg.cholesky(_symmetric(S))
+        W_t = solve_lower(L, HP)  # W^T = L^-1 H P, in HP's memory at scale
         white = solve_lower(L, nu)
-        x += W @ white
+        x += white @ W_t
         x[2] = wrap(x[2])
-        downdate_lower(P, W)
+        downdate_lower(P, W_t)
         return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts), float(white @ white)
 
     def _innovations(self, ids, z, z_hat, nu, S, starts) -> tuple[Innovation, ...]:
@@ -283,8 +296,8 @@ class EkfSlam:
         )
 
 
-#: From this state size on, the downdate is BLAS syrk in place and the triangular solves LAPACK's
-#: (importing scipy.linalg once, ~0.1 s); below it numpy's W @ W.T (a syrk too, into a
+#: From this state size on, the downdate is BLAS syrk and the triangular solve BLAS trsm, both in
+#: place (importing scipy.linalg once, ~0.1 s); below it numpy's W @ W.T (a syrk too, into a
 #: temporary) and solve cost less than that import.
 SCALE_FROM = 200
 
@@ -295,24 +308,27 @@ def _from_lower(B: Matrix) -> Matrix:
 
 
 def solve_lower(L: Matrix, B: Matrix) -> Matrix:
-    """L^-1 B for lower-triangular L: LAPACK's triangular solve at scale, numpy's solve below."""
-    if B.shape[-1] < SCALE_FROM:
+    """L^-1 B for lower-triangular L (k x k) and B (k,) or (k x n). At scale (n >= SCALE_FROM),
+    BLAS trsm on B^T = B's own memory in Fortran order: B is overwritten, nothing is copied.
+    Below, numpy's solve."""
+    if B.ndim == 1 or B.shape[1] < SCALE_FROM:
         return np.linalg.solve(L, B)
-    from scipy.linalg import solve_triangular
+    from scipy.linalg.blas import dtrsm
 
-    return solve_triangular(L, B, lower=True, check_finite=False)
+    return dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1, overwrite_b=1).T  # (B^T L^-T)^T
 
 
-def downdate_lower(P: Matrix, W: Matrix) -> None:
-    """P -= W W^T on (at least) the lower triangle of C-ordered P, in place (MODEL.md "Update":
-    (I - K H) P = P - K S K^T = P - W W^T)."""
+def downdate_lower(P: Matrix, W_t: Matrix) -> None:
+    """P -= W W^T on (at least) the lower triangle of C-ordered P, in place, given W^T (MODEL.md
+    "Update": (I - K H) P = P - K S K^T = P - W W^T)."""
     if len(P) < SCALE_FROM:
-        P -= W @ W.T
+        P -= W_t.T @ W_t
         return
     from scipy.linalg.blas import dsyrk
 
-    # P's C-order lower triangle is the Fortran-order upper triangle of the same memory (P.T).
-    dsyrk(-1.0, np.asfortranarray(W), beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
+    # P's C-order lower triangle is the Fortran-order upper triangle of the same memory (P.T);
+    # C-ordered W^T is W in Fortran order, so neither is copied.
+    dsyrk(-1.0, W_t.T, beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
 
 
 def _symmetric(M: Matrix) -> Matrix:

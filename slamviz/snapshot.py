@@ -92,6 +92,13 @@ def _render(recording: Path, output: Path, step: int | None, view: str | None) -
                 )
                 if not tmp.stat().st_size:
                     raise SlamvizError(f"{output}: the viewer saved an empty screenshot")
-        except (ConnectionError, OSError, RuntimeError) as exc:
+        except RuntimeError as exc:
+            if "Deadline" in str(exc):  # the viewer is there but still painting
+                raise SlamvizError(
+                    f"{recording}: the viewer did not answer in time: a big recording paints slowly on a "
+                    "CPU renderer; try one view (--view Current)"
+                ) from None
+            raise SlamvizError(f"{NO_RENDERER}: {exc}") from None
+        except (ConnectionError, OSError) as exc:
             raise SlamvizError(f"{NO_RENDERER}: {exc}") from None
     return "the whole layout" if chosen is None else chosen.name

@@ -135,3 +135,13 @@ def test_truth_and_student_filters_are_refused_for_isam_files(tiny):
     assert truth.returncode == 2 and "iSAM files do not have" in truth.stderr
     student = slamviz("play", str(tiny), "--filter", "student.py", "--save", "x.rrd")
     assert student.returncode == 2 and "course-format data" in student.stderr
+
+
+def test_sweep_refuses_a_dataset_whose_kept_states_would_not_fit(tmp_path):
+    """1000 landmarks over 600 steps: each run would keep 600 P's of 2003 x 2003, ~19 GiB."""
+    lines = [f"LANDMARK 0 {5000 + j} {1 + j % 30} {j // 30} 0.4 0 0.4" for j in range(1000)]
+    lines += [f"ODOMETRY {k} {k + 1} 0.1 0 0 0.0001 0 0 4e-06 0 4e-06" for k in range(600)]
+    (tmp_path / "big.txt").write_text("\n".join(lines) + "\n")
+    result = slamviz("sweep", "big.txt", "--param", "update=sequential,batch", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr.startswith("slamviz: sweep: big.txt is too big to sweep: every run keeps P at every step, 36 GiB")

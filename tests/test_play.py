@@ -246,3 +246,29 @@ def test_two_sinks_are_refused(tmp_path):
     result = slamviz("play", str(BUNDLED_DATA), "--save", str(tmp_path / "a.rrd"), "--stdout")
     assert result.returncode == 2
     assert "choose one sink" in result.stderr
+
+
+def test_heavy_entities_follow_their_cadence(tmp_path):
+    """--ellipses-every 3: all landmark ellipses at step 0, every 3rd update and the last step;
+    --heatmap-every 10: the heatmaps every 10th step and at the last."""
+    out = tmp_path / "sparse.rrd"
+    result = slamviz("play", str(BUNDLED_DATA), "--save", str(out), "--ellipses-every", "3", "--heatmap-every", "10")
+    assert result.returncode == 0, result.stderr
+    records = parse_course(BUNDLED_DATA).records
+    updates = [i + 1 for i, r in enumerate(records) if not isinstance(r, Control)]
+    last = len(records)
+    assert steps_of(out, "world/landmarks/covariance") == sorted({0, *updates[2::3], last})
+    assert steps_of(out, "covariance/P") == sorted({*range(0, last + 1, 10), last})
+
+
+def test_the_default_ellipse_cadence_keeps_big_runs_within_the_point_budget():
+    from slamviz.dataset import Dataset, Measurement
+    from slamviz.recorder.session import default_ellipses_every
+
+    def dataset(k, updates):
+        m = Measurement((), np.empty((0, 2)), 1)
+        return Dataset("x", "isam", k, m, tuple([m] * updates))
+
+    assert default_ellipses_every(dataset(6, 29)) == 1  # the course: every update
+    # Victoria Park's size: 3331 updates x 151 landmarks x 25 points = 12.6 M points, / 2 M -> 7
+    assert default_ellipses_every(dataset(151, 3331)) == 7

@@ -66,6 +66,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "max-abs pooled to 512 x 512 and stored as float16",
     )
     parser.add_argument(
+        "--ellipses-every",
+        type=positive_int,
+        metavar="N",
+        help="log every landmark's ellipse at every N-th update and at the last step (default: every "
+        "update while all of them stay within 2 million points, else the N that keeps them there; "
+        "Victoria Park: 7)",
+    )
+    parser.add_argument(
         "--substeps",
         action="store_true",
         help="also record each landmark's correction as its own tick on a 'substep' timeline "
@@ -90,7 +98,9 @@ def main(args: argparse.Namespace) -> int:
         return _play_student(args, dataset, truth, config, default_path)
     with StopRequests() as stop:
         with open_recording(args, blueprint, default_path) as (rec, written):
-            errors = record(rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps, args.heatmap_every)
+            errors = record(
+                rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps, args.heatmap_every, args.ellipses_every
+            )
             stop.check()
         stop.check()  # a signal during the final flush or verification
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
@@ -99,10 +109,11 @@ def main(args: argparse.Namespace) -> int:
 
 def _play_student(args, dataset, truth, config, default_path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report."""
-    if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every:
+    if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every or args.ellipses_every:
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "
-            "zero initial cross-covariance, step by step; drop --update, --init-cross-cov, --substeps and --heatmap-every"
+            "zero initial cross-covariance, step by step; drop --update, --init-cross-cov, --substeps, "
+            "--heatmap-every and --ellipses-every"
         )
     student = load_student(args.filter)
     run = run_student(student, dataset, config)

@@ -19,7 +19,7 @@ from slamviz.cli.options import (
     positive_float,
 )
 from slamviz.console import say
-from slamviz.dataset import Truth
+from slamviz.dataset import Dataset, Truth
 from slamviz.errors import SlamvizError
 from slamviz.recorder.blueprint import world_bounds
 from slamviz.recorder.output import write_recording
@@ -59,6 +59,11 @@ def main(args: argparse.Namespace) -> int:
             raise SlamvizError(f"sweep: --param {exc}") from None
     if len({r.name for r in runs}) != len(runs):
         raise SlamvizError("sweep: two runs would have the same name; list each value once")
+    if (need := snapshot_bytes(dataset) * len(runs)) > MEMORY_LIMIT:
+        raise SlamvizError(
+            f"sweep: {dataset.path} is too big to sweep: every run keeps P at every step, "
+            f"{need / 2**30:.0f} GiB for {len(runs)} runs (at most {MEMORY_LIMIT / 2**30:.0f}); use play for it"
+        )
     results = run_all(dataset, truth, config, runs, args.workers)
     table = comparison_table(results, truth)
     blueprint = sweep_blueprint(results, world_bounds(dataset, config, truth))
@@ -75,6 +80,16 @@ def main(args: argparse.Namespace) -> int:
     if written:
         say(f"slamviz: {len(results)} runs; wrote {written}", sys.stderr if args.json or args.stdout else None)
     return 0
+
+
+#: What the runs' kept states may take; a sweep over more is refused before it starts.
+MEMORY_LIMIT = 4 * 2**30
+
+
+def snapshot_bytes(dataset: Dataset) -> int:
+    """An upper bound on one run's kept P snapshots: every step's, at the final state size."""
+    n = 3 + 2 * dataset.k
+    return (len(dataset.records) + 1) * n * n * 8
 
 
 def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:

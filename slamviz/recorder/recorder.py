@@ -54,10 +54,13 @@ class Recorder:
         substeps: bool = False,
         prefix: str = "",
         heatmap_every: int = 1,
+        ellipses_every: int = 1,
     ) -> None:
         self.rec = rec
         self.models = models  # the filter's, for words, rays and dead reckoning
         self.heatmap_every = heatmap_every
+        self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
+        self._updates = 0
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps = substeps
         self.ellipse_sigma = ellipse_sigma
@@ -146,7 +149,8 @@ class Recorder:
 
     def log_step(self, index: int, step: Step, engine: EkfSlam, last: bool = False) -> None:
         """Log step ``index`` (0 = initialisation) after the engine has applied it; the heatmaps
-        every ``heatmap_every`` steps and at the ``last``."""
+        every ``heatmap_every`` steps, the landmark ellipses every ``ellipses_every`` updates,
+        both at the ``last``."""
         rec = self.rec
         if isinstance(step, UpdateStep):
             self._t += 1
@@ -157,7 +161,7 @@ class Recorder:
         if self.substeps:
             rec.set_time("substep", sequence=self._substep)
         self._log_robot(step)
-        self._log_landmarks(step, engine)
+        self._log_landmarks(step, engine, last)
         if last or index % self.heatmap_every == 0:
             self._log_covariance(engine.P)
         self._log_metrics(step, engine)
@@ -205,7 +209,7 @@ class Recorder:
         rays = [np.array([origin[:2], point]) for point in self.models.points(origin, step.record)]
         self._log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
 
-    def _log_landmarks(self, step: Step, engine: EkfSlam) -> None:
+    def _log_landmarks(self, step: Step, engine: EkfSlam, last: bool) -> None:
         ids = engine.landmark_ids
         means = engine.landmark_means()
         self._log(
@@ -216,6 +220,9 @@ class Recorder:
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
             self._updated.update(set(step.record.landmark_ids) - set(step.initialised))
+            self._updates += 1
+            if not last and self._updates % self.ellipses_every:
+                return
         self._log_landmark_ellipses(engine)
 
     def _log_landmark_ellipses(self, engine: EkfSlam) -> None:
