@@ -10,9 +10,17 @@ The dense baseline is checked to give the same x and P as slamviz (1e-9 relative
 timed. Peak memory is what Python's tracemalloc sees during slamviz's steps (P included).
 
     python benchmarks/engine.py [--sizes 10,100,500,1000,2000] [--observed 20] [--json]
+
+BLAS runs on one thread unless OPENBLAS_NUM_THREADS says otherwise: on a shared 2-core machine a
+threaded OpenBLAS stalls on every call while the other core is busy (a 1000-landmark step took
+up to 15x longer), and the goals are ratios of figures measured alike.
 """
 
 from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads BLAS (see above)
 
 import argparse
 import json
@@ -113,9 +121,11 @@ def main() -> None:
     for k in (int(s) for s in args.sizes.split(",")):
         for mode in ("batch", "sequential"):
             rows.append(row(k, args.observed, mode, args.repeats))
+    threads = os.environ["OPENBLAS_NUM_THREADS"]
     if args.json:
-        print(json.dumps({"rows": rows}))
+        print(json.dumps({"rows": rows, "blas_threads": threads}))
         return
+    print(f"BLAS threads: {threads}")
     print(f"{'landmarks':>9} {'mode':>10} {'slamviz ms':>10} {'dense ms':>10} {'floor ms':>9} "
           f"{'/floor':>7} {'dense/':>8} {'peak MiB':>9} {'P MiB':>7}")
     for r in rows:

@@ -1,7 +1,8 @@
 """Recording at scale: a simulated 1000-landmark run of 500 steps, filtered alone and recorded.
 
-The world: 1000 landmarks in a 60 m box, a wandering path of 250 controls (500 steps with the
-measurements), a sensor of 6 m range that sees about 20 landmarks per update.
+The world: 1000 landmarks in a 60 m box and a wandering path of 250 controls (500 steps with
+the measurements). The first measurement sees every landmark, so the map has all 1000 from the
+start; each later one keeps the 20 nearest (partial observations by id).
   filter_only_s  the engine over the parsed data, nothing recorded
   recording_s    play's recording of the same run to a file (heatmaps at the default cadence),
                  including the final flush and the verification
@@ -9,12 +10,19 @@ measurements), a sensor of 6 m range that sees about 20 landmarks per update.
 Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB.
 
     python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--json]
+
+BLAS runs on one thread unless OPENBLAS_NUM_THREADS says otherwise: on a shared 2-core machine a
+threaded OpenBLAS stalls on every call while the other core is busy (a 1000-landmark step took
+up to 15x longer), and the goals are ratios of figures measured alike.
 """
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads BLAS (see above)
+
 import argparse
-import dataclasses
 import json
 import tempfile
 import time
@@ -22,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.dataset import Dataset
+from slamviz.dataset import Dataset, Measurement, measurement
 from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.recorder import default_blueprint, world_bounds
 from slamviz.recorder.output import recording_file
@@ -32,13 +40,18 @@ from slamviz.stopping import StopRequests
 from slamviz.simulate import Sensor, random_world, rngs, simulate
 
 
-def scenario(landmarks: int, controls: int) -> Dataset:
+def scenario(landmarks: int, controls: int, observed: int = 20) -> Dataset:
     world_rng, noise_rng = rngs(7)
     world = random_world(landmarks, controls, world_rng, size=60.0)
-    config = FilterConfig()
-    sim = simulate(world, dataclasses.replace(config.sigmas), noise_rng, Sensor(max_range=6.0))
-    k = len({j for r in (sim.first, *sim.records) for j in getattr(r, "landmark_ids", ())})
-    return Dataset("simulated", "log", k, sim.first, sim.records, sim.truth)
+    sim = simulate(world, FilterConfig().sigmas, noise_rng, Sensor())
+    records = tuple(nearest(r, observed) if isinstance(r, Measurement) else r for r in sim.records)
+    return Dataset("simulated", "log", landmarks, sim.first, records, sim.truth)
+
+
+def nearest(m: Measurement, count: int) -> Measurement:
+    """``m`` keeping only its ``count`` shortest ranges, in id order."""
+    keep = np.sort(np.argsort(m.z[:, 1])[:count])
+    return measurement(tuple(m.landmark_ids[i] for i in keep), m.z[keep], m.line)
 
 
 def main() -> None:
@@ -65,10 +78,12 @@ def main() -> None:
         "landmarks_mapped": len(engine.landmark_ids), "steps": len(data.records) + 1,
         "observed_per_update": float(np.mean(seen)), "filter_only_s": filter_only,
         "recording_s": recording, "ratio": recording / filter_only, "rrd_mib": size,
+        "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
     }
     if args.json:
         print(json.dumps(result))
         return
+    print(f"BLAS threads: {result['blas_threads']}")
     print(f"{result['landmarks_mapped']} landmarks mapped, {result['steps']} steps, "
           f"{result['observed_per_update']:.1f} observed per update on average")
     print(f"filter only   {filter_only:7.2f} s")

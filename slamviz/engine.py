@@ -277,21 +277,22 @@ class EkfSlam:
         L = np.linalg.cholesky(_symmetric(S))
         W_t = solve_lower(L, HP)  # W^T = L^-1 H P, in HP's memory at scale
         white = solve_lower(L, nu)
+        prior_blocks = landmark_blocks(P, starts)
         x += white @ W_t
         x[2] = wrap(x[2])
         downdate_lower(P, W_t)
-        return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts), float(white @ white)
+        return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts, prior_blocks), float(white @ white)
 
-    def _innovations(self, ids, z, z_hat, nu, S, starts) -> tuple[Innovation, ...]:
+    def _innovations(self, ids, z, z_hat, nu, S, starts, prior_blocks) -> tuple[Innovation, ...]:
         """The per-landmark results of a correction, sharing read-only arrays."""
         m = len(ids)
         S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
         nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
         z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
         posterior = self.pose_belief()
-        own = frozen(landmark_blocks(self._P, starts))
+        own, prior = frozen(landmark_blocks(self._P, starts)), frozen(prior_blocks)
         return tuple(
-            Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i])
+            Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i], prior[i])
             for i, j in enumerate(ids)
         )
 
@@ -302,9 +303,23 @@ class EkfSlam:
 SCALE_FROM = 200
 
 
+TILE = 256  # rows of a tile of P, 512 KB: a tile and its transpose stay in cache
+
+
 def _from_lower(B: Matrix) -> Matrix:
-    """The symmetric matrix whose lower triangle is B's (a new array)."""
-    return np.where(np.tri(len(B), dtype=bool), B, B.T)
+    """The symmetric matrix whose lower triangle is B's (a new array), tile by tile: each tile
+    below the diagonal is copied and written transposed above it while both are in cache."""
+    n = len(B)
+    out = np.empty_like(B)
+    for i in range(0, n, TILE):
+        rows = slice(i, i + TILE)
+        for j in range(0, i, TILE):
+            cols = slice(j, j + TILE)
+            out[rows, cols] = B[rows, cols]
+            out[cols, rows] = B[rows, cols].T
+        diagonal = B[rows, rows]
+        out[rows, rows] = np.where(np.tri(len(diagonal), dtype=bool), diagonal, diagonal.T)
+    return out
 
 
 def solve_lower(L: Matrix, B: Matrix) -> Matrix:

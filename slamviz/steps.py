@@ -32,7 +32,8 @@ class PoseBelief:
 @dataclass(frozen=True, eq=False)
 class Innovation:
     """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu,
-    with the pose and this landmark's 2x2 covariance right after the correction it was part of.
+    with the pose and this landmark's 2x2 covariance right after the correction it was part of,
+    and that covariance just before it (in sequential mode, after the line's earlier corrections).
 
     ``S`` is this landmark's own 2x2 innovation covariance (a block of the stacked S in batch mode).
     """
@@ -45,6 +46,7 @@ class Innovation:
     nis: float
     posterior: PoseBelief
     landmark_cov: Matrix
+    landmark_cov_prior: Matrix
 
 
 @dataclass(frozen=True, eq=False)

@@ -293,3 +293,31 @@ def test_no_operation_reads_the_stale_upper_triangle(k, update):
     np.testing.assert_array_equal(poisoned.x, clean.x)
     np.testing.assert_array_equal(poisoned.P, clean.P)
     np.testing.assert_array_equal(poisoned.landmark_covariances(), clean.landmark_covariances())
+
+
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+def test_each_innovation_carries_its_landmarks_block_just_before_its_correction(update):
+    """Sequential: landmark 3's prior block is the one after landmark 1's correction; batch: both
+    are the blocks before the one joint correction."""
+    engine = random_engine(np.random.default_rng(6), k=4, update=update)
+    before = {j: engine.P[engine.slot(j) : engine.slot(j) + 2, engine.slot(j) : engine.slot(j) + 2].copy() for j in (1, 3)}
+    z = [measure(engine.x[:3], engine.landmark_means()[j]) + [0.01, -0.05] for j in (1, 3)]
+    after_first = EkfSlam(engine.config)
+    after_first._x, after_first._P, after_first._slot = engine.x.copy(), engine.P.copy(), dict(engine._slot)
+    after_first.update(measurement(z[:1], ids=[1], line=9))
+    first, second = engine.update(measurement(z, ids=[1, 3], line=9)).innovations
+    np.testing.assert_array_equal(first.landmark_cov_prior, before[1])
+    s = engine.slot(3)
+    expected = after_first.P[s : s + 2, s : s + 2] if update == "sequential" else before[3]
+    np.testing.assert_allclose(second.landmark_cov_prior, expected, rtol=1e-12)
+    assert np.trace(second.landmark_cov) < np.trace(second.landmark_cov_prior)
+
+
+def test_the_symmetric_P_is_built_from_the_lower_triangle_alone_tile_by_tile():
+    from slamviz.engine import TILE, _from_lower
+
+    n = 2 * TILE + 37  # three tile rows, the last one partial
+    lower = np.tril(np.random.default_rng(3).normal(size=(n, n)))
+    stored = lower + np.triu(np.full((n, n), np.nan), 1)  # the strict upper triangle is never read
+    expected = lower + np.tril(lower, -1).T
+    np.testing.assert_array_equal(_from_lower(stored), expected)

@@ -21,6 +21,19 @@ def test_pooling_keeps_the_max_abs_entry_of_each_block():
     assert small[700 // b, 5 // b] == -50.0
 
 
+def test_a_partial_last_block_and_a_negative_maximum_survive():
+    rng = np.random.default_rng(5)
+    M = rng.uniform(-1, 1, size=(1205, 1205))  # blocks of 3: 401 whole ones and a last of 2
+    M[1204, 1204] = -9.0
+    M[1203, 0] = 7.0
+    small = pooled(M, 512)
+    assert small.shape == (402, 402)
+    assert small[401, 401] == -9.0 and small[401, 0] == 7.0
+    for i, j in [(401, 200), (13, 401), (5, 9)]:
+        block = M[i * 3 : (i + 1) * 3, j * 3 : (j + 1) * 3]
+        assert small[i, j] == block.flat[np.abs(block).argmax()]
+
+
 def test_small_matrices_pass_through_and_float16_only_where_safe():
     M = np.arange(16.0).reshape(4, 4)
     assert pooled(M) is M or np.array_equal(pooled(M), M)

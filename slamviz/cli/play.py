@@ -62,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=positive_int,
         metavar="N",
         help="log the P and correlation heatmaps every N steps and at the last (default: every "
-        "step up to 100 landmarks, else about 20 times per run); above 512 states they are "
+        "step up to 100 landmarks, else about 10 times per run); above 512 states they are "
         "max-abs pooled to 512 x 512 and stored as float16",
     )
     parser.add_argument(
@@ -126,6 +126,7 @@ def _play_student(args, dataset, truth, config, default_path) -> int:
             recorder.log_step(index, step, state)
             log_difference(rec, state.x - x_ref, state.P - P_ref)
             stop.check()
+        recorder.finish()
         errors = landmark_errors(run.steps[-1][1], truth) if truth is not None and run.steps else None
         if errors is not None:
             recorder.log_evaluation(evaluation(errors))

@@ -14,12 +14,9 @@ STRONG = 0.5  # |correlation| from which a correlation is called strong
 MAX_LISTED = 6
 
 
-def narrate(
-    index: int, step: Step, models: Models, landmark_cov_before: dict[int, Matrix], new_correlations: list[str]
-) -> str:
+def narrate(index: int, step: Step, models: Models, new_correlations: list[str]) -> str:
     """Markdown for step ``index``: what the filter just did and what it changed, in the words
-    of its ``models``; ``landmark_cov_before`` holds each corrected landmark's block just before
-    its correction."""
+    of its ``models``."""
     head = f"### Step {index}: {step.kind} (line {step.record.line})\n\n"
     if isinstance(step, InitStep):
         return head + _initialised(step.landmarks, step.pose) + "\n"
@@ -29,7 +26,7 @@ def narrate(
     before = step.prior
     items = []
     for inn in step.innovations:
-        items.append("- " + narrate_correction(inn, models, None if joint else before, landmark_cov_before.get(inn.landmark)))
+        items.append("- " + narrate_correction(inn, models, None if joint else before))
         before = inn.posterior
     body = [_update_intro(step), "\n".join(items)] if items else [_update_intro(step)]
     if joint:
@@ -47,9 +44,7 @@ def narrate(
     return head + "\n\n".join(body) + "\n"  # paragraphs, the landmarks as one list
 
 
-def narrate_correction(
-    inn: Innovation, models: Models, before: PoseBelief | None, landmark_cov_before: Matrix | None
-) -> str:
+def narrate_correction(inn: Innovation, models: Models, before: PoseBelief | None) -> str:
     """One landmark's correction: its innovation, NIS, and the sigmas it shrank (the pose's
     only when ``before`` is given: in batch mode the landmarks share one correction)."""
     lo, hi = band(2)
@@ -60,8 +55,7 @@ def narrate_correction(
     ]
     if before is not None:
         parts.append(f"pose sigma {_sigmas(before.cov)} -> {_sigmas(inn.posterior.cov)}")
-    if landmark_cov_before is not None:
-        parts.append(f"L{inn.landmark} sigma (x, y) {_pair(landmark_cov_before)} -> {_pair(inn.landmark_cov)} m")
+    parts.append(f"L{inn.landmark} sigma (x, y) {_pair(inn.landmark_cov_prior)} -> {_pair(inn.landmark_cov)} m")
     return "; ".join(parts) + "."
 
 

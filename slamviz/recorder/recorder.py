@@ -16,7 +16,8 @@ from slamviz.engine import EkfSlam
 from slamviz.filter_models import Models
 from slamviz.models import Matrix
 from slamviz.recorder import style
-from slamviz.recorder.heatmap import correlation, heatmap
+from slamviz.recorder.heatmap import LIMIT, correlation, heatmap, max_abs
+from slamviz.recorder.columns import ScalarColumns
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
 from slamviz.recorder.narration import correlations_created, narrate, narrate_correction
@@ -57,6 +58,8 @@ class Recorder:
         ellipses_every: int = 1,
     ) -> None:
         self.rec = rec
+        self._scalars = ScalarColumns(rec)  # the metrics, sent as columns
+        self._times: dict[str, int] = {}  # the step being logged, on each of its timelines
         self.models = models  # the filter's, for words, rays and dead reckoning
         self.heatmap_every = heatmap_every
         self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
@@ -70,14 +73,16 @@ class Recorder:
         self._substep = 0
         self._index = 0  # the step being recorded
         self._updated: set[int] = set()
-        self._landmark_cov: dict[int, Matrix] = {}  # each landmark's block after the last step
-        self._cov_now: dict[int, Matrix] = {}  # ... after the last correction of the update under way
-        self._before: dict[int, Matrix] = {}  # each corrected landmark's block just before its correction
+        self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
         self._previous_P: Matrix | None = None  # kept for narration while P is small
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
 
     def _log(self, path: str, *args: object, **kwargs: object) -> None:
         self.rec.log(self.prefix + path, *args, **kwargs)
+
+    def _scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
+        """A metric's row at the step being logged, sent with the next batch of columns."""
+        self._scalars.add(self.prefix + path, self._times, values)
 
     @property
     def true_poses(self) -> Matrix | None:
@@ -117,21 +122,9 @@ class Recorder:
                 colors = [style.SERIES, style.BAND, style.BAND]
                 self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
-    def on_correction(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
-        """``EkfSlam.update``'s hook: note each landmark's block just before its correction (for
-        the narration: in sequential mode earlier corrections shrink later landmarks too) and,
-        with ``substeps``, record the correction as its own tick."""
-        current = self._cov_now or self._landmark_cov
-        for inn in innovations:
-            if inn.landmark in current:
-                self._before[inn.landmark] = current[inn.landmark]
-        self._cov_now = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
-        if self.substeps:
-            self._log_substep(innovations, engine)
-
-    def _log_substep(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
-        """One correction as its own tick on the ``substep`` timeline only: the pose and landmark
-        ellipses right after it, and its narration."""
+    def log_substep(self, innovations: tuple[Innovation, ...], engine: EkfSlam) -> None:
+        """``EkfSlam.update``'s hook with ``substeps``: one correction as its own tick on the
+        ``substep`` timeline only: the pose and landmark ellipses right after it, and its narration."""
         rec = self.rec
         self._substep += 1
         rec.disable_timeline("step")
@@ -141,9 +134,7 @@ class Recorder:
         self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
         self._log_landmark_ellipses(engine)
-        lines = [
-            narrate_correction(inn, self.models, self._last_pose, self._before.get(inn.landmark)) for inn in innovations
-        ]
+        lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
         self._last_pose = pose
         self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
@@ -156,10 +147,9 @@ class Recorder:
             self._t += 1
         if not (isinstance(step, UpdateStep) and step.innovations and self.substeps):
             self._substep += 1  # an update's last correction already took its tick
-        rec.set_time("step", sequence=index)
-        rec.set_time("t", sequence=self._t)
-        if self.substeps:
-            rec.set_time("substep", sequence=self._substep)
+        self._times = {"step": index, "t": self._t} | ({"substep": self._substep} if self.substeps else {})
+        for timeline, sequence in self._times.items():
+            rec.set_time(timeline, sequence=sequence)
         self._log_robot(step)
         self._log_landmarks(step, engine, last)
         if last or index % self.heatmap_every == 0:
@@ -170,6 +160,10 @@ class Recorder:
         self._log("log", rr.TextLog(log_line(index, step, self.models), level=rr.TextLogLevel.INFO))
         self._log_narration(index, step, engine)
         self._index = index + 1
+
+    def finish(self) -> None:
+        """Send what is still gathered (the last metrics): once, after the last step."""
+        self._scalars.flush()
 
     def log_evaluation(self, markdown: str) -> None:
         """The per-landmark error table, static, once the run is over."""
@@ -210,11 +204,10 @@ class Recorder:
         self._log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
 
     def _log_landmarks(self, step: Step, engine: EkfSlam, last: bool) -> None:
-        ids = engine.landmark_ids
         means = engine.landmark_means()
         self._log(
             "world/landmarks/estimates",
-            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=[f"L{j}" for j in ids]),
+            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(engine.landmark_ids)),
         )
         if isinstance(step, PredictStep):
             return  # predict leaves every landmark's block as it was
@@ -224,6 +217,12 @@ class Recorder:
             if not last and self._updates % self.ellipses_every:
                 return
         self._log_landmark_ellipses(engine)
+
+    def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:
+        """"L<id>" for each of ``ids``, made again only when the landmarks change."""
+        if self._labels[0] != ids:
+            self._labels = ids, [f"L{j}" for j in ids]
+        return self._labels[1]
 
     def _log_landmark_ellipses(self, engine: EkfSlam) -> None:
         """Every landmark's ellipse: red until its first update, green after."""
@@ -241,33 +240,34 @@ class Recorder:
             observed = {i for inn in step.innovations for i in (engine.slot(inn.landmark), engine.slot(inn.landmark) + 1)}
             names = state_names(engine.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
-        text = narrate(index, step, self.models, self._landmark_cov | self._before, created)
+        text = narrate(index, step, self.models, created)
         self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
-        self._landmark_cov = dict(zip(engine.landmark_ids, engine.landmark_covariances()))
-        self._cov_now, self._before = {}, {}
         self._last_pose = step.posterior
         self._previous_P = P
 
     def _log_covariance(self, P: Matrix) -> None:
-        """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps."""
-        scale = float(np.abs(P).max())
+        """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
+        worked on in float32 (half the memory traffic; what is logged is float16 or float32)."""
+        scale = max_abs(P)
+        if len(P) > LIMIT:
+            P = P.astype(np.float32)
         self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
         self._log("covariance/correlation", rr.Tensor(heatmap(correlation(P)), value_range=(-1.0, 1.0)))
 
     def _log_metrics(self, step: Step, engine: EkfSlam) -> None:
         variances = engine.variances()
-        self._log("metrics/pose_sigma", rr.Scalars(np.sqrt(variances[:3])))
-        self._log("metrics/landmark_variance", rr.Scalars(float(variances[3:].sum())))
+        self._scalar("metrics/pose_sigma", np.sqrt(variances[:3]))
+        self._scalar("metrics/landmark_variance", variances[3:].sum())
         if isinstance(step, UpdateStep) and step.dof:
-            self._log("metrics/nis", rr.Scalars(step.nis))
-            self._log("metrics/nis/band", rr.Scalars(band(step.dof)))
+            self._scalar("metrics/nis", step.nis)
+            self._scalar("metrics/nis/band", band(step.dof))
 
     def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
         """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
         belief = step.posterior
-        self._log("metrics/nees", rr.Scalars(pose_nees(belief, true_pose)))
-        self._log("metrics/nees/band", rr.Scalars(band(POSE_DOF)))
+        self._scalar("metrics/nees", pose_nees(belief, true_pose))
+        self._scalar("metrics/nees/band", band(POSE_DOF))
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
         self._log("world/robot/truth/pose", rr.Points2D([true_pose[:2]], colors=style.TRUTH, radii=style.POINT))
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
-            self._log(f"metrics/error/{axis}", rr.Scalars([e, b, -b]))
+            self._scalar(f"metrics/error/{axis}", [e, b, -b])

@@ -14,12 +14,12 @@ from slamviz.recorder.recorder import Recorder
 from slamviz.runner import engine_for, run_steps
 from slamviz.stopping import StopRequests
 
-HEATMAPS_AT_SCALE = 20
+HEATMAPS_AT_SCALE = 10
 
 
 def default_heatmap_every(k: int, steps: int) -> int:
-    """Every step for maps up to 100 landmarks; else about 20 heatmaps per run (one of a
-    1000-landmark P costs ~20 ms: materialise, normalise, pool twice)."""
+    """Every step for maps up to 100 landmarks; else about 10 heatmaps per run (the pair for a
+    1000-landmark P costs ~60 ms, a few update steps: materialise, normalise, pool twice)."""
     return 1 if k <= 100 else max(1, steps // HEATMAPS_AT_SCALE)
 
 
@@ -59,12 +59,13 @@ def record(
     recorder.log_setup(description(dataset, config, ellipse_sigma), dataset, config.initial_pose)
     with Progress(len(dataset.records) + 1) as bar:
         def on_correction(innovations):
-            recorder.on_correction(innovations, engine)
+            recorder.log_substep(innovations, engine)
 
-        for index, step in enumerate(run_steps(engine, dataset, on_correction)):
+        for index, step in enumerate(run_steps(engine, dataset, on_correction if substeps else None)):
             recorder.log_step(index, step, engine, last=index == steps - 1)
             bar.update()
             stop.check()
+    recorder.finish()
     if truth is None:
         return None
     errors = landmark_errors(engine, truth)

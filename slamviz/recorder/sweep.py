@@ -56,6 +56,7 @@ def log_sweep(
         rec.log(f"runs/{result.run.path}/metrics/landmark_variance", rr.SeriesLines(names=[result.run.name]), static=True)
         for index, (step, state) in enumerate(result.steps):
             recorder.log_step(index, step, state)
+        recorder.finish()
         if result.errors is not None:
             recorder.log_evaluation(evaluation(result.errors))
     rec.log("sweep/comparison", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
