@@ -17,7 +17,7 @@ from slamviz.filter_models import Models
 from slamviz.models import Matrix
 from slamviz.recorder import style
 from slamviz.recorder.heatmap import LIMIT, correlation, heatmap, max_abs
-from slamviz.recorder.columns import ScalarColumns
+from slamviz.recorder.columns import Columns
 from slamviz.recorder.documents import log_line
 from slamviz.stats import band
 from slamviz.recorder.narration import correlations_created, narrate, narrate_correction
@@ -58,7 +58,7 @@ class Recorder:
         ellipses_every: int = 1,
     ) -> None:
         self.rec = rec
-        self._scalars = ScalarColumns(rec)  # the metrics, sent as columns
+        self._columns = Columns(rec)  # the small entities' rows, sent as columns
         self._times: dict[str, int] = {}  # the step being logged, on each of its timelines
         self.models = models  # the filter's, for words, rays and dead reckoning
         self.heatmap_every = heatmap_every
@@ -80,9 +80,14 @@ class Recorder:
     def _log(self, path: str, *args: object, **kwargs: object) -> None:
         self.rec.log(self.prefix + path, *args, **kwargs)
 
+    def _gather(self, path: str, archetype: type, **fields: object) -> None:
+        """A small entity's row at the step being logged (each field the row's batch, a sequence
+        of its values), sent with the next batch of columns."""
+        self._columns.add(self.prefix + path, self._times, archetype, **fields)
+
     def _scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
-        """A metric's row at the step being logged, sent with the next batch of columns."""
-        self._scalars.add(self.prefix + path, self._times, values)
+        """A metric's row at the step being logged."""
+        self._gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
 
     @property
     def true_poses(self) -> Matrix | None:
@@ -130,13 +135,15 @@ class Recorder:
         rec.disable_timeline("step")
         rec.disable_timeline("t")
         rec.set_time("substep", sequence=self._substep)
+        self._times = {"substep": self._substep}
         pose = innovations[-1].posterior
         self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
         self._log_landmark_ellipses(engine)
         lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
         self._last_pose = pose
-        self._log("narration", rr.TextDocument(f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines), media_type=rr.MediaType.MARKDOWN))
+        text = f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines)
+        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
 
     def log_step(self, index: int, step: Step, engine: EkfSlam, last: bool = False) -> None:
         """Log step ``index`` (0 = initialisation) after the engine has applied it; the heatmaps
@@ -157,13 +164,13 @@ class Recorder:
         self._log_metrics(step, engine)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
-        self._log("log", rr.TextLog(log_line(index, step, self.models), level=rr.TextLogLevel.INFO))
+        self._gather("log", rr.TextLog, text=[log_line(index, step, self.models)], level=[rr.TextLogLevel.INFO])
         self._log_narration(index, step, engine)
         self._index = index + 1
 
     def finish(self) -> None:
         """Send what is still gathered (the last metrics): once, after the last step."""
-        self._scalars.flush()
+        self._columns.flush()
 
     def log_evaluation(self, markdown: str) -> None:
         """The per-landmark error table, static, once the run is over."""
@@ -175,16 +182,14 @@ class Recorder:
         xy, theta = pose.mean[:2], pose.mean[2]
         segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
         self._last_xy = xy
-        self._log("world/robot/trajectory", rr.LineStrips2D([segment], colors=style.TRAJECTORY, radii=style.THIN))
+        self._gather(
+            "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
+        )
         self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated")
-        self._log(
-            "world/robot/pose/heading",
-            rr.Arrows2D(
-                origins=[xy],
-                vectors=[HEADING_LENGTH * np.array([np.cos(theta), np.sin(theta)])],
-                colors=style.HEADING,
-                radii=style.THIN,
-            ),
+        heading = HEADING_LENGTH * np.array([np.cos(theta), np.sin(theta)])
+        self._gather(
+            "world/robot/pose/heading", rr.Arrows2D,
+            origins=xy[None], vectors=heading[None], colors=[style.HEADING], radii=[style.THIN],
         )
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
@@ -192,16 +197,16 @@ class Recorder:
     def _log_pose(self, pose: PoseBelief, kind: str) -> None:
         """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise."""
         xy = pose.mean[:2]
-        self._log("world/robot/pose", rr.Points2D([xy], colors=style.ESTIMATE, radii=style.POINT))
+        self._gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
         color = style.PREDICTED if kind == "predicted" else style.UPDATED
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
-        self._log(f"world/robot/covariance/{kind}", rr.LineStrips2D(ellipse[None], colors=color, radii=style.LINE))
+        self._gather(f"world/robot/covariance/{kind}", rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
         rays = [np.array([origin[:2], point]) for point in self.models.points(origin, step.record)]
-        self._log("world/measurements", rr.LineStrips2D(rays, colors=style.RAY, radii=style.THIN))
+        self._gather("world/measurements", rr.LineStrips2D, strips=np.reshape(rays, (-1, 2, 2)), colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, engine: EkfSlam, last: bool) -> None:
         means = engine.landmark_means()
@@ -241,7 +246,7 @@ class Recorder:
             names = state_names(engine.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
         text = narrate(index, step, self.models, created)
-        self._log("narration", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
         self._last_pose = step.posterior
         self._previous_P = P
 
@@ -268,6 +273,6 @@ class Recorder:
         self._scalar("metrics/nees", pose_nees(belief, true_pose))
         self._scalar("metrics/nees/band", band(POSE_DOF))
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
-        self._log("world/robot/truth/pose", rr.Points2D([true_pose[:2]], colors=style.TRUTH, radii=style.POINT))
+        self._gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUTH], radii=[style.POINT])
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
             self._scalar(f"metrics/error/{axis}", [e, b, -b])
