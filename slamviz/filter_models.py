@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from slamviz import models, odometry
-from slamviz.dataset.records import Control, Dataset, Measurement, Motion, Odometry
+from slamviz.dataset.records import Control, Dataset, Measurement, Motion, Odometry, Record
 from slamviz.models import Matrix, Point2D, Pose, Vector
 
 if TYPE_CHECKING:
@@ -58,11 +58,12 @@ class Models:
     motion: MotionModel
     measurement: MeasurementModel
 
-    def dead_reckoning(self, start: Pose, controls: list[Motion]) -> Matrix:
-        """Poses (n + 1, 3) from applying the controls alone, no corrections."""
+    def dead_reckoning(self, start: Pose, records: tuple[Record, ...]) -> Matrix:
+        """Poses (n + 1, 3) from applying the n controls among ``records`` alone, no corrections."""
         poses = [np.asarray(start, dtype=np.float64)]
-        for control in controls:
-            poses.append(self.motion.move(poses[-1], control)[0])
+        for record in records:
+            if not isinstance(record, Measurement):
+                poses.append(self.motion.move(poses[-1], record)[0])
         return np.array(poses)
 
     def points(self, pose: Pose, measurement: Measurement) -> Matrix:

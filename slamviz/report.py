@@ -7,12 +7,16 @@ import numpy as np
 from slamviz.dataset import Dataset
 from slamviz.engine import EkfSlam, FilterConfig
 from slamviz.evaluation import LandmarkErrors
+from slamviz.filter_models import RELATIVE_POSE_FORMATS
 from slamviz.models import Matrix
 
 
 def run_header(dataset: Dataset, config: FilterConfig) -> str:
     """One line naming the data and the filter settings."""
-    sigmas = ", ".join(f"{name}={value:g}" for name, value in config.sigmas.as_dict().items())
+    if dataset.format in RELATIVE_POSE_FORMATS:
+        sigmas = "noise from each line of the file"
+    else:
+        sigmas = ", ".join(f"{name}={value:g}" for name, value in config.sigmas.as_dict().items())
     return (
         f"{dataset.path}: {dataset.k} landmarks, {len(dataset.records)} records after the first "
         f"line ({dataset.controls} controls); update {config.update}, "

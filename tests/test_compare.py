@@ -112,12 +112,6 @@ def test_compare_command_reports_and_records_both_maps(tmp_path, world):
     assert series[0][1][0] < 1e-6 < max(value[0] for _, value in series)  # the prior pins pose 0 only
 
 
-def test_compare_refuses_course_data(tmp_path):
-    (tmp_path / "course.txt").write_text("1.1 6.7 1.3 12.4\n3 0\n")
-    result = slamviz("compare", "course.txt", "--json", cwd=tmp_path)
-    assert result.returncode == 2 and result.stderr.startswith("slamviz: compare: course.txt is not an iSAM file")
-
-
 def test_victoria_park_end_to_end(tmp_path):
     """The shipped dataset: its size, and the batch optimum's error 3092.06, which a separate
     script (its own parser, gtsam's growing-batch LM from a 1e-6 prior) also reached."""

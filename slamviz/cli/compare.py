@@ -53,10 +53,11 @@ def main(args: argparse.Namespace) -> int:
     dataset, _ = load_inputs(args)
     if dataset.format not in RELATIVE_POSE_FORMATS:
         raise SlamvizError(f"compare: {dataset.path} is not an iSAM file; the batch solution is built for those")
+    if not dataset.k:
+        raise SlamvizError(f"compare: {dataset.path} has no LANDMARK lines: there is no map to compare")
     config = config_from_args(args, dataset)
     comparison = compare(dataset, config)
-    controls = [r for r in dataset.records if not isinstance(r, Measurement)]
-    dead_reckoning = models_for(dataset, config.sigmas).dead_reckoning(np.array(config.initial_pose), controls)
+    dead_reckoning = models_for(dataset, config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
     text = summary(dataset, config.update, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(

@@ -71,7 +71,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="log every landmark's ellipse at every N-th update and at the last step (default: every "
         "update while all of them stay within 2 million points, else the N that keeps them there; "
-        "Victoria Park: 7)",
+        "Victoria Park: 7); --substeps logs them at every correction regardless",
     )
     parser.add_argument(
         "--substeps",
@@ -122,11 +122,13 @@ def _play_student(args, dataset, truth, config, default_path) -> int:
     with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
         recorder = Recorder(rec, course_models(config.sigmas), ellipse_sigma=args.ellipse_sigma, truth=truth)
         recorder.log_setup(description(dataset, config, args.ellipse_sigma), dataset, config.initial_pose)
-        for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
-            recorder.log_step(index, step, state)
-            log_difference(rec, state.x - x_ref, state.P - P_ref)
-            stop.check()
-        recorder.finish()
+        try:
+            for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
+                recorder.log_step(index, step, state)
+                log_difference(rec, state.x - x_ref, state.P - P_ref)
+                stop.check()
+        finally:
+            recorder.finish()
         errors = landmark_errors(run.steps[-1][1], truth) if truth is not None and run.steps else None
         if errors is not None:
             recorder.log_evaluation(evaluation(errors))

@@ -26,8 +26,8 @@ TAGS = {"ODOMETRY": 12, "LANDMARK": 8}  # tokens per line, the tag included
 
 def is_isam(lines: list[str]) -> bool:
     """Whether the first line that is not blank starts with an iSAM tag."""
-    rows = token_rows(lines)
-    return bool(rows) and rows[0][1][0] in TAGS
+    first = next((line.split() for line in lines if line.strip()), [""])
+    return first[0] in TAGS
 
 
 def parse_isam(path: str | os.PathLike[str], lines: list[str] | None = None) -> Dataset:
@@ -74,7 +74,7 @@ class _IsamParser:
             self._landmark(line_no, j, values)
 
     def _id(self, line_no: int, token: str, field: int) -> int:
-        if not token.isdigit():
+        if not (token.isascii() and token.isdigit()):
             raise DataError(self.name, line_no, f"expected a whole number >= 0, found {token!r} (field {field})")
         return int(token)
 

@@ -11,12 +11,17 @@ from slamviz.engine import FilterConfig
 from slamviz.filter_models import models_for
 from slamviz.models import Matrix
 
-ALL_PAST = rrb.VisibleTimeRange(
-    "step",
-    start=rrb.TimeRangeBoundary.infinite(),
-    end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
-)
-ALL_PAST_ONLY = rrb.VisibleTimeRanges(ALL_PAST)
+def all_past(timeline: str) -> rrb.VisibleTimeRange:
+    """Every step of ``timeline`` up to the cursor."""
+    return rrb.VisibleTimeRange(
+        timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative(seq=0)
+    )
+
+
+ALL_PAST = all_past("step")
+#: The trajectory is logged a segment per step: the path so far is every segment up to the
+#: cursor, on whichever timeline the user scrubs.
+PATH_SO_FAR = rrb.VisibleTimeRanges([all_past(timeline) for timeline in ("step", "t", "substep")])
 NOW_ONLY = rrb.VisibleTimeRanges(
     rrb.VisibleTimeRange(
         "step",
@@ -60,7 +65,7 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
         origin="/",
         contents=["+ /world/**"],
         visual_bounds=visual_bounds,
-        overrides={"/world/measurements": NOW_ONLY, "/world/robot/trajectory": ALL_PAST_ONLY},
+        overrides={"/world/measurements": NOW_ONLY, "/world/robot/trajectory": PATH_SO_FAR},
     )
     tensors = [
         rrb.TensorView(
@@ -137,7 +142,7 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
         ],
         time_ranges=ALL_PAST,
         visual_bounds=visual_bounds,
-        overrides={f"{prefix}/world/landmarks/estimates": NOW_ONLY},
+        overrides={f"{prefix}/world/landmarks/estimates": NOW_ONLY, f"{prefix}/world/robot/trajectory": PATH_SO_FAR},
     )
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import rerun as rr
 
 from slamviz.consistency import POSE_DOF, pose_error, pose_nees
-from slamviz.dataset.records import Dataset, Measurement, Truth
+from slamviz.dataset.records import Dataset, Truth
 from slamviz.ellipse import MANY, SAMPLES, SAMPLES_AT_SCALE, ellipse_points
 from slamviz.engine import EkfSlam
 from slamviz.filter_models import Models
@@ -100,8 +100,7 @@ class Recorder:
         self._log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
         self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
         self._log("metrics/nis/band", band_style(), static=True)
-        controls = [r for r in dataset.records if not isinstance(r, Measurement)]
-        path = self.models.dead_reckoning(np.array(initial_pose), controls)
+        path = self.models.dead_reckoning(np.array(initial_pose), dataset.records)
         self._log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
@@ -214,7 +213,7 @@ class Recorder:
             "world/landmarks/estimates",
             rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(engine.landmark_ids)),
         )
-        if isinstance(step, PredictStep):
+        if isinstance(step, PredictStep) and not last:
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
             self._updated.update(set(step.record.landmark_ids) - set(step.initialised))

@@ -61,11 +61,13 @@ def record(
         def on_correction(innovations):
             recorder.log_substep(innovations, engine)
 
-        for index, step in enumerate(run_steps(engine, dataset, on_correction if substeps else None)):
-            recorder.log_step(index, step, engine, last=index == steps - 1)
-            bar.update()
-            stop.check()
-    recorder.finish()
+        try:
+            for index, step in enumerate(run_steps(engine, dataset, on_correction if substeps else None)):
+                recorder.log_step(index, step, engine, last=index == steps - 1)
+                bar.update()
+                stop.check()
+        finally:
+            recorder.finish()  # a live viewer gets every row logged, even when a run is stopped
     if truth is None:
         return None
     errors = landmark_errors(engine, truth)
