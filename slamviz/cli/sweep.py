@@ -24,7 +24,8 @@ from slamviz.errors import SlamvizError
 from slamviz.recorder.blueprint import world_bounds
 from slamviz.recorder.output import write_recording
 from slamviz.recorder.sweep import log_sweep, sweep_blueprint
-from slamviz.sweep import PARAMETERS, RunResult, parse_param, plan, run_all, sigma_study
+from slamviz.filter_models import RELATIVE_POSE_FORMATS
+from slamviz.sweep import PARAMETERS, SIGMA_NAMES, RunResult, parse_param, plan, run_all, sigma_study
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -57,6 +58,11 @@ def main(args: argparse.Namespace) -> int:
             runs = plan([parse_param(text) for text in args.param])
         except ValueError as exc:
             raise SlamvizError(f"sweep: --param {exc}") from None
+    if dataset.format in RELATIVE_POSE_FORMATS and (varied := sorted({r.parameter for r in runs} & set(SIGMA_NAMES))):
+        raise SlamvizError(
+            f"sweep: {dataset.path} gives the noise on each of its lines, so {', '.join(varied)} would change "
+            "nothing; sweep update, init_cross_cov or pose_sigmas"
+        )
     if len({r.name for r in runs}) != len(runs):
         raise SlamvizError("sweep: two runs would have the same name; list each value once")
     if (need := snapshot_bytes(dataset) * len(runs)) > MEMORY_LIMIT:
