@@ -74,8 +74,9 @@ def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
     began = time.perf_counter()
     for step in run_steps(engine, dataset):
         if isinstance(step, PredictStep) or not poses:
-            poses.append(None)  # a new pose; its estimate is the last one the filter holds there
-        poses[-1] = step.posterior.mean
+            poses.append(step.posterior.mean)  # a new pose
+        else:
+            poses[-1] = step.posterior.mean  # its update: the filter's last estimate there
     seconds = time.perf_counter() - began
     batch = solve_batch(dataset, config.initial_pose, config.initial_pose_sigmas)
     return Comparison(
