@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.batch import BatchSolution, solve_batch
-from slamviz.dataset.records import Dataset
+from slamviz.dataset.records import Dataset, Truth
 from slamviz.engine import FilterConfig
-from slamviz.models import Matrix, Vector, wrap
+from slamviz.evaluation import LandmarkErrors, landmark_errors
+from slamviz.models import Matrix, wrap
 from slamviz.runner import engine_for, run_steps
 from slamviz.steps import PredictStep
 
@@ -26,38 +27,18 @@ CONSISTENT_MEAN_MAHALANOBIS = float(np.sqrt(np.pi / 2))
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
-    """Both solutions, landmarks in the filter's state order, and the EKF's own uncertainty."""
+    """Both solutions and the EKF's own uncertainty: its landmarks' errors with the batch
+    optimum as the reference (``errors.truth``), and both trajectories."""
 
-    ids: tuple[int, ...]
-    ekf_landmarks: Matrix  # (m, 2)
-    ekf_covariances: Matrix  # (m, 2, 2)
+    errors: LandmarkErrors
     ekf_poses: Matrix  # (n, 3): the filtered pose at each pose, after its update if it has one
     ekf_seconds: float
     batch: BatchSolution
 
     @property
-    def batch_landmarks(self) -> Matrix:
-        return np.array([self.batch.landmarks[j] for j in self.ids]).reshape(-1, 2)
-
-    @property
-    def differences(self) -> Matrix:
-        """e_j = EKF landmark - batch landmark, (m, 2)."""
-        return self.ekf_landmarks - self.batch_landmarks
-
-    @property
-    def distances(self) -> Vector:
-        return np.linalg.norm(self.differences, axis=1)
-
-    @property
     def rms(self) -> float:
-        """sqrt(mean_j |e_j|^2), metres."""
-        return float(np.sqrt(np.mean(self.distances**2)))
-
-    @property
-    def mahalanobis(self) -> Vector:
-        """sqrt(e_j^T P_jj^-1 e_j) with P_jj the EKF's block: how surprised the filter should be."""
-        e = self.differences
-        return np.sqrt(np.einsum("mi,mi->m", e, np.linalg.solve(self.ekf_covariances, e[..., None])[..., 0]))
+        """sqrt(mean_j |e_j|^2), metres, e_j = EKF landmark - batch landmark."""
+        return float(np.sqrt(np.mean(self.errors.euclidean**2)))
 
     @property
     def pose_differences(self) -> Matrix:
@@ -79,7 +60,5 @@ def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
             poses[-1] = step.posterior.mean  # its update: the filter's last estimate there
     seconds = time.perf_counter() - began
     batch = solve_batch(dataset, config.initial_pose, config.initial_pose_sigmas)
-    return Comparison(
-        engine.landmark_ids, engine.landmark_means().copy(), engine.landmark_covariances(), np.array(poses),
-        seconds, batch,
-    )
+    errors = landmark_errors(engine, Truth(batch.landmarks))  # the Mahalanobis distance under the EKF's P_jj
+    return Comparison(errors, np.array(poses), seconds, batch)

@@ -20,6 +20,7 @@ class LandmarkErrors:
     truth: Matrix  # (m, 2)
     euclidean: np.ndarray  # (m,)
     mahalanobis: np.ndarray  # (m,)
+    covariances: Matrix  # (m, 2, 2): each P_jj
 
     @property
     def mean_euclidean(self) -> float:
@@ -45,4 +46,4 @@ def landmark_errors(engine: EkfSlam, truth: Truth) -> LandmarkErrors | None:
     e = estimates - true
     euclidean = np.linalg.norm(e, axis=1)
     mahalanobis = np.array([np.sqrt(e_j @ np.linalg.solve(P_jj, e_j)) for e_j, P_jj in zip(e, covariances)])
-    return LandmarkErrors(ids, estimates, true, euclidean, mahalanobis)
+    return LandmarkErrors(ids, estimates, true, euclidean, mahalanobis, covariances)

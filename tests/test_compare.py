@@ -56,7 +56,7 @@ def test_with_each_landmark_seen_once_both_keep_dead_reckoning_and_first_sightin
     path = tmp_path / "once.txt"
     path.write_text(isam_text(deltas, {2: [0, 1], 5: [2], 9: [3, 4]}, landmarks, odometry_error=(0.05, -0.02, 0.01)))
     result = compare(load(path), ORIGIN)
-    np.testing.assert_allclose(result.batch_landmarks, result.ekf_landmarks, atol=1e-6)
+    np.testing.assert_allclose(result.errors.truth, result.errors.estimates, atol=1e-6)
     np.testing.assert_allclose(result.batch.poses, result.ekf_poses, atol=1e-6)
     assert result.batch.error < 1e-9
 
@@ -70,7 +70,7 @@ def test_without_noise_both_recover_the_world(tmp_path, world):
     for j in range(5):
         np.testing.assert_allclose(batch.landmarks[100 + j], landmarks[j], atol=1e-6)
     result = compare(data, ORIGIN)
-    np.testing.assert_allclose(result.ekf_landmarks, landmarks[[0, 1, 2, 3, 4]], atol=1e-6)
+    np.testing.assert_allclose(result.errors.estimates, landmarks[[0, 1, 2, 3, 4]], atol=1e-6)
     assert result.rms < 1e-6
 
 

@@ -78,15 +78,16 @@ def main(args: argparse.Namespace) -> int:
 def summary(dataset: Dataset, update: str, c: Comparison) -> str:
     """The figures, one per line."""
     observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
-    worst = int(np.argmax(c.distances))
+    e = c.errors
+    worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
     return "\n".join([
-        f"{dataset.path}: {len(c.ekf_poses)} poses, {len(c.ids)} landmarks, {observations} observations",
+        f"{dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
         f"{'EKF (' + update + ' update)':28s}{c.ekf_seconds:.2f} s",
         f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
         f"final error {c.batch.error:.6g})",
-        f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {c.distances[worst]:.3f} m (L{c.ids[worst]})",
-        f"{'mean Mahalanobis distance':28s}{np.mean(c.mahalanobis):.2f} under the EKF's covariance "
+        f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",
+        f"{'mean Mahalanobis distance':28s}{e.mean_mahalanobis:.2f} under the EKF's covariance "
         f"(about {CONSISTENT_MEAN_MAHALANOBIS:.2f} if it were consistent)",
         f"{'final pose, EKF - batch':28s}dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad",
     ])
@@ -101,13 +102,13 @@ def as_json(dataset: Dataset, c: Comparison) -> dict[str, object]:
     return {
         "data": dataset.path,
         "poses": len(c.ekf_poses),
-        "landmarks": len(c.ids),
+        "landmarks": len(c.errors.ids),
         "ekf_s": c.ekf_seconds,
         "batch_s": c.batch.seconds,
         "batch_iterations": c.batch.iterations,
         "batch_error": c.batch.error,
         "landmark_rms_m": c.rms,
-        "landmark_max_m": float(c.distances.max()),
-        "mean_mahalanobis": float(np.mean(c.mahalanobis)),
+        "landmark_max_m": float(c.errors.euclidean.max()),
+        "mean_mahalanobis": c.errors.mean_mahalanobis,
         "final_pose_difference": c.pose_differences[-1].tolist(),
     }

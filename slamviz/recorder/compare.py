@@ -45,12 +45,13 @@ def log_comparison(
     """Both maps and trajectories, the EKF's ellipses and a red line from each EKF landmark to
     the batch's; the pose difference at every pose in one column send."""
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-    labels = [f"L{j}" for j in comparison.ids]
-    ekf, batch = comparison.ekf_landmarks, comparison.batch_landmarks
+    errors = comparison.errors
+    labels = [f"L{j}" for j in errors.ids]
+    ekf, batch = errors.estimates, errors.truth
     static = {
         "world/ekf/landmarks": rr.Points2D(ekf, colors=style.ESTIMATE, radii=style.POINT, labels=labels),
         "world/ekf/covariance": rr.LineStrips2D(
-            ellipse_points(ekf, comparison.ekf_covariances, ellipse_sigma), colors=style.UPDATED_LANDMARK, radii=style.LINE
+            ellipse_points(ekf, errors.covariances, ellipse_sigma), colors=style.UPDATED_LANDMARK, radii=style.LINE
         ),
         "world/ekf/trajectory": rr.LineStrips2D([comparison.ekf_poses[:, :2]], colors=style.TRAJECTORY, radii=style.THIN),
         "world/batch/landmarks": rr.Points2D(batch, colors=style.BATCH, radii=style.TRUTH_POINT),

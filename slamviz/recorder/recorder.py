@@ -204,8 +204,9 @@ class Recorder:
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
-        rays = [np.array([origin[:2], point]) for point in self.models.points(origin, step.record)]
-        self._gather("world/measurements", rr.LineStrips2D, strips=np.reshape(rays, (-1, 2, 2)), colors=[style.RAY], radii=[style.THIN])
+        points = self.models.points(origin, step.record)
+        rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)  # (m, 2, 2)
+        self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, engine: EkfSlam, last: bool) -> None:
         means = engine.landmark_means()
