@@ -25,7 +25,7 @@ def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix) -> rrb.Blu
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="EKF (white) and batch optimum (gold)", origin="/", contents=["+ /world/**"],
+                rrb.Spatial2DView(name="EKF (white), batch optimum (gold), dead reckoning (violet)", origin="/", contents=["+ /world/**"],
                                   visual_bounds=y_up_bounds(bounds)),
                 rrb.TimeSeriesView(name="EKF pose - batch pose", origin="/metrics/pose_difference"),
                 row_shares=[3, 1],
