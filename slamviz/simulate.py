@@ -8,18 +8,38 @@ from one random stream and the noise from another, so Monte Carlo runs share a w
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from slamviz.dataset.records import Control, Measurement, Record, Truth, measurement, read_only
 from slamviz.engine import Sigmas
-from slamviz.models import Matrix, measure, motion, rotation, wrap
+from slamviz.models import Matrix, wrap
 
 #: The course's ground-truth landmarks (MODEL.md "Evaluation").
 COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
 DEFAULT_SEED = 16833
 SCENARIOS = ("course", "loop", "random")
+
+
+def true_measure(pose: np.ndarray, landmark: np.ndarray) -> tuple[float, float]:
+    """(wrap(atan2(dy, dx) - theta), sqrt(dx^2 + dy^2)): MODEL.md "Measurement", as ``models.measure``.
+
+    The simulator evaluates the models in scalar libm arithmetic (``math``) rather than numpy's
+    vector kernels, which pick other instructions on other CPUs: the files it writes are then the
+    same bytes on every machine (the bundled data is checked byte for byte)."""
+    dx, dy = float(landmark[0]) - float(pose[0]), float(landmark[1]) - float(pose[1])
+    return float(wrap(math.atan2(dy, dx) - float(pose[2]))), math.hypot(dx, dy)
+
+
+def true_move(pose: np.ndarray, d: float, alpha: float, noise: np.ndarray = np.zeros(3)) -> np.ndarray:
+    """The motion of MODEL.md plus robot-frame ``noise`` rotated by Rot(theta), theta before the
+    move (the heading left unwrapped); scalar libm arithmetic as in ``true_measure``."""
+    x, y, theta = (float(v) for v in pose)
+    c, s = math.cos(theta), math.sin(theta)
+    nx, ny, ntheta = (float(v) for v in noise)
+    return np.array([x + d * c + (c * nx - s * ny), y + d * s + (s * nx + c * ny), theta + alpha + ntheta])
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,7 +58,7 @@ class Sensor:
     fov: float = 2 * np.pi  # radians
 
     def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
-        z = np.array([measure(pose, l) for l in landmarks]).reshape(-1, 2)
+        z = np.array([true_measure(pose, l) for l in landmarks]).reshape(-1, 2)
         return (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
 
 
@@ -66,9 +86,9 @@ def loop_world(landmarks: int, steps: int, rng: np.random.Generator, radius: flo
     angle = rng.uniform(0, 2 * np.pi, landmarks)
     ring = radius * (1 + rng.uniform(-0.4, 0.4, landmarks))
     centre = np.array([0.0, radius])  # the robot starts at the origin heading along +x
-    points = centre + ring[:, None] * np.stack([np.sin(angle), -np.cos(angle)], axis=1)
+    points = centre + ring[:, None] * np.array([(math.sin(a), -math.cos(a)) for a in angle]).reshape(-1, 2)
     step = 2 * np.pi / steps
-    chord = 2 * radius * np.sin(step / 2)
+    chord = 2 * radius * math.sin(step / 2)
     return World(points, ((chord, step),) * steps)
 
 
@@ -80,12 +100,12 @@ def random_world(landmarks: int, steps: int, rng: np.random.Generator, size: flo
     for _ in range(steps):
         d = 2.0
         alpha = rng.normal(0.0, 0.3)
-        ahead = motion(pose, 3 * d, 0.0)[:2]
+        ahead = true_move(pose, 3 * d, 0.0)[:2]
         if np.abs(ahead).max() > 0.4 * size:
-            home = np.arctan2(-pose[1], -pose[0])
+            home = math.atan2(-pose[1], -pose[0])
             alpha = float(np.clip(wrap(home - pose[2]), -0.6, 0.6))
         controls.append((d, float(alpha)))
-        pose = motion(pose, d, alpha)
+        pose = true_move(pose, d, alpha)
     return World(points, tuple(controls))
 
 
@@ -117,7 +137,7 @@ def simulate(
 
     def observe(pose: np.ndarray) -> Measurement:
         ids = np.flatnonzero(sensor.visible(pose, landmarks))
-        z = np.array([measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
+        z = np.array([true_measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
         z += rng.normal(size=z.shape) * sensor_sigma
         z[:, 0] = wrap(z[:, 0])
         return measurement(tuple(int(j) for j in ids), z, line)
@@ -129,8 +149,7 @@ def simulate(
     for d, alpha in world.controls:
         line += 1
         records.append(Control(d, alpha, line))
-        noise = rotation(pose[2]) @ (rng.normal(size=3) * motion_sigma)
-        pose = motion(pose, d, alpha) + noise
+        pose = true_move(pose, d, alpha, rng.normal(size=3) * motion_sigma)
         pose[2] = wrap(pose[2])
         poses.append(pose)
         line += 1
