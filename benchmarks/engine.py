@@ -24,8 +24,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads BLAS (s
 
 import argparse
 import json
-import sys
 import statistics
+import sys
 import time
 import tracemalloc
 from pathlib import Path
@@ -36,9 +36,9 @@ from scipy.linalg.blas import dsyrk
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from dense_ekf import dense_predict, dense_update  # noqa: E402  (the tests' textbook EKF, one copy)
 
-from slamviz.dataset.records import Control, measurement
-from slamviz.engine import EkfSlam, FilterConfig
-from slamviz.models import measure
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.models.course import measure
+from slamviz.core.records import Control, measurement
 
 
 def world(k: int, mode: str, seed: int = 1) -> tuple[EkfSlam, np.ndarray]:

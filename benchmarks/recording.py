@@ -30,14 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.dataset import Dataset, Measurement, measurement
-from slamviz.engine import EkfSlam, FilterConfig
-from slamviz.recorder import default_blueprint, world_bounds
-from slamviz.recorder.output import recording_file
-from slamviz.recorder.session import record
-from slamviz.runner import run
-from slamviz.stopping import StopRequests
-from slamviz.simulate import Sensor, random_world, rngs, simulate
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.records import Dataset, Measurement, measurement
+from slamviz.core.run import run
+from slamviz.dataset.simulate import Sensor, random_world, rngs, simulate
+from slamviz.sinks.rerun import default_blueprint, world_bounds
+from slamviz.sinks.rerun.output import recording_file
+from slamviz.sinks.rerun.record import record
+from slamviz.sinks.stopping import StopRequests
 
 
 def scenario(landmarks: int, controls: int, observed: int = 20) -> Dataset:

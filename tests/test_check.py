@@ -10,12 +10,12 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT, slamviz
-from slamviz.check import check_student
+
 from slamviz.cli import check as check_cmd
 from slamviz.errors import SlamvizError
-from slamviz.student import load_student
+from slamviz.teaching.check import check_student
+from slamviz.teaching.student import load_student
 
 # A correct filter in the course's shapes, dense matrices, one batch update.
 CORRECT = """

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from conftest import slamviz
 
 GOOD_FIRST = "1.1\t6.7\t1.3\t12.4\n"

@@ -8,19 +8,18 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import slamviz
 from rrd import rows, timeline_values
 
-from slamviz import odometry
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models import relative_pose as odometry
 from slamviz.dataset import load
-from slamviz.engine import FilterConfig
 from slamviz.errors import SlamvizError
 
 gtsam = pytest.importorskip("gtsam", reason="the batch solution needs the optional gtsam package")
 
-from slamviz.batch import solve_batch  # noqa: E402
-from slamviz.compare import compare  # noqa: E402
+from slamviz.studies.batch import solve_batch  # noqa: E402
+from slamviz.studies.compare import compare  # noqa: E402
 
 ORIGIN = FilterConfig(initial_pose_sigmas=(1e-3, 1e-3, 1e-3))
 
@@ -128,7 +127,8 @@ def test_victoria_park_end_to_end(tmp_path):
 
 
 def test_without_gtsam_the_errors_say_how_to_install_it(monkeypatch):
-    from slamviz import batch, datasets
+    from slamviz.dataset import named as datasets
+    from slamviz.studies import batch
 
     monkeypatch.setitem(sys.modules, "gtsam", None)  # import gtsam now raises ImportError
     with pytest.raises(SlamvizError, match=r"pip install 'slamviz\[datasets\]'"):

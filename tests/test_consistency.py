@@ -7,14 +7,15 @@ import json
 
 import numpy as np
 import pytest
-
 import rrd
 from conftest import slamviz
-from slamviz.consistency import average
-from slamviz.engine import FilterConfig, Sigmas
-from slamviz.montecarlo import monte_carlo
-from slamviz.simulate import Scenario
-from slamviz.stats import band
+
+from slamviz.core.consistency import average
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models.course import Sigmas
+from slamviz.core.stats import band
+from slamviz.dataset.simulate import Scenario
+from slamviz.studies.montecarlo import monte_carlo
 
 MODERATE = Sigmas(sigma_x=0.05, sigma_y=0.02, sigma_alpha=0.01, sigma_beta=0.01, sigma_r=0.05)
 TIGHT_PRIOR = (0.001, 0.001, 0.001)  # see the consistency command's help: the course's 0.1 rad

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-
 from conftest import assert_same_records
-from slamviz.dataset import Control, Measurement, format_course, parse_course, parse_truth
+
+from slamviz.core.records import Control, Measurement
+from slamviz.dataset import format_course, parse_course, parse_truth
 
 
 def test_accepts_tabs_spaces_trailing_separators_crlf_blank_lines_and_no_final_newline(tmp_path):

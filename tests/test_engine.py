@@ -6,14 +6,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from dense_ekf import dense_predict, dense_update
-from slamviz.dataset import Control, Measurement, parse_course
-from slamviz.engine import EkfSlam, FilterConfig, Sigmas
-from slamviz.models import measure
-from slamviz.runner import run_steps
-
 from conftest import BUNDLED_DATA
+from dense_ekf import dense_predict, dense_update
+
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.models.course import Sigmas, measure
+from slamviz.core.records import Control, Measurement
+from slamviz.core.run import run_steps
+from slamviz.dataset import parse_course
 
 
 def measurement(z, ids=None, line=1) -> Measurement:
@@ -102,7 +102,7 @@ def test_exact_initial_cross_covariance_is_first_order():
     P0 = engine.P.copy()
     z = np.array([[0.3, 4.0], [-1.0, 2.5]])
     engine.initialise(measurement(z))
-    from slamviz.models import inverse_measure_jacobians
+    from slamviz.core.models.course import inverse_measure_jacobians
 
     L0, _ = inverse_measure_jacobians(pose, z[0])
     L1, _ = inverse_measure_jacobians(pose, z[1])
@@ -199,7 +199,7 @@ def test_step_results_and_views_are_read_only():
 
 @pytest.mark.parametrize("update", ["sequential", "batch"])
 def test_a_landmark_seen_late_is_added_after_the_correction_with_exact_cross_terms(update):
-    from slamviz.models import inverse_measure, inverse_measure_jacobians
+    from slamviz.core.models.course import inverse_measure, inverse_measure_jacobians
 
     rng = np.random.default_rng(8)
     engine = random_engine(rng, k=3, update=update, cross="zero")
@@ -249,7 +249,7 @@ def test_a_measurement_that_sees_nothing_changes_nothing():
 @pytest.mark.parametrize("update", ["sequential", "batch"])
 def test_the_in_place_syrk_path_matches_the_dense_formulas_at_scale(update):
     """From SCALE_FROM states on the downdate is BLAS syrk on the lower triangle only."""
-    from slamviz.engine import SCALE_FROM
+    from slamviz.core.filters.lower import SCALE_FROM
 
     rng = np.random.default_rng(31)
     k = (SCALE_FROM - 3) // 2 + 10
@@ -314,10 +314,10 @@ def test_each_innovation_carries_its_landmarks_block_just_before_its_correction(
 
 
 def test_the_symmetric_P_is_built_from_the_lower_triangle_alone_tile_by_tile():
-    from slamviz.engine import TILE, _from_lower
+    from slamviz.core.filters.lower import TILE, from_lower
 
     n = 2 * TILE + 37  # three tile rows, the last one partial
     lower = np.tril(np.random.default_rng(3).normal(size=(n, n)))
     stored = lower + np.triu(np.full((n, n), np.nan), 1)  # the strict upper triangle is never read
     expected = lower + np.tril(lower, -1).T
-    np.testing.assert_array_equal(_from_lower(stored), expected)
+    np.testing.assert_array_equal(from_lower(stored), expected)

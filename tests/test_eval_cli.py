@@ -6,12 +6,13 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, COURSE_TRUTH, slamviz
+
+from slamviz.core.evaluation import landmark_errors
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.models.course import Sigmas
+from slamviz.core.run import run
 from slamviz.dataset import parse_course, parse_truth
-from slamviz.engine import EkfSlam, FilterConfig, Sigmas
-from slamviz.evaluation import landmark_errors
-from slamviz.runner import run
 
 
 @pytest.mark.parametrize("update, cross", [("sequential", "zero"), ("batch", "exact")])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slamviz.recorder.heatmap import compact, pooled
+from slamviz.sinks.rerun.heatmap import compact, pooled
 
 
 def test_pooling_keeps_the_max_abs_entry_of_each_block():
@@ -43,7 +43,7 @@ def test_small_matrices_pass_through_and_float16_only_where_safe():
 
 
 def test_what_is_logged_is_exact_when_small_and_pooled_when_large():
-    from slamviz.recorder.heatmap import LIMIT, heatmap
+    from slamviz.sinks.rerun.heatmap import LIMIT, heatmap
 
     small = np.random.default_rng(1).normal(size=(LIMIT, LIMIT))
     assert heatmap(small).dtype == np.float64 and np.array_equal(heatmap(small), small)

@@ -7,15 +7,15 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import slamviz
 from rrd import rows, strips
 
-from slamviz import odometry
-from slamviz.dataset import Measurement, Odometry, load
-from slamviz.filter_models import RelativePose, RobotFramePoint
-from slamviz.runner import engine_for, run_steps
-from slamviz.engine import FilterConfig
+from slamviz.core.filters import FilterConfig, filter_for
+from slamviz.core.models import relative_pose as odometry
+from slamviz.core.models.relative_pose import RelativePose, RobotFramePoint
+from slamviz.core.records import Measurement, Odometry
+from slamviz.core.run import run_steps
+from slamviz.dataset import load
 
 # Pose ids skip the landmarks' ids, as in Victoria Park; pose 0 sees nothing; pose 1 sees two.
 TINY = """\
@@ -55,7 +55,7 @@ def test_a_tiny_isam_file_parses_into_odometry_and_grouped_points(tiny):
 
 def test_the_dataset_chooses_the_relative_pose_models_and_the_filter_runs(tiny):
     data = load(tiny)
-    engine = engine_for(data, FilterConfig(initial_pose_sigmas=(1e-3, 1e-3, 1e-3)))
+    engine = filter_for(data, FilterConfig(initial_pose_sigmas=(1e-3, 1e-3, 1e-3)))
     assert isinstance(engine.models.motion, RelativePose) and isinstance(engine.models.measurement, RobotFramePoint)
     engine.initialise(data.first)
     engine.predict(data.records[0])
@@ -97,7 +97,7 @@ def test_eval_of_an_isam_file_starts_at_the_origin_and_names_the_landmarks(tiny)
     out = json.loads(result.stdout)
     assert out["landmark_ids"] == [7, 8] and len(out["final_state"]) == 7
     np.testing.assert_allclose(out["initial_covariance"], np.diag([1e-6, 1e-6, 1e-6]))  # ORIGIN_SIGMAS
-    engine = engine_for(load(tiny), FilterConfig(initial_pose_sigmas=(1e-3, 1e-3, 1e-3)))
+    engine = filter_for(load(tiny), FilterConfig(initial_pose_sigmas=(1e-3, 1e-3, 1e-3)))
     for step in run_steps(engine, load(tiny)):
         pass
     np.testing.assert_allclose(out["final_state"], engine.x, rtol=1e-12)

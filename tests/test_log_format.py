@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import slamviz
-from slamviz.dataset import Control, load
+
+from slamviz.core.records import Control
+from slamviz.dataset import load
 
 GOOD = """# written by hand
 slamviz-log 1

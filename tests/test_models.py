@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slamviz import models
+from slamviz.core.models import course as models
 
 RNG = np.random.default_rng(7)
 

@@ -6,13 +6,13 @@ import re
 
 import numpy as np
 import pytest
-
 import rrd
-from rerun.chunk import RrdReader
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+from rerun.chunk import RrdReader
+
+from slamviz.core.filters import EkfSlam
+from slamviz.core.run import run_steps
 from slamviz.dataset import load
-from slamviz.engine import EkfSlam
-from slamviz.runner import run_steps
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from dense_ekf import dense_compose, dense_point_update
 from test_models import central_difference
 
-from slamviz import models, odometry
-from slamviz.dataset import Measurement, Odometry
-from slamviz.engine import EkfSlam, FilterConfig
-from slamviz.filter_models import Models, RelativePose, RobotFramePoint
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.models import Models
+from slamviz.core.models import course as models
+from slamviz.core.models import relative_pose as odometry
+from slamviz.core.models.relative_pose import RelativePose, RobotFramePoint
+from slamviz.core.records import Measurement, Odometry
 
 POSES = [np.array([0.0, 0.0, 0.0]), np.array([1.5, -2.0, 2.5]), np.array([-3.0, 4.0, -1.2])]
 DELTAS = [np.array([0.0, 0.0, 0.0]), np.array([0.8, -0.1, 0.05]), np.array([-0.3, 0.6, -2.0])]

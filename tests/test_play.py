@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import rrd
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
-from slamviz.dataset import Control, parse_course, parse_truth
-from slamviz.engine import EkfSlam
-from slamviz.evaluation import landmark_errors
-from slamviz.runner import run_steps
+
+from slamviz.core.evaluation import landmark_errors
+from slamviz.core.filters import EkfSlam
+from slamviz.core.records import Control
+from slamviz.core.run import run_steps
+from slamviz.dataset import parse_course, parse_truth
 
 SIGMA = 2.0  # not the default, so the test sees the option work
 ENTITIES = {
@@ -262,8 +263,8 @@ def test_heavy_entities_follow_their_cadence(tmp_path):
 
 
 def test_the_default_ellipse_cadence_keeps_big_runs_within_the_point_budget():
-    from slamviz.dataset import Dataset, Measurement
-    from slamviz.recorder.session import default_ellipses_every
+    from slamviz.core.records import Dataset, Measurement
+    from slamviz.sinks.rerun.record import default_ellipses_every
 
     def dataset(k, updates):
         m = Measurement((), np.empty((0, 2)), 1)

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import rrd
 from conftest import slamviz
-from slamviz.consistency import pose_nees
-from slamviz.dataset import load
-from slamviz.engine import EkfSlam
-from slamviz.runner import run_steps
-from slamviz.stats import band
 from test_play import is_green, is_red
+
+from slamviz.core.consistency import pose_nees
+from slamviz.core.filters import EkfSlam
+from slamviz.core.run import run_steps
+from slamviz.core.stats import band
+from slamviz.dataset import load
 
 
 @pytest.fixture(scope="module")

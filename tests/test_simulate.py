@@ -6,13 +6,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, assert_same_records, slamviz
-from slamviz.dataset import Control, Dataset, format_course, format_log, load, parse_course, parse_truth
-from slamviz.engine import EkfSlam, FilterConfig, Sigmas
-from slamviz.models import measure, wrap
-from slamviz.runner import run
-from slamviz.simulate import COURSE_LANDMARKS, Scenario, Sensor
+
+from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.models.course import Sigmas, measure
+from slamviz.core.numerics import wrap
+from slamviz.core.records import Control, Dataset
+from slamviz.core.run import run
+from slamviz.dataset import format_course, format_log, load, parse_course, parse_truth
+from slamviz.dataset.simulate import COURSE_LANDMARKS, Scenario, Sensor
 
 NOISELESS = Sigmas(0.0, 0.0, 0.0, 0.0, 0.0)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from slamviz.stats import band, chi2_cdf, chi2_quantile
+from slamviz.core.stats import band, chi2_cdf, chi2_quantile
 
 scipy_stats = pytest.importorskip("scipy.stats")
 

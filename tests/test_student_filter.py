@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import rrd
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, ROOT, slamviz
 

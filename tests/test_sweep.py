@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 import rrd
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 
@@ -73,8 +72,8 @@ def test_param_values_are_checked(tmp_path):
 
 
 def test_every_filter_option_can_be_swept():
-    from slamviz.engine import FilterConfig
-    from slamviz.sweep import parse_param, plan
+    from slamviz.core.filters import FilterConfig
+    from slamviz.studies.sweep import parse_param, plan
 
     runs = plan([parse_param("pose_sigmas=0.001:0.001:0.001,0.02:0.02:0.1"), parse_param("init-cross-cov=exact"),
                  parse_param("sigma-r=0.5")])

@@ -8,8 +8,8 @@ import json
 import sys
 from dataclasses import asdict
 
-from slamviz.check import Finding, check_student
-from slamviz.student import load_student
+from slamviz.teaching.check import Finding, check_student
+from slamviz.teaching.student import load_student
 
 INDENT = " " * 22
 

@@ -8,22 +8,24 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import rerun as rr
 
 from slamviz.cli.options import (
     add_filter_options,
+    add_sink_flags,
     check_study_outputs,
     config_from_args,
     load_inputs,
     positive_float,
+    target_from_args,
 )
-from slamviz.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
-from slamviz.console import say
-from slamviz.dataset import Dataset, Measurement
+from slamviz.core.models import family_of
+from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
-from slamviz.filter_models import RELATIVE_POSE_FORMATS, models_for
-from slamviz.recorder.compare import compare_blueprint, log_comparison
-from slamviz.recorder.output import write_recording
+from slamviz.sinks.console import say
+from slamviz.sinks.rerun.compare import compare_blueprint, log_comparison
+from slamviz.sinks.rerun.output import write_recording
+from slamviz.studies import batch
+from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -44,24 +46,24 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="draw the EKF's N-sigma landmark ellipses (default %(default)s)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    rr.script_add_args(parser)
+    add_sink_flags(parser)
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
     check_study_outputs(args, "compare")
-    dataset, _ = load_inputs(args)
-    if dataset.format not in RELATIVE_POSE_FORMATS:
+    dataset = load_inputs(args)
+    if family_of(dataset) is not batch.MODEL:
         raise SlamvizError(f"compare: {dataset.path} is not an iSAM file; the batch solution is built for those")
     if not dataset.k:
         raise SlamvizError(f"compare: {dataset.path} has no LANDMARK lines: there is no map to compare")
     config = config_from_args(args, dataset)
     comparison = compare(dataset, config)
-    dead_reckoning = models_for(dataset, config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
+    dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
     text = summary(dataset, config.update, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
-        args, compare_blueprint(comparison, dead_reckoning), default_path,
+        target_from_args(args), compare_blueprint(comparison, dead_reckoning), default_path,
         lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
     )
     if args.json:

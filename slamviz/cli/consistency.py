@@ -8,15 +8,21 @@ import math
 import sys
 from pathlib import Path
 
-
-from slamviz.cli.options import add_filter_settings, add_study_outputs, check_study_outputs, config_from_args, positive_int
+from slamviz.cli.options import (
+    add_filter_settings,
+    add_study_outputs,
+    check_study_outputs,
+    config_from_args,
+    positive_int,
+    target_from_args,
+)
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
-from slamviz.consistency import Averaged, dof_summary
-from slamviz.console import say
+from slamviz.core.consistency import Averaged, dof_summary
 from slamviz.errors import SlamvizError
-from slamviz.montecarlo import Consistency, monte_carlo
-from slamviz.recorder.consistency import consistency_blueprint, log_consistency
-from slamviz.recorder.output import write_recording
+from slamviz.sinks.console import say
+from slamviz.sinks.rerun.consistency import consistency_blueprint, log_consistency
+from slamviz.sinks.rerun.output import write_recording
+from slamviz.studies.montecarlo import Consistency, monte_carlo
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -50,7 +56,7 @@ def main(args: argparse.Namespace) -> int:
     result = monte_carlo(scenario, config, args.runs, args.workers)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
-        args, consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
+        target_from_args(args), consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
     )
     if args.json:
         json.dump(_as_json(result), sys.stdout)

@@ -9,10 +9,15 @@ import sys
 import numpy as np
 
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
-from slamviz.engine import EkfSlam
-from slamviz.evaluation import LandmarkErrors, landmark_errors
-from slamviz.report import covariance_text, errors_table, estimates_table, run_header
-from slamviz.runner import engine_for, run_steps
+from slamviz.core.evaluation import LandmarkErrors, landmark_errors
+from slamviz.core.filters import Filter, filter_for
+from slamviz.core.run import run_steps
+from slamviz.sinks.console import (
+    covariance_text,
+    errors_table,
+    estimates_table,
+    run_header,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,8 +40,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    dataset, truth = load_inputs(args)
-    engine = engine_for(dataset, config_from_args(args, dataset))
+    dataset = load_inputs(args)
+    truth = dataset.truth
+    engine = filter_for(dataset, config_from_args(args, dataset))
     steps = run_steps(engine, dataset)
     next(steps)
     initial_P = engine.P.copy()
@@ -58,7 +64,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _as_json(
-    k: int, engine: EkfSlam, initial_P: np.ndarray, errors: LandmarkErrors | None
+    k: int, engine: Filter, initial_P: np.ndarray, errors: LandmarkErrors | None
 ) -> dict[str, object]:
     config = engine.config
     out: dict[str, object] = {

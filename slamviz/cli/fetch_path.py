@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from slamviz.datasets import EXTRA, NAMED, dataset_path
+from slamviz.dataset.named import EXTRA, NAMED, dataset_path
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

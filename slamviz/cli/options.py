@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from slamviz.dataset import Dataset, Truth, load, parse_truth
-from slamviz.datasets import NAMED, dataset_path, is_named
-from slamviz.engine import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, Sigmas
+from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, FilterConfig
+from slamviz.core.models import family_of
+from slamviz.core.models.course import Sigmas
+from slamviz.core.records import Dataset
+from slamviz.dataset import load
+from slamviz.dataset.named import NAMED
 from slamviz.errors import SlamvizError
-from slamviz.filter_models import ORIGIN_SIGMAS, RELATIVE_POSE_FORMATS
+
+if TYPE_CHECKING:
+    from slamviz.sinks.rerun.output import Target
 
 SIGMA_HELP = {
     "sigma_x": "motion noise along the heading, robot frame (m)",
@@ -43,13 +49,26 @@ def positive_int(text: str) -> int:
     return value
 
 
-def add_study_outputs(parser: argparse.ArgumentParser) -> None:
-    """Worker processes, --json and Rerun's sink flags, for the commands that run many filters."""
+def add_sink_flags(parser: argparse.ArgumentParser) -> None:
+    """Rerun's own sink flags (``rr.script_add_args``: --save, --connect, --url, --serve,
+    --stdout, --headless); ``target_from_args`` reads them."""
     import rerun as rr
 
+    rr.script_add_args(parser)
+
+
+def target_from_args(args: argparse.Namespace) -> Target:
+    """Where the recording goes, as the sink flags say."""
+    from slamviz.sinks.rerun.output import Target
+
+    return Target(args.save, args.connect, args.url, args.serve, args.stdout, args.headless)
+
+
+def add_study_outputs(parser: argparse.ArgumentParser) -> None:
+    """Worker processes, --json and Rerun's sink flags, for the commands that run many filters."""
     parser.add_argument("--workers", type=positive_int, metavar="W", help="processes (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    rr.script_add_args(parser)
+    add_sink_flags(parser)
 
 
 def check_study_outputs(args: argparse.Namespace, command: str) -> None:
@@ -136,30 +155,17 @@ def sigma_triple(text: str) -> tuple[float, float, float]:
 
 
 def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -> FilterConfig:
-    """The filter settings of the command line; the initial pose's sigmas default by ``dataset``."""
+    """The filter settings of the command line; the initial pose's sigmas default to those of
+    ``dataset``'s model family (the course's without a dataset)."""
+    default = family_of(dataset).pose_sigmas if dataset is not None else FilterConfig().initial_pose_sigmas
     return FilterConfig(
         sigmas=sigmas_from_args(args),
-        initial_pose_sigmas=args.pose_sigmas or default_pose_sigmas(dataset),
+        initial_pose_sigmas=args.pose_sigmas or default,
         update=args.update,
         init_cross_cov=args.init_cross_cov,
     )
 
 
-def default_pose_sigmas(dataset: Dataset | None) -> tuple[float, float, float]:
-    """The course's (MODEL.md "State"), or ``ORIGIN_SIGMAS`` for data whose first pose is the origin."""
-    if dataset is not None and dataset.format in RELATIVE_POSE_FORMATS:
-        return ORIGIN_SIGMAS
-    return FilterConfig().initial_pose_sigmas
-
-
-def load_inputs(args: argparse.Namespace) -> tuple[Dataset, Truth | None]:
-    """Parse the data file and its truth: ``--truth`` (whose size must match the data's k) for
-    the course format, the log's own for a slamviz log; DATA may name a shipped dataset."""
-    dataset = load(dataset_path(args.data) if is_named(args.data) else args.data)
-    if args.truth is None:
-        return dataset, dataset.truth
-    if dataset.format == "log":
-        raise SlamvizError(f"{dataset.path}: a slamviz log carries its own truth; --truth is for course-format files")
-    if dataset.format in RELATIVE_POSE_FORMATS:
-        raise SlamvizError(f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have")
-    return dataset, parse_truth(args.truth, dataset.k)
+def load_inputs(args: argparse.Namespace) -> Dataset:
+    """Parse the data file (or named dataset) and its truth, all before any work is done."""
+    return load(args.data, args.truth)

@@ -6,27 +6,28 @@ import argparse
 import sys
 from pathlib import Path
 
-import rerun as rr
-
 from slamviz.cli.options import (
     add_filter_options,
+    add_sink_flags,
     config_from_args,
     load_inputs,
     positive_float,
     positive_int,
+    target_from_args,
 )
-from slamviz.console import say, summary
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models.course import course_models
+from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
-from slamviz.evaluation import landmark_errors
-from slamviz.filter_models import RELATIVE_POSE_FORMATS, course_models
-from slamviz.recorder import Recorder, default_blueprint, world_bounds
-from slamviz.recorder.documents import description, evaluation
-from slamviz.recorder.output import open_recording
-from slamviz.recorder.recorder import log_difference
-from slamviz.recorder.session import record
-from slamviz.stopping import StopRequests
-from slamviz.student import load_student
-from slamviz.student_run import TOLERANCE, judge, run_student
+from slamviz.sinks import drive
+from slamviz.sinks.console import Progress, say, summary
+from slamviz.sinks.rerun import Recorder, default_blueprint, world_bounds
+from slamviz.sinks.rerun.difference import ReferenceDifference
+from slamviz.sinks.rerun.output import open_recording
+from slamviz.sinks.rerun.record import record_run
+from slamviz.sinks.stopping import StopRequests
+from slamviz.teaching.replay import TOLERANCE, judge, run_student
+from slamviz.teaching.student import load_student
 
 DEFAULT_FOLDER = Path("recordings")
 
@@ -79,27 +80,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="also record each landmark's correction as its own tick on a 'substep' timeline "
         "(sequential update mode), to watch the filter absorb one observation at a time",
     )
-    rr.script_add_args(parser)
+    add_sink_flags(parser)
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    dataset, truth = load_inputs(args)  # all parsing before anything is recorded
+    dataset = load_inputs(args)  # all parsing before anything is recorded
+    truth = dataset.truth
     config = config_from_args(args, dataset)
     if args.substeps and config.update != "sequential":
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
+    default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
+    if args.filter:
+        return _play_student(args, dataset, config, default_path)
     blueprint = default_blueprint(
         world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None
     )
-    default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
-    if args.filter and dataset.format in RELATIVE_POSE_FORMATS:
-        raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
-    if args.filter:
-        return _play_student(args, dataset, truth, config, default_path)
     with StopRequests() as stop:
-        with open_recording(args, blueprint, default_path) as (rec, written):
-            errors = record(
-                rec, dataset, config, truth, args.ellipse_sigma, stop, args.substeps, args.heatmap_every, args.ellipses_every
+        with open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
+            errors = record_run(
+                rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
+                heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, sinks=[Progress(), stop],
             )
             stop.check()
         stop.check()  # a signal during the final flush or verification
@@ -107,7 +108,7 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _play_student(args, dataset, truth, config, default_path) -> int:
+def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report."""
     if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every or args.ellipses_every:
         raise SlamvizError(
@@ -115,23 +116,15 @@ def _play_student(args, dataset, truth, config, default_path) -> int:
             "zero initial cross-covariance, step by step; drop --update, --init-cross-cov, --substeps, "
             "--heatmap-every and --ellipses-every"
         )
+    if not dataset.course_layout:
+        raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
     student = load_student(args.filter)
     run = run_student(student, dataset, config)
     verdict = judge(run, dataset, config)
-    blueprint = default_blueprint(world_bounds(dataset, config, truth), pose_truth=False, comparison=True)
-    with StopRequests() as stop, open_recording(args, blueprint, default_path) as (rec, written):
-        recorder = Recorder(rec, course_models(config.sigmas), ellipse_sigma=args.ellipse_sigma, truth=truth)
-        recorder.log_setup(description(dataset, config, args.ellipse_sigma), dataset, config.initial_pose)
-        try:
-            for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, verdict.reference)):
-                recorder.log_step(index, step, state)
-                log_difference(rec, state.x - x_ref, state.P - P_ref)
-                stop.check()
-        finally:
-            recorder.finish()
-        errors = landmark_errors(run.steps[-1][1], truth) if truth is not None and run.steps else None
-        if errors is not None:
-            recorder.log_evaluation(evaluation(errors))
+    blueprint = default_blueprint(world_bounds(dataset, config, dataset.truth), pose_truth=False, comparison=True)
+    with StopRequests() as stop, open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
+        recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma, truth=dataset.truth)
+        errors = drive(run.steps, dataset, [recorder, ReferenceDifference(rec, verdict.reference), stop])
     stop.check()
     out = sys.stderr if args.stdout else None
     say(summary(len(run.steps), written, errors), out)

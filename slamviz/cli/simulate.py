@@ -6,11 +6,24 @@ import argparse
 
 import numpy as np
 
-from slamviz.atomic import write_texts_atomic
-from slamviz.cli.options import add_sigma_options, positive_float, positive_int, sigma_triple, sigmas_from_args
-from slamviz.dataset import format_course, format_log, format_truth
+from slamviz.cli.options import (
+    add_sigma_options,
+    positive_float,
+    positive_int,
+    sigma_triple,
+    sigmas_from_args,
+)
+from slamviz.dataset import format_truth
+from slamviz.dataset.simulate import (
+    DEFAULT_SEED,
+    FORMATS,
+    SCENARIOS,
+    Scenario,
+    Sensor,
+    simulation_text,
+)
 from slamviz.errors import SlamvizError
-from slamviz.simulate import DEFAULT_SEED, SCENARIOS, Scenario, Sensor
+from slamviz.sinks.atomic import write_texts_atomic
 
 SCENARIO_HELP = (
     "course: the course's 6 landmarks and its 29-control loop; "
@@ -63,7 +76,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     add_scenario_options(parser)
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="data file to write")
     parser.add_argument(
-        "--format", choices=("course", "log"), default="course",
+        "--format", choices=FORMATS, default="course",
         help="course (default) or log: the slamviz log format, see the README",
     )
     parser.add_argument(
@@ -82,29 +95,10 @@ def main(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args, args.start_sigmas)
     try:
         sim = scenario.run()
+        texts = {args.output: simulation_text(sim, scenario, args.format)}
     except ValueError as exc:
         raise SlamvizError(f"simulate: {exc}") from None
-    if args.format == "course":
-        text = _course_text(sim, scenario)
-    else:
-        text = format_log(sim.first, sim.records, sim.truth, scenario.settings())
-    texts = {args.output: text}
     if args.truth_out:
         texts[args.truth_out] = format_truth(sim.truth.positions(sorted(sim.truth.landmarks)))
     write_texts_atomic(texts)
     return 0
-
-
-def _course_text(sim, scenario: Scenario) -> str:
-    """The course format, or a SlamvizError naming the first update that misses a landmark."""
-    every = tuple(range(len(sim.truth.landmarks)))
-    for step, record in enumerate((sim.first, *sim.records)):
-        ids = getattr(record, "landmark_ids", every)
-        if ids != every:
-            missing = sorted(set(every) - set(ids))
-            raise SlamvizError(
-                f"simulate: the course format needs every landmark measured at every update, but "
-                f"landmark {missing[0]} is not seen at step {step} (range {scenario.sensor.max_range:g} m, "
-                f"field of view {np.degrees(scenario.sensor.fov):g} degrees); use --format log"
-            )
-    return format_course(sim.first, sim.records)

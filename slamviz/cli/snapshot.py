@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from slamviz.console import say
+from slamviz.sinks.console import say
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from slamviz.snapshot import snapshot
+    from slamviz.sinks.rerun.snapshot import snapshot
 
     shown = snapshot(args.recording, args.output, step=args.step, view=args.view)
     say(f"slamviz: wrote {args.output} ({shown})")

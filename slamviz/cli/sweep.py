@@ -17,15 +17,24 @@ from slamviz.cli.options import (
     config_from_args,
     load_inputs,
     positive_float,
+    target_from_args,
 )
-from slamviz.console import say
-from slamviz.dataset import Dataset, Truth
+from slamviz.core.models import family_of
+from slamviz.core.records import Dataset, Truth
 from slamviz.errors import SlamvizError
-from slamviz.recorder.blueprint import world_bounds
-from slamviz.recorder.output import write_recording
-from slamviz.recorder.sweep import log_sweep, sweep_blueprint
-from slamviz.filter_models import RELATIVE_POSE_FORMATS
-from slamviz.sweep import PARAMETERS, SIGMA_NAMES, RunResult, parse_param, plan, run_all, sigma_study
+from slamviz.sinks.console import say
+from slamviz.sinks.rerun.blueprint import world_bounds
+from slamviz.sinks.rerun.output import write_recording
+from slamviz.sinks.rerun.sweep import log_sweep, sweep_blueprint
+from slamviz.studies.sweep import (
+    PARAMETERS,
+    SIGMA_NAMES,
+    RunResult,
+    parse_param,
+    plan,
+    run_all,
+    sigma_study,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +58,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     check_study_outputs(args, "sweep")
-    dataset, truth = load_inputs(args)
+    dataset = load_inputs(args)
     config = config_from_args(args, dataset)
     if args.study == "sigmas":
         runs = sigma_study(config.sigmas)
@@ -58,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
             runs = plan([parse_param(text) for text in args.param])
         except ValueError as exc:
             raise SlamvizError(f"sweep: --param {exc}") from None
-    if dataset.format in RELATIVE_POSE_FORMATS and (varied := sorted({r.parameter for r in runs} & set(SIGMA_NAMES))):
+    if family_of(dataset).noise_from_records and (varied := sorted({r.parameter for r in runs} & set(SIGMA_NAMES))):
         raise SlamvizError(
             f"sweep: {dataset.path} gives the noise on each of its lines, so {', '.join(varied)} would change "
             "nothing; sweep update, init_cross_cov or pose_sigmas"
@@ -70,12 +79,13 @@ def main(args: argparse.Namespace) -> int:
             f"sweep: {dataset.path} is too big to sweep: every run keeps P at every step, "
             f"{need / 2**30:.0f} GiB for {len(runs)} runs (at most {MEMORY_LIMIT / 2**30:.0f}); use play for it"
         )
-    results = run_all(dataset, truth, config, runs, args.workers)
-    table = comparison_table(results, truth)
-    blueprint = sweep_blueprint(results, world_bounds(dataset, config, truth))
+    results = run_all(dataset, config, runs, args.workers)
+    table = comparison_table(results, dataset.truth)
+    blueprint = sweep_blueprint(results, world_bounds(dataset, config, dataset.truth))
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
     written = write_recording(
-        args, blueprint, default_path, lambda rec: log_sweep(rec, results, dataset, config, truth, args.ellipse_sigma, table)
+        target_from_args(args), blueprint, default_path,
+        lambda rec: log_sweep(rec, results, dataset, config, args.ellipse_sigma, table),
     )
     out = sys.stderr if args.stdout else None
     if args.json:

@@ -1,30 +1,66 @@
-"""Data files into typed records: the course format, the slamviz log format and iSAM files.
+"""Data files into typed records: the course format, the slamviz log format and iSAM files;
+the named datasets; the simulator.
 
-All knowledge of text formats lives in this package; ``load`` picks the format by the file's
-first line (the log's header, an iSAM tag) so users never name it.
+All knowledge of file formats lives in this package: ``load`` picks the format by the file's
+first line (the log's header, an iSAM tag) so users never name it, and the parsers say what a
+format implies (``Dataset.model``, ``Dataset.course_layout``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
-from slamviz.dataset.course import format_course, format_truth, parse_course, parse_truth
+from slamviz.core.records import Dataset
+from slamviz.dataset.course import (
+    format_course,
+    format_truth,
+    parse_course,
+    parse_truth,
+)
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
-from slamviz.dataset.records import Control, Dataset, Measurement, Motion, Odometry, Record, Truth, measurement
+from slamviz.dataset.named import dataset_path, is_named
 from slamviz.dataset.text import read_lines
+from slamviz.errors import SlamvizError
 
 __all__ = [
-    "Control", "Dataset", "Measurement", "Motion", "Odometry", "Record", "Truth", "format_course",
-    "format_log", "format_truth", "load", "measurement", "parse_course", "parse_isam", "parse_log",
-    "parse_truth",
+    "format_course", "format_log", "format_truth", "load", "parse_course", "parse_isam", "parse_log", "parse_truth",
 ]
 
 
-def load(path: str | os.PathLike[str]) -> Dataset:
-    """Parse ``path`` as a slamviz log if it starts with the log header, as iSAM if it starts
-    with an ODOMETRY or LANDMARK line, else as the course format."""
+def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
+    """Parse a data file, or a named dataset such as ``"victoria-park"`` (a file of that name wins).
+
+    Parameters
+    ----------
+    data : path or name
+        A course-format file, a slamviz log (its header) or an iSAM file (an ODOMETRY or
+        LANDMARK first line).
+    truth : str, optional
+        Ground-truth landmarks for a course-format file: a file of ``x y`` lines in measurement
+        order, or inline ``"3,6;3,12;..."``. A log carries its own truth; iSAM files have none.
+
+    Returns
+    -------
+    Dataset
+        Its ``truth`` is the log's own or the one given here.
+
+    Raises
+    ------
+    DataError
+        A bad file, located as ``FILE:LINE``.
+    """
+    path = dataset_path(str(data)) if is_named(str(data)) else data
     lines = read_lines(path)
     if is_log(lines):
-        return parse_log(path, lines)
-    return parse_isam(path, lines) if is_isam(lines) else parse_course(path, lines)
+        dataset = parse_log(path, lines)
+    else:
+        dataset = parse_isam(path, lines) if is_isam(lines) else parse_course(path, lines)
+    if truth is None:
+        return dataset
+    if dataset.format == "log":
+        raise SlamvizError(f"{dataset.path}: a slamviz log carries its own truth; --truth is for course-format files")
+    if dataset.format == "isam":
+        raise SlamvizError(f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have")
+    return dataclasses.replace(dataset, truth=parse_truth(truth, dataset.k))

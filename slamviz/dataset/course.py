@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from slamviz.dataset.records import (
+from slamviz.core.records import (
     Control,
     Dataset,
     Measurement,
@@ -75,7 +75,7 @@ def parse_course(path: str | os.PathLike[str], lines: list[str] | None = None) -
                 f"expected 2 numbers (a control d alpha) or {count} (a measurement of {k} "
                 f"landmarks), found {len(values)}",
             )
-    return Dataset(name, "course", k, first, tuple(records))
+    return Dataset(name, "course", k, first, tuple(records), course_layout=True)
 
 
 def parse_truth(spec: str, k: int) -> Truth:

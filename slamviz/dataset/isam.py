@@ -17,7 +17,8 @@ import os
 
 import numpy as np
 
-from slamviz.dataset.records import Dataset, Measurement, Odometry, Record, read_only
+from slamviz.core.models.relative_pose import RELATIVE_POSE
+from slamviz.core.records import Dataset, Measurement, Odometry, Record, read_only
 from slamviz.dataset.text import numbers, read_lines, token_rows
 from slamviz.errors import DataError
 
@@ -122,4 +123,4 @@ class _IsamParser:
         self._close_measurement()
         if not self.records and not self.first.landmark_ids:
             raise DataError(self.name, None, "expected ODOMETRY or LANDMARK lines, found none")
-        return Dataset(self.name, "isam", len(self.landmarks), self.first, tuple(self.records))
+        return Dataset(self.name, "isam", len(self.landmarks), self.first, tuple(self.records), model=RELATIVE_POSE.name)

@@ -1,0 +1,255 @@
+"""The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/MODEL.md.
+
+Block operations only, in place: predict touches the 3 pose rows/columns of P (O(k)); a
+correction forms H P = (P H^T)^T from the pose and observed landmark rows (O(k m)), factorises S
+(Cholesky, never inverted), solves W^T = L^-1 H P in place (BLAS trsm) and subtracts the
+symmetric rank-2m term W W^T from P (BLAS syrk). Everything is formed row-wise (2m x n), so the
+BLAS calls take it as it lies in memory, with no copy.
+Only the lower triangle of the stored P is kept current (syrk writes one triangle; mirroring the
+other would cost more than the update); ``P`` materialises the exactly symmetric matrix for
+readers. Which state slots belong to which landmark is kept in one place (``_slot``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slamviz.core.filters.lower import (
+    block_diagonal_part,
+    downdate_lower,
+    from_lower,
+    read_only_view,
+    solve_lower,
+)
+from slamviz.core.filters.protocol import Correction, FilterConfig
+from slamviz.core.models import Models
+from slamviz.core.models.course import course_models
+from slamviz.core.numerics import Matrix, Vector, landmark_blocks, symmetric, wrap
+from slamviz.core.records import Measurement, Motion
+from slamviz.core.steps import (
+    InitStep,
+    Innovation,
+    PoseBelief,
+    PredictStep,
+    StateSnapshot,
+    UpdateStep,
+    frozen,
+)
+
+POSE = slice(0, 3)
+
+class EkfSlam:
+    """2D landmark EKF-SLAM with known correspondences (MODEL.md), in the motion and measurement
+    ``models`` of the data (``core.models.models_for``; default: the course's, with the
+    config's sigmas). It follows the ``Filter`` protocol."""
+
+    def __init__(self, config: FilterConfig = FilterConfig(), models: Models | None = None) -> None:
+        self.config = config
+        self.models = models or course_models(config.sigmas)
+        self._x = np.array(config.initial_pose, dtype=np.float64)
+        self._P = np.diag(np.square(config.initial_pose_sigmas)).astype(np.float64)
+        self._slot: dict[int, int] = {}
+
+    # -- read-only views for sinks -------------------------------------------------------
+    @property
+    def x(self) -> Vector:
+        """The state (3 + 2k,), read-only view."""
+        return read_only_view(self._x)
+
+    @property
+    def P(self) -> Matrix:
+        """The covariance (3 + 2k, 3 + 2k), exactly symmetric, built from the stored lower
+        triangle: a fresh read-only array, O(k^2) (use ``variances`` and
+        ``landmark_covariances`` for the cheap parts)."""
+        full = from_lower(self._P)
+        full.flags.writeable = False
+        return full
+
+    def variances(self) -> Vector:
+        """The diagonal of P (3 + 2k,), read-only view."""
+        return read_only_view(np.diagonal(self._P))
+
+    @property
+    def landmark_ids(self) -> tuple[int, ...]:
+        """Landmark ids in state order."""
+        return tuple(self._slot)
+
+    def slot(self, landmark: int) -> int:
+        """Index in x of landmark ``landmark``'s x coordinate (its y follows)."""
+        return self._slot[landmark]
+
+    def pose_belief(self) -> PoseBelief:
+        return PoseBelief(frozen(self._x[POSE]), frozen(self._block(POSE)))
+
+    def landmark_means(self) -> Matrix:
+        """Landmark positions (k, 2) in state order, read-only view."""
+        return read_only_view(self._x[3:].reshape(-1, 2))
+
+    def landmark_covariances(self) -> Matrix:
+        """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
+        return landmark_blocks(self._P, 3 + 2 * np.arange(len(self._slot)))
+
+    def snapshot(self) -> StateSnapshot:
+        """A copy of the current state that later steps do not change."""
+        return StateSnapshot(frozen(self._x), self.P, self.landmark_ids)
+
+    # -- reading the lower-triangle storage ----------------------------------------------
+    def _block(self, rows: slice) -> Matrix:
+        """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""
+        return from_lower(self._P[rows, rows])
+
+    def _pose_rows(self) -> Matrix:
+        """P[pose, :] (3 x n, a copy), from the lower triangle."""
+        return np.concatenate([self._block(POSE), self._P[3:, POSE].T], axis=1)
+
+    def _landmark_rows(self, starts: np.ndarray) -> Matrix:
+        """P[idx, :] (2m x n, a copy) for the landmarks whose x sits at ``starts``, idx their 2m
+        entries, from the lower triangle: each landmark's rows left of its 2x2 block are its own
+        two rows, the rest its two columns (read strided, both at once)."""
+        P = self._P
+        rows = np.empty((2 * len(starts), len(P)))
+        for i, s in enumerate(starts):
+            pair = rows[2 * i : 2 * i + 2]
+            pair[:, :s] = P[s : s + 2, :s]
+            pair[:, s:] = P[s:, s : s + 2].T
+            pair[1, s] = P[s + 1, s]  # the block's upper entry P[s, s + 1] is stale; mirror it
+        return rows
+
+    # -- the three operations ------------------------------------------------------------
+    def initialise(self, measurement: Measurement) -> InitStep:
+        """Add the measured landmarks to the state (MODEL.md "Landmark initialisation").
+
+        Each new landmark l_i = inverse_measure(pose, z_i) gets the block
+        L_p,i P_pose L_p,i^T + L_z,i Q_i L_z,i^T; with ``init_cross_cov="exact"`` also the cross
+        terms L_p,i P[pose, :] (pose and existing landmarks) and L_p,i P_pose L_p,j^T (between
+        new ones); with ``"zero"`` (the course run) those cross terms start at zero.
+        """
+        ids = measurement.landmark_ids
+        if known := [i for i in ids if i in self._slot]:
+            raise ValueError(f"landmarks {known} are already in the state")
+        Q = self.models.measurement.noise(measurement)
+        self._augment(list(zip(ids, measurement.z, Q)), exact=self.config.init_cross_cov == "exact")
+        return InitStep(measurement, ids, self.pose_belief())
+
+    def _augment(self, triples: list[tuple[int, Vector, Matrix]], exact: bool) -> None:
+        """Append landmarks initialised from (id, z, Q) ``triples`` at the current pose; ``exact``
+        chooses the first-order cross terms over zeros (see ``initialise``)."""
+        pose, n, m = self._x[POSE].copy(), len(self._x), len(triples)
+        P_pose = self._block(POSE)
+        means = np.empty(2 * m)
+        L_pose = np.empty((2 * m, 3))
+        sensor_part = np.zeros((2 * m, 2 * m))
+        for i, (_, z, Q) in enumerate(triples):
+            block = slice(2 * i, 2 * i + 2)
+            means[block], L_pose[block], L_z = self.models.measurement.initialise(pose, z)
+            sensor_part[block, block] = L_z @ Q @ L_z.T
+        pose_part = L_pose @ P_pose @ L_pose.T
+        if exact:
+            cross = L_pose @ self._pose_rows()
+        else:
+            cross = np.zeros((2 * m, n))
+            pose_part = block_diagonal_part(pose_part)
+        new_block = symmetric(pose_part + sensor_part)
+
+        x = np.concatenate([self._x, means])
+        P = np.zeros((n + 2 * m, n + 2 * m))
+        P[:n, :n] = self._P
+        P[n:, :n] = cross
+        P[n:, n:] = new_block
+        self._x, self._P = x, P
+        for i, (landmark, _, _) in enumerate(triples):
+            self._slot[landmark] = n + 2 * i
+
+    def predict(self, control: Motion) -> PredictStep:
+        """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
+
+        P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map;
+        P_map,map is not touched.
+        """
+        prior = self.pose_belief()
+        moved, G, R_world = self.models.motion.move(prior.mean, control)
+        self._x[POSE] = moved
+        self._x[2] = wrap(self._x[2])
+        P = self._P
+        P[POSE, POSE] = symmetric(G @ self._block(POSE) @ G.T + R_world)
+        P[3:, POSE] = P[3:, POSE] @ G.T  # the map-pose block, (G P_pose,map)^T, in the lower triangle
+        return PredictStep(control, prior, self.pose_belief())
+
+    def update(
+        self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
+        """Correct with every known landmark the measurement observes (MODEL.md "Update"), then
+        add the ones seen for the first time, with exact cross-covariances, from the corrected pose.
+
+        ``sequential``: one landmark after the other in file order, re-linearising in between;
+        ``batch``: one stacked update of all of them. ``on_correction`` is called after each
+        correction (each landmark in sequential mode) with its innovations, while the engine
+        holds the state that correction produced.
+        """
+        prior = self.pose_belief()
+        observed = list(zip(measurement.landmark_ids, measurement.z, self.models.measurement.noise(measurement)))
+        known = [obs for obs in observed if obs[0] in self._slot]
+        new = [obs for obs in observed if obs[0] not in self._slot]
+        groups = [known] if self.config.update == "batch" and known else [[obs] for obs in known]
+        innovations, nis = (), 0.0
+        for group in groups:
+            done, group_nis = self._correct(group)
+            innovations += done
+            nis += group_nis
+            if on_correction is not None:
+                on_correction(done)
+        if new:
+            self._augment(new, exact=True)
+        initialised = tuple(j for j, _, _ in new)
+        return UpdateStep(
+            measurement, prior, self.pose_belief(), innovations, nis, 2 * len(known), initialised
+        )
+
+    def _correct(self, observed: list[tuple[int, Vector, Matrix]]) -> tuple[tuple[Innovation, ...], float]:
+        """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q).
+
+        With S = H P H^T + Q = L L^T (Cholesky) and W^T = L^-1 H P:
+        x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
+        Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
+        """
+        x, P, m = self._x, self._P, len(observed)
+        pose = x[POSE].copy()
+        ids = [j for j, _, _ in observed]
+        starts = np.array([self._slot[j] for j in ids])
+        idx = (starts[:, None] + np.arange(2)).ravel()  # the observed state entries, (2m,)
+        z = np.array([zj for _, zj, _ in observed], dtype=np.float64)
+        landmarks = x[idx].reshape(m, 2)
+        model = self.models.measurement
+        z_hat, H_pose, H_landmark = model.predict(pose, landmarks)  # (m, 2), (m, 2, 3), (m, 2, 2)
+        nu = model.innovation(z, z_hat).ravel()
+        # H P (= (P H^T)^T, 2m x n): H_p times the pose rows, plus each landmark's H_l times its
+        # two rows; row-wise, so every later product reads memory in order.
+        H_p, n = H_pose.reshape(2 * m, 3), len(x)
+        HP = H_p @ self._pose_rows()
+        HP += np.matmul(H_landmark, self._landmark_rows(starts).reshape(m, 2, n)).reshape(2 * m, n)
+        # S = H (P H^T) + Q, from the columns of H P at the pose and the observed entries.
+        S = H_p @ HP[:, POSE].T + np.matmul(H_landmark, HP[:, idx].T.reshape(m, 2, 2 * m)).reshape(2 * m, 2 * m)
+        diagonal = np.arange(m)
+        S.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += [Q for _, _, Q in observed]  # + blockdiag(Q_i)
+        L = np.linalg.cholesky(symmetric(S))
+        W_t = solve_lower(L, HP)  # W^T = L^-1 H P, in HP's memory at scale
+        white = solve_lower(L, nu)
+        prior_blocks = landmark_blocks(P, starts)
+        x += white @ W_t
+        x[2] = wrap(x[2])
+        downdate_lower(P, W_t)
+        return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts, prior_blocks), float(white @ white)
+
+    def _innovations(self, ids, z, z_hat, nu, S, starts, prior_blocks) -> tuple[Innovation, ...]:
+        """The per-landmark results of a correction, sharing read-only arrays."""
+        m = len(ids)
+        S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
+        nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
+        z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
+        posterior = self.pose_belief()
+        own, prior = frozen(landmark_blocks(self._P, starts)), frozen(prior_blocks)
+        return tuple(
+            Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i], prior[i])
+            for i, j in enumerate(ids)
+        )
+
+

@@ -1,0 +1,90 @@
+"""What every filter variant offers: its configuration and the ``Filter`` protocol the run loop
+and the sinks use."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+from slamviz.core.models import Models
+from slamviz.core.models.course import POSE_SIGMAS, Sigmas
+from slamviz.core.records import Measurement, Motion
+from slamviz.core.steps import (
+    InitStep,
+    Innovation,
+    PoseBelief,
+    PredictStep,
+    State,
+    StateSnapshot,
+    UpdateStep,
+)
+
+UpdateMode = Literal["sequential", "batch"]
+CrossCov = Literal["zero", "exact"]
+UPDATE_MODES: tuple[UpdateMode, ...] = ("sequential", "batch")
+CROSS_COV_MODES: tuple[CrossCov, ...] = ("zero", "exact")
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Everything that defines a run of the filter; defaults are the course's (MODEL.md "State").
+
+    Parameters
+    ----------
+    sigmas : Sigmas
+        The course model's noise (R, Q); data whose records carry their noise ignore it.
+    initial_pose : (3,) floats
+        x (m), y (m), theta (rad) of the first pose.
+    initial_pose_sigmas : (3,) floats
+        Its standard deviations (m, m, rad).
+    update : "sequential" or "batch"
+        One landmark after the other, re-linearising in between, or one stacked update per line.
+    init_cross_cov : "zero" or "exact"
+        The first line's landmarks start uncorrelated (the course run) or with the exact
+        first-order cross-covariances.
+    """
+
+    sigmas: Sigmas = Sigmas()
+    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_pose_sigmas: tuple[float, float, float] = POSE_SIGMAS
+    update: UpdateMode = "sequential"
+    init_cross_cov: CrossCov = "zero"
+
+    def __post_init__(self) -> None:
+        if self.update not in UPDATE_MODES:
+            raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")
+        if self.init_cross_cov not in CROSS_COV_MODES:
+            raise ValueError(f"init_cross_cov must be one of {CROSS_COV_MODES}")
+
+
+Correction = Callable[[tuple[Innovation, ...]], None]
+
+
+class Filter(State, Protocol):
+    """A landmark SLAM filter: the three operations of MODEL.md, each returning an immutable step
+    result, and read-only views of its state (``State``) for sinks."""
+
+    config: FilterConfig
+    models: Models
+
+    def initialise(self, measurement: Measurement) -> InitStep:
+        """Add the landmarks of the first measurement to the state."""
+        ...
+
+    def predict(self, control: Motion) -> PredictStep:
+        """Apply a control."""
+        ...
+
+    def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
+        """Correct with the known landmarks ``measurement`` observes, then add the new ones;
+        ``on_correction`` is called after each correction with its innovations."""
+        ...
+
+    def pose_belief(self) -> PoseBelief:
+        """The pose mean and covariance now."""
+        ...
+
+    def snapshot(self) -> StateSnapshot:
+        """A copy of the state that later steps do not change."""
+        ...

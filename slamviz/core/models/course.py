@@ -1,0 +1,168 @@
+"""The course's model (../shared/MODEL.md): drive-then-turn controls, range-bearing measurements.
+
+Plain functions of plain arrays, named as in MODEL.md, so each can be read beside its equation
+and tested against finite differences; then the noise ``Sigmas`` (R and Q) and the two model
+objects the filter calls. Pose p = (x, y, theta); landmark l = (lx, ly); measurement z = (beta, r).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from slamviz.core.models.protocols import Family, Models
+from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, wrap
+from slamviz.core.records import Control, Measurement
+
+
+def motion(pose: Pose, d: float, alpha: float) -> Pose:
+    """x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha (MODEL.md "Motion").
+
+    The heading is left unwrapped here and wrapped by the caller that stores it.
+    """
+    x, y, theta = pose
+    return np.array([x + d * np.cos(theta), y + d * np.sin(theta), theta + alpha])
+
+
+def motion_jacobian(pose: Pose, d: float) -> Matrix:
+    """G = d motion / d pose, 3x3 (MODEL.md "Motion")."""
+    theta = pose[2]
+    return np.array(
+        [[1.0, 0.0, -d * np.sin(theta)], [0.0, 1.0, d * np.cos(theta)], [0.0, 0.0, 1.0]]
+    )
+
+
+def rotation(theta: float) -> Matrix:
+    """Rot(theta) = [[c, -s, 0], [s, c, 0], [0, 0, 1]]: robot-frame (x, y, theta) to world frame."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def motion_noise_world(theta: float, R: Matrix) -> Matrix:
+    """R_world = Rot(theta) R Rot(theta)^T, the robot-frame motion noise R in the world frame."""
+    rot = rotation(theta)
+    return rot @ R @ rot.T
+
+
+def measure(pose: Pose, landmark: Point2D) -> Point2D:
+    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (MODEL.md "Measurement").
+
+    ``landmark`` (2,) gives (2,); landmarks (m, 2) give (m, 2)."""
+    dx, dy = _offsets(pose, landmark)
+    return np.stack([wrap(np.arctan2(dy, dx) - pose[2]), np.hypot(dx, dy)], axis=-1)
+
+
+def measurement_jacobians(pose: Pose, landmark: Point2D) -> tuple[Matrix, Matrix]:
+    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (MODEL.md "Measurement").
+
+    Landmarks (m, 2) give stacks (m, 2, 3) and (m, 2, 2)."""
+    dx, dy = _offsets(pose, landmark)
+    q = dx * dx + dy * dy
+    r = np.sqrt(q)
+    zero = np.zeros_like(q)
+    H_pose = np.stack([np.stack([dy / q, -dx / q, zero - 1.0], -1), np.stack([-dx / r, -dy / r, zero], -1)], -2)
+    H_landmark = np.stack([np.stack([-dy / q, dx / q], -1), np.stack([dx / r, dy / r], -1)], -2)
+    return H_pose, H_landmark
+
+
+def _offsets(pose: Pose, landmark: Point2D) -> tuple[Vector, Vector]:
+    """(dx, dy) = landmark - robot position, for one landmark or a stack of them."""
+    landmark = np.asarray(landmark, dtype=np.float64)
+    return landmark[..., 0] - pose[0], landmark[..., 1] - pose[1]
+
+
+def innovation(z: Point2D, z_hat: Point2D) -> Point2D:
+    """nu = z - z_hat with the bearing part wrapped (MODEL.md "Measurement"); (2,) or (m, 2)."""
+    nu = np.asarray(z, dtype=np.float64) - z_hat
+    nu[..., 0] = wrap(nu[..., 0])
+    return nu
+
+
+def inverse_measure(pose: Pose, z: Point2D) -> Point2D:
+    """l = (x + r cos(theta + beta), y + r sin(theta + beta)) (MODEL.md "Landmark initialisation")."""
+    beta, r = z
+    phi = pose[2] + beta
+    return np.array([pose[0] + r * np.cos(phi), pose[1] + r * np.sin(phi)])
+
+
+def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
+    """(L_p, L_z): d l / d pose (2x3) and d l / d z (2x2) (MODEL.md "Landmark initialisation")."""
+    beta, r = z
+    phi = pose[2] + beta
+    c, s = np.cos(phi), np.sin(phi)
+    L_pose = np.array([[1.0, 0.0, -r * s], [0.0, 1.0, r * c]])
+    L_z = np.array([[-r * s, c], [r * c, s]])
+    return L_pose, L_z
+
+
+@dataclass(frozen=True)
+class Sigmas:
+    """Noise standard deviations: motion (x, y, alpha in the robot frame) and sensor (beta, r)."""
+
+    sigma_x: float = 0.25
+    sigma_y: float = 0.1
+    sigma_alpha: float = 0.1
+    sigma_beta: float = 0.01
+    sigma_r: float = 0.08
+
+    @property
+    def R(self) -> Matrix:
+        """Motion noise R = diag(sigma_x^2, sigma_y^2, sigma_alpha^2), robot frame."""
+        return np.diag([self.sigma_x, self.sigma_y, self.sigma_alpha]) ** 2
+
+    @property
+    def Q(self) -> Matrix:
+        """Sensor noise Q = diag(sigma_beta^2, sigma_r^2) for one landmark's (beta, r)."""
+        return np.diag([self.sigma_beta, self.sigma_r]) ** 2
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+#: The course's initial pose sigmas (MODEL.md "State").
+POSE_SIGMAS = (0.02, 0.02, 0.1)
+
+
+@dataclass(frozen=True)
+class DriveTurn:
+    """u = (d, alpha) with robot-frame noise R (MODEL.md "Motion")."""
+
+    R: Matrix
+
+    def move(self, pose: Pose, control: Control) -> tuple[Pose, Matrix, Matrix]:
+        return (
+            motion(pose, control.d, control.alpha),
+            motion_jacobian(pose, control.d),
+            motion_noise_world(pose[2], self.R),
+        )
+
+
+@dataclass(frozen=True)
+class RangeBearing:
+    """z = (beta, r) with noise Q per landmark (MODEL.md "Measurement")."""
+
+    Q: Matrix
+    components = (("bearing", True), ("range", False))  # (name, is an angle) of z's entries
+    frame = ""
+
+    def predict(self, pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
+        return (measure(pose, landmarks), *measurement_jacobians(pose, landmarks))
+
+    def innovation(self, z: Matrix, z_hat: Matrix) -> Matrix:
+        return innovation(z, z_hat)
+
+    def initialise(self, pose: Pose, z: Point2D) -> tuple[Point2D, Matrix, Matrix]:
+        return (inverse_measure(pose, z), *inverse_measure_jacobians(pose, z))
+
+    def noise(self, measurement: Measurement) -> Matrix:
+        return np.broadcast_to(self.Q, (len(measurement.landmark_ids), 2, 2))
+
+
+def course_models(sigmas: Sigmas) -> Models:
+    """Drive-then-turn controls and range-bearing measurements with the filter's R and Q."""
+    return Models(DriveTurn(sigmas.R), RangeBearing(sigmas.Q))
+
+
+#: The course format and the slamviz log: noise from the filter's sigmas, the course's prior.
+COURSE = Family("course", course_models, noise_from_records=False, pose_sigmas=POSE_SIGMAS)

@@ -1,0 +1,98 @@
+"""The typed records every data format parses into; nothing downstream sees text."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+
+@dataclass(frozen=True)
+class Control:
+    """Odometry u = (d, alpha): drive d along the heading, then turn alpha (MODEL.md "Motion")."""
+
+    d: float
+    alpha: float
+    line: int
+
+
+@dataclass(frozen=True, eq=False)
+class Odometry:
+    """A relative pose delta = (dx, dy, dtheta) in the robot frame, composed with the pose,
+    and its covariance ``cov`` (3x3) (README, "The Victoria Park model")."""
+
+    delta: npt.NDArray[np.float64] = field(repr=False)
+    cov: npt.NDArray[np.float64] = field(repr=False)
+    line: int
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """Observations z of the landmarks ``landmark_ids``.
+
+    ``z`` has shape (m, 2), one row per observed landmark, in file order: range-bearing
+    (beta, r) for the course model, the point (x, y) in the robot frame for the Victoria Park
+    model. ``cov`` (m, 2, 2) is each row's noise when the file gives it (else the filter's Q).
+    """
+
+    landmark_ids: tuple[int, ...]
+    z: npt.NDArray[np.float64] = field(repr=False)
+    line: int
+    cov: npt.NDArray[np.float64] | None = field(default=None, repr=False)
+
+
+Motion = Control | Odometry
+Record = Control | Odometry | Measurement
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """Ground truth: landmark positions by id and, when known, the true pose at every step.
+
+    ``poses`` has shape (steps, 3): row 0 is the pose of the first measurement, row i the pose
+    after record i (a control moves it; a measurement is taken where the robot is).
+    """
+
+    landmarks: dict[int, npt.NDArray[np.float64]]
+    poses: npt.NDArray[np.float64] | None = None
+
+    def positions(self, ids: tuple[int, ...] | list[int]) -> npt.NDArray[np.float64]:
+        """True positions (m, 2) of the landmarks ``ids``."""
+        return np.array([self.landmarks[j] for j in ids]).reshape(-1, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """A parsed data file: its format, k landmarks, the first measurement and the records after it.
+
+    What the format implies is said here, by the parser, so nothing downstream compares format
+    names: ``model`` names the model family the records are written in (``core.models.FAMILIES``);
+    ``course_layout`` says that every measurement observes all k landmarks in one fixed order,
+    the shapes the course's own functions take.
+    """
+
+    path: str
+    format: str
+    k: int
+    first: Measurement
+    records: tuple[Record, ...]
+    truth: Truth | None = None
+    settings: dict[str, str] = field(default_factory=dict)
+    model: str = "course"
+    course_layout: bool = False
+
+    @property
+    def controls(self) -> int:
+        return sum(not isinstance(r, Measurement) for r in self.records)
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` itself, made read-only: records cannot change after parsing."""
+    a.flags.writeable = False
+    return a
+
+
+def measurement(ids: tuple[int, ...], values: list[float] | np.ndarray, line: int) -> Measurement:
+    """A Measurement with a read-only (m, 2) array of (beta, r) rows."""
+    return Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 2)), line)

@@ -1,0 +1,159 @@
+"""Immutable step results: what one filter operation did, for sinks to render.
+
+A step result holds small things (pose beliefs, innovations); sinks that need the whole state
+read the engine's read-only ``x`` and ``P`` while handling the step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, landmark_blocks
+from slamviz.core.records import Measurement, Motion
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``a``, so a step result cannot change after it is made."""
+    out = np.array(a, dtype=np.float64, copy=True)
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PoseBelief:
+    """The pose mean (3,) and its covariance (3, 3)."""
+
+    mean: Pose
+    cov: Matrix
+
+
+@dataclass(frozen=True, eq=False)
+class Innovation:
+    """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu,
+    with the pose and this landmark's 2x2 covariance right after the correction it was part of,
+    and that covariance just before it (in sequential mode, after the line's earlier corrections).
+
+    ``S`` is this landmark's own 2x2 innovation covariance (a block of the stacked S in batch mode).
+    """
+
+    landmark: int
+    z: Point2D
+    z_hat: Point2D
+    nu: Point2D
+    S: Matrix
+    nis: float
+    posterior: PoseBelief
+    landmark_cov: Matrix
+    landmark_cov_prior: Matrix
+
+
+@dataclass(frozen=True, eq=False)
+class InitStep:
+    """Landmarks initialised from a measurement (MODEL.md "Landmark initialisation")."""
+
+    record: Measurement
+    landmarks: tuple[int, ...]
+    pose: PoseBelief
+    kind: str = field(default="init", init=False)
+
+    @property
+    def posterior(self) -> PoseBelief:
+        """The pose after this step, as every step has it (initialisation leaves it as it was)."""
+        return self.pose
+
+
+@dataclass(frozen=True, eq=False)
+class PredictStep:
+    """The pose before and after applying a control (MODEL.md "Motion")."""
+
+    record: Motion
+    prior: PoseBelief
+    posterior: PoseBelief
+    kind: str = field(default="predict", init=False)
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateStep:
+    """The pose before and after a measurement line, with each known landmark's innovation and
+    the landmarks it saw for the first time (``initialised``, added after the correction).
+
+    ``nis`` is the NIS of the line's m known landmarks with ``dof`` = 2m degrees of freedom: the
+    stacked nu^T S^-1 nu in batch mode, the sum of the per-landmark NIS in sequential mode.
+    """
+
+    record: Measurement
+    prior: PoseBelief
+    posterior: PoseBelief
+    innovations: tuple[Innovation, ...]
+    nis: float
+    dof: int
+    initialised: tuple[int, ...] = ()
+    kind: str = field(default="update", init=False)
+
+
+Step = InitStep | PredictStep | UpdateStep
+
+
+class State(Protocol):
+    """Read-only views of a filter's state after a step: what sinks read (the filter itself, or a
+    ``StateSnapshot`` of it)."""
+
+    @property
+    def x(self) -> Vector:
+        """The state (3 + 2k,): pose (m, m, rad), then each landmark's (x, y) in metres."""
+        ...
+
+    @property
+    def P(self) -> Matrix:
+        """The covariance (3 + 2k, 3 + 2k), exactly symmetric."""
+        ...
+
+    @property
+    def landmark_ids(self) -> tuple[int, ...]:
+        """Landmark ids in state order."""
+        ...
+
+    def slot(self, landmark: int) -> int:
+        """Index in x of landmark ``landmark``'s x coordinate (its y follows)."""
+        ...
+
+    def variances(self) -> Vector:
+        """The diagonal of P, (3 + 2k,)."""
+        ...
+
+    def landmark_means(self) -> Matrix:
+        """Landmark positions (k, 2) in state order."""
+        ...
+
+    def landmark_covariances(self) -> Matrix:
+        """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class StateSnapshot:
+    """A copy of a filter's x and P after a step, read like the engine's own state views."""
+
+    x: Vector
+    P: Matrix
+    landmark_ids: tuple[int, ...]
+
+    def slot(self, landmark: int) -> int:
+        return 3 + 2 * self.landmark_ids.index(landmark)
+
+    def variances(self) -> Vector:
+        return np.diagonal(self.P)
+
+    def landmark_means(self) -> Matrix:
+        return self.x[3:].reshape(-1, 2)
+
+    def landmark_covariances(self) -> Matrix:
+        return landmark_blocks(self.P, 3 + 2 * np.arange(len(self.landmark_ids)))
+
+
+def state_names(landmark_ids: tuple[int, ...]) -> list[str]:
+    """'x', 'y', 'theta', then 'L3.x', 'L3.y', ... in state order."""
+    return ["x", "y", "theta"] + [f"L{j}.{axis}" for j in landmark_ids for axis in ("x", "y")]

@@ -1,0 +1,235 @@
+"""Worlds with full ground truth, simulated with the models of ../shared/MODEL.md.
+
+The true robot follows the motion model with noise drawn from R (robot frame, rotated into the
+world); every measurement is the measurement model of the true state plus noise drawn from Q,
+for the landmarks the sensor sees (within ``max_range`` and the field of view). The world comes
+from one random stream and the noise from another, so Monte Carlo runs share a world.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slamviz.core.models.course import Sigmas
+from slamviz.core.numerics import Matrix, wrap
+from slamviz.core.records import (
+    Control,
+    Dataset,
+    Measurement,
+    Record,
+    Truth,
+    measurement,
+    read_only,
+)
+from slamviz.dataset.course import format_course
+from slamviz.dataset.log import format_log
+
+#: The course's ground-truth landmarks (MODEL.md "Evaluation").
+COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
+DEFAULT_SEED = 16833
+SCENARIOS = ("course", "loop", "random")
+FORMATS = ("course", "log")
+
+
+def true_measure(pose: np.ndarray, landmark: np.ndarray) -> tuple[float, float]:
+    """(wrap(atan2(dy, dx) - theta), sqrt(dx^2 + dy^2)): MODEL.md "Measurement", as ``models.measure``.
+
+    The simulator evaluates the models in scalar libm arithmetic (``math``) rather than numpy's
+    vector kernels, which pick other instructions on other CPUs: the files it writes are then the
+    same bytes on every machine (the bundled data is checked byte for byte)."""
+    dx, dy = float(landmark[0]) - float(pose[0]), float(landmark[1]) - float(pose[1])
+    return float(wrap(math.atan2(dy, dx) - float(pose[2]))), math.hypot(dx, dy)
+
+
+def true_move(pose: np.ndarray, d: float, alpha: float, noise: np.ndarray = np.zeros(3)) -> np.ndarray:
+    """The motion of MODEL.md plus robot-frame ``noise`` rotated by Rot(theta), theta before the
+    move (the heading left unwrapped); scalar libm arithmetic as in ``true_measure``."""
+    x, y, theta = (float(v) for v in pose)
+    c, s = math.cos(theta), math.sin(theta)
+    nx, ny, ntheta = (float(v) for v in noise)
+    return np.array([x + d * c + (c * nx - s * ny), y + d * s + (s * nx + c * ny), theta + alpha + ntheta])
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """What a run happens in: true landmarks (N, 2) and the commanded controls."""
+
+    landmarks: Matrix
+    controls: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Which landmarks are seen: true range at most ``max_range``, |true bearing| at most fov/2."""
+
+    max_range: float = np.inf
+    fov: float = 2 * np.pi  # radians
+
+    def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
+        z = np.array([true_measure(pose, l) for l in landmarks]).reshape(-1, 2)
+        return (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """A simulated run: the records a filter sees and the truth behind them."""
+
+    first: Measurement
+    records: tuple[Record, ...]
+    truth: Truth
+
+    def dataset(self, name: str = "simulated") -> Dataset:
+        """The run as a parsed slamviz log would give it."""
+        return Dataset(name, "log", len(self.truth.landmarks), self.first, self.records, self.truth)
+
+
+def course_world(steps: int | None = None) -> World:
+    """The course: its 6 landmarks; 3 m straight four times, then 1 m and a 60 degree left turn,
+    five times round, then four more straight legs (29 controls, as in the course file);
+    ``steps`` repeats or cuts that pattern."""
+    cycle = [(3.0, 0.0)] * 4 + [(1.0, np.pi / 3)]
+    n = 29 if steps is None else steps
+    return World(np.array(COURSE_LANDMARKS), tuple(cycle[i % len(cycle)] for i in range(n)))
+
+
+def loop_world(landmarks: int, steps: int, rng: np.random.Generator, radius: float = 10.0) -> World:
+    """A circle of ``radius`` driven once in ``steps`` equal controls (36: 1.7 m legs, 10 degree
+    turns), landmarks scattered in a ring around it (inside and outside, within 40% of the radius)."""
+    angle = rng.uniform(0, 2 * np.pi, landmarks)
+    ring = radius * (1 + rng.uniform(-0.4, 0.4, landmarks))
+    centre = np.array([0.0, radius])  # the robot starts at the origin heading along +x
+    points = centre + ring[:, None] * np.array([(math.sin(a), -math.cos(a)) for a in angle]).reshape(-1, 2)
+    step = 2 * np.pi / steps
+    chord = 2 * radius * math.sin(step / 2)
+    return World(points, ((chord, step),) * steps)
+
+
+def random_world(landmarks: int, steps: int, rng: np.random.Generator, size: float = 30.0) -> World:
+    """Landmarks uniform in a ``size`` x ``size`` box around the start, and a wandering path of
+    2 m legs that turns back toward the centre when it nears the edge."""
+    points = rng.uniform(-size / 2, size / 2, (landmarks, 2))
+    controls, pose = [], np.zeros(3)
+    for _ in range(steps):
+        d = 2.0
+        alpha = rng.normal(0.0, 0.3)
+        ahead = true_move(pose, 3 * d, 0.0)[:2]
+        if np.abs(ahead).max() > 0.4 * size:
+            home = math.atan2(-pose[1], -pose[0])
+            alpha = float(np.clip(wrap(home - pose[2]), -0.6, 0.6))
+        controls.append((d, float(alpha)))
+        pose = true_move(pose, d, alpha)
+    return World(points, tuple(controls))
+
+
+def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.random.Generator) -> World:
+    """The world of ``scenario``; ``landmarks`` and ``steps`` default per scenario."""
+    if scenario == "course":
+        if landmarks not in (None, 6):
+            raise ValueError("the course scenario has its 6 landmarks")
+        return course_world(steps)
+    if scenario == "loop":
+        return loop_world(20 if landmarks is None else landmarks, 36 if steps is None else steps, rng)
+    if scenario == "random":
+        return random_world(30 if landmarks is None else landmarks, 60 if steps is None else steps, rng)
+    raise ValueError(f"unknown scenario {scenario!r}; choose from {SCENARIOS}")
+
+
+def simulate(
+    world: World,
+    sigmas: Sigmas,
+    rng: np.random.Generator,
+    sensor: Sensor = Sensor(),
+    start: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> Simulation:
+    """Drive ``world``'s controls from ``start`` with motion noise and observe what ``sensor`` sees."""
+    landmarks = world.landmarks
+    sensor_sigma = np.array([sigmas.sigma_beta, sigmas.sigma_r])
+    motion_sigma = np.array([sigmas.sigma_x, sigmas.sigma_y, sigmas.sigma_alpha])
+    line = 1
+
+    def observe(pose: np.ndarray) -> Measurement:
+        ids = np.flatnonzero(sensor.visible(pose, landmarks))
+        z = np.array([true_measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
+        z += rng.normal(size=z.shape) * sensor_sigma
+        z[:, 0] = wrap(z[:, 0])
+        return measurement(tuple(int(j) for j in ids), z, line)
+
+    pose = np.array(start, dtype=np.float64)
+    poses = [pose]
+    first = observe(pose)
+    records: list[Record] = []
+    for d, alpha in world.controls:
+        line += 1
+        records.append(Control(d, alpha, line))
+        pose = true_move(pose, d, alpha, rng.normal(size=3) * motion_sigma)
+        pose[2] = wrap(pose[2])
+        poses.append(pose)
+        line += 1
+        records.append(observe(pose))
+        poses.append(pose)
+    truth = Truth(
+        {j: read_only(landmarks[j].copy()) for j in range(len(landmarks))},
+        read_only(np.array(poses)),
+    )
+    return Simulation(first, tuple(records), truth)
+
+
+def rngs(seed: int, run: int = 0) -> tuple[np.random.Generator, np.random.Generator]:
+    """(world, noise) random streams: the world depends on ``seed`` only, the noise on the run too."""
+    world = np.random.SeedSequence(seed, spawn_key=(0,))
+    noise = np.random.SeedSequence(seed, spawn_key=(1, run))
+    return np.random.default_rng(world), np.random.default_rng(noise)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a simulated run except the noise draw: the world, the sensor, the
+    injected noise, and the true start: exactly at 0, or drawn from N(0, diag(start_sigmas)^2)."""
+
+    name: str = "course"
+    landmarks: int | None = None
+    steps: int | None = None
+    sensor: Sensor = Sensor()
+    sigmas: Sigmas = Sigmas()
+    seed: int = DEFAULT_SEED
+    start_sigmas: tuple[float, float, float] | None = None
+
+    def run(self, run: int = 0) -> Simulation:
+        """Run number ``run``: the same world for every run, fresh noise for each."""
+        world_rng, noise_rng = rngs(self.seed, run)
+        world = make_world(self.name, self.landmarks, self.steps, world_rng)
+        start = np.zeros(3)
+        if self.start_sigmas is not None:
+            start = noise_rng.normal(size=3) * np.array(self.start_sigmas)
+        return simulate(world, self.sigmas, noise_rng, self.sensor, start)
+
+    def settings(self) -> dict[str, str]:
+        """The settings a log file records."""
+        out = {"scenario": self.name, "seed": str(self.seed)}
+        out |= {"landmarks": str(self.landmarks)} if self.landmarks is not None else {}
+        out |= {"steps": str(self.steps)} if self.steps is not None else {}
+        out |= {"range": repr(self.sensor.max_range), "fov_deg": repr(float(np.degrees(self.sensor.fov)))}
+        out |= {"start_sigmas": "none" if self.start_sigmas is None else " ".join(map(repr, self.start_sigmas))}
+        out |= {f"sim_{name}": repr(value) for name, value in self.sigmas.as_dict().items()}
+        return out
+
+
+def simulation_text(sim: Simulation, scenario: Scenario, format: str) -> str:
+    """The run as a file of ``format``: the course format (a ValueError naming the first update
+    that misses a landmark, which that format cannot say) or the slamviz log with the settings."""
+    if format == "log":
+        return format_log(sim.first, sim.records, sim.truth, scenario.settings())
+    every = tuple(range(len(sim.truth.landmarks)))
+    for step, record in enumerate((sim.first, *sim.records)):
+        ids = getattr(record, "landmark_ids", every)
+        if ids != every:
+            missing = sorted(set(every) - set(ids))
+            raise ValueError(
+                f"the course format needs every landmark measured at every update, but "
+                f"landmark {missing[0]} is not seen at step {step} (range {scenario.sensor.max_range:g} m, "
+                f"field of view {np.degrees(scenario.sensor.fov):g} degrees); use --format log"
+            )
+    return format_course(sim.first, sim.records)

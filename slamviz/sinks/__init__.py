@@ -1,0 +1,73 @@
+"""Sinks: what consumes a run's step results (the Rerun recorder, the console, signal checks),
+and the one run loop that drives any list of them.
+
+A sink never changes the filter; it reads the state views it is handed while it handles a step.
+Adding a sink: a class with the four methods of ``Sink`` in a module of this package, passed in
+the ``sinks`` list of ``drive`` (or of ``slamviz.run``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Protocol
+
+from slamviz.core.evaluation import LandmarkErrors, landmark_errors
+from slamviz.core.filters import Filter
+from slamviz.core.records import Dataset
+from slamviz.core.run import run_steps
+from slamviz.core.steps import Innovation, State, Step
+
+
+class Sink(Protocol):
+    def start(self, dataset: Dataset) -> None:
+        """Before the first step: what is known of the run up front."""
+        ...
+
+    def step(self, index: int, step: Step, state: State, last: bool) -> None:
+        """Step ``index`` (0 = initialisation) has been applied; ``state`` holds its result."""
+        ...
+
+    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
+        """One correction inside an update (each landmark's in sequential mode) has been applied."""
+        ...
+
+    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+        """After the last step, or when the run stopped early (``errors`` None then); ``errors``
+        are the final landmarks against the dataset's truth, when it has any."""
+        ...
+
+
+def drive(pairs: Iterable[tuple[Step, State]], dataset: Dataset, sinks: Sequence[Sink]) -> LandmarkErrors | None:
+    """The run loop: hand each (step result, state after it) of a run over ``dataset`` to every
+    sink in order, then finish them all (also when a sink or the run raises); returns the final
+    landmark errors against ``dataset.truth`` (None without truth or steps)."""
+    for sink in sinks:
+        sink.start(dataset)
+    total = len(dataset.records) + 1
+    state, errors = None, None
+    try:
+        for index, (step, state) in enumerate(pairs):
+            for sink in sinks:
+                sink.step(index, step, state, index == total - 1)
+        if state is not None and dataset.truth is not None:
+            errors = landmark_errors(state, dataset.truth)
+    finally:
+        for sink in sinks:
+            sink.finish(state, errors)
+    return errors
+
+
+def filter_pairs(filter: Filter, dataset: Dataset, sinks: Sequence[Sink]) -> Iterator[tuple[Step, Filter]]:
+    """A filter's run over ``dataset`` as ``drive`` takes it, every correction handed to the
+    sinks' ``substep`` as it happens."""
+
+    def correction(innovations: tuple[Innovation, ...]) -> None:
+        for sink in sinks:
+            sink.substep(innovations, filter)
+
+    return ((step, filter) for step in run_steps(filter, dataset, correction))
+
+
+def run_filter(filter: Filter, dataset: Dataset, sinks: Sequence[Sink]) -> LandmarkErrors | None:
+    """``filter`` over ``dataset`` with every step handed to ``sinks`` (see ``drive``)."""
+    return drive(filter_pairs(filter, dataset, sinks), dataset, sinks)

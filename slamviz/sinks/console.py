@@ -1,0 +1,136 @@
+"""The console: a progress bar for long runs (a sink), the one-line summary, plain-text tables."""
+
+from __future__ import annotations
+
+import sys
+import time
+from types import TracebackType
+from typing import TextIO
+
+import numpy as np
+
+from slamviz.core.evaluation import LandmarkErrors
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models import family_of
+from slamviz.core.numerics import Matrix
+from slamviz.core.records import Dataset
+from slamviz.core.steps import State
+
+DELAY_S = 1.0  # runs shorter than this show no bar
+REFRESH_S = 0.1
+WIDTH = 30
+
+
+class Progress:
+    """``[#####.....] 120/500 steps`` on stderr, drawn only on a terminal and only once a run
+    has taken ``DELAY_S``; erased when the run ends."""
+
+    def __init__(self, total: int = 0, what: str = "steps", stream: TextIO | None = None) -> None:
+        self.total, self.what = total, what
+        self.stream = stream or sys.stderr
+        self.enabled = self.stream.isatty()
+        self.done = 0
+        self._start = time.monotonic()
+        self._drawn_at = 0.0
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        now = time.monotonic()
+        if self.enabled and now - self._start >= DELAY_S and now - self._drawn_at >= REFRESH_S:
+            filled = WIDTH * self.done // max(self.total, 1)
+            bar = "#" * filled + "." * (WIDTH - filled)
+            self.stream.write(f"\r[{bar}] {self.done}/{self.total} {self.what}")
+            self.stream.flush()
+            self._drawn_at = now
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+        self.erase()
+
+    def erase(self) -> None:
+        """Remove the bar, if it was drawn."""
+        if self._drawn_at:
+            self.stream.write("\r\033[K")
+            self.stream.flush()
+            self._drawn_at = 0.0
+
+    # -- as a sink ------------------------------------------------------------------------
+    def start(self, dataset: Dataset) -> None:
+        self.total = len(dataset.records) + 1
+
+    def step(self, index: int, step: object, state: State, last: bool) -> None:
+        self.update()
+
+    def substep(self, innovations: object, state: State) -> None:
+        pass
+
+    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+        self.erase()
+
+
+def summary(records: int, written: str | None, errors: LandmarkErrors | None) -> str:
+    """Records processed, file written, mean landmark errors when truth is known."""
+    parts = [f"{records} records processed"]
+    if written is not None:
+        parts.append(f"wrote {written}")
+    if errors is not None:
+        parts.append(
+            f"landmark error mean: Euclidean {errors.mean_euclidean:.4f} m, "
+            f"Mahalanobis {errors.mean_mahalanobis:.4f}"
+        )
+    return "slamviz: " + "; ".join(parts)
+
+
+def say(text: str, stream: TextIO | None = None) -> None:
+    print(text, file=stream or sys.stdout, flush=True)
+
+
+def run_header(dataset: Dataset, config: FilterConfig) -> str:
+    """One line naming the data and the filter settings."""
+    if family_of(dataset).noise_from_records:
+        sigmas = "noise from each line of the file"
+    else:
+        sigmas = ", ".join(f"{name}={value:g}" for name, value in config.sigmas.as_dict().items())
+    return (
+        f"{dataset.path}: {dataset.k} landmarks, {len(dataset.records)} records after the first "
+        f"line ({dataset.controls} controls); update {config.update}, "
+        f"init cross-cov {config.init_cross_cov}; {sigmas}"
+    )
+
+
+def estimates_table(engine: State) -> str:
+    """The final landmark estimates, one row each."""
+    rows = ["landmark   estimate x   estimate y"]
+    rows += [
+        f"L{j:<8d} {x:11.4f}  {y:11.4f}" for j, (x, y) in zip(engine.landmark_ids, engine.landmark_means())
+    ]
+    return "\n".join(rows)
+
+
+def errors_table(errors: LandmarkErrors) -> str:
+    """Per landmark: estimate, truth, Euclidean and Mahalanobis distance; then their means."""
+    rows = [
+        "landmark   estimate (x, y)       truth (x, y)          euclidean  mahalanobis",
+    ]
+    for j, est, true, e, m in zip(
+        errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
+    ):
+        rows.append(f"L{j:<8d} {_pair(est)}  {_pair(true)}  {e:9.4f}  {m:11.4f}")
+    rows.append(
+        f"{'mean':<54s}{errors.mean_euclidean:9.4f}  {errors.mean_mahalanobis:11.4f}"
+    )
+    return "\n".join(rows)
+
+
+def covariance_text(P: Matrix) -> str:
+    """P with 4 decimals, one row per line."""
+    return np.array2string(
+        np.asarray(P), precision=4, suppress_small=True, max_line_width=10_000, threshold=10**9,
+        floatmode="fixed",
+    )
+
+
+def _pair(point: np.ndarray) -> str:
+    return f"({point[0]:8.4f}, {point[1]:8.4f})"

@@ -1,0 +1,157 @@
+"""The default layout stored in every recording: history and current world views, P, metrics, text."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models import models_for
+from slamviz.core.numerics import Matrix
+from slamviz.core.records import Dataset, Measurement, Truth
+
+
+def all_past(timeline: str) -> rrb.VisibleTimeRange:
+    """Every step of ``timeline`` up to the cursor."""
+    return rrb.VisibleTimeRange(
+        timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative(seq=0)
+    )
+
+
+ALL_PAST = all_past("step")
+#: The trajectory is logged a segment per step: the path so far is every segment up to the
+#: cursor, on whichever timeline the user scrubs.
+PATH_SO_FAR = rrb.VisibleTimeRanges([all_past(timeline) for timeline in ("step", "t", "substep")])
+NOW_ONLY = rrb.VisibleTimeRanges(
+    rrb.VisibleTimeRange(
+        "step",
+        start=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+        end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+    )
+)
+DIVERGING = rr.components.Colormap.CyanToYellow
+
+
+def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
+    seen from it and the truth, with a margin: known before the filter runs."""
+    models = models_for(dataset, config.sigmas)
+    pose = np.array(config.initial_pose, dtype=np.float64)
+    points = [pose[None, :2]]
+    for record in (dataset.first, *dataset.records):  # the dead-reckoned path and what it sees
+        if isinstance(record, Measurement):
+            points.append(models.points(pose, record))
+        else:
+            pose = models.motion.move(pose, record)[0]
+            points.append(pose[None, :2])
+    if truth is not None:
+        points.append(truth.positions(sorted(truth.landmarks)))
+        if truth.poses is not None:
+            points.append(truth.poses[:, :2])
+    xy = np.vstack(points)
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    margin = 0.15 * (high - low).max() + 1.0
+    return np.stack([low - margin, high + margin], axis=1)
+
+
+def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool = False) -> rrb.Blueprint:
+    """The layout: the world twice (all past steps / the current step), P, metrics, documents;
+    with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
+    difference from the reference (P difference heatmap, largest state error)."""
+    visual_bounds = y_up_bounds(bounds)
+    history = history_view("History (all past steps)", "", visual_bounds)
+    current = rrb.Spatial2DView(
+        name="Current step",
+        origin="/",
+        contents=["+ /world/**"],
+        visual_bounds=visual_bounds,
+        overrides={"/world/measurements": NOW_ONLY, "/world/robot/trajectory": PATH_SO_FAR},
+    )
+    tensors = [
+        rrb.TensorView(
+            name="P",
+            origin="/covariance/P",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ),
+        rrb.TensorView(
+            name="Correlation",
+            origin="/covariance/correlation",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ),
+    ]
+    if comparison:
+        tensors.insert(0, rrb.TensorView(
+            name="P - reference P",
+            origin="/compare/P_difference",
+            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+            view_fit="FillKeepAspectRatio",
+        ))
+    heatmaps = rrb.Tabs(*tensors)
+    series = [
+        rrb.TimeSeriesView(name="Pose sigma", origin="/metrics/pose_sigma"),
+        rrb.TimeSeriesView(name="NIS", origin="/metrics/nis"),
+        rrb.TimeSeriesView(name="Landmark variance", origin="/metrics/landmark_variance"),
+    ]
+    if pose_truth:
+        errors = [rrb.TimeSeriesView(name=f"error {a}", origin=f"/metrics/error/{a}") for a in ("x", "y", "theta")]
+        series[1:1] = [
+            rrb.TimeSeriesView(name="NEES", origin="/metrics/nees"),
+            rrb.Horizontal(*errors, name="Pose errors"),
+        ]
+    if comparison:
+        series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
+    metrics = rrb.Tabs(*series)
+    documents = rrb.Tabs(
+        rrb.TextDocumentView(name="Narration", origin="/narration"),
+        rrb.TextDocumentView(name="Evaluation", origin="/evaluation"),
+        rrb.TextDocumentView(name="About", origin="/description"),
+        rrb.TextLogView(name="Log", origin="/log"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(rrb.Horizontal(history, current), metrics, row_shares=[3, 1]),
+            rrb.Vertical(heatmaps, documents, row_shares=[1, 1]),
+            column_shares=[3, 1.2],
+        ),
+        *panels(),
+    )
+
+
+def y_up_bounds(bounds: Matrix) -> rrb.VisualBounds2D:
+    """View bounds for world bounds [[x_min, x_max], [y_min, y_max]]: the world is logged under a
+    y-flip (Transform3D at .../world), so the view's y is -y."""
+    (x_min, x_max), (y_min, y_max) = bounds
+    return rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+
+
+def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> rrb.Spatial2DView:
+    """The world under ``prefix`` ("" or "/runs/<name>") with every past step's ellipses at once,
+    like the course's figure (and every trajectory segment: the path so far); the current pose,
+    rays and moving means only at the cursor."""
+    origin = prefix or "/"
+    return rrb.Spatial2DView(
+        name=name,
+        origin=origin,
+        contents=[
+            f"+ {prefix}/world/**",
+            f"- {prefix}/world/measurements",
+            f"- {prefix}/world/robot/pose/**",
+            f"- {prefix}/world/robot/truth/pose",
+        ],
+        time_ranges=ALL_PAST,
+        visual_bounds=visual_bounds,
+        overrides={f"{prefix}/world/landmarks/estimates": NOW_ONLY, f"{prefix}/world/robot/trajectory": PATH_SO_FAR},
+    )
+
+
+def panels() -> tuple:
+    """The viewer's panels as every slamviz layout leaves them: the time panel on ``step``,
+    collapsed like the blueprint and selection panels, so the views get the room."""
+    return (
+        rrb.TimePanel(timeline="step", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )

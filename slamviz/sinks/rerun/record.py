@@ -1,0 +1,59 @@
+"""One filter run recorded: a Recorder for the dataset, with other sinks beside it, driven by
+the run loop; the cadences that keep big runs small."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import rerun as rr
+
+from slamviz.core.evaluation import LandmarkErrors
+from slamviz.core.filters import Filter, FilterConfig, filter_for
+from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE
+from slamviz.core.records import Dataset, Measurement
+from slamviz.sinks import Sink, run_filter
+from slamviz.sinks.rerun.recorder import Recorder
+
+HEATMAPS_AT_SCALE = 10
+
+
+def default_heatmap_every(k: int, steps: int) -> int:
+    """Every step for maps up to 100 landmarks; else about 10 heatmaps per run (the pair for a
+    1000-landmark P costs ~60 ms, a few update steps: materialise, normalise, pool twice)."""
+    return 1 if k <= 100 else max(1, steps // HEATMAPS_AT_SCALE)
+
+
+#: Landmark ellipse points a recording holds at most by default (8 bytes each, before compression).
+ELLIPSE_POINTS = 2_000_000
+
+
+def default_ellipses_every(dataset: Dataset) -> int:
+    """Every update while all of its landmark ellipses fit ``ELLIPSE_POINTS``; else every N-th, so
+    that they do (the course: 1; Victoria Park, 151 landmarks over 3331 updates: 7)."""
+    updates = sum(isinstance(r, Measurement) for r in dataset.records)
+    samples = SAMPLES if dataset.k <= MANY else SAMPLES_AT_SCALE
+    return max(1, -(-updates * dataset.k * (samples + 1) // ELLIPSE_POINTS))
+
+
+def record_run(
+    rec: rr.RecordingStream,
+    dataset: Dataset,
+    config: FilterConfig,
+    *,
+    ellipse_sigma: float = 3.0,
+    substeps: bool = False,
+    heatmap_every: int | None = None,
+    ellipses_every: int | None = None,
+    filter: Filter | None = None,
+    sinks: Sequence[Sink] = (),
+) -> LandmarkErrors | None:
+    """Run ``filter`` (default: the EKF for ``dataset`` and ``config``) over ``dataset`` and log
+    every step to ``rec``, the evaluation too when the dataset has truth; ``sinks`` run after the
+    recorder at every step (a progress bar, a stop check). Returns the landmark errors."""
+    filter = filter or filter_for(dataset, config)
+    recorder = Recorder(
+        rec, filter.models, config, ellipse_sigma=ellipse_sigma, truth=dataset.truth, substeps=substeps,
+        heatmap_every=heatmap_every or default_heatmap_every(dataset.k, len(dataset.records) + 1),
+        ellipses_every=ellipses_every or default_ellipses_every(dataset),
+    )
+    return run_filter(filter, dataset, [recorder, *sinks])

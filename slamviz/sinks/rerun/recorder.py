@@ -1,0 +1,310 @@
+"""The Rerun sink: each step result becomes entities on the ``step`` and ``t`` timelines.
+
+Entity paths are the recording's public interface (README, "The recording"). The recorder is
+a sink (``slamviz.sinks.Sink``): it reads the state views it is handed while it handles a step
+and never changes the filter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
+from slamviz.core.evaluation import LandmarkErrors
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models import Models
+from slamviz.core.numerics import (
+    MANY,
+    SAMPLES,
+    SAMPLES_AT_SCALE,
+    Matrix,
+    ellipse_points,
+)
+from slamviz.core.records import Dataset, Truth
+from slamviz.core.stats import band
+from slamviz.core.steps import (
+    Innovation,
+    PoseBelief,
+    PredictStep,
+    State,
+    Step,
+    UpdateStep,
+    state_names,
+)
+from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.columns import Columns
+from slamviz.sinks.rerun.documents import description, evaluation, log_line
+from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
+from slamviz.sinks.rerun.narration import (
+    correlations_created,
+    narrate,
+    narrate_correction,
+)
+
+HEADING_LENGTH = 1.0  # metres
+POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
+BAND_NAMES = ["95% band, lower", "95% band, upper"]
+AXES = ("x", "y", "theta")
+NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
+
+
+def band_style() -> rr.SeriesLines:
+    """Grey lower and upper lines of a 95% band."""
+    return rr.SeriesLines(names=BAND_NAMES, colors=[style.BAND, style.BAND])
+
+
+class Recorder:
+    """Logs every step of a run to ``rec`` (a file, a live viewer or a stream): a sink.
+
+    ``config`` is the run's (its description and initial pose); ``models`` the filter's, for
+    words, rays and dead reckoning."""
+
+    def __init__(
+        self,
+        rec: rr.RecordingStream,
+        models: Models,
+        config: FilterConfig,
+        *,
+        ellipse_sigma: float = 3.0,
+        truth: Truth | None = None,
+        substeps: bool = False,
+        prefix: str = "",
+        heatmap_every: int = 1,
+        ellipses_every: int = 1,
+    ) -> None:
+        self.rec = rec
+        self._columns = Columns(rec)  # the small entities' rows, sent as columns
+        self._times: dict[str, int] = {}  # the step being logged, on each of its timelines
+        self.models = models
+        self.config = config
+        self.heatmap_every = heatmap_every
+        self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
+        self._updates = 0
+        self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
+        self.substeps = substeps
+        self.ellipse_sigma = ellipse_sigma
+        self.truth = truth
+        self._last_xy: np.ndarray | None = None  # the trajectory's end so far
+        self._t = 0
+        self._substep = 0
+        self._index = 0  # the step being recorded
+        self._updated: set[int] = set()
+        self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
+        self._previous_P: Matrix | None = None  # kept for narration while P is small
+        self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
+
+    def _log(self, path: str, *args: object, **kwargs: object) -> None:
+        self.rec.log(self.prefix + path, *args, **kwargs)
+
+    def _gather(self, path: str, archetype: type, **fields: object) -> None:
+        """A small entity's row at the step being logged (each field the row's batch, a sequence
+        of its values), sent with the next batch of columns."""
+        self._columns.add(self.prefix + path, self._times, archetype, **fields)
+
+    def _scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
+        """A metric's row at the step being logged."""
+        self._gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
+
+    @property
+    def true_poses(self) -> Matrix | None:
+        return None if self.truth is None else self.truth.poses
+
+    # -- the sink ---------------------------------------------------------------------------
+    def start(self, dataset: Dataset) -> None:
+        self.log_setup(description(dataset, self.config, self.ellipse_sigma), dataset, self.config.initial_pose)
+
+    def step(self, index: int, step: Step, state: State, last: bool) -> None:
+        self.log_step(index, step, state, last)
+
+    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
+        if self.substeps:
+            self.log_substep(innovations, state)
+
+    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+        """Send what is still gathered (a live viewer gets every row logged, even when a run is
+        stopped); the evaluation when the run ended with truth."""
+        self._columns.flush()
+        if errors is not None:
+            self.log_evaluation(evaluation(errors))
+
+    # -- logging ---------------------------------------------------------------------------
+    def log_setup(self, description: str, dataset: Dataset, initial_pose: tuple[float, ...]) -> None:
+        """Static context: the y-up world, the description, truth, the dead-reckoned path, and
+        the names of the multi-series metrics."""
+        self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        self._log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
+        self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
+        self._log("metrics/nis/band", band_style(), static=True)
+        path = self.models.dead_reckoning(np.array(initial_pose), dataset.records)
+        self._log(
+            "world/robot/dead_reckoning",
+            rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
+            static=True,
+        )
+        if self.truth is None:
+            return
+        ids = sorted(self.truth.landmarks)
+        self._log(
+            "world/landmarks/truth",
+            rr.Points2D(self.truth.positions(ids), colors=style.TRUTH, radii=style.TRUTH_POINT),
+            static=True,
+        )
+        if self.true_poses is not None:
+            self._log(
+                "world/robot/truth/trajectory",
+                rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUTH, radii=style.THIN),
+                static=True,
+            )
+            self._log("metrics/nees/band", band_style(), static=True)
+            for axis in AXES:
+                names = [f"error {axis}", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
+                colors = [style.SERIES, style.BAND, style.BAND]
+                self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
+
+    def log_substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
+        """``Filter.update``'s hook with ``substeps``: one correction as its own tick on the
+        ``substep`` timeline only: the pose and landmark ellipses right after it, and its narration."""
+        rec = self.rec
+        self._substep += 1
+        rec.disable_timeline("step")
+        rec.disable_timeline("t")
+        rec.set_time("substep", sequence=self._substep)
+        self._times = {"substep": self._substep}
+        pose = innovations[-1].posterior
+        self._log_pose(pose, "updated")
+        self._updated.update(inn.landmark for inn in innovations)
+        self._log_landmark_ellipses(state)
+        lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
+        self._last_pose = pose
+        text = f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines)
+        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
+
+    def log_step(self, index: int, step: Step, state: State, last: bool = False) -> None:
+        """Log step ``index`` (0 = initialisation) once ``state`` holds its result; the heatmaps
+        every ``heatmap_every`` steps, the landmark ellipses every ``ellipses_every`` updates,
+        both at the ``last``."""
+        rec = self.rec
+        if isinstance(step, UpdateStep):
+            self._t += 1
+        if not (isinstance(step, UpdateStep) and step.innovations and self.substeps):
+            self._substep += 1  # an update's last correction already took its tick
+        self._times = {"step": index, "t": self._t} | ({"substep": self._substep} if self.substeps else {})
+        for timeline, sequence in self._times.items():
+            rec.set_time(timeline, sequence=sequence)
+        self._log_robot(step)
+        self._log_landmarks(step, state, last)
+        if last or index % self.heatmap_every == 0:
+            self._log_covariance(state.P)
+        self._log_metrics(step, state)
+        if self.true_poses is not None:
+            self._log_consistency(step, self.true_poses[index])
+        self._gather("log", rr.TextLog, text=[log_line(index, step)], level=[rr.TextLogLevel.INFO])
+        self._log_narration(index, step, state)
+        self._index = index + 1
+
+    def log_evaluation(self, markdown: str) -> None:
+        """The per-landmark error table, static, once the run is over."""
+        self._log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
+
+    # -- one entity family each ------------------------------------------------------------
+    def _log_robot(self, step: Step) -> None:
+        pose = step.posterior
+        xy, theta = pose.mean[:2], pose.mean[2]
+        segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
+        self._last_xy = xy
+        self._gather(
+            "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
+        )
+        self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated")
+        heading = HEADING_LENGTH * np.array([np.cos(theta), np.sin(theta)])
+        self._gather(
+            "world/robot/pose/heading", rr.Arrows2D,
+            origins=xy[None], vectors=heading[None], colors=[style.HEADING], radii=[style.THIN],
+        )
+        if isinstance(step, UpdateStep):
+            self._log_measurements(step)
+
+    def _log_pose(self, pose: PoseBelief, kind: str) -> None:
+        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise."""
+        xy = pose.mean[:2]
+        self._gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
+        color = style.PREDICTED if kind == "predicted" else style.UPDATED
+        ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
+        self._gather(f"world/robot/covariance/{kind}", rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
+
+    def _log_measurements(self, step: UpdateStep) -> None:
+        """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
+        origin = step.prior.mean
+        points = self.models.points(origin, step.record)
+        rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)  # (m, 2, 2)
+        self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+
+    def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
+        means = state.landmark_means()
+        self._log(
+            "world/landmarks/estimates",
+            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(state.landmark_ids)),
+        )
+        if isinstance(step, PredictStep) and not last:
+            return  # predict leaves every landmark's block as it was
+        if isinstance(step, UpdateStep):
+            self._updated.update(set(step.record.landmark_ids) - set(step.initialised))
+            self._updates += 1
+            if not last and self._updates % self.ellipses_every:
+                return
+        self._log_landmark_ellipses(state)
+
+    def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:
+        """"L<id>" for each of ``ids``, made again only when the landmarks change."""
+        if self._labels[0] != ids:
+            self._labels = ids, [f"L{j}" for j in ids]
+        return self._labels[1]
+
+    def _log_landmark_ellipses(self, state: State) -> None:
+        """Every landmark's ellipse: red until its first update, green after."""
+        colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in state.landmark_ids]
+        means = state.landmark_means()
+        samples = SAMPLES if len(means) <= MANY else SAMPLES_AT_SCALE
+        ellipses = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
+        self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
+
+    def _log_narration(self, index: int, step: Step, state: State) -> None:
+        small = len(state.x) <= NARRATION_MAX_STATE
+        P = state.P if small else None
+        created = []
+        if small and isinstance(step, UpdateStep) and step.innovations:
+            observed = {i for inn in step.innovations for i in (state.slot(inn.landmark), state.slot(inn.landmark) + 1)}
+            names = state_names(state.landmark_ids)
+            created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
+        text = narrate(index, step, self.models, created)
+        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
+        self._last_pose = step.posterior
+        self._previous_P = P
+
+    def _log_covariance(self, P: Matrix) -> None:
+        """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
+        worked on in float32 (half the memory traffic; what is logged is float16 or float32)."""
+        scale = max_abs(P)
+        if len(P) > LIMIT:
+            P = P.astype(np.float32)
+        self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
+        self._log("covariance/correlation", rr.Tensor(heatmap(correlation(P)), value_range=(-1.0, 1.0)))
+
+    def _log_metrics(self, step: Step, state: State) -> None:
+        variances = state.variances()
+        self._scalar("metrics/pose_sigma", np.sqrt(variances[:3]))
+        self._scalar("metrics/landmark_variance", variances[3:].sum())
+        if isinstance(step, UpdateStep) and step.dof:
+            self._scalar("metrics/nis", step.nis)
+            self._scalar("metrics/nis/band", band(step.dof))
+
+    def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
+        """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
+        belief = step.posterior
+        self._scalar("metrics/nees", pose_nees(belief, true_pose))
+        self._scalar("metrics/nees/band", band(POSE_DOF))
+        bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
+        self._gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUTH], radii=[style.POINT])
+        for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
+            self._scalar(f"metrics/error/{axis}", [e, b, -b])

@@ -1,0 +1,62 @@
+"""Monte Carlo consistency: many simulated runs of one world, filtered, NEES and NIS per step.
+
+Runs execute in worker processes (``parallel_map``); each run draws fresh noise on the same
+world (``Scenario.run``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import repeat
+
+import numpy as np
+
+from slamviz.core.consistency import POSE_DOF, Averaged, average, pose_nees
+from slamviz.core.filters import FilterConfig, filter_for
+from slamviz.core.run import run_steps
+from slamviz.core.steps import UpdateStep
+from slamviz.dataset.simulate import Scenario
+from slamviz.studies.pool import parallel_map
+
+
+@dataclass(frozen=True, eq=False)
+class RunStatistics:
+    """One run: pose NEES after every step; NIS and its dof at update steps (NaN / 0 elsewhere)."""
+
+    nees: np.ndarray
+    nis: np.ndarray
+    nis_dof: np.ndarray
+
+
+def consistency_run(scenario: Scenario, config: FilterConfig, run: int) -> RunStatistics:
+    """Simulate run ``run`` of ``scenario`` and filter it with ``config``."""
+    sim = scenario.run(run)
+    dataset = sim.dataset()
+    steps = len(sim.records) + 1
+    nees, nis, nis_dof = np.empty(steps), np.full(steps, np.nan), np.zeros(steps, dtype=int)
+    for i, step in enumerate(run_steps(filter_for(dataset, config), dataset)):
+        belief = step.posterior
+        nees[i] = pose_nees(belief, sim.truth.poses[i])
+        if isinstance(step, UpdateStep) and step.dof:
+            nis[i], nis_dof[i] = step.nis, step.dof
+    return RunStatistics(nees, nis, nis_dof)
+
+
+@dataclass(frozen=True, eq=False)
+class Consistency:
+    """The N-run averages of NEES (3 dof) and NIS, each with its per-step 95% band."""
+
+    runs: int
+    nees: Averaged
+    nis: Averaged
+
+
+def monte_carlo(scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None) -> Consistency:
+    """``runs`` filtered runs in ``workers`` processes (default: one per core), averaged per step."""
+    results = parallel_map(
+        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8)
+    )
+    nees = np.stack([r.nees for r in results])
+    nis = np.stack([r.nis for r in results])
+    nis_dof = np.stack([r.nis_dof for r in results])
+    return Consistency(runs, average(nees, np.full(nees.shape, POSE_DOF)), average(nis, nis_dof))
