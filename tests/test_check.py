@@ -265,7 +265,7 @@ def test_wrong_sign_in_the_motion_jacobian(tmp_path):
 def test_swapped_columns_of_the_sensor_jacobian_in_init(tmp_path):
     found = failures(student_file(tmp_path, "sensor_jacobian_columns"))
     assert list(found) == [("init_landmarks", "Jacobian L_z")]
-    assert "L_z[0, 0] = d(l0x)/d(beta)" in found["init_landmarks", "Jacobian L_z"]
+    assert "L_z[0, 0] = d(L0.x)/d(beta)" in found["init_landmarks", "Jacobian L_z"]
 
 
 def test_warp2pi_that_only_takes_floats_fails_on_arrays_and_so_does_the_update_that_uses_it(tmp_path):

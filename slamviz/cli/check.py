@@ -14,10 +14,10 @@ from slamviz.teaching.student import load_student
 INDENT = " " * 22
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "check",
-        help="check a student's EKF-SLAM functions (warp2pi, init_landmarks, predict, update)",
+        help=help,
         description="Import STUDENT.py, run its course functions on small fixed cases and report, "
         "per function, shape errors, exceptions (with your traceback), asymmetric or non-PSD "
         "covariances, unwrapped bearings, and Jacobians (inferred from your outputs) that disagree "

@@ -28,10 +28,10 @@ from slamviz.studies import batch
 from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "compare",
-        help="the EKF against the batch optimum of the same problem (needs slamviz[datasets])",
+        help=help,
         description="Filter DATA (an iSAM file such as victoria-park) with the EKF, solve the same "
         "problem as a factor graph (every pose and landmark, the same prior, odometry and "
         "measurement model) with gtsam's Levenberg-Marquardt, and report the landmarks' RMS "

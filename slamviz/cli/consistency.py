@@ -25,10 +25,10 @@ from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies.montecarlo import Consistency, monte_carlo
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "consistency",
-        help="Monte Carlo NEES / NIS of the filter on a simulated world, against their bands",
+        help=help,
         description="Simulate SCENARIO --runs times (the same world, fresh noise each run, the "
         "true start drawn from the filter's prior --pose-sigmas), filter every run in parallel "
         "processes, and report the average pose NEES (3 dof) and NIS per step against the "

@@ -20,10 +20,10 @@ from slamviz.sinks.console import (
 )
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "eval",
-        help="run the filter and print the final landmarks (with errors when truth is given)",
+        help=help,
         description="Run EKF-SLAM over DATA and print the final landmark estimates; with --truth "
         "also each landmark's Euclidean and Mahalanobis distance from its true position.",
     )

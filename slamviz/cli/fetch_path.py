@@ -7,10 +7,10 @@ import argparse
 from slamviz.dataset.named import EXTRA, NAMED, dataset_path
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "fetch-path",
-        help="print the path of a named dataset (victoria-park)",
+        help=help,
         description="Print the path of a named dataset's file. The datasets come with optional "
         f"packages ({EXTRA}); every command that takes DATA also takes the name itself, e.g. "
         "'slamviz play victoria-park'.",

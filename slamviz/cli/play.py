@@ -32,10 +32,10 @@ from slamviz.teaching.student import load_student
 DEFAULT_FOLDER = Path("recordings")
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "play",
-        help="record every predict and update step for the Rerun viewer",
+        help=help,
         description="Run EKF-SLAM over DATA and record every step (trajectory, pose and landmark "
         "ellipses, measurements, P heatmaps, metrics, evaluation) for the Rerun viewer. "
         "With --save FILE the recording is written there (atomically: an existing file is "

@@ -65,10 +65,10 @@ def scenario_from_args(
     )
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "simulate",
-        help="generate a data file with known ground truth",
+        help=help,
         description="Simulate a run with the models of MODEL.md and write it in the course format "
         "(only when every landmark is seen at every update) or as a slamviz log (landmark ids per "
         "observation, true poses and landmarks, the settings). The same seed gives the same bytes.",

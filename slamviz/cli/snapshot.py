@@ -8,10 +8,10 @@ from pathlib import Path
 from slamviz.sinks.console import say
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "snapshot",
-        help="render a recording's stored layout (or one view) to a PNG",
+        help=help,
         description="Open REC.rrd in a headless Rerun viewer with its stored blueprint, go to "
         "--step, and save a screenshot of the whole layout or of one --view. Needs a Vulkan "
         "driver; on Debian a CPU one comes with: apt-get install libvulkan1 mesa-vulkan-drivers.",

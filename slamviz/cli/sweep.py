@@ -37,10 +37,10 @@ from slamviz.studies.sweep import (
 )
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
     parser = sub.add_parser(
         "sweep",
-        help="a parameter study: runs with one filter setting changed at a time, side by side",
+        help=help,
         description="Filter DATA once per value of each --param (one parameter changed at a time, "
         "the rest as the other options say), or with --study sigmas each of the five noise sigmas "
         "at 0.1x, 1x and 10x (15 runs). Runs execute in parallel processes. One recording holds "

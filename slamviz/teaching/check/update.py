@@ -1,0 +1,222 @@
+"""update: H inferred at a tiny P_pre, then the gain and the covariance update with the student's own H (MODEL.md "Update")."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from slamviz.core.numerics import Matrix, Vector, jacobian, wrap
+from slamviz.teaching.check.findings import Finding, call, finding
+from slamviz.teaching.check.probes import (
+    Setting,
+    column,
+    cov_names,
+    covariance,
+    covariance_findings,
+    entry_problems,
+    measure_all,
+    measurement_difference,
+    names_of,
+    state_difference,
+)
+from slamviz.teaching.student import StudentFilter
+
+EPS = 1e-10  # P_pre = EPS I: S = Q (1 + O(1e-6)) with the course's Q
+DELTA = 0.1  # measurement step of the H probes (the correction is affine in z)
+GAIN_STEP = 1e-3  # measurement step of the gain probes at a full P_pre (central: sequential is exact to O(step^2))
+
+UPDATE_X = np.array([0.5, -0.3, 0.4, 3.0, 1.0, -1.0, 2.5, 1.5, -2.5])  # bearings far from +-pi
+H_HINTS = {
+    ("bearing", "pose"): "look at the pose part of your H row for the bearing: [dy/q, -dx/q, -1]",
+    ("range", "pose"): "look at the pose part of your H row for the range: [-dx/sqrt(q), -dy/sqrt(q), 0]",
+    ("bearing", "landmark"): "look at the landmark part of your H row for the bearing: [-dy/q, dx/q]",
+    ("range", "landmark"): "look at the landmark part of your H row for the range: [dx/sqrt(q), dy/sqrt(q)]",
+}
+
+
+def _wrap_case() -> Vector:
+    """A pose with landmarks just inside +pi and -pi of its heading, and one ahead."""
+    pose = np.array([0.5, -0.3, 0.3])
+    rays = ((np.pi - 0.01, 3.0), (-np.pi + 0.01, 4.0), (0.5, 2.5))
+    return np.concatenate(
+        [pose] + [pose[:2] + r * np.array([np.cos(pose[2] + b), np.sin(pose[2] + b)]) for b, r in rays]
+    )
+
+
+def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
+    x = UPDATE_X
+    n = len(x)
+    k = (n - 3) // 2
+    names = names_of(k)
+    z_names = [f"{kind} of landmark {j}" for j in range(k) for kind in ("bearing", "range")]
+    Q_big = np.kron(np.eye(k), setting.Q)
+    shapes = ((n, 1), (n, n))
+
+    def correct(case: str, state: Vector, P: Matrix, z: Vector) -> tuple:
+        X, P_out = call(student, "update", case, column(state), P, column(z), setting.Q, k, shapes=shapes)
+        return X[:, 0], P_out
+
+    tiny = EPS * np.eye(n)
+    z0 = measure_all(x, k) + np.tile([0.02, -0.05], k)
+    case = f"k = {k}, P_pre = {EPS:g} I, the course's Q"
+    X0, _ = correct(case, x, tiny, z0)
+    M = np.column_stack(
+        [
+            state_difference(
+                correct(case, x, tiny, z0 + DELTA * e)[0], correct(case, x, tiny, z0 - DELTA * e)[0]
+            )
+            / (2 * DELTA * EPS)
+            for e in np.eye(2 * k)
+        ]
+    )
+    H = Q_big @ M.T
+    yield _jacobian_finding(
+        H, jacobian(lambda s: measure_all(s, k), x, measurement_difference), names, z_names
+    )
+
+    z_model = measure_all(x, k)
+    if np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
+        z_hat = z_model
+        problems = [
+            "cannot be inferred: your correction does not tell the 2k measurement components apart (see H)"
+        ]
+        hint = "fix H first"
+    else:
+        z_hat = z0 - np.linalg.lstsq(M, state_difference(X0, x) / EPS, rcond=None)[0]
+        wrong = np.flatnonzero(np.abs(measurement_difference(z_hat, z_model)) > 1e-5)
+        shown = np.where(np.arange(2 * k) % 2 == 0, wrap(z_hat), z_hat)
+        problems = [
+            f"z_hat[{i}] ({z_names[i]}) is {shown[i]:+.4f}, expected {z_model[i]:+.4f}" for i in wrong
+        ]
+        hint = (
+            "beta_hat = wrap(atan2(dy, dx) - theta), r_hat = sqrt(dx^2 + dy^2), dx = l_x - x, dy = l_y - y "
+            '(MODEL.md "Measurement")'
+        )
+    yield finding(
+        "update",
+        "predicted measurement",
+        problems,
+        f"predicted measurements z_hat (inferred from the correction at P_pre = {EPS:g} I) match the model",
+        hint,
+    )
+
+    P_full = covariance(n)
+    yield _wrapping_finding(correct, P_full, k)
+
+    case = "a full P_pre, measure = your own z_hat (zero innovation)"
+    _, P_post = correct(case, x, P_full, z_hat)
+    gain = np.column_stack(
+        [
+            state_difference(
+                correct(case, x, P_full, z_hat + GAIN_STEP * e)[0],
+                correct(case, x, P_full, z_hat - GAIN_STEP * e)[0],
+            )
+            / (2 * GAIN_STEP)
+            for e in np.eye(2 * k)
+        ]
+    )
+    S = H @ P_full @ H.T + Q_big
+    K = P_full @ H.T @ np.linalg.inv(S)
+    problems = entry_problems(
+        "K", gain, K, lambda i, m: f"d({names[i]})/d({z_names[m]})", 1e-5 * np.abs(K).max(), 1e-4
+    )
+    yield finding(
+        "update",
+        "Kalman gain",
+        problems,
+        "Kalman gain K = P_pre H^T S^-1 (inferred as dX/dz, with your H) holds for a full P_pre",
+        "X = X_pre + K nu, K = P_pre H^T S^-1, S = H P_pre H^T + Q (one Q per landmark); landmark by "
+        'landmark, each innovation is taken at the state the previous update left (MODEL.md "Update")',
+    )
+    expected = P_full - K @ S @ K.T
+    problems = entry_problems("P", P_post, expected, cov_names(names), 1e-5 * np.abs(P_full).max(), 1e-4)
+    yield finding(
+        "update",
+        "covariance update",
+        problems,
+        "covariance update P = (I - K H) P_pre (with your H) holds for a full P_pre",
+        "P = (I - K H) P_pre, K = P_pre H^T S^-1, S = H P_pre H^T + Q; "
+        'landmark by landmark, each update starts from the P the previous one left (MODEL.md "Update")',
+    )
+    yield from covariance_findings(
+        "update", "P", P_post, names, "P = its transpose: P_pre - K S K^T is symmetric by construction"
+    )
+
+
+def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: list[str]) -> Finding:
+    """The inferred H (2k x n) against finite differences of the stacked z_hat, entry by entry."""
+
+    def entry(i: int, m: int) -> str:
+        return f"d({z_names[i]})/d({names[m]})"
+
+    problems = entry_problems("H", H, expected, entry, 1e-5, 1e-4)
+    hint = ""
+    too_large = np.abs(H).max() / np.abs(expected).max()
+    if too_large > 100:
+        problems = [
+            f"your correction at P_pre = {EPS:g} I is {too_large:.3g} times too large for the "
+            "model's H (there dX/dz = P_pre H^T Q^-1): is measure_cov missing from S?"
+        ]
+        hint = 'S = H P_pre H^T + Q, one Q per landmark (MODEL.md "Update")'
+    elif problems and not entry_problems("H", -H, expected, entry, 1e-5, 1e-4):
+        problems = [
+            f"every entry of H has the wrong sign ({problems[0]}): is your innovation z_hat - z instead of z - z_hat?"
+        ]
+        hint = 'nu = z - z_hat, bearing wrapped; X = X_pre + K nu (MODEL.md "Update")'
+    elif problems:
+        i, m = np.argwhere(np.abs(H - expected) > 1e-5 + 1e-4 * np.abs(expected))[0]
+        j, kind = i // 2, z_names[i].split()[0]
+        part = "pose" if m < 3 else "landmark" if (m - 3) // 2 == j else None
+        hint = (
+            f'{H_HINTS[kind, part]}, with dx = l_x - x, dy = l_y - y, q = dx^2 + dy^2 (MODEL.md "Measurement")'
+            if part
+            else f"landmark {j}'s rows of H are zero outside the pose columns and its own columns {3 + 2 * j}, {4 + 2 * j}"
+        )
+    return finding(
+        "update",
+        "measurement Jacobian H",
+        problems,
+        f"measurement Jacobian H (inferred from the correction at P_pre = {EPS:g} I) matches finite differences",
+        hint,
+    )
+
+
+def _wrapping_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
+    """Bearing innovations are wrapped (MODEL.md "Measurement"): stepping a measured bearing across
+    +-pi must change the correction as much as the same step away from it (the update is affine in z)."""
+    x = _wrap_case()
+    z_model = measure_all(x, k)
+    jumps = []
+    for j in (0, 1):
+        side = np.sign(z_model[2 * j])
+        bearings = [float(wrap(z_model[2 * j] + side * step)) for step in (-0.06, -0.02, 0.02)]
+        results = []
+        for b in bearings:
+            z = z_model.copy()
+            z[2 * j] = b
+            results.append(
+                correct(f"landmark {j} predicted at bearing {z_model[2 * j]:+.4f}, a full P_pre", x, P, z)[0]
+            )
+        away, across = state_difference(results[1], results[0]), state_difference(results[2], results[1])
+        if np.linalg.norm(across - away) > 0.1 * np.linalg.norm(away) + 1e-12:
+            factor = np.linalg.norm(across) / max(np.linalg.norm(away), 1e-300)
+            jumps.append(
+                f"landmark {j}, predicted at {z_model[2 * j]:+.4f}, measured {bearings[1]:+.4f} then "
+                f"{bearings[2]:+.4f}: {factor:.3g} times"
+            )
+    problems = (
+        [
+            f"stepping a measured bearing 0.04 rad across +-pi changed your result far more than the same "
+            f"step away from it ({'; '.join(jumps)}): the bearing innovation is not wrapped"
+        ]
+        if jumps
+        else []
+    )
+    return finding(
+        "update",
+        "bearing wrapping",
+        problems,
+        "bearing innovations are wrapped (a measurement across +-pi from the prediction corrects a little)",
+        'wrap the bearing of every innovation: nu[0::2] = warp2pi(nu[0::2]) (MODEL.md "Update")',
+    )

@@ -1,0 +1,127 @@
+"""The package's shape: layers that import only downward, no cycles, a light core, one home for
+format knowledge, small modules, and the README's Python API example as written."""
+
+from __future__ import annotations
+
+import ast
+import re
+import subprocess
+import sys
+
+from conftest import ROOT
+
+PACKAGE = ROOT / "slamviz"
+
+
+def module_name(path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path) -> set[str]:
+    """The slamviz modules ``path`` imports (anywhere in it, but not under ``if TYPE_CHECKING``)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    type_only = {
+        id(node)
+        for block in ast.walk(tree)
+        if isinstance(block, ast.If) and "TYPE_CHECKING" in ast.unparse(block.test)
+        for stmt in block.body
+        for node in ast.walk(stmt)
+    }
+    found = set()
+    for node in ast.walk(tree):
+        if id(node) in type_only:
+            continue
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("slamviz"):
+            for alias in node.names:  # "from slamviz.core import numerics" imports a module
+                sub = f"{node.module}.{alias.name}"
+                found.add(sub if (PACKAGE.parent / (sub.replace(".", "/") + ".py")).exists() else node.module)
+        elif isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("slamviz")}
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    return {module_name(p): imports(p) for p in PACKAGE.rglob("*.py")}
+
+
+def test_the_package_has_no_import_cycle():
+    edges = graph()
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    path: list[str] = []
+
+    def visit(node: str) -> None:
+        state[node] = 1
+        path.append(node)
+        for nxt in sorted(edges.get(node, ())):
+            if state.get(nxt) == 1:
+                raise AssertionError("import cycle: " + " -> ".join(path[path.index(nxt):] + [nxt]))
+            if nxt not in state:
+                visit(nxt)
+        path.pop()
+        state[node] = 2
+
+    for node in sorted(edges):
+        if node not in state:
+            visit(node)
+
+
+def test_each_layer_imports_only_the_layers_below_it():
+    below = {
+        "slamviz.core": {"slamviz.core"},
+        "slamviz.dataset": {"slamviz.core", "slamviz.dataset", "slamviz.errors"},
+        "slamviz.studies": {"slamviz.core", "slamviz.dataset", "slamviz.studies", "slamviz.errors"},
+        "slamviz.teaching": {"slamviz.core", "slamviz.dataset", "slamviz.teaching", "slamviz.errors"},
+    }
+    for module, targets in graph().items():
+        for layer, allowed in below.items():
+            if module == layer or module.startswith(layer + "."):
+                bad = [t for t in targets if not any(t == a or t.startswith(a + ".") for a in allowed)]
+                assert not bad, f"{module} imports {bad}"
+
+
+def test_the_core_imports_neither_rerun_nor_argparse():
+    code = (
+        "import sys, slamviz.core.filters, slamviz.core.run, slamviz.core.evaluation, slamviz.core.consistency, "
+        "slamviz.dataset, slamviz.dataset.simulate\n"
+        "print(sorted(m for m in ('rerun', 'argparse') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_eval_does_not_import_rerun():
+    code = (
+        "import sys, runpy\nsys.argv = ['slamviz', 'eval', r'%s']\n"
+        "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+        "print('rerun' in sys.modules)" % (ROOT / "data" / "data.txt")
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False"
+
+
+def test_only_the_dataset_package_compares_format_names():
+    pattern = re.compile(r"\.format\s*(==|!=|in\b|not in\b)")
+    offenders = [
+        f"{p.relative_to(ROOT)}:{i}"
+        for p in PACKAGE.rglob("*.py")
+        if "dataset" not in p.relative_to(PACKAGE).parts
+        for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+        if pattern.search(line)
+    ]
+    assert offenders == []
+
+
+def test_no_module_is_over_400_lines():
+    long = {str(p.relative_to(ROOT)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
+    assert long == {}
+
+
+def test_the_readme_python_api_example_runs_as_written(tmp_path):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("## Python API"):]
+    example = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    result = subprocess.run([sys.executable, "-c", example], capture_output=True, text=True, cwd=ROOT)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.strip().splitlines()
+    assert lines[0] == "59 steps; mean landmark error 0.2222 m"
