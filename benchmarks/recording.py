@@ -36,8 +36,7 @@ from slamviz.core.run import run
 from slamviz.dataset.simulate import Sensor, random_world, rngs, simulate
 from slamviz.sinks.rerun import default_blueprint, world_bounds
 from slamviz.sinks.rerun.output import recording_file
-from slamviz.sinks.rerun.record import record
-from slamviz.sinks.stopping import StopRequests
+from slamviz.sinks.rerun.record import record_run
 
 
 def scenario(landmarks: int, controls: int, observed: int = 20) -> Dataset:
@@ -70,8 +69,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "big.rrd"
         start = time.perf_counter()
-        with StopRequests() as stop, recording_file(out, blueprint) as rec:
-            record(rec, data, config, data.truth, 3.0, stop)
+        with recording_file(out, blueprint) as rec:
+            record_run(rec, data, config)
         recording = time.perf_counter() - start
         size = out.stat().st_size / 2**20
     result = {

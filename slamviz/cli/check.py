@@ -14,7 +14,7 @@ from slamviz.teaching.student import load_student
 INDENT = " " * 22
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "check",
         help=help,

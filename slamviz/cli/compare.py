@@ -28,7 +28,7 @@ from slamviz.studies import batch
 from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "compare",
         help=help,

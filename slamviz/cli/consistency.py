@@ -25,7 +25,7 @@ from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies.montecarlo import Consistency, monte_carlo
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "consistency",
         help=help,

@@ -12,15 +12,10 @@ from slamviz.cli.options import add_filter_options, config_from_args, load_input
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import Filter, filter_for
 from slamviz.core.run import run_steps
-from slamviz.sinks.console import (
-    covariance_text,
-    errors_table,
-    estimates_table,
-    run_header,
-)
+from slamviz.sinks.console import covariance_text, errors_table, estimates_table, run_header
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "eval",
         help=help,

@@ -7,7 +7,7 @@ import argparse
 from slamviz.dataset.named import EXTRA, NAMED, dataset_path
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "fetch-path",
         help=help,

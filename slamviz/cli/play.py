@@ -32,7 +32,7 @@ from slamviz.teaching.student import load_student
 DEFAULT_FOLDER = Path("recordings")
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "play",
         help=help,

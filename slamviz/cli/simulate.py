@@ -6,22 +6,9 @@ import argparse
 
 import numpy as np
 
-from slamviz.cli.options import (
-    add_sigma_options,
-    positive_float,
-    positive_int,
-    sigma_triple,
-    sigmas_from_args,
-)
+from slamviz.cli.options import add_sigma_options, positive_float, positive_int, sigma_triple, sigmas_from_args
 from slamviz.dataset import format_truth
-from slamviz.dataset.simulate import (
-    DEFAULT_SEED,
-    FORMATS,
-    SCENARIOS,
-    Scenario,
-    Sensor,
-    simulation_text,
-)
+from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
 
@@ -65,7 +52,7 @@ def scenario_from_args(
     )
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "simulate",
         help=help,

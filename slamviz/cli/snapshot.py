@@ -8,7 +8,7 @@ from pathlib import Path
 from slamviz.sinks.console import say
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "snapshot",
         help=help,

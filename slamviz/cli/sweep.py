@@ -26,18 +26,10 @@ from slamviz.sinks.console import say
 from slamviz.sinks.rerun.blueprint import world_bounds
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.sinks.rerun.sweep import log_sweep, sweep_blueprint
-from slamviz.studies.sweep import (
-    PARAMETERS,
-    SIGMA_NAMES,
-    RunResult,
-    parse_param,
-    plan,
-    run_all,
-    sigma_study,
-)
+from slamviz.studies.sweep import PARAMETERS, SIGMA_NAMES, RunResult, parse_param, plan, run_all, sigma_study
 
 
-def add_parser(sub: argparse._SubParsersAction, help: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "sweep",
         help=help,

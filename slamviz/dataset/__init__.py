@@ -12,12 +12,7 @@ import dataclasses
 import os
 
 from slamviz.core.records import Dataset
-from slamviz.dataset.course import (
-    format_course,
-    format_truth,
-    parse_course,
-    parse_truth,
-)
+from slamviz.dataset.course import format_course, format_truth, parse_course, parse_truth
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
 from slamviz.dataset.named import dataset_path, is_named

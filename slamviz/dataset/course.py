@@ -12,15 +12,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from slamviz.core.records import (
-    Control,
-    Dataset,
-    Measurement,
-    Record,
-    Truth,
-    measurement,
-    read_only,
-)
+from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
 from slamviz.dataset.text import numbers, positive_ranges, read_lines, token_rows
 from slamviz.errors import DataError
 

@@ -18,15 +18,7 @@ import os
 
 import numpy as np
 
-from slamviz.core.records import (
-    Control,
-    Dataset,
-    Measurement,
-    Record,
-    Truth,
-    measurement,
-    read_only,
-)
+from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
 from slamviz.dataset.text import numbers, positive_ranges, read_lines, token_rows
 from slamviz.errors import DataError
 

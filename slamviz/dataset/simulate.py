@@ -15,15 +15,7 @@ import numpy as np
 
 from slamviz.core.models.course import Sigmas
 from slamviz.core.numerics import Matrix, wrap
-from slamviz.core.records import (
-    Control,
-    Dataset,
-    Measurement,
-    Record,
-    Truth,
-    measurement,
-    read_only,
-)
+from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
 from slamviz.dataset.course import format_course
 from slamviz.dataset.log import format_log
 

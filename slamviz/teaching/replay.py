@@ -17,16 +17,7 @@ from slamviz.core.filters import UPDATE_MODES, EkfSlam, FilterConfig
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Control, Dataset
 from slamviz.core.run import run_steps
-from slamviz.core.steps import (
-    InitStep,
-    PoseBelief,
-    PredictStep,
-    StateSnapshot,
-    Step,
-    UpdateStep,
-    frozen,
-    state_names,
-)
+from slamviz.core.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, Step, UpdateStep, frozen, state_names
 from slamviz.errors import SlamvizError
 from slamviz.teaching.student import StudentFailure, StudentFilter
 

@@ -7,12 +7,7 @@ a ``FilterConfig`` and the data's ``Models``), plus one line in ``FILTERS``.
 from __future__ import annotations
 
 from slamviz.core.filters.ekf import EkfSlam
-from slamviz.core.filters.protocol import (
-    CROSS_COV_MODES,
-    UPDATE_MODES,
-    Filter,
-    FilterConfig,
-)
+from slamviz.core.filters.protocol import CROSS_COV_MODES, UPDATE_MODES, Filter, FilterConfig
 from slamviz.core.models import models_for
 from slamviz.core.records import Dataset
 

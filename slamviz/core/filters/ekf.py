@@ -14,27 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from slamviz.core.filters.lower import (
-    block_diagonal_part,
-    downdate_lower,
-    from_lower,
-    read_only_view,
-    solve_lower,
-)
+from slamviz.core.filters.lower import block_diagonal_part, downdate_lower, from_lower, read_only_view, solve_lower
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, landmark_blocks, symmetric, wrap
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import (
-    InitStep,
-    Innovation,
-    PoseBelief,
-    PredictStep,
-    StateSnapshot,
-    UpdateStep,
-    frozen,
-)
+from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 POSE = slice(0, 3)
 

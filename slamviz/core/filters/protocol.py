@@ -10,15 +10,7 @@ from typing import Literal, Protocol
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import (
-    InitStep,
-    Innovation,
-    PoseBelief,
-    PredictStep,
-    State,
-    StateSnapshot,
-    UpdateStep,
-)
+from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
 UpdateMode = Literal["sequential", "batch"]
 CrossCov = Literal["zero", "exact"]

@@ -8,14 +8,7 @@ from slamviz.core.models import MeasurementModel, Models
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Control, Motion
 from slamviz.core.stats import band
-from slamviz.core.steps import (
-    InitStep,
-    Innovation,
-    PoseBelief,
-    PredictStep,
-    Step,
-    UpdateStep,
-)
+from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, Step, UpdateStep
 from slamviz.sinks.rerun.heatmap import correlation
 
 STRONG = 0.5  # |correlation| from which a correlation is called strong

@@ -14,33 +14,15 @@ from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import FilterConfig
 from slamviz.core.models import Models
-from slamviz.core.numerics import (
-    MANY,
-    SAMPLES,
-    SAMPLES_AT_SCALE,
-    Matrix,
-    ellipse_points,
-)
+from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.stats import band
-from slamviz.core.steps import (
-    Innovation,
-    PoseBelief,
-    PredictStep,
-    State,
-    Step,
-    UpdateStep,
-    state_names,
-)
+from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
-from slamviz.sinks.rerun.narration import (
-    correlations_created,
-    narrate,
-    narrate_correction,
-)
+from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]

@@ -9,13 +9,7 @@ import numpy as np
 from slamviz.core.models.course import inverse_measure
 from slamviz.core.numerics import Matrix, Vector, jacobian
 from slamviz.teaching.check.findings import Finding, call, finding
-from slamviz.teaching.check.probes import (
-    Setting,
-    column,
-    covariance_findings,
-    entry_problems,
-    names_of,
-)
+from slamviz.teaching.check.probes import Setting, column, covariance_findings, entry_problems, names_of
 from slamviz.teaching.student import StudentFilter
 
 INIT_POSE = np.array([1.0, -0.5, 0.7])
@@ -82,7 +76,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
                 label,
                 inferred[j],
                 expected_factors[j],
-                lambda i, m, j=j: f"d(l{j}{'xy'[i]})/d({inputs[m]})",
+                lambda i, m, j=j: f"d(L{j}.{'xy'[i]})/d({inputs[m]})",
                 1e-6,
                 1e-6,
             )
