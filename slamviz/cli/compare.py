@@ -9,15 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.cli.options import (
-    add_filter_options,
-    add_sink_flags,
-    check_study_outputs,
-    config_from_args,
-    load_inputs,
-    positive_float,
-    target_from_args,
-)
+from slamviz.cli import options
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
@@ -40,30 +32,30 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "both maps and trajectories and the pose difference along the way; without a sink flag "
         "it is written to recordings/<DATA stem>-compare.rrd.",
     )
-    add_filter_options(parser)
+    options.add_filter_options(parser)
     parser.add_argument(
-        "--ellipse-sigma", type=positive_float, default=3.0, metavar="N",
+        "--ellipse-sigma", type=options.positive_float, default=3.0, metavar="N",
         help="draw the EKF's N-sigma landmark ellipses (default %(default)s)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    add_sink_flags(parser)
+    options.add_sink_flags(parser)
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    check_study_outputs(args, "compare")
-    dataset = load_inputs(args)
+    options.check_study_outputs(args, "compare")
+    dataset = options.load_inputs(args)
     if family_of(dataset) is not batch.MODEL:
         raise SlamvizError(f"compare: {dataset.path} is not an iSAM file; the batch solution is built for those")
     if not dataset.k:
         raise SlamvizError(f"compare: {dataset.path} has no LANDMARK lines: there is no map to compare")
-    config = config_from_args(args, dataset)
+    config = options.config_from_args(args, dataset)
     comparison = compare(dataset, config)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
     text = summary(dataset, config.update, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
-        target_from_args(args), compare_blueprint(comparison, dead_reckoning), default_path,
+        options.target_from_args(args), compare_blueprint(comparison, dead_reckoning), default_path,
         lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
     )
     if args.json:

@@ -10,15 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slamviz.cli.options import (
-    add_filter_options,
-    add_study_outputs,
-    check_study_outputs,
-    config_from_args,
-    load_inputs,
-    positive_float,
-    target_from_args,
-)
+from slamviz.cli import options
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Truth
 from slamviz.errors import SlamvizError
@@ -39,19 +31,19 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "every run under runs/<name>/ with play's entities, a grid of history views per "
         f"parameter and a comparison table, which is also printed. Parameters: {', '.join(PARAMETERS)}.",
     )
-    add_filter_options(parser)
+    options.add_filter_options(parser)
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--param", action="append", metavar="NAME=V1,V2,...", help="a parameter and its values (repeatable)")
     what.add_argument("--study", choices=("sigmas",), help="sigmas: each sigma at 0.1x, 1x, 10x")
-    parser.add_argument("--ellipse-sigma", type=positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
-    add_study_outputs(parser)
+    parser.add_argument("--ellipse-sigma", type=options.positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
+    options.add_study_outputs(parser)
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    check_study_outputs(args, "sweep")
-    dataset = load_inputs(args)
-    config = config_from_args(args, dataset)
+    options.check_study_outputs(args, "sweep")
+    dataset = options.load_inputs(args)
+    config = options.config_from_args(args, dataset)
     if args.study == "sigmas":
         runs = sigma_study(config.sigmas)
     else:
@@ -76,7 +68,7 @@ def main(args: argparse.Namespace) -> int:
     blueprint = sweep_blueprint(results, world_bounds(dataset, config, dataset.truth))
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
     written = write_recording(
-        target_from_args(args), blueprint, default_path,
+        options.target_from_args(args), blueprint, default_path,
         lambda rec: log_sweep(rec, results, dataset, config, args.ellipse_sigma, table),
     )
     out = sys.stderr if args.stdout else None

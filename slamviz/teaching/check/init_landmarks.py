@@ -8,8 +8,8 @@ import numpy as np
 
 from slamviz.core.models.course import inverse_measure
 from slamviz.core.numerics import Matrix, Vector, jacobian
+from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
-from slamviz.teaching.check.probes import Setting, column, covariance_findings, entry_problems, names_of
 from slamviz.teaching.student import StudentFilter
 
 INIT_POSE = np.array([1.0, -0.5, 0.7])
@@ -19,10 +19,10 @@ L_P_TEXT = "L_p = [[1, 0, -r sin(theta+beta)], [0, 1, r cos(theta+beta)]]"
 L_Z_TEXT = "L_z = [[-r sin(theta+beta), cos(theta+beta)], [r cos(theta+beta), sin(theta+beta)]]"
 
 
-def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
+def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
     k = len(INIT_Z) // 2
     zs = INIT_Z.reshape(k, 2)
-    names = names_of(k)[3:]
+    names = probes.names_of(k)[3:]
     shapes = ((), (2 * k, 1), (2 * k, 2 * k))
 
     def initialise(case: str, measure_cov: Matrix, pose_cov: Matrix) -> tuple:
@@ -30,9 +30,9 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
             student,
             "init_landmarks",
             case,
-            column(INIT_Z),
+            probes.column(INIT_Z),
             measure_cov,
-            column(INIT_POSE),
+            probes.column(INIT_POSE),
             pose_cov,
             shapes=shapes,
         )
@@ -72,7 +72,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         problems = [
             p
             for j in range(k)
-            for p in entry_problems(
+            for p in probes.entry_problems(
                 label,
                 inferred[j],
                 expected_factors[j],
@@ -114,7 +114,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         + (chosen[kinds.pop()] if kinds in ({"zero"}, {"exact"}) else "each zero or exact"),
         'between landmarks i and j: zero (the course) or L_p,i P_pose L_p,j^T (MODEL.md "Landmark initialisation")',
     )
-    yield from covariance_findings(
+    yield from probes.covariance_findings(
         "init_landmarks",
         "landmark_cov",
         cov,

@@ -8,17 +8,8 @@ import numpy as np
 
 from slamviz.core.models.course import motion, rotation
 from slamviz.core.numerics import Matrix, jacobian
+from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
-from slamviz.teaching.check.probes import (
-    Setting,
-    column,
-    cov_names,
-    covariance,
-    covariance_findings,
-    entry_problems,
-    names_of,
-    state_difference,
-)
 from slamviz.teaching.student import StudentFilter
 
 PREDICT_X = np.array([1.0, 2.0, 0.6, 4.0, 3.0, -1.0, 5.0])  # pose and 2 landmarks
@@ -26,24 +17,24 @@ CONTROL = (1.5, 0.4)
 G_TEXT = "G = [[1, 0, -d sin(theta)], [0, 1, d cos(theta)], [0, 0, 1]], theta before the move"
 
 
-def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
+def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
     x, (d, alpha) = PREDICT_X, CONTROL
     n = len(x)
     k = (n - 3) // 2
-    names = names_of(k)
+    names = probes.names_of(k)
     shapes = ((n, 1), (n, n))
-    P = covariance(n)
+    P = probes.covariance(n)
     quiet = P.copy()
     quiet[:3, :] = quiet[:, :3] = 0.0
 
     def predict(case: str, P_in: Matrix) -> tuple:
-        return call(student, "predict", case, column(x), P_in, column([d, alpha]), setting.R, k, shapes=shapes)
+        return call(student, "predict", case, probes.column(x), P_in, probes.column([d, alpha]), setting.R, k, shapes=shapes)
 
     X_pre, P_pre = predict(f"k = {k}, d = {d}, alpha = {alpha}, a full P", P)
     _, P_noise = predict("the same with P's pose rows and columns zero", quiet)
 
     expected = np.concatenate([motion(x[:3], d, alpha), x[3:]])
-    wrong = np.flatnonzero(np.abs(state_difference(X_pre[:, 0], expected)) > 1e-9)
+    wrong = np.flatnonzero(np.abs(probes.state_difference(X_pre[:, 0], expected)) > 1e-9)
     problems = [f"X_pre[{i}] ({names[i]}) is {X_pre[i, 0]:+.4f}, expected {expected[i]:+.4f}" for i in wrong]
     yield finding(
         "predict",
@@ -63,7 +54,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         ]
     else:
         pose_names = ("x", "y", "theta")
-        problems = entry_problems(
+        problems = probes.entry_problems(
             "G", G, G_fd, lambda i, j: f"d({pose_names[i]}')/d({pose_names[j]})", 1e-6, 1e-6
         )
     yield finding(
@@ -79,7 +70,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
     candidates = [J @ P[:3, :3] @ J.T + P_noise[:3, :3] for J in (G, G_fd)]  # your G, or the model's
     problems = min(
         (
-            entry_problems("P_pre", P_pre[:3, :3], own, cov_names(names), 1e-9 * np.abs(own).max(), 1e-8)
+            probes.entry_problems("P_pre", P_pre[:3, :3], own, probes.cov_names(names), 1e-9 * np.abs(own).max(), 1e-8)
             for own in candidates
         ),
         key=len,
@@ -94,7 +85,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
 
     unchanged = P_pre.copy()
     unchanged[3:, 3:] = P[3:, 3:]
-    problems = entry_problems("P_pre", P_pre, unchanged, cov_names(names), 1e-12 * np.abs(P).max(), 1e-12)
+    problems = probes.entry_problems("P_pre", P_pre, unchanged, probes.cov_names(names), 1e-12 * np.abs(P).max(), 1e-12)
     yield finding(
         "predict",
         "landmark block",
@@ -102,7 +93,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         "P_pre[map, map] is P[map, map] unchanged",
         "predict changes only the 3 pose rows and columns of P; the landmark block stays as it is",
     )
-    yield from covariance_findings(
+    yield from probes.covariance_findings(
         "predict",
         "P_pre",
         P_pre,
@@ -111,7 +102,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
     )
 
 
-def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], setting: Setting) -> Finding:
+def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], setting: probes.Setting) -> Finding:
     """With P's pose rows and columns zero, P_pre[pose, pose] = Rot(theta) R Rot(theta)^T (MODEL.md "Motion")."""
     expected = rotation(theta) @ setting.R @ rotation(theta).T
     tol = 1e-9 * np.abs(expected).max()
@@ -134,7 +125,7 @@ def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], 
             "the motion noise is rotated the wrong way: Rot(theta)^T R Rot(theta) instead of Rot(theta) R Rot(theta)^T"
         ]
     else:
-        problems = entry_problems("P_pre", noise, expected, cov_names(names), tol, 1e-9)
+        problems = probes.entry_problems("P_pre", noise, expected, probes.cov_names(names), tol, 1e-9)
     return finding(
         "predict",
         "motion noise",

@@ -7,19 +7,8 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from slamviz.core.numerics import Matrix, Vector, jacobian, wrap
+from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
-from slamviz.teaching.check.probes import (
-    Setting,
-    column,
-    cov_names,
-    covariance,
-    covariance_findings,
-    entry_problems,
-    measure_all,
-    measurement_difference,
-    names_of,
-    state_difference,
-)
 from slamviz.teaching.student import StudentFilter
 
 EPS = 1e-10  # P_pre = EPS I: S = Q (1 + O(1e-6)) with the course's Q
@@ -44,26 +33,26 @@ def _wrap_case() -> Vector:
     )
 
 
-def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
+def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
     x = UPDATE_X
     n = len(x)
     k = (n - 3) // 2
-    names = names_of(k)
+    names = probes.names_of(k)
     z_names = [f"{kind} of landmark {j}" for j in range(k) for kind in ("bearing", "range")]
     Q_big = np.kron(np.eye(k), setting.Q)
     shapes = ((n, 1), (n, n))
 
     def correct(case: str, state: Vector, P: Matrix, z: Vector) -> tuple:
-        X, P_out = call(student, "update", case, column(state), P, column(z), setting.Q, k, shapes=shapes)
+        X, P_out = call(student, "update", case, probes.column(state), P, probes.column(z), setting.Q, k, shapes=shapes)
         return X[:, 0], P_out
 
     tiny = EPS * np.eye(n)
-    z0 = measure_all(x, k) + np.tile([0.02, -0.05], k)
+    z0 = probes.measure_all(x, k) + np.tile([0.02, -0.05], k)
     case = f"k = {k}, P_pre = {EPS:g} I, the course's Q"
     X0, _ = correct(case, x, tiny, z0)
     M = np.column_stack(
         [
-            state_difference(
+            probes.state_difference(
                 correct(case, x, tiny, z0 + DELTA * e)[0], correct(case, x, tiny, z0 - DELTA * e)[0]
             )
             / (2 * DELTA * EPS)
@@ -72,10 +61,10 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
     )
     H = Q_big @ M.T
     yield _jacobian_finding(
-        H, jacobian(lambda s: measure_all(s, k), x, measurement_difference), names, z_names
+        H, jacobian(lambda s: probes.measure_all(s, k), x, probes.measurement_difference), names, z_names
     )
 
-    z_model = measure_all(x, k)
+    z_model = probes.measure_all(x, k)
     if np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
         z_hat = z_model
         problems = [
@@ -83,8 +72,8 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         ]
         hint = "fix H first"
     else:
-        z_hat = z0 - np.linalg.lstsq(M, state_difference(X0, x) / EPS, rcond=None)[0]
-        wrong = np.flatnonzero(np.abs(measurement_difference(z_hat, z_model)) > 1e-5)
+        z_hat = z0 - np.linalg.lstsq(M, probes.state_difference(X0, x) / EPS, rcond=None)[0]
+        wrong = np.flatnonzero(np.abs(probes.measurement_difference(z_hat, z_model)) > 1e-5)
         shown = np.where(np.arange(2 * k) % 2 == 0, wrap(z_hat), z_hat)
         problems = [
             f"z_hat[{i}] ({z_names[i]}) is {shown[i]:+.4f}, expected {z_model[i]:+.4f}" for i in wrong
@@ -101,14 +90,14 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         hint,
     )
 
-    P_full = covariance(n)
+    P_full = probes.covariance(n)
     yield _wrapping_finding(correct, P_full, k)
 
     case = "a full P_pre, measure = your own z_hat (zero innovation)"
     _, P_post = correct(case, x, P_full, z_hat)
     gain = np.column_stack(
         [
-            state_difference(
+            probes.state_difference(
                 correct(case, x, P_full, z_hat + GAIN_STEP * e)[0],
                 correct(case, x, P_full, z_hat - GAIN_STEP * e)[0],
             )
@@ -118,7 +107,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
     )
     S = H @ P_full @ H.T + Q_big
     K = P_full @ H.T @ np.linalg.inv(S)
-    problems = entry_problems(
+    problems = probes.entry_problems(
         "K", gain, K, lambda i, m: f"d({names[i]})/d({z_names[m]})", 1e-5 * np.abs(K).max(), 1e-4
     )
     yield finding(
@@ -130,7 +119,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         'landmark, each innovation is taken at the state the previous update left (MODEL.md "Update")',
     )
     expected = P_full - K @ S @ K.T
-    problems = entry_problems("P", P_post, expected, cov_names(names), 1e-5 * np.abs(P_full).max(), 1e-4)
+    problems = probes.entry_problems("P", P_post, expected, probes.cov_names(names), 1e-5 * np.abs(P_full).max(), 1e-4)
     yield finding(
         "update",
         "covariance update",
@@ -139,7 +128,7 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
         "P = (I - K H) P_pre, K = P_pre H^T S^-1, S = H P_pre H^T + Q; "
         'landmark by landmark, each update starts from the P the previous one left (MODEL.md "Update")',
     )
-    yield from covariance_findings(
+    yield from probes.covariance_findings(
         "update", "P", P_post, names, "P = its transpose: P_pre - K S K^T is symmetric by construction"
     )
 
@@ -150,7 +139,7 @@ def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: li
     def entry(i: int, m: int) -> str:
         return f"d({z_names[i]})/d({names[m]})"
 
-    problems = entry_problems("H", H, expected, entry, 1e-5, 1e-4)
+    problems = probes.entry_problems("H", H, expected, entry, 1e-5, 1e-4)
     hint = ""
     too_large = np.abs(H).max() / np.abs(expected).max()
     if too_large > 100:
@@ -159,7 +148,7 @@ def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: li
             "model's H (there dX/dz = P_pre H^T Q^-1): is measure_cov missing from S?"
         ]
         hint = 'S = H P_pre H^T + Q, one Q per landmark (MODEL.md "Update")'
-    elif problems and not entry_problems("H", -H, expected, entry, 1e-5, 1e-4):
+    elif problems and not probes.entry_problems("H", -H, expected, entry, 1e-5, 1e-4):
         problems = [
             f"every entry of H has the wrong sign ({problems[0]}): is your innovation z_hat - z instead of z - z_hat?"
         ]
@@ -186,7 +175,7 @@ def _wrapping_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Findi
     """Bearing innovations are wrapped (MODEL.md "Measurement"): stepping a measured bearing across
     +-pi must change the correction as much as the same step away from it (the update is affine in z)."""
     x = _wrap_case()
-    z_model = measure_all(x, k)
+    z_model = probes.measure_all(x, k)
     jumps = []
     for j in (0, 1):
         side = np.sign(z_model[2 * j])
@@ -198,7 +187,7 @@ def _wrapping_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Findi
             results.append(
                 correct(f"landmark {j} predicted at bearing {z_model[2 * j]:+.4f}, a full P_pre", x, P, z)[0]
             )
-        away, across = state_difference(results[1], results[0]), state_difference(results[2], results[1])
+        away, across = probes.state_difference(results[1], results[0]), probes.state_difference(results[2], results[1])
         if np.linalg.norm(across - away) > 0.1 * np.linalg.norm(away) + 1e-12:
             factor = np.linalg.norm(across) / max(np.linalg.norm(away), 1e-300)
             jumps.append(
