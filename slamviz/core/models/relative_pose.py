@@ -109,8 +109,11 @@ class RobotFramePoint:
 #: The first pose of such data is the map's origin, known to about a millimetre and a milliradian.
 ORIGIN_SIGMAS = (1e-3, 1e-3, 1e-3)
 
+def relative_pose_models(sigmas: object) -> Models:
+    """Relative-pose odometry and robot-frame points; the noise is each record's, so the course
+    model's ``sigmas`` are not used."""
+    return Models(RelativePose(), RobotFramePoint())
+
+
 #: iSAM files (Victoria Park): the noise is each record's; the filter's sigmas do not apply.
-RELATIVE_POSE = Family(
-    "relative-pose", lambda sigmas: Models(RelativePose(), RobotFramePoint()), noise_from_records=True,
-    pose_sigmas=ORIGIN_SIGMAS,
-)
+RELATIVE_POSE = Family("relative-pose", relative_pose_models, noise_from_records=True, pose_sigmas=ORIGIN_SIGMAS)
