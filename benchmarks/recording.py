@@ -34,7 +34,7 @@ from slamviz.core.filters import EkfSlam, FilterConfig
 from slamviz.core.records import Dataset, Measurement, measurement
 from slamviz.core.run import run
 from slamviz.dataset.simulate import Sensor, random_world, rngs, simulate
-from slamviz.sinks.rerun import default_blueprint, world_bounds
+from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.output import recording_file
 from slamviz.sinks.rerun.record import record_run
 
@@ -65,7 +65,7 @@ def main() -> None:
     start = time.perf_counter()
     engine = run(EkfSlam(config), data)
     filter_only = time.perf_counter() - start
-    blueprint = default_blueprint(world_bounds(data, config, data.truth), pose_truth=True)
+    blueprint = play_blueprint(data, config)
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "big.rrd"
         start = time.perf_counter()

@@ -69,13 +69,12 @@ def record(
         In memory when ``save`` is not given: show it with ``.notebook_show()`` in Jupyter, or
         send it elsewhere with Rerun's own API. Closed when ``save`` is given.
     """
-    from slamviz.sinks.rerun.blueprint import default_blueprint, world_bounds
+    from slamviz.sinks.rerun.blueprint import play_blueprint
     from slamviz.sinks.rerun.output import new_stream, recording_file
     from slamviz.sinks.rerun.record import record_run
     from slamviz.sinks.stopping import StopRequests
 
-    truth = dataset.truth
-    blueprint = default_blueprint(world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None)
+    blueprint = play_blueprint(dataset, config)
     with contextlib.ExitStack() as stack:
         stop = [stack.enter_context(StopRequests())] if handle_signals else []
         if save is None:

@@ -21,7 +21,7 @@ from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
 from slamviz.sinks import drive
 from slamviz.sinks.console import Progress, say, summary
-from slamviz.sinks.rerun import Recorder, default_blueprint, world_bounds
+from slamviz.sinks.rerun import Recorder, play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
@@ -86,18 +86,14 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 
 def main(args: argparse.Namespace) -> int:
     dataset = load_inputs(args)  # all parsing before anything is recorded
-    truth = dataset.truth
     config = config_from_args(args, dataset)
     if args.substeps and config.update != "sequential":
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
         return _play_student(args, dataset, config, default_path)
-    blueprint = default_blueprint(
-        world_bounds(dataset, config, truth), pose_truth=truth is not None and truth.poses is not None
-    )
     with StopRequests() as stop:
-        with open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
+        with open_recording(target_from_args(args), play_blueprint(dataset, config), default_path) as (rec, written):
             errors = record_run(
                 rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
                 heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, sinks=[Progress(), stop],
@@ -121,9 +117,9 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
     student = load_student(args.filter)
     run = run_student(student, dataset, config)
     verdict = judge(run, dataset, config)
-    blueprint = default_blueprint(world_bounds(dataset, config, dataset.truth), pose_truth=False, comparison=True)
+    blueprint = play_blueprint(dataset, config, comparison=True)
     with StopRequests() as stop, open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
-        recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma, truth=dataset.truth)
+        recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma)
         errors = drive(run.steps, dataset, [recorder, ReferenceDifference(rec, verdict.reference), stop])
     stop.check()
     out = sys.stderr if args.stdout else None

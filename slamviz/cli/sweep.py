@@ -65,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
         )
     results = run_all(dataset, config, runs, args.workers)
     table = comparison_table(results, dataset.truth)
-    blueprint = sweep_blueprint(results, world_bounds(dataset, config, dataset.truth))
+    blueprint = sweep_blueprint(results, world_bounds(dataset, config))
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
     written = write_recording(
         options.target_from_args(args), blueprint, default_path,

@@ -3,7 +3,7 @@ and the one run loop that drives any list of them.
 
 A sink never changes the filter; it reads the state views it is handed while it handles a step.
 Adding a sink: a class with the four methods of ``Sink`` in a module of this package, passed in
-the ``sinks`` list of ``drive`` (or of ``slamviz.run``).
+the ``sinks`` list of ``drive`` (or of ``sinks.rerun.record.record_run``, beside the recorder).
 """
 
 from __future__ import annotations

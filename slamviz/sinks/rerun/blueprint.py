@@ -9,7 +9,7 @@ import rerun.blueprint as rrb
 from slamviz.core.filters import FilterConfig
 from slamviz.core.models import models_for
 from slamviz.core.numerics import Matrix
-from slamviz.core.records import Dataset, Measurement, Truth
+from slamviz.core.records import Dataset, Measurement
 
 
 def all_past(timeline: str) -> rrb.VisibleTimeRange:
@@ -33,9 +33,10 @@ NOW_ONLY = rrb.VisibleTimeRanges(
 DIVERGING = rr.components.Colormap.CyanToYellow
 
 
-def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) -> Matrix:
+def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
-    seen from it and the truth, with a margin: known before the filter runs."""
+    seen from it and the dataset's truth, with a margin: known before the filter runs."""
+    truth = dataset.truth
     models = models_for(dataset, config.sigmas)
     pose = np.array(config.initial_pose, dtype=np.float64)
     points = [pose[None, :2]]
@@ -53,6 +54,13 @@ def world_bounds(dataset: Dataset, config: FilterConfig, truth: Truth | None) ->
     low, high = xy.min(axis=0), xy.max(axis=0)
     margin = 0.15 * (high - low).max() + 1.0
     return np.stack([low - margin, high + margin], axis=1)
+
+
+def play_blueprint(dataset: Dataset, config: FilterConfig, comparison: bool = False) -> rrb.Blueprint:
+    """``play``'s layout for ``dataset``: bounded by ``world_bounds``, with the NEES and pose-error
+    plots where true poses are known, or (``comparison``) a student's difference from the reference."""
+    poses = dataset.truth is not None and dataset.truth.poses is not None
+    return default_blueprint(world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison)
 
 
 def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool = False) -> rrb.Blueprint:

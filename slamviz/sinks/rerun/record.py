@@ -52,7 +52,7 @@ def record_run(
     recorder at every step (a progress bar, a stop check). Returns the landmark errors."""
     filter = filter or filter_for(dataset, config)
     recorder = Recorder(
-        rec, filter.models, config, ellipse_sigma=ellipse_sigma, truth=dataset.truth, substeps=substeps,
+        rec, filter.models, config, ellipse_sigma=ellipse_sigma, substeps=substeps,
         heatmap_every=heatmap_every or default_heatmap_every(dataset.k, len(dataset.records) + 1),
         ellipses_every=ellipses_every or default_ellipses_every(dataset),
     )

@@ -49,7 +49,6 @@ class Recorder:
         config: FilterConfig,
         *,
         ellipse_sigma: float = 3.0,
-        truth: Truth | None = None,
         substeps: bool = False,
         prefix: str = "",
         heatmap_every: int = 1,
@@ -66,7 +65,7 @@ class Recorder:
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps = substeps
         self.ellipse_sigma = ellipse_sigma
-        self.truth = truth
+        self.truth: Truth | None = None  # the dataset's, known at ``start``
         self._last_xy: np.ndarray | None = None  # the trajectory's end so far
         self._t = 0
         self._substep = 0
@@ -94,31 +93,15 @@ class Recorder:
 
     # -- the sink ---------------------------------------------------------------------------
     def start(self, dataset: Dataset) -> None:
-        self.log_setup(description(dataset, self.config, self.ellipse_sigma), dataset, self.config.initial_pose)
-
-    def step(self, index: int, step: Step, state: State, last: bool) -> None:
-        self.log_step(index, step, state, last)
-
-    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
-        if self.substeps:
-            self.log_substep(innovations, state)
-
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
-        """Send what is still gathered (a live viewer gets every row logged, even when a run is
-        stopped); the evaluation when the run ended with truth."""
-        self._columns.flush()
-        if errors is not None:
-            self.log_evaluation(evaluation(errors))
-
-    # -- logging ---------------------------------------------------------------------------
-    def log_setup(self, description: str, dataset: Dataset, initial_pose: tuple[float, ...]) -> None:
         """Static context: the y-up world, the description, truth, the dead-reckoned path, and
         the names of the multi-series metrics."""
+        self.truth = dataset.truth
         self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-        self._log("description", rr.TextDocument(description, media_type=rr.MediaType.MARKDOWN), static=True)
+        text = description(dataset, self.config, self.ellipse_sigma)
+        self._log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
         self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
         self._log("metrics/nis/band", band_style(), static=True)
-        path = self.models.dead_reckoning(np.array(initial_pose), dataset.records)
+        path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
         self._log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
@@ -144,6 +127,21 @@ class Recorder:
                 colors = [style.SERIES, style.BAND, style.BAND]
                 self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
+    def step(self, index: int, step: Step, state: State, last: bool) -> None:
+        self.log_step(index, step, state, last)
+
+    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
+        if self.substeps:
+            self.log_substep(innovations, state)
+
+    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+        """Send what is still gathered (a live viewer gets every row logged, even when a run is
+        stopped); the evaluation when the run ended with truth."""
+        self._columns.flush()
+        if errors is not None:
+            self.log_evaluation(evaluation(errors))
+
+    # -- logging ---------------------------------------------------------------------------
     def log_substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
         """``Filter.update``'s hook with ``substeps``: one correction as its own tick on the
         ``substep`` timeline only: the pose and landmark ellipses right after it, and its narration."""

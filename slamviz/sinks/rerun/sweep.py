@@ -46,9 +46,6 @@ def log_sweep(
         run_config = result.run.config(config)
         prefix = f"runs/{result.run.path}/"
         rec.log(f"{prefix}metrics/landmark_variance", rr.SeriesLines(names=[result.run.name]), static=True)
-        recorder = Recorder(
-            rec, models_for(dataset, run_config.sigmas), run_config, ellipse_sigma=ellipse_sigma, truth=dataset.truth,
-            prefix=prefix,
-        )
+        recorder = Recorder(rec, models_for(dataset, run_config.sigmas), run_config, ellipse_sigma=ellipse_sigma, prefix=prefix)
         drive(result.steps, dataset, [recorder])
     rec.log("sweep/comparison", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
