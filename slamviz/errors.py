@@ -1,12 +1,14 @@
-"""The one exception family that reaches users as a message instead of a traceback."""
+"""The one exception family that reaches users as a message instead of a traceback.
+
+``SlamvizError`` and ``DivergenceError`` are defined in ``slamviz.core.errors`` (the filter raises
+them) and re-exported here with the data errors.
+"""
 
 from __future__ import annotations
 
+from slamviz.core.errors import DivergenceError, SlamvizError
 
-class SlamvizError(Exception):
-    """A problem the user can fix (bad input, bad option); the CLI prints it on one line."""
-
-    exit_code = 2
+__all__ = ["DataError", "DivergenceError", "SlamvizError"]
 
 
 class DataError(SlamvizError):
@@ -18,3 +20,6 @@ class DataError(SlamvizError):
         self.message = message
         where = self.path if line is None else f"{self.path}:{line}"
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):  # worker processes send it back pickled
+        return DataError, (self.path, self.line, self.message)

@@ -118,7 +118,7 @@ BAD = [
     ("ODOMETRY 0 1 1 0 0 0.0001 0 0 -4e-06 0 4e-06\n",
      "bad.txt:1: expected a positive definite covariance, found [0.0001, 0.0, 0.0, -4e-06, 0.0, 4e-06]"),
     ("LANDMARK 0 -5 1 2 0.4 0 0.4\n", "bad.txt:1: expected a whole number >= 0, found '-5' (field 3)"),
-    ("LANDMARK 0 \u00b2 1 2 0.4 0 0.4\n", "bad.txt:1: expected a whole number >= 0, found '\u00b2' (field 3)"),
+    ("LANDMARK 0 \u00b2 1 2 0.4 0 0.4\n", "bad.txt:1: expected a whole number >= 0, found '\\xb2' (field 3)"),  # superscript 2, escaped
     ("LANDMARK 0 5 1 nan 0.4 0 0.4\n", "bad.txt:1: expected finite numbers, found 'nan' (field 5)"),
 ]
 
@@ -151,14 +151,14 @@ def test_sweep_refuses_a_dataset_whose_kept_states_would_not_fit(tmp_path):
 def test_compare_refuses_course_data(tmp_path):
     (tmp_path / "course.txt").write_text("1.1 6.7 1.3 12.4\n3 0\n")
     result = slamviz("compare", "course.txt", "--json", cwd=tmp_path)
-    assert result.returncode == 2 and result.stderr.startswith("slamviz: compare: course.txt is not an iSAM file")
+    assert result.returncode == 2 and result.stderr.startswith("slamviz: compare: course.txt is not in the relative-pose model of iSAM and g2o files")
 
 
 def test_compare_refuses_a_file_with_no_landmarks(tmp_path):
     (tmp_path / "odo.txt").write_text("ODOMETRY 0 1 1 0 0 1 0 0 1 0 1\nODOMETRY 1 2 1 0 0 1 0 0 1 0 1\n")
     result = slamviz("compare", "odo.txt", "--json", cwd=tmp_path)
     assert result.returncode == 2
-    assert result.stderr == "slamviz: compare: odo.txt has no LANDMARK lines: there is no map to compare\n"
+    assert result.stderr == "slamviz: compare: odo.txt has no landmark sightings: there is no map to compare\n"
 
 
 def test_a_run_that_ends_on_odometry_still_logs_the_last_ellipses(tiny, tmp_path):

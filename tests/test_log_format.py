@@ -59,7 +59,7 @@ CASES = [
     ("slamviz-log 1\nobserve 0 1\n", 2, "expected 'observe' then triples ID BETA R, found 2 values"),
     ("slamviz-log 1\nobserve x 1 2\n", 2, "expected a landmark id (a whole number >= 0), found 'x' (field 2)"),
     ("slamviz-log 1\nobserve -1 1 2\n", 2, "expected a landmark id (a whole number >= 0), found '-1' (field 2)"),
-    ("slamviz-log 1\nobserve 0 1 2 0 1 3\n", 2, "expected each landmark once per observe line, found ids [0, 0]"),
+    ("slamviz-log 1\nobserve 0 1 2 0 1 3\n", 2, "expected each landmark once per observe line, found landmark 0 twice"),
     ("slamviz-log 1\nobserve 0 1 nan\n", 2, "expected finite numbers, found 'nan' (field 4)"),
     ("slamviz-log 1\nobserve 3 1 0\n", 2, "expected a positive range for landmark 3 (field 4), found 0.0"),
     ("slamviz-log 1\nobserve 0 1 2\ncontrol 1 zero\n", 3, "expected numbers, found 'zero' (field 3)"),

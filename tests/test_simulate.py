@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, assert_same_records, slamviz
+from inprocess import one_line_error, run_cli
 
 from slamviz.core.filters import EkfSlam, FilterConfig
 from slamviz.core.models.course import Sigmas, measure
 from slamviz.core.numerics import wrap
-from slamviz.core.records import Control, Dataset
+from slamviz.core.records import Control, Dataset, Measurement
 from slamviz.core.run import run
 from slamviz.dataset import format_course, format_log, load, parse_course, parse_truth
+from slamviz.dataset import simulate as simulate_module
 from slamviz.dataset.simulate import COURSE_LANDMARKS, Scenario, Sensor
 
 NOISELESS = Sigmas(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -126,3 +129,80 @@ def test_course_format_is_refused_when_a_landmark_goes_unseen(tmp_path):
     assert result.returncode == 2 and not out.exists()
     assert result.stderr.startswith("slamviz: simulate: the course format needs every landmark measured")
     assert "use --format log" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+# -- every file simulate writes is one slamviz reads -----------------------------------------------
+
+#: Range noise of metres against landmarks a few metres away: some noisy ranges come out negative.
+#: (scenario, its command-line options, the same as a Scenario without the seed)
+NEAR_ZERO = [
+    ("course", ["--sim-sigma-r", "3"], Scenario("course", sigmas=Sigmas(sigma_r=3.0))),
+    ("random", ["--landmarks", "60", "--steps", "30", "--sim-sigma-r", "1"],
+     Scenario("random", 60, 30, sigmas=Sigmas(sigma_r=1.0))),
+]
+
+
+@pytest.mark.parametrize("fmt", ["course", "log"])
+def test_every_file_simulate_writes_reads_back_as_the_simulation(tmp_path, capsys, monkeypatch, fmt):
+    redrawn = []
+    original = simulate_module.redraw_nonpositive
+
+    def counting(true_r, noisy, sigma, redraw):
+        redrawn.append(int(np.sum(~(noisy > 0))))
+        return original(true_r, noisy, sigma, redraw)
+
+    monkeypatch.setattr(simulate_module, "redraw_nonpositive", counting)
+    for name, options, scenario in NEAR_ZERO:
+        for seed in range(1, 13):
+            out, truth = tmp_path / f"{name}{seed}.{fmt}", tmp_path / f"{name}{seed}.truth"
+            args = ["simulate", name, "--seed", seed, "--format", fmt, "-o", out, "--truth-out", truth, *options]
+            assert run_cli(capsys, *args)[0] == 0
+            data = load(out, str(truth) if fmt == "course" else None)  # a DataError fails the test
+            sim = dataclasses.replace(scenario, seed=seed).run()
+            assert_same_records((sim.first, *sim.records), (data.first, *data.records))
+            assert all(np.all(r.z[:, 1] > 0) for r in (data.first, *data.records) if isinstance(r, Measurement))
+    assert sum(redrawn) > 20  # the seeds do draw ranges that are not positive, and those were redrawn
+
+
+def test_only_the_ranges_that_are_not_positive_change(monkeypatch):
+    """The redraw takes its own stream: every other number of the run is the draw it was before
+    (what the simulator wrote before ranges were redrawn: the noise stream, unchanged)."""
+    scenario = Scenario("course", sigmas=Sigmas(sigma_r=3.0), seed=5)
+    fixed = scenario.run()
+    monkeypatch.setattr(simulate_module, "redraw_nonpositive", lambda true_r, noisy, sigma, redraw: noisy)
+    raw = scenario.run()
+    np.testing.assert_array_equal(fixed.truth.poses, raw.truth.poses)
+    changed = 0
+    for a, b in zip((fixed.first, *fixed.records), (raw.first, *raw.records)):
+        if isinstance(a, Control):
+            assert (a.d, a.alpha) == (b.d, b.alpha)
+            continue
+        np.testing.assert_array_equal(a.z[:, 0], b.z[:, 0])
+        kept = b.z[:, 1] > 0
+        np.testing.assert_array_equal(a.z[kept, 1], b.z[kept, 1])
+        assert np.all(a.z[~kept, 1] > 0)
+        changed += int(np.sum(~kept))
+    assert changed == 5  # seed 5 draws five ranges below zero (the file eval used to reject at line 3)
+
+
+def test_redrawn_ranges_follow_the_noise_conditioned_on_a_positive_range():
+    """r = 1 + 2 n, n ~ N(0, 1), kept where r > 0: the mean of a normal truncated at 0 is
+    mu + sigma phi(a) / (1 - Phi(a)) with a = -mu / sigma."""
+    rng = np.random.default_rng(0)
+    noisy = 1.0 + 2.0 * rng.normal(size=200_000)
+    r = simulate_module.redraw_nonpositive(np.ones_like(noisy), noisy, 2.0, np.random.default_rng(1))
+    a = -0.5
+    phi, Phi = math.exp(-a * a / 2) / math.sqrt(2 * math.pi), 0.5 * (1 + math.erf(a / math.sqrt(2)))
+    assert np.all(r > 0) and r.mean() == pytest.approx(1.0 + 2.0 * phi / (1 - Phi), abs=0.02)
+
+
+def test_a_landmark_at_the_sensor_is_not_seen():
+    assert Sensor().visible(np.array([3.0, 6.0, 0.0]), np.array(COURSE_LANDMARKS)).tolist() == [False] + [True] * 5
+
+
+def test_a_course_file_of_one_landmark_or_an_overflowing_run_is_refused(tmp_path, capsys):
+    line = one_line_error(*run_cli(capsys, "simulate", "loop", "--landmarks", "1", "-o", tmp_path / "a.txt"))
+    assert "the course format needs at least 2 landmarks" in line and "use --format log" in line
+    line = one_line_error(*run_cli(capsys, "simulate", "loop", "--sim-sigma-x", "1e308", "-o", tmp_path / "b.txt"))
+    assert "the simulated run overflows double precision" in line
+    assert list(tmp_path.iterdir()) == []

@@ -7,12 +7,23 @@ in ``slamviz --help`` by their one-line help.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
 
 from slamviz import __version__
 from slamviz.errors import SlamvizError
+
+#: Rerun's log filter unless RUST_LOG is set: its own warnings, but not the ANSI-coloured lines
+#: of its file writer, which fails on a full disk, nor of the stream's flush and buffer after
+#: that failure: slamviz reports those itself, on one line. Read when rerun is imported.
+RERUN_LOG = (
+    "warn,re_log_encoding::rrd::file_sink=off,re_log_encoding::rrd::encoder=off,"
+    "re_sdk::recording_stream=off,re_sdk::log_sink=off"
+)
+#: errors of a write that found no room: the command says so on one line, exit 2
+NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 #: command -> (its module in slamviz.cli, its one-line help)
 COMMANDS = {
@@ -24,7 +35,9 @@ COMMANDS = {
     "consistency": ("consistency", "Monte Carlo NEES / NIS of the filter on a simulated world, against their bands"),
     "compare": ("compare", "the EKF against the batch optimum of the same problem (needs slamviz[datasets])"),
     "snapshot": ("snapshot", "render a recording's stored layout (or one view) to a PNG"),
-    "fetch-path": ("fetch_path", "print the path of a named dataset (victoria-park)"),
+    "fetch-path": ("fetch_path", "print the path of a named dataset (victoria-park, victoria-park-1k, city-trees-1k)"),
+    "export-tum": ("export_tum", "write the estimated, true and dead-reckoned trajectories as TUM files for evo"),
+    "export-g2o": ("export_g2o", "write a data file as a g2o graph (EDGE_SE2, EDGE_SE2_XY), readable by gtsam's readG2o"),
 }
 
 
@@ -48,9 +61,12 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv``, run the command; user errors print one line and give a non-zero exit code."""
+    os.environ.setdefault("RUST_LOG", RERUN_LOG)
     args = build_parser(argv).parse_args(argv)
     try:
-        return args.handler(args)
+        code = args.handler(args)
+        sys.stdout.flush()  # a full disk behind stdout shows here, not at exit
+        return code
     except SlamvizError as exc:
         print(f"slamviz: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -58,5 +74,17 @@ def main(argv: list[str] | None = None) -> int:
         print("slamviz: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader of our output went away (e.g. | head): not an error of ours
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # keep the exit flush quiet
+        _drop_stdout()
         return 141
+    except OSError as exc:
+        if exc.errno not in NO_ROOM:
+            raise
+        _drop_stdout()
+        where = f"{exc.filename}: cannot write there" if exc.filename else "cannot write the output"
+        print(f"slamviz: {where}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+
+def _drop_stdout() -> None:
+    """Point stdout at the null device, so the exit's flush of what could not be written is quiet."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -1,66 +1,157 @@
-"""``slamviz check STUDENT.py``: run a student's course functions on generated cases, one line per check."""
+"""``slamviz check STUDENT.py ...``: a student's course functions run on generated cases, one line
+per check; many submissions (or folders of them) graded at once into one table."""
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 from dataclasses import asdict
 
-from slamviz.teaching.check import Finding, check_student
-from slamviz.teaching.student import load_student
+from slamviz.cli.options import positive_float, positive_int
+from slamviz.errors import SlamvizError
+from slamviz.teaching.check import Finding
+from slamviz.teaching.gradescope import results
+from slamviz.teaching.grading import Report, grade_all, submissions
+from slamviz.teaching.student import DEFAULT_TIMEOUT, IMPORT_CALLS
 
 INDENT = " " * 22
+SHOWN_OUTPUT = 5  # lines of the student's own output shown under a single report
+EXIT = {"passed": 0, "failed": 1, "timed out": 1, "error": 2}
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "check",
         help=help,
-        description="Import STUDENT.py, run its course functions on small fixed cases and report, "
-        "per function, shape errors, exceptions (with your traceback), asymmetric or non-PSD "
-        "covariances, unwrapped bearings, and Jacobians (inferred from your outputs) that disagree "
-        "with finite differences of the model, naming the entry. Exit code 0 when every check "
-        "passes, 1 otherwise.",
+        description="Import each STUDENT.py in a process of its own, run its course functions on small "
+        "fixed cases and report, per function, shape errors, exceptions (with your traceback), "
+        "asymmetric or non-PSD covariances, unwrapped bearings, and Jacobians (inferred from your "
+        "outputs) that disagree with finite differences of the model, naming the entry. Functions are "
+        "probed in the course's own setting (k = 6 landmarks, diagonal noise, one angle at a time) for "
+        "the verdict; what fails only with another k, correlated covariances or arrays is a note, not a "
+        "FAIL. Exit code 0 when every check of every submission passes, 1 when one fails or times out, "
+        "2 when a submission cannot be graded here (a package it imports is missing).",
     )
-    parser.add_argument("student", metavar="STUDENT.py", help="a Python file defining the course's functions")
     parser.add_argument(
-        "--json", action="store_true", help="print one JSON object on stdout and nothing else"
+        "students",
+        nargs="+",
+        metavar="STUDENT.py",
+        help="Python files defining the course's functions, or folders: every .py below a folder "
+        "that defines predict and update is a submission (its other files are its helpers)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=positive_float,
+        default=DEFAULT_TIMEOUT,
+        metavar="S",
+        help=f"seconds one call of a student function may take before it is stopped and reported "
+        f"(default %(default)s; importing the file may take {IMPORT_CALLS} times as long)",
+    )
+    parser.add_argument(
+        "--workers", type=positive_int, metavar="W", help="submissions checked at once (default: one per core)"
+    )
+    parser.add_argument(
+        "--format",
+        dest="output_format",
+        choices=("text", "json", "gradescope"),
+        default="text",
+        help="text (default); json: one object on stdout; gradescope: Gradescope's results.json on "
+        "stdout, one test per check (one submission)",
+    )
+    parser.add_argument(
+        "--json", action="store_const", const="json", dest="output_format", help="the same as --format json"
     )
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    with contextlib.redirect_stdout(sys.stderr):  # whatever the student's code prints stays off the report
-        findings = check_student(load_student(args.student))
-    failed = sum(not f.passed for f in findings)
-    if args.json:
-        out = {
-            "student": args.student,
-            "passed": failed == 0,
-            "checks": len(findings),
-            "failed": failed,
-            "findings": [asdict(f) for f in findings],
-        }
-        json.dump(out, sys.stdout)
-        sys.stdout.write("\n")
+    paths = submissions(args.students)
+    if args.output_format == "gradescope" and len(paths) != 1:
+        raise SlamvizError(
+            f"check: --format gradescope grades one submission (found {len(paths)}); Gradescope runs "
+            "the autograder once per student"
+        )
+    reports = []
+    if len(paths) > 1 and args.output_format == "text":
+        print(f"{'submission':<40} {'verdict':<10} failing functions", flush=True)
+    for report in grade_all(paths, args.timeout, args.workers):
+        reports.append(report)
+        if len(paths) > 1 and args.output_format == "text":
+            print(_row(report), flush=True)
+    if args.output_format == "gradescope":
+        sys.stdout.write(json.dumps(results(reports[0]), indent=1, allow_nan=False) + "\n")
+    elif args.output_format == "json":
+        out = (
+            _json(reports[0]) if len(reports) == 1 else {"submissions": [_json(r) for r in reports], **_counts(reports)}
+        )
+        sys.stdout.write(json.dumps(out, allow_nan=False) + "\n")
+    elif len(reports) == 1:
+        print(_single(reports[0]))
     else:
-        print("\n".join(_line(f) for f in findings))
-        if failed:
-            print(f"{args.student}: {failed} of {len(findings)} checks failed")
-        else:
-            print(f"{args.student}: all {len(findings)} checks passed")
-    return 1 if failed else 0
+        counts = _counts(reports)
+        print(
+            f"{len(reports)} submissions: " + ", ".join(f"{n} {verdict}" for verdict, n in counts["verdicts"].items())
+        )
+    return max(EXIT[r.verdict] for r in reports)
+
+
+def _single(report: Report) -> str:
+    """Every finding, then the closing line and what the student's code printed (apart)."""
+    if report.error:
+        raise SlamvizError(report.error)
+    lines = [_line(f) for f in report.findings]
+    passed, failed, not_run = report.tally
+    notes = sum(f.note for f in report.findings)
+    noted = f" ({notes} note{'s' * (notes > 1)})" if notes else ""
+    if report.failed:
+        counts = [f"{failed} failed"] * bool(failed) + [f"{not_run} did not run (a call failed first)"] * bool(not_run)
+        lines.append(f"{report.path}: {passed} of {passed + failed + not_run} checks passed, {', '.join(counts)}{noted}")
+    else:
+        lines.append(f"{report.path}: all {passed} checks passed{noted}")
+    printed = report.output.splitlines()
+    if printed:
+        lines.append(f"{report.path} printed {len(printed)} lines while it was checked; the first:")
+        lines += [f"  | {line[:200]}" for line in printed[:SHOWN_OUTPUT]]
+    return "\n".join(lines)
 
 
 def _line(finding: Finding) -> str:
-    """'function: ok    message', or FAIL with the check's name, its hint and traceback indented below."""
-    head = f"{finding.function + ':':<16}{'ok' if finding.passed else 'FAIL':<6}"
-    if finding.passed:
+    """'function: ok    message', or FAIL (note) with the check's name, its hint and traceback indented below."""
+    head = f"{finding.function + ':':<16}{finding.status:<6}"
+    if finding.passed and not finding.note:
         return head + finding.message
     lines = [f"{head}{finding.check}: {finding.message}"]
     if finding.hint:
         lines.append(f"{INDENT}hint: {finding.hint}")
     lines += [INDENT + line for line in finding.details.splitlines()]
     return "\n".join(lines)
+
+
+def _row(report: Report) -> str:
+    """One line of the class table: file, verdict, failing functions (or the error)."""
+    detail = report.error or ", ".join(report.failing_functions)
+    return f"{report.path:<40} {report.verdict:<10} {detail}"
+
+
+def _json(report: Report) -> dict:
+    return {
+        "student": report.path,
+        "verdict": report.verdict,
+        "passed": report.verdict == "passed",
+        "error": report.error,
+        "checks": sum(report.tally),
+        "checks_passed": report.tally[0],
+        "failed": report.tally[1],
+        "not_run": report.tally[2],
+        "failing_functions": report.failing_functions,
+        "findings": [asdict(f) for f in report.findings],
+        "output_lines": len(report.output.splitlines()),
+    }
+
+
+def _counts(reports: list[Report]) -> dict:
+    verdicts: dict[str, int] = {}
+    for report in reports:
+        verdicts[report.verdict] = verdicts.get(report.verdict, 0) + 1
+    return {"verdicts": verdicts, "passed": verdicts.get("passed", 0) == len(reports)}

@@ -46,9 +46,9 @@ def main(args: argparse.Namespace) -> int:
     options.check_study_outputs(args, "compare")
     dataset = options.load_inputs(args)
     if family_of(dataset) is not batch.MODEL:
-        raise SlamvizError(f"compare: {dataset.path} is not an iSAM file; the batch solution is built for those")
+        raise SlamvizError(f"compare: {dataset.path} is not in the relative-pose model of iSAM and g2o files; the batch solution is built for those")
     if not dataset.k:
-        raise SlamvizError(f"compare: {dataset.path} has no LANDMARK lines: there is no map to compare")
+        raise SlamvizError(f"compare: {dataset.path} has no landmark sightings: there is no map to compare")
     config = options.config_from_args(args, dataset)
     comparison = compare(dataset, config)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
@@ -59,7 +59,7 @@ def main(args: argparse.Namespace) -> int:
         lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
     )
     if args.json:
-        json.dump(as_json(dataset, comparison), sys.stdout)
+        sys.stdout.write(json.dumps(as_json(dataset, comparison), allow_nan=False))
         sys.stdout.write("\n")
         return 0
     out = sys.stderr if args.stdout else None

@@ -59,8 +59,7 @@ def main(args: argparse.Namespace) -> int:
         target_from_args(args), consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
     )
     if args.json:
-        json.dump(_as_json(result), sys.stdout)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps(_as_json(result), allow_nan=False) + "\n")
     else:
         say(_summary(result, scenario.name), sys.stderr if args.stdout else None)
         if written:
@@ -75,10 +74,10 @@ def _summary(result: Consistency, scenario: str) -> str:
         dof_text = f"{dof} dof" if not isinstance(dof, list) else "dof varying with the landmarks seen"
         band = averaged.band_summary()
         band_text = "per step" if isinstance(dof, list) else f"[{band[0]:.3f}, {band[1]:.3f}]"
-        lines.append(
-            f"{name} ({dof_text}): 95% band of the {result.runs}-run mean {band_text}; "
-            f"inside at {100 * averaged.fraction_in_band():.1f}% of the steps that have one"
-        )
+        fraction = averaged.fraction_in_band()
+        inside = f"inside at {100 * fraction:.1f}% of the steps that have one"
+        inside = "no step has one" if math.isnan(fraction) else inside
+        lines.append(f"{name} ({dof_text}): 95% band of the {result.runs}-run mean {band_text}; {inside}")
     return "\n".join(lines)
 
 
@@ -87,8 +86,13 @@ def _as_json(result: Consistency) -> dict[str, object]:
         return {
             "dof": dof_summary(averaged),
             "band": averaged.band_summary(),
-            "mean_per_step": [None if math.isnan(v) else v for v in averaged.mean.tolist()],
-            "fraction_in_band": averaged.fraction_in_band(),
+            "mean_per_step": [_value_or_none(v) for v in averaged.mean.tolist()],
+            "fraction_in_band": _value_or_none(averaged.fraction_in_band()),
         }
 
     return {"runs": result.runs, "nees": entry(result.nees), "nis": entry(result.nis)}
+
+
+def _value_or_none(value: float) -> float | None:
+    """JSON has no NaN: a statistic without a value (NIS at predict steps, a fraction of no steps) is null."""
+    return None if math.isnan(value) else value

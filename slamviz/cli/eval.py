@@ -8,10 +8,11 @@ import sys
 
 import numpy as np
 
+from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import Filter, filter_for
-from slamviz.core.run import run_steps
+from slamviz.core.run import check_final_covariance, run_steps
 from slamviz.sinks.console import covariance_text, errors_table, estimates_table, run_header
 
 
@@ -31,6 +32,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object on stdout and nothing else"
     )
+    add_tum_options(parser)
     parser.set_defaults(handler=main)
 
 
@@ -38,15 +40,19 @@ def main(args: argparse.Namespace) -> int:
     dataset = load_inputs(args)
     truth = dataset.truth
     engine = filter_for(dataset, config_from_args(args, dataset))
+    tum = tum_sinks(args, dataset, engine.config)
     steps = run_steps(engine, dataset)
+    for sink in tum:
+        steps = sink.following(dataset, steps)
     next(steps)
     initial_P = engine.P.copy()
     for _ in steps:
         pass
+    check_final_covariance(engine, dataset)  # the P reported must be a covariance
     errors = landmark_errors(engine, truth) if truth is not None else None
+    write_tum(tum, sys.stderr)
     if args.json:
-        json.dump(_as_json(dataset.k, engine, initial_P, errors), sys.stdout)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps(_as_json(dataset.k, engine, initial_P, errors), allow_nan=False) + "\n")
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import ipaddress
 from dataclasses import fields
 from typing import TYPE_CHECKING
 
@@ -51,17 +52,35 @@ def positive_int(text: str) -> int:
 
 def add_sink_flags(parser: argparse.ArgumentParser) -> None:
     """Rerun's own sink flags (``rr.script_add_args``: --save, --connect, --url, --serve,
-    --stdout, --headless); ``target_from_args`` reads them."""
+    --stdout, --headless) and --bind for --serve; ``target_from_args`` reads them."""
     import rerun as rr
 
     rr.script_add_args(parser)
+    parser.add_argument(
+        "--bind",
+        type=ip_address,
+        metavar="ADDR",
+        help="with --serve: the address to serve on (default 127.0.0.1, this machine only; "
+        "0.0.0.0 opens the recording to the whole network)",
+    )
+
+
+def ip_address(text: str) -> str:
+    """An argparse type: an IPv4 or IPv6 address."""
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an IP address such as 127.0.0.1 or 0.0.0.0, found {text!r}") from None
 
 
 def target_from_args(args: argparse.Namespace) -> Target:
     """Where the recording goes, as the sink flags say."""
     from slamviz.sinks.rerun.output import Target
+    from slamviz.sinks.rerun.serve import LOCAL
 
-    return Target(args.save, args.connect, args.url, args.serve, args.stdout, args.headless)
+    if args.bind and not args.serve:
+        raise SlamvizError("--bind ADDR says where --serve listens; add --serve or drop --bind")
+    return Target(args.save, args.connect, args.url, args.serve, args.stdout, args.headless, args.bind or LOCAL)
 
 
 def add_study_outputs(parser: argparse.ArgumentParser) -> None:
@@ -107,7 +126,7 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "data",
         metavar="DATA",
-        help="data file: the course format, a slamviz log or an iSAM file (told by its first line); "
+        help="data file: the course format, a slamviz log, an iSAM or a 2D g2o file (told by its first line); "
         f"or a named dataset: {', '.join(NAMED)} (see 'slamviz fetch-path')",
     )
     parser.add_argument(

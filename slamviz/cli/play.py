@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import (
     add_filter_options,
     add_sink_flags,
@@ -27,7 +28,7 @@ from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
 from slamviz.sinks.stopping import StopRequests
 from slamviz.teaching.replay import TOLERANCE, judge, run_student
-from slamviz.teaching.student import load_student
+from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, load_student_path
 
 DEFAULT_FOLDER = Path("recordings")
 
@@ -59,6 +60,14 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "step and function that departs from it; exit 1 if one does",
     )
     parser.add_argument(
+        "--timeout",
+        type=positive_float,
+        default=DEFAULT_TIMEOUT,
+        metavar="S",
+        help="with --filter: seconds one call of your function may take before it is stopped and "
+        "reported (default %(default)s)",
+    )
+    parser.add_argument(
         "--heatmap-every",
         type=positive_int,
         metavar="N",
@@ -80,6 +89,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help="also record each landmark's correction as its own tick on a 'substep' timeline "
         "(sequential update mode), to watch the filter absorb one observation at a time",
     )
+    add_tum_options(parser)
     add_sink_flags(parser)
     parser.set_defaults(handler=main)
 
@@ -91,21 +101,26 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
+        if args.tum_out:
+            raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
         return _play_student(args, dataset, config, default_path)
+    tum = tum_sinks(args, dataset, config)
     with StopRequests() as stop:
         with open_recording(target_from_args(args), play_blueprint(dataset, config), default_path) as (rec, written):
             errors = record_run(
                 rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
-                heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, sinks=[Progress(), stop],
+                heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, sinks=[Progress(), *tum, stop],
             )
             stop.check()
         stop.check()  # a signal during the final flush or verification
+        write_tum(tum, sys.stderr if args.stdout else None)
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
     return 0
 
 
 def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
-    """``--filter``: record the student's run and its difference from the reference; report."""
+    """``--filter``: record the student's run and its difference from the reference; report each
+    function that departs, or where the student's run stopped."""
     if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every or args.ellipses_every:
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "
@@ -114,26 +129,45 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
         )
     if not dataset.course_layout:
         raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
-    student = load_student(args.filter)
-    run = run_student(student, dataset, config)
+    out = sys.stderr if args.stdout else None
+    name = f"slamviz: student filter {args.filter}"
+    with StudentFilter(load_student_path(args.filter), args.timeout) as student:
+        try:
+            student.start()
+        except StudentFailure as failure:
+            say(f"{name}: {failure.message}; nothing recorded" + _explained(failure), out)
+            return 1
+        run = run_student(student, dataset, config)
+        printed = len(student.output().splitlines())
     verdict = judge(run, dataset, config)
     blueprint = play_blueprint(dataset, config, comparison=True)
     with StopRequests() as stop, open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
         recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma)
         errors = drive(run.steps, dataset, [recorder, ReferenceDifference(rec, verdict.reference), stop])
     stop.check()
-    out = sys.stderr if args.stdout else None
-    say(summary(len(run.steps), written, errors), out)
-    name = f"slamviz: student filter {args.filter}"
+    if printed:
+        say(f"{name} printed {printed} lines (not shown)", out)
+    departed = sorted(verdict.departures.values(), key=lambda d: d.step)
+    compared = f"compared with the reference in {verdict.mode} update mode (the closer of the two)"
+    for d in departed:
+        say(f"{name}, {compared}: {d.describe()}", out)
     if run.failure is not None:
         failure = run.failure
-        say(f"{name}: {failure.function} failed at step {len(run.steps)} (line {run.failed_record_line}): "
-            f"{failure.message}" + (f"\n{failure.details}" if failure.details else ""), out)
+        say(f"{name}: the run stopped at step {len(run.steps)} (line {run.failed_record_line}), in "
+            f"{failure.function}: {failure.message}" + _explained(failure), out)
+        say(f"slamviz: {len(run.steps)} of {len(dataset.records) + 1} steps recorded"
+            + (f"; wrote {written}" if written else ""), out)
         return 1
-    if verdict.departure is not None:
-        say(f"{name}, compared with the reference in {verdict.mode} update mode (the closer of the two): "
-            f"{verdict.departure.describe()}", out)
+    if departed:
+        say(f"slamviz: the student's run of {len(run.steps)} steps departs in {', '.join(d.function for d in departed)}"
+            + (f"; wrote {written}" if written else ""), out)
         return 1
+    say(summary(len(run.steps), written, errors), out)
     say(f"{name} follows the reference in {verdict.mode} update mode: no departure beyond "
         f"{TOLERANCE:g} (relative) over {len(run.steps)} steps", out)
     return 0
+
+
+def _explained(failure: StudentFailure) -> str:
+    """The failure's hint and the student's traceback, on the lines below."""
+    return "".join(f"\n{text}" for text in (f"hint: {failure.hint}" if failure.hint else "", failure.details) if text)

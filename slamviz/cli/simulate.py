@@ -11,6 +11,7 @@ from slamviz.dataset import format_truth
 from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
+from slamviz.sinks.stopping import StopRequests
 
 SCENARIO_HELP = (
     "course: the course's 6 landmarks and its 29-control loop; "
@@ -87,5 +88,6 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError(f"simulate: {exc}") from None
     if args.truth_out:
         texts[args.truth_out] = format_truth(sim.truth.positions(sorted(sim.truth.landmarks)))
-    write_texts_atomic(texts)
+    with StopRequests():  # SIGTERM while writing: the temporary files removed, nothing written
+        write_texts_atomic(texts)
     return 0

@@ -73,8 +73,7 @@ def main(args: argparse.Namespace) -> int:
     )
     out = sys.stderr if args.stdout else None
     if args.json:
-        json.dump({"runs": [_run_json(r) for r in results]}, sys.stdout)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps({"runs": [_run_json(r) for r in results]}, allow_nan=False) + "\n")
     else:
         say(table, out)
     if written:

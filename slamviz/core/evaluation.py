@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slamviz.core.errors import SlamvizError
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Truth
 from slamviz.core.steps import State
@@ -13,7 +14,8 @@ from slamviz.core.steps import State
 
 @dataclass(frozen=True, eq=False)
 class LandmarkErrors:
-    """Per landmark j: estimate l_j, truth g_j, |e| and sqrt(e^T P_jj^-1 e) with e = l_j - g_j."""
+    """Per landmark j: estimate l_j, truth g_j, |e| and sqrt(e^T P_jj^-1 e) with e = l_j - g_j
+    (NaN where P_jj is not positive definite, as a student's filter may leave it)."""
 
     ids: tuple[int, ...]
     estimates: Matrix  # (m, 2)
@@ -28,7 +30,14 @@ class LandmarkErrors:
 
     @property
     def mean_mahalanobis(self) -> float:
-        return float(np.mean(self.mahalanobis))
+        """Over the landmarks whose distance is defined (NaN if there is none)."""
+        defined = self.mahalanobis[np.isfinite(self.mahalanobis)]
+        return float(np.mean(defined)) if len(defined) else float("nan")
+
+    @property
+    def undefined(self) -> int:
+        """Landmarks whose P_jj is not positive definite, so that no Mahalanobis distance exists."""
+        return int(np.sum(~np.isfinite(self.mahalanobis)))
 
 
 def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
@@ -43,7 +52,32 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     estimates = engine.landmark_means()[rows]
     covariances = engine.landmark_covariances()[rows]
     true = truth.positions(ids)
-    e = estimates - true
-    euclidean = np.linalg.norm(e, axis=1)
-    mahalanobis = np.array([np.sqrt(e_j @ np.linalg.solve(P_jj, e_j)) for e_j, P_jj in zip(e, covariances)])
-    return LandmarkErrors(ids, estimates, true, euclidean, mahalanobis, covariances)
+    with np.errstate(all="ignore"):  # an overflow is reported below, once
+        e = estimates - true
+        euclidean = np.hypot(e[:, 0], e[:, 1])  # hypot, not sqrt(x^2 + y^2): no overflow below 1.8e308
+        mahalanobis = np.array([_mahalanobis(e_j, P_jj) for e_j, P_jj in zip(e, covariances)])
+    if not np.isfinite(euclidean).all() or np.isinf(mahalanobis).any():  # (NaN: no P_jj^-1, said above)
+        j = int(np.flatnonzero(~np.isfinite(euclidean) | np.isinf(mahalanobis))[0])
+        what = "error" if not np.isfinite(euclidean[j]) else "Mahalanobis distance"
+        raise SlamvizError(
+            f"the {what} of landmark {ids[j]} from its truth is beyond double precision: estimate "
+            f"({_g(estimates[j])}), truth ({_g(true[j])}), sigmas ({_g(np.sqrt(np.diagonal(covariances[j])))})"
+        )
+    errors = LandmarkErrors(ids, estimates, true, euclidean, mahalanobis, covariances)
+    with np.errstate(over="ignore"):
+        if np.isinf([errors.mean_euclidean, errors.mean_mahalanobis]).any():
+            raise SlamvizError("the mean landmark error is beyond double precision (its sum overflows)")
+    return errors
+
+
+def _mahalanobis(e: np.ndarray, P: Matrix) -> float:
+    """sqrt(e^T P^-1 e) through P's Cholesky factor, NaN when P is not positive definite."""
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return float("nan")
+    return float(np.hypot(*np.linalg.solve(L, e)))
+
+
+def _g(values: np.ndarray) -> str:
+    return ", ".join(f"{v:.3g}" for v in values)

@@ -57,6 +57,16 @@ def jacobian(
     return np.stack(columns, axis=-1)
 
 
+def every_landmark_block(P: Matrix) -> Matrix:
+    """``landmark_blocks`` of every landmark of a state laid out as (pose, l1, l2, ...), (k, 2, 2),
+    read with strided slices rather than an index array."""
+    d, off = np.diagonal(P), np.diagonal(P, -1)
+    blocks = np.empty(((len(P) - 3) // 2, 2, 2))
+    blocks[:, 0, 0], blocks[:, 1, 1] = d[3::2], d[4::2]
+    blocks[:, 0, 1] = blocks[:, 1, 0] = off[3::2]
+    return blocks
+
+
 def landmark_blocks(P: Matrix, starts: np.ndarray) -> Matrix:
     """The 2x2 diagonal blocks (m, 2, 2) of P at state indices ``starts``, read from the
     diagonal and the lower neighbour P[s + 1, s] only (a filter may keep just the lower triangle)."""

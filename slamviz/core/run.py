@@ -1,24 +1,69 @@
-"""Drive a filter through a dataset, one step result per record."""
+"""Drive a filter through a dataset, one step result per record, its state checked after each."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
+import numpy as np
+
+from slamviz.core.divergence import check_blocks, check_factorisable, check_numbers, check_pose
+from slamviz.core.errors import DivergenceError
 from slamviz.core.filters import Filter
 from slamviz.core.filters.protocol import Correction
-from slamviz.core.records import Dataset, Measurement
-from slamviz.core.steps import Step
+from slamviz.core.records import Dataset, Measurement, Record
+from slamviz.core.steps import Innovation, PredictStep, Step
 
 
 def run_steps(filter: Filter, dataset: Dataset, on_correction: Correction | None = None) -> Iterator[Step]:
     """Initialise from the first line, then predict or update for each later record, in order
-    (``on_correction``: see ``Filter.update``)."""
-    yield filter.initialise(dataset.first)
-    for record in dataset.records:
-        if isinstance(record, Measurement):
-            yield filter.update(record, on_correction)
-        else:
-            yield filter.predict(record)
+    (``on_correction``: see ``Filter.update``).
+
+    The state is checked after every correction and step (``slamviz.core.divergence``): where it
+    breaks, a ``DivergenceError`` names the step, the source line and what broke, and nothing of
+    that step is yielded. A predict changes the pose rows and columns only (MODEL.md "Motion"),
+    so only those are checked then. Floating-point warnings are silenced inside the filter's
+    operations: the checks say what they would have meant."""
+    outside = np.geterr()
+    for index, record in enumerate((dataset.first, *dataset.records)):
+        try:
+            with np.errstate(all="ignore"):
+                step = _apply(filter, record, index == 0, on_correction, outside)
+                if isinstance(step, PredictStep):
+                    check_pose(filter, step.posterior)
+                else:
+                    check_numbers(filter, getattr(step, "innovations", ()), getattr(step, "nis", 0.0))
+                    check_blocks(filter, step.posterior)
+        except DivergenceError as exc:
+            raise exc.at(index, record.line or None, dataset.path) from None
+        yield step
+
+
+def _apply(filter: Filter, record: Record, first: bool, on_correction: Correction | None, outside: dict) -> Step:
+    """The filter's operation for ``record``; each correction's numbers checked before the next
+    correction and before ``on_correction`` sees it (under the caller's floating-point settings,
+    ``outside``)."""
+    if first:
+        return filter.initialise(record)
+    if not isinstance(record, Measurement):
+        return filter.predict(record)
+
+    def checked(innovations: tuple[Innovation, ...]) -> None:
+        check_numbers(filter, innovations)
+        if on_correction is not None:
+            with np.errstate(**outside):
+                on_correction(innovations)
+
+    return filter.update(record, checked)
+
+
+def check_final_covariance(filter: Filter, dataset: Dataset) -> None:
+    """After a run: the whole P factorised once (``divergence.check_factorisable``, O(n^3)), a
+    ``DivergenceError`` located at the last step if it has no Cholesky factor."""
+    try:
+        check_factorisable(filter.P)
+    except DivergenceError as exc:
+        last = dataset.records[-1] if dataset.records else dataset.first
+        raise exc.at(len(dataset.records), last.line or None, dataset.path) from None
 
 
 def run(filter: Filter, dataset: Dataset) -> Filter:
@@ -26,4 +71,3 @@ def run(filter: Filter, dataset: Dataset) -> Filter:
     for _ in run_steps(filter, dataset):
         pass
     return filter
-

@@ -1,8 +1,8 @@
-"""Data files into typed records: the course format, the slamviz log format and iSAM files;
+"""Data files into typed records: the course format, the slamviz log format, iSAM and g2o files;
 the named datasets; the simulator.
 
 All knowledge of file formats lives in this package: ``load`` picks the format by the file's
-first line (the log's header, an iSAM tag) so users never name it, and the parsers say what a
+first line (the log's header, an iSAM or g2o tag) so users never name it, and the parsers say what a
 format implies (``Dataset.model``, ``Dataset.course_layout``).
 """
 
@@ -13,6 +13,7 @@ import os
 
 from slamviz.core.records import Dataset
 from slamviz.dataset.course import format_course, format_truth, parse_course, parse_truth
+from slamviz.dataset.g2o import format_g2o, is_g2o, parse_g2o
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
 from slamviz.dataset.named import dataset_path, is_named
@@ -20,7 +21,8 @@ from slamviz.dataset.text import read_lines
 from slamviz.errors import SlamvizError
 
 __all__ = [
-    "format_course", "format_log", "format_truth", "load", "parse_course", "parse_isam", "parse_log", "parse_truth",
+    "format_course", "format_g2o", "format_log", "format_truth", "load", "parse_course", "parse_g2o", "parse_isam",
+    "parse_log", "parse_truth",
 ]
 
 
@@ -30,11 +32,11 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
     Parameters
     ----------
     data : path or name
-        A course-format file, a slamviz log (its header) or an iSAM file (an ODOMETRY or
-        LANDMARK first line).
+        A course-format file, a slamviz log (its header), an iSAM file (an ODOMETRY or
+        LANDMARK first line) or a 2D g2o file (a VERTEX_SE2, EDGE_SE2, ... first line).
     truth : str, optional
         Ground-truth landmarks for a course-format file: a file of ``x y`` lines in measurement
-        order, or inline ``"3,6;3,12;..."``. A log carries its own truth; iSAM files have none.
+        order, or inline ``"3,6;3,12;..."``. A log carries its own truth; iSAM and g2o files have none.
 
     Returns
     -------
@@ -50,12 +52,16 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
     lines = read_lines(path)
     if is_log(lines):
         dataset = parse_log(path, lines)
+    elif is_g2o(lines):
+        dataset = parse_g2o(path, lines)
     else:
         dataset = parse_isam(path, lines) if is_isam(lines) else parse_course(path, lines)
     if truth is None:
         return dataset
     if dataset.format == "log":
         raise SlamvizError(f"{dataset.path}: a slamviz log carries its own truth; --truth is for course-format files")
-    if dataset.format == "isam":
-        raise SlamvizError(f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have")
+    if dataset.format in ("isam", "g2o"):
+        raise SlamvizError(
+            f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have, nor g2o files"
+        )
     return dataclasses.replace(dataset, truth=parse_truth(truth, dataset.k))

@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
-from slamviz.dataset.text import numbers, positive_ranges, read_lines, token_rows
+from slamviz.dataset.text import numbers, positive_ranges, read_lines, token_rows, tokens_of
 from slamviz.errors import DataError
 
 
@@ -76,7 +76,7 @@ def parse_truth(spec: str, k: int) -> Truth:
     if inline:
         name = "--truth"
         items = [item for item in spec.split(";") if item.strip()]
-        rows = [(n, item.replace(",", " ").split()) for n, item in enumerate(items, start=1)]
+        rows = [(n, tokens_of(item.replace(",", " "))) for n, item in enumerate(items, start=1)]
         what = "an 'x,y' pair"
     else:
         name = spec

@@ -19,7 +19,7 @@ import numpy as np
 
 from slamviz.core.models.relative_pose import RELATIVE_POSE
 from slamviz.core.records import Dataset, Measurement, Odometry, Record, read_only
-from slamviz.dataset.text import numbers, read_lines, token_rows
+from slamviz.dataset.text import numbers, read_lines, shown, token_rows, tokens_of, whole_number
 from slamviz.errors import DataError
 
 TAGS = {"ODOMETRY": 12, "LANDMARK": 8}  # tokens per line, the tag included
@@ -27,7 +27,7 @@ TAGS = {"ODOMETRY": 12, "LANDMARK": 8}  # tokens per line, the tag included
 
 def is_isam(lines: list[str]) -> bool:
     """Whether the first line that is not blank starts with an iSAM tag."""
-    first = next((line.split() for line in lines if line.strip()), [""])
+    first = next((tokens for line in lines if (tokens := tokens_of(line))), [""])
     return first[0] in TAGS
 
 
@@ -58,12 +58,12 @@ class _IsamParser:
     def line(self, line_no: int, tokens: list[str]) -> None:
         tag = tokens[0]
         if tag not in TAGS:
-            raise DataError(self.name, line_no, f"expected ODOMETRY or LANDMARK, found {tag!r}")
+            raise DataError(self.name, line_no, f"expected ODOMETRY or LANDMARK, found {shown(tag)}")
         if len(tokens) != TAGS[tag]:
             raise DataError(
                 self.name, line_no, f"expected {TAGS[tag] - 1} fields after {tag}, found {len(tokens) - 1}"
             )
-        i, j = (self._id(line_no, token, field) for field, token in enumerate(tokens[1:3], start=2))
+        i, j = (whole_number(self.name, line_no, token, field) for field, token in enumerate(tokens[1:3], start=2))
         values = numbers(self.name, line_no, tokens[3:], first_field=4)
         if i != self.pose:
             raise DataError(
@@ -73,11 +73,6 @@ class _IsamParser:
             self._odometry(line_no, j, values)
         else:
             self._landmark(line_no, j, values)
-
-    def _id(self, line_no: int, token: str, field: int) -> int:
-        if not (token.isascii() and token.isdigit()):
-            raise DataError(self.name, line_no, f"expected a whole number >= 0, found {token!r} (field {field})")
-        return int(token)
 
     def _odometry(self, line_no: int, j: int, values: list[float]) -> None:
         if j in self.poses:

@@ -19,7 +19,7 @@ import os
 import numpy as np
 
 from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
-from slamviz.dataset.text import numbers, positive_ranges, read_lines, token_rows
+from slamviz.dataset.text import numbers, positive_ranges, read_lines, shown, token_rows, whole_number
 from slamviz.errors import DataError
 
 HEADER = "slamviz-log"
@@ -41,7 +41,7 @@ def parse_log(path: str | os.PathLike[str], lines: list[str] | None = None) -> D
     rows = token_rows(read_lines(path) if lines is None else lines, comment="#")
     if not rows or rows[0][1] != [HEADER, VERSION]:
         line, tokens = rows[0] if rows else (1, [])
-        raise DataError(name, line, f"expected the header '{HEADER} {VERSION}', found {' '.join(tokens)!r}")
+        raise DataError(name, line, f"expected the header '{HEADER} {VERSION}', found {shown(' '.join(tokens))}")
     parser = _LogParser(name)
     for line_no, tokens in rows[1:]:
         parser.line(line_no, tokens)
@@ -66,14 +66,14 @@ class _LogParser:
     def line(self, line_no: int, tokens: list[str]) -> None:
         keyword, args = tokens[0], tokens[1:]
         if keyword not in KEYWORDS:
-            raise self.fail(line_no, f"expected one of {', '.join(KEYWORDS)}, found {keyword!r}")
+            raise self.fail(line_no, f"expected one of {', '.join(KEYWORDS)}, found {shown(keyword)}")
         getattr(self, keyword)(line_no, args)
 
     def setting(self, line_no: int, args: list[str]) -> None:
         if len(args) < 2:
             raise self.fail(line_no, f"expected 'setting NAME VALUE', found {len(args)} words after it")
         if args[0] in self.settings:
-            raise self.fail(line_no, f"expected each setting once, found {args[0]!r} again")
+            raise self.fail(line_no, f"expected each setting once, found {shown(args[0])} again")
         self.settings[args[0]] = " ".join(args[1:])
 
     def landmark(self, line_no: int, args: list[str]) -> None:
@@ -101,7 +101,8 @@ class _LogParser:
             raise self.fail(line_no, f"expected 'observe' then triples ID BETA R, found {len(args)} values")
         ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), 3)]
         if len(set(ids)) != len(ids):
-            raise self.fail(line_no, f"expected each landmark once per observe line, found ids {ids}")
+            twice = next(j for j in ids if ids.count(j) > 1)
+            raise self.fail(line_no, f"expected each landmark once per observe line, found landmark {twice} twice")
         values = []
         for i in range(0, len(args), 3):
             values += numbers(self.name, line_no, args[i + 1 : i + 3], i + 3)
@@ -126,9 +127,7 @@ class _LogParser:
             self.poses.append(self.current_pose)
 
     def landmark_id(self, line_no: int, token: str, field: int) -> int:
-        if not (token.isascii() and token.isdigit()):
-            raise self.fail(line_no, f"expected a landmark id (a whole number >= 0), found {token!r} (field {field})")
-        return int(token)
+        return whole_number(self.name, line_no, token, field, "a landmark id (a whole number >= 0)")
 
     def dataset(self) -> Dataset:
         if not self.records:

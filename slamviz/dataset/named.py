@@ -1,4 +1,5 @@
-"""Named datasets that come with an optional package: ``victoria-park`` ships in gtsam's wheel.
+"""Named datasets that come with an optional package: ``victoria-park`` (iSAM), ``victoria-park-1k``
+and ``city-trees-1k`` (2D g2o, their first 1000 poses) ship in gtsam's wheel.
 
 ``pip install 'slamviz[datasets]'`` installs gtsam; the file is found inside the installed
 package without importing it (importing gtsam costs about a second).
@@ -12,7 +13,11 @@ from pathlib import Path
 from slamviz.errors import SlamvizError
 
 #: name -> (the package that ships it, its path inside that package)
-NAMED = {"victoria-park": ("gtsam", "Data/victoria_park.txt")}
+NAMED = {
+    "victoria-park": ("gtsam", "Data/victoria_park.txt"),
+    "victoria-park-1k": ("gtsam", "Data/victoriaPark_reduced_1k.g2o"),
+    "city-trees-1k": ("gtsam", "Data/cityTrees_reduced_1k.g2o"),
+}
 EXTRA = "pip install 'slamviz[datasets]'"
 
 

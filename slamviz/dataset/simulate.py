@@ -4,6 +4,10 @@ The true robot follows the motion model with noise drawn from R (robot frame, ro
 world); every measurement is the measurement model of the true state plus noise drawn from Q,
 for the landmarks the sensor sees (within ``max_range`` and the field of view). The world comes
 from one random stream and the noise from another, so Monte Carlo runs share a world.
+
+Every run is one the formats can carry: a noisy range that is not positive is redrawn (the range
+noise conditioned on r > 0) from a third stream, so every other number of the run is the same
+draw it would be without; a run whose numbers overflow is refused.
 """
 
 from __future__ import annotations
@@ -61,8 +65,9 @@ class Sensor:
     fov: float = 2 * np.pi  # radians
 
     def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
+        """Which ``landmarks`` are seen from ``pose`` (none at the sensor itself: no bearing there)."""
         z = np.array([true_measure(pose, l) for l in landmarks]).reshape(-1, 2)
-        return (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
+        return (z[:, 1] > 0) & (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,8 +140,11 @@ def simulate(
     rng: np.random.Generator,
     sensor: Sensor = Sensor(),
     start: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 0.0),
+    redraw: np.random.Generator | None = None,
 ) -> Simulation:
-    """Drive ``world``'s controls from ``start`` with motion noise and observe what ``sensor`` sees."""
+    """Drive ``world``'s controls from ``start`` with motion noise and observe what ``sensor`` sees;
+    ranges that come out not positive are redrawn from ``redraw`` (default: ``rng`` itself).
+    A ValueError if the run's numbers overflow."""
     landmarks = world.landmarks
     sensor_sigma = np.array([sigmas.sigma_beta, sigmas.sigma_r])
     motion_sigma = np.array([sigmas.sigma_x, sigmas.sigma_y, sigmas.sigma_alpha])
@@ -144,29 +152,51 @@ def simulate(
 
     def observe(pose: np.ndarray) -> Measurement:
         ids = np.flatnonzero(sensor.visible(pose, landmarks))
-        z = np.array([true_measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
-        z += rng.normal(size=z.shape) * sensor_sigma
+        true_z = np.array([true_measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
+        z = true_z + rng.normal(size=true_z.shape) * sensor_sigma
         z[:, 0] = wrap(z[:, 0])
+        z[:, 1] = redraw_nonpositive(true_z[:, 1], z[:, 1], sigmas.sigma_r, redraw or rng)
         return measurement(tuple(int(j) for j in ids), z, line)
 
     pose = np.array(start, dtype=np.float64)
     poses = [pose]
-    first = observe(pose)
-    records: list[Record] = []
-    for d, alpha in world.controls:
-        line += 1
-        records.append(Control(d, alpha, line))
-        pose = true_move(pose, d, alpha, rng.normal(size=3) * motion_sigma)
-        pose[2] = wrap(pose[2])
-        poses.append(pose)
-        line += 1
-        records.append(observe(pose))
-        poses.append(pose)
+    with np.errstate(all="ignore"):  # an overflow is refused below, once
+        first = observe(pose)
+        records: list[Record] = []
+        for d, alpha in world.controls:
+            line += 1
+            records.append(Control(d, alpha, line))
+            pose = true_move(pose, d, alpha, rng.normal(size=3) * motion_sigma)
+            pose[2] = wrap(pose[2])
+            poses.append(pose)
+            line += 1
+            records.append(observe(pose))
+            poses.append(pose)
+    measured = [r.z for r in (first, *records) if isinstance(r, Measurement)]
+    if not (np.isfinite(poses).all() and all(np.isfinite(z).all() for z in measured)):
+        raise ValueError("the simulated run overflows double precision; choose smaller --sim-sigma-* values")
     truth = Truth(
         {j: read_only(landmarks[j].copy()) for j in range(len(landmarks))},
         read_only(np.array(poses)),
     )
     return Simulation(first, tuple(records), truth)
+
+
+def redraw_nonpositive(true_r: np.ndarray, noisy: np.ndarray, sigma: float, redraw: np.random.Generator) -> np.ndarray:
+    """``noisy`` = ``true_r`` + sigma n with each range that is not > 0 redrawn from ``redraw``
+    until it is: r ~ N(true_r, sigma^2) conditioned on r > 0 (each draw succeeds with probability
+    at least 1/2, as true_r > 0)."""
+    r = noisy.copy()
+    for i in np.flatnonzero(~(r > 0) & np.isfinite(r)):
+        while not r[i] > 0:
+            r[i] = true_r[i] + sigma * redraw.normal()
+    return r
+
+
+def redraw_rng(seed: int, run: int = 0) -> np.random.Generator:
+    """The stream that redraws the ranges that come out not positive: a third one, so the noise
+    stream's draws stay where they are."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2, run)))
 
 
 def rngs(seed: int, run: int = 0) -> tuple[np.random.Generator, np.random.Generator]:
@@ -196,7 +226,7 @@ class Scenario:
         start = np.zeros(3)
         if self.start_sigmas is not None:
             start = noise_rng.normal(size=3) * np.array(self.start_sigmas)
-        return simulate(world, self.sigmas, noise_rng, self.sensor, start)
+        return simulate(world, self.sigmas, noise_rng, self.sensor, start, redraw_rng(self.seed, run))
 
     def settings(self) -> dict[str, str]:
         """The settings a log file records."""
@@ -215,6 +245,11 @@ def simulation_text(sim: Simulation, scenario: Scenario, format: str) -> str:
     if format == "log":
         return format_log(sim.first, sim.records, sim.truth, scenario.settings())
     every = tuple(range(len(sim.truth.landmarks)))
+    if len(every) < 2:
+        raise ValueError(
+            "the course format needs at least 2 landmarks (with one, a 2-number line could be a control "
+            "or a measurement); use --format log"
+        )
     for step, record in enumerate((sim.first, *sim.records)):
         ids = getattr(record, "landmark_ids", every)
         if ids != every:

@@ -78,9 +78,15 @@ def summary(records: int, written: str | None, errors: LandmarkErrors | None) ->
     if errors is not None:
         parts.append(
             f"landmark error mean: Euclidean {errors.mean_euclidean:.4f} m, "
-            f"Mahalanobis {errors.mean_mahalanobis:.4f}"
+            f"Mahalanobis {distance(errors.mean_mahalanobis)}"
+            + (f" ({errors.undefined} landmarks without one: P_jj not positive definite)" if errors.undefined else "")
         )
     return "slamviz: " + "; ".join(parts)
+
+
+def distance(m: float) -> str:
+    """A Mahalanobis distance, or n/a where none exists (P_jj not positive definite)."""
+    return f"{m:.4f}" if np.isfinite(m) else "n/a"
 
 
 def say(text: str, stream: TextIO | None = None) -> None:
@@ -117,10 +123,8 @@ def errors_table(errors: LandmarkErrors) -> str:
     for j, est, true, e, m in zip(
         errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
     ):
-        rows.append(f"L{j:<8d} {_pair(est)}  {_pair(true)}  {e:9.4f}  {m:11.4f}")
-    rows.append(
-        f"{'mean':<54s}{errors.mean_euclidean:9.4f}  {errors.mean_mahalanobis:11.4f}"
-    )
+        rows.append(f"L{j:<8d} {_pair(est)}  {_pair(true)}  {e:9.4f}  {distance(m):>11s}")
+    rows.append(f"{'mean':<54s}{errors.mean_euclidean:9.4f}  {distance(errors.mean_mahalanobis):>11s}")
     return "\n".join(rows)
 
 

@@ -16,6 +16,7 @@ from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.run import run_steps
 from slamviz.core.steps import UpdateStep
 from slamviz.dataset.simulate import Scenario
+from slamviz.errors import DivergenceError, SlamvizError
 from slamviz.studies.pool import parallel_map
 
 
@@ -30,13 +31,19 @@ class RunStatistics:
 
 def consistency_run(scenario: Scenario, config: FilterConfig, run: int) -> RunStatistics:
     """Simulate run ``run`` of ``scenario`` and filter it with ``config``."""
-    sim = scenario.run(run)
-    dataset = sim.dataset()
+    try:
+        sim = scenario.run(run)
+    except ValueError as exc:  # the noise of this run overflows
+        raise SlamvizError(f"consistency run {run}: {exc}") from None
+    dataset = sim.dataset(f"consistency run {run}")  # the name its errors give
     steps = len(sim.records) + 1
     nees, nis, nis_dof = np.empty(steps), np.full(steps, np.nan), np.zeros(steps, dtype=int)
     for i, step in enumerate(run_steps(filter_for(dataset, config), dataset)):
-        belief = step.posterior
-        nees[i] = pose_nees(belief, sim.truth.poses[i])
+        with np.errstate(over="ignore"):
+            nees[i] = pose_nees(step.posterior, sim.truth.poses[i])
+        if not np.isfinite(nees[i]):
+            why = "the pose error squares beyond double precision against its covariance"
+            raise DivergenceError("the pose NEES is not finite", why).at(i, step.record.line, dataset.path)
         if isinstance(step, UpdateStep) and step.dof:
             nis[i], nis_dof[i] = step.nis, step.dof
     return RunStatistics(nees, nis, nis_dof)

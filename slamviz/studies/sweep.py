@@ -15,6 +15,7 @@ from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
 from slamviz.core.steps import StateSnapshot, Step, UpdateStep
+from slamviz.errors import SlamvizError
 from slamviz.studies.pool import parallel_map
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
@@ -118,9 +119,12 @@ class RunResult:
 def sweep_run(dataset: Dataset, config: FilterConfig, run: Run) -> RunResult:
     """Filter ``dataset`` with ``run``'s setting applied to ``config``."""
     engine = filter_for(dataset, run.config(config))
-    steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
     truth = dataset.truth
-    return RunResult(run, steps, landmark_errors(engine, truth) if truth is not None else None)
+    try:
+        steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
+        return RunResult(run, steps, landmark_errors(engine, truth) if truth is not None else None)
+    except SlamvizError as exc:
+        raise SlamvizError(f"sweep run {run.name}: {exc}") from None
 
 
 def run_all(dataset: Dataset, config: FilterConfig, runs: list[Run], workers: int | None = None) -> list[RunResult]:

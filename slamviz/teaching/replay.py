@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters import UPDATE_MODES, EkfSlam, FilterConfig
-from slamviz.core.numerics import Matrix, Vector
+from slamviz.core.numerics import Matrix, Vector, wrap
 from slamviz.core.records import Control, Dataset
 from slamviz.core.run import run_steps
 from slamviz.core.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, Step, UpdateStep, frozen, state_names
@@ -75,12 +75,17 @@ def _init_outputs(out: object, k: int) -> tuple[int, np.ndarray, np.ndarray]:
     if not isinstance(out, tuple) or len(out) != 3:
         raise StudentFailure("init_landmarks", "expected it to return (k, landmark, landmark_cov)")
     k_student, landmarks, landmark_cov = out
-    if not isinstance(k_student, (int, np.integer)) or k_student != k:
-        raise StudentFailure("init_landmarks", f"returned k = {k_student!r}, the data has {k} landmarks")
+    if not isinstance(k_student, int) or k_student != k:
+        shown = k_student.tolist() if isinstance(k_student, np.ndarray) else k_student
+        raise StudentFailure(
+            "init_landmarks", f"returned k = {shown!r}, expected the int {k}: the data has {k} landmarks"
+        )
     try:
         landmarks, landmark_cov = np.asarray(landmarks, dtype=float), np.asarray(landmark_cov, dtype=float)
     except (TypeError, ValueError):
-        raise StudentFailure("init_landmarks", "returned landmark or landmark_cov that are not numeric arrays") from None
+        raise StudentFailure(
+            "init_landmarks", "returned landmark or landmark_cov that are not numeric arrays"
+        ) from None
     if not (np.all(np.isfinite(landmarks)) and np.all(np.isfinite(landmark_cov))):
         raise StudentFailure("init_landmarks", "returned NaN or infinity in landmark or landmark_cov")
     if landmarks.shape != (2 * k, 1) or landmark_cov.shape != (2 * k, 2 * k):
@@ -108,7 +113,7 @@ def reference_states(dataset: Dataset, config: FilterConfig, update: str) -> lis
 
 @dataclass(frozen=True)
 class Departure:
-    """The first step where the student's output leaves the reference, and the entries that do."""
+    """The first step where a student function's output leaves the reference's, and the entries that do."""
 
     step: int
     function: str
@@ -118,21 +123,45 @@ class Departure:
 
     def describe(self) -> str:
         listed = "; ".join(f"{name}: {s:.6g} instead of {r:.6g} (off by {s - r:+.3g})" for name, s, r in self.entries)
-        return f"first departure at step {self.step} (line {self.line}), in {self.function}: {listed}"
+        return f"{self.function} first departs at step {self.step} (line {self.line}): {listed}"
 
 
-def first_departure(run: StudentRun, reference: list[tuple[Vector, Matrix]]) -> Departure | None:
-    """The first step whose x or P differs from ``reference`` beyond the tolerance."""
-    for index, ((step, state), (x_ref, P_ref)) in enumerate(zip(run.steps, reference)):
-        names = state_names(state.landmark_ids)
-        rows, cols = np.triu_indices(len(x_ref))
-        in_x = _off([(names[i], state.x[i], x_ref[i]) for i in range(len(x_ref))])
-        in_P = _off([(f"P[{names[i]}, {names[j]}]", state.P[i, j], P_ref[i, j]) for i, j in zip(rows, cols)])
-        if in_x or in_P:
-            entries = in_x[:LISTED] + in_P[: max(LISTED - len(in_x[:LISTED]), 2)]
-            largest = max(abs(s - r) for _, s, r in in_x + in_P)
-            return Departure(index, FUNCTION_OF[step.kind], step.record.line, tuple(entries), largest)
-    return None
+def departure(index: int, step: Step, state: StateSnapshot, x_ref: Vector, P_ref: Matrix) -> Departure | None:
+    """Where ``state`` differs from (x_ref, P_ref) beyond the tolerance; the heading is compared
+    modulo 2 pi (the course wraps only bearings, so a student's theta may or may not be wrapped)."""
+    names = state_names(state.landmark_ids)
+    x = np.array(state.x, dtype=np.float64)
+    x[2] = x_ref[2] + wrap(x[2] - x_ref[2])
+    rows, cols = np.triu_indices(len(x_ref))
+    in_x = _off([(names[i], x[i], x_ref[i]) for i in range(len(x_ref))])
+    in_P = _off([(f"P[{names[i]}, {names[j]}]", state.P[i, j], P_ref[i, j]) for i, j in zip(rows, cols)])
+    if not (in_x or in_P):
+        return None
+    entries = in_x[:LISTED] + in_P[: max(LISTED - len(in_x[:LISTED]), 2)]
+    largest = max(abs(s - r) for _, s, r in in_x + in_P)
+    return Departure(index, FUNCTION_OF[step.kind], step.record.line, tuple(entries), largest)
+
+
+def function_departures(run: StudentRun, dataset: Dataset, config: FilterConfig, mode: str) -> dict[str, Departure]:
+    """Per function, the first step whose output differs from the reference function applied to
+    the student's own input (the state the student's previous step left), so that each function
+    is judged on its own: a wrong predict does not make a right update depart."""
+    config = dataclasses.replace(config, update=mode, init_cross_cov="zero")
+    found: dict[str, Departure] = {}
+    previous: StateSnapshot | None = None
+    for index, (step, state) in enumerate(run.steps):
+        if FUNCTION_OF[step.kind] not in found:
+            engine = EkfSlam(config) if previous is None else EkfSlam.holding(previous, config)
+            if isinstance(step, InitStep):
+                engine.initialise(dataset.first)
+            elif isinstance(step, PredictStep):
+                engine.predict(step.record)
+            else:
+                engine.update(step.record)
+            if (off := departure(index, step, state, engine.x, engine.P)) is not None:
+                found[off.function] = off
+        previous = state
+    return found
 
 
 def _off(candidates: list[tuple[str, float, float]]) -> list[tuple[str, float, float]]:
@@ -143,22 +172,23 @@ def _off(candidates: list[tuple[str, float, float]]) -> list[tuple[str, float, f
 
 @dataclass(frozen=True, eq=False)
 class Verdict:
-    """Which reference mode the student's run matches, and where it departs from it (if at all)."""
+    """Which reference mode the student's run matches, its run in that mode (for the recording's
+    difference views), and each function's first departure (none: the student follows it)."""
 
     mode: str
     reference: list[tuple[Vector, Matrix]]
-    departure: Departure | None
+    departures: dict[str, Departure]
 
 
 def judge(run: StudentRun, dataset: Dataset, config: FilterConfig) -> Verdict:
-    """Compare with the reference in both modes; keep the one the student follows longest (and,
-    departing at the same step, the one they depart from least)."""
-    verdicts = []
-    for mode in UPDATE_MODES:
-        reference = reference_states(dataset, config, mode)
-        verdicts.append(Verdict(mode, reference, first_departure(run, reference)))
+    """Compare with the reference in both update modes; keep the one the student's ``update``
+    follows longest (and, departing at the same step, the one it departs from least). Only the
+    update tells the modes apart: init and predict are the same in both."""
 
-    def closeness(v: Verdict) -> tuple[int, float]:
-        return (len(run.steps), 0.0) if v.departure is None else (v.departure.step, -v.departure.largest)
+    def closeness(departures: dict[str, Departure]) -> tuple[int, float]:
+        update = departures.get("update")
+        return (len(run.steps), 0.0) if update is None else (update.step, -update.largest)
 
-    return max(verdicts, key=closeness)
+    by_mode = {mode: function_departures(run, dataset, config, mode) for mode in UPDATE_MODES}
+    mode = max(UPDATE_MODES, key=lambda m: closeness(by_mode[m]))
+    return Verdict(mode, reference_states(dataset, config, mode), by_mode[mode])

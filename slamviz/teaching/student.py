@@ -1,4 +1,4 @@
-"""A student's own filter, in the course's shapes, loaded from a Python file and called safely.
+"""A student's own filter, in the course's shapes, loaded from a Python file and called in its own process.
 
 The file defines the course's functions (CMU 16-833's EKF-SLAM homework):
 
@@ -8,91 +8,184 @@ The file defines the course's functions (CMU 16-833's EKF-SLAM homework):
     predict(X (3+2k,1), P, control (2,1), control_cov (3,3), k) -> X_pre, P_pre
     update(X_pre, P_pre, measure (2k,1), measure_cov (2,2), k) -> X, P
 
-A call that raises or returns the wrong shapes becomes a ``StudentFailure`` that carries the
-student's own traceback, so slamviz reports it instead of crashing.
+The file runs in a worker process (worker.py) with its folder importable. Whatever its code
+does there (raise, exit, never return, print, monkeypatch numpy) becomes a ``StudentFailure``
+or captured output, never a change in slamviz: each call has a time limit, after which the
+worker is killed (and started afresh for the next call).
 """
 
 from __future__ import annotations
 
-import importlib.util
-import traceback
-from dataclasses import dataclass
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+from multiprocessing.connection import Connection
 from pathlib import Path
-from types import ModuleType
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from slamviz.errors import SlamvizError
+from slamviz.teaching import worker
 
-FUNCTIONS = ("warp2pi", "init_landmarks", "predict", "update")
+FUNCTIONS = worker.FUNCTIONS
+DEFAULT_TIMEOUT = 5.0  # seconds per call; importing may take IMPORT_CALLS times as long
+IMPORT_CALLS = 4
+PACKAGES = {"cv2": "opencv-python", "sklearn": "scikit-learn", "yaml": "pyyaml", "PIL": "pillow"}
 
 
 class StudentFailure(Exception):
-    """A student function raised, or returned something unusable; ``details`` is the traceback."""
+    """A student function raised, exited, timed out or returned something unusable; ``details`` is
+    the student's traceback, ``hint`` a known fix."""
 
-    def __init__(self, function: str, message: str, details: str = "") -> None:
-        self.function, self.message, self.details = function, message, details
+    def __init__(self, function: str, message: str, details: str = "", hint: str = "", timed_out: bool = False) -> None:
+        self.function, self.message, self.details, self.hint = function, message, details, hint
+        self.timed_out = timed_out
         super().__init__(f"{function}: {message}")
 
 
-@dataclass(frozen=True)
 class StudentFilter:
-    """The four functions of a student's file, each wrapped by ``call``."""
+    """The functions of a student's file, each called through ``call`` in the worker process.
 
-    path: str
-    module: ModuleType
+    Use it as a context manager, so that the worker and its capture file end with the caller's
+    work (``close`` ends the worker alone; the next ``call`` starts it again).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT) -> None:
+        self.path, self.timeout = str(path), timeout
+        self._captured = tempfile.TemporaryFile()
+        self._process: subprocess.Popen[bytes] | None = None
+        self._conn: Connection | None = None
+
+    def __enter__(self) -> StudentFilter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+        self._captured.close()
+
+    def start(self) -> None:
+        """Start the worker and import the file; a ``StudentFailure`` (function "import") if the
+        import fails or a function is missing, a ``SlamvizError`` if a package is not installed."""
+        parent, child = socket.socketpair()
+        self._process = subprocess.Popen(
+            [sys.executable, worker.__file__, str(child.fileno()), self.path],
+            pass_fds=(child.fileno(),),
+            stdin=subprocess.DEVNULL,
+            stdout=self._captured,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
+            start_new_session=True,  # Ctrl-C and terminal signals are slamviz's, not the student's
+        )
+        child.close()
+        self._conn = Connection(parent.detach())
+        kind, payload = self._reply("import", IMPORT_CALLS * self.timeout, "importing the file")
+        if kind == "import failed":
+            name, message, details, missing, hint = payload
+            if missing:
+                self.close()
+                package = PACKAGES.get(missing.split(".")[0], missing.split(".")[0])
+                raise SlamvizError(
+                    f"{self.path} imports {missing}, which is not installed here nor a file beside it: "
+                    f"pip install {package}"
+                )
+            raise self._failed(StudentFailure("import", f"importing it raised {name}: {message}", details, hint))
+        if payload:
+            raise self._failed(
+                StudentFailure(
+                    "import", f"it defines no {', '.join(payload)}: the course's functions are {', '.join(FUNCTIONS)}"
+                ),
+            )
 
     def call(self, function: str, *args: Any, shapes: tuple[tuple[int, ...], ...] | None = None) -> Any:
-        """``function(*args)`` on copies of the arguments; results are checked against ``shapes``
-        (one per returned array) and returned as float arrays."""
-        fn: Callable[..., Any] = getattr(self.module, function)
-        copies = [np.array(a, dtype=np.float64) if isinstance(a, np.ndarray) else a for a in args]
-        try:
-            out = fn(*copies)
-        except Exception as exc:  # the student's code: anything may go wrong
-            raise StudentFailure(function, f"raised {type(exc).__name__}: {exc}", _student_traceback(exc, self.path)) from None
-        if shapes is None:
-            return out
-        results = out if isinstance(out, tuple) else (out,)
-        if len(results) != len(shapes):
-            raise StudentFailure(function, f"returned {len(results)} values, expected {len(shapes)}")
-        checked = []
-        for i, (value, shape) in enumerate(zip(results, shapes)):
+        """``function(*args)`` in the worker; results are checked against ``shapes`` (one per
+        returned array) and returned as float arrays (an integer stays an int)."""
+        if self._process is None or self._process.poll() is not None:
+            self.start()
+        assert self._conn is not None
+        self._conn.send((function, args))
+        kind, payload = self._reply(function, self.timeout, "the call")
+        if kind == "raised":
+            name, message, details, _, hint = payload
+            raise StudentFailure(function, f"raised {name}: {message}", details, hint)
+        return payload if shapes is None else _checked(function, payload, shapes)
+
+    def output(self) -> str:
+        """Everything the student's code printed so far (stdout and stderr, in order)."""
+        size = os.fstat(self._captured.fileno()).st_size
+        return os.pread(self._captured.fileno(), size, 0).decode("utf-8", "replace")
+
+    def close(self) -> None:
+        """End the worker (killing it if it is still busy)."""
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._process is not None:
             try:
-                array = np.asarray(value, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise StudentFailure(function, f"return value {i + 1} is not numeric: {type(value).__name__}") from None
-            if array.shape != shape:
-                raise StudentFailure(function, f"return value {i + 1} has shape {array.shape}, expected {shape}")
-            if not np.all(np.isfinite(array)):
-                raise StudentFailure(function, f"return value {i + 1} holds NaN or infinity")
-            checked.append(array)
-        return tuple(checked) if len(checked) > 1 else checked[0]
+                self._process.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                self._process.kill()
+                self._process.wait()
+
+    def _reply(self, function: str, limit: float, what: str) -> tuple[str, Any]:
+        """The worker's answer within ``limit`` seconds, else the worker is ended and the failure raised."""
+        assert self._conn is not None and self._process is not None
+        if not self._conn.poll(limit):
+            self._process.kill()
+            raise self._failed(
+                StudentFailure(function, f"{what} did not return within {limit:g} s (stopped)", timed_out=True),
+            )
+        try:
+            return self._conn.recv()
+        except EOFError:
+            code = self._process.wait()
+            ended = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
+            raise self._failed(
+                StudentFailure(function, f"{what} ended the student's process ({ended}: os._exit or a crash)")
+            ) from None
+
+    def _failed(self, failure: StudentFailure) -> StudentFailure:
+        self.close()
+        return failure
 
 
-def load_student(path: str | Path) -> StudentFilter:
-    """Import ``path`` as a module; a ``SlamvizError`` if it cannot be imported or lacks a function."""
+def load_student_path(path: str | os.PathLike[str]) -> Path:
+    """``path``, if it is a Python file; a ``SlamvizError`` if not."""
     path = Path(path)
     if not path.is_file():
         raise SlamvizError(f"{path}: expected a Python file with the course's functions, found no such file")
-    spec = importlib.util.spec_from_file_location(f"slamviz_student_{abs(hash(str(path.resolve())))}", path)
-    if spec is None or spec.loader is None:
-        raise SlamvizError(f"{path}: cannot be imported as Python")
-    module = importlib.util.module_from_spec(spec)
+    if path.suffix != ".py":
+        raise SlamvizError(f"{path}: expected a Python file (.py) with the course's functions")
+    return path
+
+
+def load_student(path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT) -> StudentFilter:
+    """A started ``StudentFilter`` of ``path`` (see ``load_student_path`` and ``StudentFilter.start``)."""
+    student = StudentFilter(load_student_path(path), timeout)
     try:
-        spec.loader.exec_module(module)
-    except Exception as exc:
-        details = _student_traceback(exc, str(path))
-        raise SlamvizError(f"{path}: importing it raised {type(exc).__name__}: {exc}\n{details}") from None
-    missing = [name for name in FUNCTIONS if not callable(getattr(module, name, None))]
-    if missing:
-        raise SlamvizError(f"{path}: expected the course's functions, missing {', '.join(missing)}")
-    return StudentFilter(str(path), module)
+        student.start()
+    except BaseException:
+        student.close()
+        raise
+    return student
 
 
-def _student_traceback(exc: BaseException, path: str) -> str:
-    """The traceback frames from the student's file only (slamviz's own frames are noise to them)."""
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename).resolve() == Path(path).resolve()]
-    lines = traceback.format_list(frames) + traceback.format_exception_only(type(exc), exc)
-    return "".join(lines).rstrip()
+def _checked(function: str, out: Any, shapes: tuple[tuple[int, ...], ...]) -> Any:
+    """The returned arrays, each of its shape and finite; a ``StudentFailure`` naming the first that is not."""
+    results = out if isinstance(out, tuple) else (out,)
+    if len(results) != len(shapes):
+        raise StudentFailure(function, f"returned {len(results)} values, expected {len(shapes)}")
+    checked = []
+    for i, (value, shape) in enumerate(zip(results, shapes)):
+        if isinstance(value, dict):
+            raise StudentFailure(function, f"return value {i + 1} is not numeric: {value['type']} ({value['error']})")
+        array = np.asarray(value, dtype=np.float64)
+        if array.shape != shape:
+            raise StudentFailure(function, f"return value {i + 1} has shape {array.shape}, expected {shape}")
+        if not np.all(np.isfinite(array)):
+            raise StudentFailure(function, f"return value {i + 1} holds NaN or infinity")
+        checked.append(array)
+    return tuple(checked) if len(checked) > 1 else checked[0]

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.core.divergence import block_nis, innovation_factor
 from slamviz.core.filters.lower import block_diagonal_part, downdate_lower, from_lower, read_only_view, solve_lower
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
-from slamviz.core.numerics import Matrix, Vector, landmark_blocks, symmetric, wrap
+from slamviz.core.numerics import Matrix, Vector, every_landmark_block, landmark_blocks, symmetric, wrap
 from slamviz.core.records import Measurement, Motion
 from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
@@ -73,11 +74,20 @@ class EkfSlam:
 
     def landmark_covariances(self) -> Matrix:
         """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
-        return landmark_blocks(self._P, 3 + 2 * np.arange(len(self._slot)))
+        return every_landmark_block(self._P)
 
     def snapshot(self) -> StateSnapshot:
         """A copy of the current state that later steps do not change."""
         return StateSnapshot(frozen(self._x), self.P, self.landmark_ids)
+
+    @classmethod
+    def holding(cls, state: StateSnapshot, config: FilterConfig = FilterConfig(), models: Models | None = None) -> EkfSlam:
+        """An engine whose state is a copy of ``state`` (P symmetrised), to take one step from it."""
+        engine = cls(config, models)
+        engine._x = np.array(state.x, dtype=np.float64)
+        engine._P = symmetric(np.array(state.P, dtype=np.float64))
+        engine._slot = {j: 3 + 2 * i for i, j in enumerate(state.landmark_ids)}
+        return engine
 
     # -- reading the lower-triangle storage ----------------------------------------------
     def _block(self, rows: slice) -> Matrix:
@@ -178,7 +188,7 @@ class EkfSlam:
         groups = [known] if self.config.update == "batch" and known else [[obs] for obs in known]
         innovations, nis = (), 0.0
         for group in groups:
-            done, group_nis = self._correct(group)
+            done, group_nis = self._correct(group, np.diagonal(prior.cov))
             innovations += done
             nis += group_nis
             if on_correction is not None:
@@ -190,8 +200,12 @@ class EkfSlam:
             measurement, prior, self.pose_belief(), innovations, nis, 2 * len(known), initialised
         )
 
-    def _correct(self, observed: list[tuple[int, Vector, Matrix]]) -> tuple[tuple[Innovation, ...], float]:
-        """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q).
+    def _correct(
+        self, observed: list[tuple[int, Vector, Matrix]], pose_variances: Vector
+    ) -> tuple[tuple[Innovation, ...], float]:
+        """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q);
+        ``pose_variances``, the pose's before the line's first correction, say the scale S came
+        from when it has no Cholesky factor.
 
         With S = H P H^T + Q = L L^T (Cholesky) and W^T = L^-1 H P:
         x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
@@ -216,20 +230,24 @@ class EkfSlam:
         S = H_p @ HP[:, POSE].T + np.matmul(H_landmark, HP[:, idx].T.reshape(m, 2, 2 * m)).reshape(2 * m, 2 * m)
         diagonal = np.arange(m)
         S.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += [Q for _, _, Q in observed]  # + blockdiag(Q_i)
-        L = np.linalg.cholesky(symmetric(S))
+        def scale() -> Vector:  # the variances S comes from, said when it breaks
+            return np.concatenate([*(np.diagonal(Q) for _, _, Q in observed), np.diagonal(P), pose_variances])
+
+        L = innovation_factor(symmetric(S), (H_pose, H_landmark), z_hat, ids, scale)
         W_t = solve_lower(L, HP)  # W^T = L^-1 H P, in HP's memory at scale
         white = solve_lower(L, nu)
         prior_blocks = landmark_blocks(P, starts)
         x += white @ W_t
         x[2] = wrap(x[2])
         downdate_lower(P, W_t)
-        return self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts, prior_blocks), float(white @ white)
+        innovations = self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts, prior_blocks, scale)
+        return innovations, float(white @ white)
 
-    def _innovations(self, ids, z, z_hat, nu, S, starts, prior_blocks) -> tuple[Innovation, ...]:
+    def _innovations(self, ids, z, z_hat, nu, S, starts, prior_blocks, scale) -> tuple[Innovation, ...]:
         """The per-landmark results of a correction, sharing read-only arrays."""
         m = len(ids)
         S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
-        nis = np.einsum("mi,mi->m", nu, np.linalg.solve(S_own, nu[..., None])[..., 0])
+        nis = block_nis(S_own, nu, ids, scale)
         z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
         posterior = self.pose_belief()
         own, prior = frozen(landmark_blocks(self._P, starts)), frozen(prior_blocks)

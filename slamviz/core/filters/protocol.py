@@ -3,10 +3,12 @@ and the sinks use."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+from slamviz.core.errors import SlamvizError
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.records import Measurement, Motion
@@ -48,6 +50,11 @@ class FilterConfig:
             raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")
         if self.init_cross_cov not in CROSS_COV_MODES:
             raise ValueError(f"init_cross_cov must be one of {CROSS_COV_MODES}")
+        pose = zip(("initial pose sigma " + axis for axis in ("x", "y", "theta")), self.initial_pose_sigmas)
+        for name, sigma in (*self.sigmas.as_dict().items(), *pose):
+            if sigma and not 0 < sigma * sigma < math.inf:  # R, Q and P hold the squares
+                how = "overflows" if sigma * sigma else "underflows to zero"
+                raise SlamvizError(f"{name} = {sigma:g}: its variance {how} in double precision")
 
 
 Correction = Callable[[tuple[Innovation, ...]], None]

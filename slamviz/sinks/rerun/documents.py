@@ -9,6 +9,7 @@ from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset
 from slamviz.core.steps import InitStep, PredictStep, Step
+from slamviz.sinks.console import distance
 from slamviz.sinks.rerun.narration import describe_control
 
 
@@ -60,11 +61,12 @@ def evaluation(errors: LandmarkErrors) -> str:
         errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis
     ):
         rows.append(
-            f"| L{j} | ({est[0]:.4f}, {est[1]:.4f}) | ({true[0]:.4f}, {true[1]:.4f}) | {e:.4f} | {m:.4f} |"
+            f"| L{j} | ({est[0]:.4f}, {est[1]:.4f}) | ({true[0]:.4f}, {true[1]:.4f}) | {e:.4f} | {distance(m)} |"
         )
-    rows.append(
-        f"| **mean** | | | **{errors.mean_euclidean:.4f}** | **{errors.mean_mahalanobis:.4f}** |"
-    )
+    rows.append(f"| **mean** | | | **{errors.mean_euclidean:.4f}** | **{distance(errors.mean_mahalanobis)}** |")
+    if errors.undefined:
+        rows += ["", f"n/a: {errors.undefined} landmarks' P_jj are not positive definite, so no Mahalanobis "
+                 "distance exists for them; the mean is over the others."]
     return "\n".join(rows) + "\n"
 
 

@@ -1,12 +1,17 @@
-"""Where a recording goes: a file written atomically and verified, or a viewer / stream."""
+"""Where a recording goes: a file written atomically and verified, a viewer, a stream, or served
+(``serve.py``)."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import re
+import signal
+import stat
 import subprocess
 import sys
-import time
+import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,10 +21,13 @@ import rerun.blueprint as rrb
 import rerun_cli
 
 from slamviz.errors import SlamvizError
-from slamviz.sinks.atomic import atomic_path
-from slamviz.sinks.stopping import StopRequests
+from slamviz.sinks.atomic import atomic_path, cannot_write, unwritable
+from slamviz.sinks.rerun.serve import LOCAL, serving, until_stopped
+from slamviz.sinks.stopping import StopRequests, check_requests
 
 APPLICATION_ID = "slamviz"
+POLL_S = 0.05  # how often the verifying child is looked at
+OS_ERROR = re.compile(r"\(os error (\d+)\)")  # how Rerun's messages carry errno
 
 
 def new_stream() -> rr.RecordingStream:
@@ -31,29 +39,65 @@ def new_stream() -> rr.RecordingStream:
 
 @contextlib.contextmanager
 def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> Iterator[rr.RecordingStream]:
-    """Record into a temporary file beside ``path``; rename it into place only when the block
-    finished, the footer is written and ``rerun rrd verify`` passes. Otherwise an existing
-    file at ``path`` is left untouched."""
+    """Record into a temporary file beside ``path``; put it in place only when the block finished,
+    every byte and the footer are written and ``rerun rrd verify`` passes. Otherwise an existing
+    file at ``path`` is left untouched; a write that fails (a full disk) is a ``SlamvizError``."""
     with atomic_path(path) as tmp:
         rec = new_stream()
-        rec.save(tmp, default_blueprint=blueprint)
+        try:
+            rec.save(tmp, default_blueprint=blueprint)
+        except RuntimeError as exc:
+            raise cannot_write(path, _write_failure(exc, tmp)) from None
         try:
             yield rec
+            try:
+                rec.flush()
+            except RuntimeError as exc:  # Rerun's file writer stopped; only its log says why
+                raise cannot_write(path, _write_failure(exc, tmp)) from None
         finally:
             rec.disconnect()  # closes the file and writes its footer
         verify(tmp, shown_as=str(path))
 
 
+def _write_failure(exc: RuntimeError, tmp: Path) -> str:
+    """Why Rerun could not write ``tmp``: the errno in its message, else what a write now meets."""
+    if match := OS_ERROR.search(str(exc)):
+        return os.strerror(int(match[1]))
+    return unwritable(tmp) or f"Rerun: {exc}"
+
+
 def verify(path: Path, shown_as: str) -> None:
-    """Run ``rerun rrd verify`` on ``path``; a ``SlamvizError`` if it does not pass."""
-    result = subprocess.run(
-        [*rerun_command(), "rrd", "verify", str(path)],
-        capture_output=True,
-        text=True,
-    )
-    if result.returncode != 0 or "1 file verified" not in result.stderr:
-        last = (result.stderr.strip().splitlines() or ["no output"])[-1]
+    """Run ``rerun rrd verify`` on ``path``; a ``SlamvizError`` if it does not pass.
+
+    The child runs in its own session, so a signal sent to our process group does not kill it;
+    a stop requested meanwhile ends it and raises ``Stopped`` (nothing is in place yet)."""
+    with tempfile.TemporaryFile("w+") as log:
+        child = subprocess.Popen(
+            [*rerun_command(), "rrd", "verify", str(path)],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
+        )
+        try:
+            while not _exited(child):
+                check_requests()
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+        log.seek(0)
+        output = log.read()
+    if child.returncode != 0 or "1 file verified" not in output:
+        if reason := unwritable(path):  # the footer did not fit
+            raise cannot_write(shown_as, reason)
+        last = (output.strip().splitlines() or ["no output"])[-1]
         raise SlamvizError(f"{shown_as}: the recording failed verification ({last}); nothing written")
+
+
+def _exited(child: subprocess.Popen) -> bool:
+    try:
+        child.wait(timeout=POLL_S)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
 
 
 def rerun_binary() -> str | None:
@@ -74,7 +118,8 @@ def rerun_command() -> list[str]:
 
 @dataclass(frozen=True)
 class Target:
-    """Where a recording goes: Rerun's sink flags (``rr.script_add_args``), as the CLI read them."""
+    """Where a recording goes: Rerun's sink flags (``rr.script_add_args``) and ``--bind``, as the
+    CLI read them."""
 
     save: str | None = None
     connect: bool = False
@@ -82,6 +127,7 @@ class Target:
     serve: bool = False
     stdout: bool = False
     headless: bool = False
+    bind: str = LOCAL
 
     def chosen(self) -> list[str]:
         """The sink flags given."""
@@ -96,6 +142,7 @@ def open_recording(
 
     ``--save FILE`` writes through ``recording_file``. With no flag a viewer is spawned when a
     display is available; otherwise (or with ``--headless``) ``default_path`` is written.
+    ``--serve`` keeps serving once the block is done, until SIGTERM or Ctrl-C.
     """
     chosen = target.chosen()
     if len(chosen) > 1:
@@ -107,30 +154,59 @@ def open_recording(
         with recording_file(save_to, blueprint) as rec:
             yield rec, save_to
         return
+    if (stop := StopRequests.current()) is not None:
+        stop.streamed = True
     rec = new_stream()
-    if target.stdout:
-        rec.stdout(default_blueprint=blueprint)
-    elif target.serve:
-        rr.serve_web_viewer(open_browser=True, connect_to=rec.serve_grpc(default_blueprint=blueprint))
-    elif target.connect:
-        rec.connect_grpc(target.url, default_blueprint=blueprint)
-    else:
-        rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_binary())
-    try:
+    with contextlib.ExitStack() as stack:
+        if target.stdout:
+            if _stdout_full():  # Rerun's rec.stdout can hang when its first write fails
+                raise SlamvizError(f"stdout: cannot write there: {os.strerror(errno.ENOSPC)}; nothing written")
+            stack.enter_context(_dying_on_a_closed_pipe())
+            rec.stdout(default_blueprint=blueprint)
+        elif target.serve:
+            stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available()))
+        elif target.connect:
+            rec.connect_grpc(target.url, default_blueprint=blueprint)
+        else:
+            rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_binary())
+        stack.callback(rec.disconnect)
         yield rec, None
-    finally:
+        if target.stdout:
+            _flush_stdout(rec)
         if target.serve:
-            _serve_until_interrupted()
-        rec.disconnect()
+            until_stopped()
 
 
-def _serve_until_interrupted() -> None:
-    """Keep serving the web viewer until Ctrl-C (as ``rr.script_teardown`` does)."""
+@contextlib.contextmanager
+def _dying_on_a_closed_pipe() -> Iterator[None]:
+    """SIGPIPE's default action while streaming to stdout: when the reader goes (``| head``) the
+    process ends at once, as other Unix tools do, instead of Rerun's writer failing with EPIPE
+    (``rec.stdout`` then hangs). Nothing is left half-written: a stream has no temporary file."""
+    if not hasattr(signal, "SIGPIPE"):  # Windows
+        yield
+        return
+    previous = signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     try:
-        while True:
-            time.sleep(1)
-    except KeyboardInterrupt:
-        print("Ctrl-C received. Exiting.")
+        yield
+    finally:
+        signal.signal(signal.SIGPIPE, previous)
+
+
+def _flush_stdout(rec: rr.RecordingStream) -> None:
+    """Flush the stream to stdout; if Rerun's writer stopped, say so, and why when it can be told."""
+    try:
+        rec.flush()
+    except RuntimeError as exc:
+        reason = os.strerror(errno.ENOSPC) if _stdout_full() else f"Rerun's writer stopped ({exc})"
+        raise SlamvizError(f"stdout: cannot write there: {reason}; the stream was cut short") from None
+
+
+def _stdout_full() -> bool:
+    """Whether stdout is a regular file on a file system with no block left for us."""
+    if not hasattr(os, "fstatvfs") or not stat.S_ISREG(os.fstat(1).st_mode):
+        return False
+    fs = os.fstatvfs(1)
+    return (fs.f_bfree if os.geteuid() == 0 else fs.f_bavail) == 0
 
 
 def write_recording(

@@ -17,33 +17,92 @@ of the model (``slamviz.models``):
   s^2 c c^T for the column c of L_p (L_z) (MODEL.md "Landmark initialisation"); probes with two
   variables at once fix the columns' relative signs (the overall sign shows in no covariance).
 
+Each function is probed in the course's own setting first (k = 6, diagonal noise, single angles):
+those findings are the verdict. A function that passes them is probed again with another k and
+with correlated covariances (and warp2pi with arrays); what fails only there is a *note* naming
+what differs, never a FAIL.
+
 Cases are fixed (no randomness beyond a seeded covariance), so a report is reproducible.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+
 from slamviz.core.models.course import Sigmas
 from slamviz.teaching.check import init_landmarks, predict, update, warp2pi
 from slamviz.teaching.check.findings import CallFailed, Finding
-from slamviz.teaching.check.probes import Setting
+from slamviz.teaching.check.probes import OTHER_K, Setting
 from slamviz.teaching.student import StudentFilter
 
 __all__ = ["Finding", "check_student"]
 
-#: The checked functions in the course's order, each a module with ``checks(student, setting)``.
+#: The checked functions in the course's order, each a module with ``checks(student, setting)``
+#: (and, for warp2pi, ``notes(student)``).
 SUITES = (warp2pi, init_landmarks, predict, update)
 
 
 def check_student(student: StudentFilter, sigmas: Sigmas = Sigmas()) -> tuple[Finding, ...]:
-    """Every check of the four functions in the course's order. A call that raises or returns
-    the wrong shapes is one failed ``call`` finding and ends the checks of that function only.
-    ``sigmas``: the model's noise the functions are probed with (the course's by default)."""
-    setting = Setting(sigmas)
+    """Every check of the four functions in the course's order, then the notes of those that pass.
+    A call that raises or returns the wrong shapes is one failed ``call`` finding and ends the
+    checks of that function only. ``sigmas``: the model's noise the functions are probed with
+    (the course's by default)."""
+    course = Setting(sigmas)
     findings: list[Finding] = []
     for suite in SUITES:
-        try:
-            for found in suite.checks(student, setting):
-                findings.append(found)
-        except CallFailed as stop:
-            findings.append(stop.finding)
+        verdict = _findings(lambda suite=suite: suite.checks(student, course))
+        findings += verdict
+        if all(f.passed for f in verdict):
+            findings += _notes(suite, student, course)
     return tuple(findings)
+
+
+def _findings(checks: Callable[[], Iterable[Finding]]) -> list[Finding]:
+    """The findings ``checks`` yields until a call fails, then that call's finding."""
+    found: list[Finding] = []
+    try:
+        for finding in checks():  # one at a time: those before a failed call are kept
+            found.append(finding)  # noqa: PERF402
+    except CallFailed as stop:
+        found.append(stop.finding)
+    return found
+
+
+def _notes(suite, student: StudentFilter, course: Setting) -> list[Finding]:
+    """The suite's failures outside the course's setting, each as a note saying what differs."""
+    if suite is warp2pi:
+        return list(warp2pi.notes(student))
+    notes = []
+    for general in (
+        Setting(course.sigmas, course.pose_sigmas, k=OTHER_K),
+        Setting(course.sigmas, course.pose_sigmas, correlated=True),
+    ):
+        try:
+            failed = [f for f in suite.checks(student, general) if not f.passed]
+        except CallFailed as stop:
+            failure = stop.failure
+            notes.append(
+                Finding(
+                    stop.finding.function,
+                    "outside the course",
+                    True,
+                    f"{general.differs()}, it {failure.message}: exact for the course's own calls",
+                    details=failure.details,
+                    note=True,
+                )
+            )
+            continue
+        if failed:
+            first = failed[0]
+            more = f" (and {len(failed) - 1} more checks)" if len(failed) > 1 else ""
+            notes.append(
+                Finding(
+                    first.function,
+                    "outside the course",
+                    True,
+                    f"{general.differs()}, {first.check}: {first.message}{more}; exact for the course's own calls",
+                    first.hint,
+                    note=True,
+                )
+            )
+    return notes

@@ -25,14 +25,19 @@ class Finding:
     message: str
     hint: str = ""
     details: str = ""  # the student's traceback when their code raised
+    note: bool = False  # passed in the course's setting; ``message`` says what differs outside it
+
+    @property
+    def status(self) -> str:
+        return "note" if self.note else "ok" if self.passed else "FAIL"
 
 
 class CallFailed(Exception):
-    """Raised by ``_call``: ends one function's checks with ``finding``."""
+    """Raised by ``call``: ends one function's checks with ``finding``."""
 
-    def __init__(self, finding: Finding) -> None:
+    def __init__(self, finding: Finding, failure: StudentFailure) -> None:
         super().__init__(finding.message)
-        self.finding = finding
+        self.finding, self.failure = finding, failure
 
 
 def call(student: StudentFilter, function: str, case: str, *args: object, shapes: tuple) -> object:
@@ -40,13 +45,14 @@ def call(student: StudentFilter, function: str, case: str, *args: object, shapes
     try:
         return student.call(function, *args, shapes=shapes)
     except StudentFailure as failure:
-        hint = (
+        hint = failure.hint or (
             "the traceback below is from your file"
             if failure.details
             else f"{function} must return {RETURNS[function]}, all finite"
         )
         message = f"{failure.message} (case: {case}); the other {function} checks were skipped"
-        raise CallFailed(Finding(function, "call", False, message, hint, failure.details)) from None
+        check = "timeout" if failure.timed_out else "call"
+        raise CallFailed(Finding(function, check, False, message, hint, failure.details), failure) from None
 
 
 def finding(function: str, check: str, problems: list[str], ok: str, hint: str) -> Finding:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -13,15 +14,27 @@ from slamviz.teaching.check.findings import Finding, call, finding
 from slamviz.teaching.student import StudentFilter
 
 INIT_POSE = np.array([1.0, -0.5, 0.7])
-INIT_Z = np.array([0.3, 2.0, -1.2, 3.5, 2.6, 4.0])  # (beta, r) of 3 landmarks
 PROBE_SIGMA = 0.1
 L_P_TEXT = "L_p = [[1, 0, -r sin(theta+beta)], [0, 1, r cos(theta+beta)]]"
 L_Z_TEXT = "L_z = [[-r sin(theta+beta), cos(theta+beta)], [r cos(theta+beta), sin(theta+beta)]]"
 
+FUNCTION = "init_landmarks"
+#: The checks in the course's setting, in order (a grade's tests).
+CHECKS = (
+    "landmark means",
+    "Jacobian L_p",
+    "Jacobian L_z",
+    "cross-covariance",
+    "landmark covariance",
+    "symmetric",
+    "positive semi-definite",
+)
+
 
 def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
-    k = len(INIT_Z) // 2
-    zs = INIT_Z.reshape(k, 2)
+    k = setting.k
+    zs = probes.landmark_rays(k)
+    init_z = zs.ravel()
     names = probes.names_of(k)[3:]
     shapes = ((), (2 * k, 1), (2 * k, 2 * k))
 
@@ -30,14 +43,16 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
             student,
             "init_landmarks",
             case,
-            probes.column(INIT_Z),
+            probes.column(init_z),
             measure_cov,
             probes.column(INIT_POSE),
             pose_cov,
             shapes=shapes,
         )
 
-    k_out, landmarks, cov = initialise("k = 3, the course's pose and sensor covariances", setting.Q, setting.pose_cov)
+    k_out, landmarks, cov = initialise(
+        f"k = {k}, the setting's pose and sensor covariances", setting.Q, setting.pose_cov
+    )
     expected = np.concatenate([inverse_measure(INIT_POSE, z) for z in zs])
     problems = [] if k_out == k else [f"k is {k_out:g}, expected {k}"]
     problems += [
@@ -58,17 +73,14 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     def blocks(cov_of: Callable[[Matrix], Matrix]) -> Callable[[Matrix], list[Matrix]]:
         return lambda S: [cov_of(S)[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] for j in range(k)]
 
-    pose_probe = blocks(
-        lambda S: initialise("one pose variance at a time, no sensor noise", np.zeros((2, 2)), S)[2]
-    )
-    sensor_probe = blocks(
-        lambda S: initialise("one sensor variance at a time, a certain pose", S, np.zeros((3, 3)))[2]
-    )
+    pose_probe = blocks(lambda S: initialise("one pose variance at a time, no sensor noise", np.zeros((2, 2)), S)[2])
+    sensor_probe = blocks(lambda S: initialise("one sensor variance at a time, a certain pose", S, np.zeros((3, 3)))[2])
+    yours = {}
     for label, expected_factors, probe, inputs, text in (
         ("L_p", L_p, pose_probe, ("x", "y", "theta"), L_P_TEXT),
         ("L_z", L_z, sensor_probe, ("beta", "r"), L_Z_TEXT),
     ):
-        inferred = _infer_factors(probe, expected_factors)
+        inferred = yours[label] = _infer_factors(probe, expected_factors)
         problems = [
             p
             for j in range(k)
@@ -96,9 +108,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
             off = cov[2 * a : 2 * a + 2, 2 * b : 2 * b + 2]
             exact = L_p[a] @ setting.pose_cov @ L_p[b].T
             tol = 1e-9 * np.abs(cov).max()
-            kind = (
-                "zero" if np.abs(off).max() <= tol else "exact" if np.abs(off - exact).max() <= tol else None
-            )
+            kind = "zero" if np.abs(off).max() <= tol else "exact" if np.abs(off - exact).max() <= tol else None
             kinds.add(kind)
             if kind is None:
                 problems.append(
@@ -114,6 +124,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         + (chosen[kinds.pop()] if kinds in ({"zero"}, {"exact"}) else "each zero or exact"),
         'between landmarks i and j: zero (the course) or L_p,i P_pose L_p,j^T (MODEL.md "Landmark initialisation")',
     )
+    yield _block_finding(cov, yours["L_p"], yours["L_z"], setting)
     yield from probes.covariance_findings(
         "init_landmarks",
         "landmark_cov",
@@ -124,31 +135,17 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
 
 
 def _infer_factors(blocks_of: Callable[[Matrix], list[Matrix]], expected: list[Matrix]) -> list[Matrix]:
-    """Each landmark's J (2 x m) with block_j(S) = J S J^T, from rank-one probes S.
-
-    s^2 e_i e_i^T gives s^2 c_i c_i^T (column i up to its sign); s^2 (e_a + e_i)(e_a + e_i)^T tells
-    c_a + c_i from c_a - c_i, fixing each column's sign relative to the largest column a. The
-    overall sign is taken as the expected J's.
-    """
+    """Each landmark's J (2 x m) with block_j(S) = J S J^T, from diagonal probes S = s^2 e_i e_i^T:
+    each gives s^2 c_i c_i^T, so column i up to its sign, taken as the expected column's. (Only
+    correlated S tell the columns' relative signs; the "landmark covariance" check uses them.)"""
     m, s2 = expected[0].shape[1], PROBE_SIGMA**2
     unit = np.eye(m)
     single = [blocks_of(s2 * np.outer(unit[i], unit[i])) for i in range(m)]
-    pairs = {
-        (a, b): blocks_of(s2 * np.outer(unit[a] + unit[b], unit[a] + unit[b]))
-        for a in range(m)
-        for b in range(a + 1, m)
-    }
     factors = []
     for j, want in enumerate(expected):
         cols = [_rank_one_factor(single[i][j] / s2) for i in range(m)]
-        a = int(np.argmax([np.linalg.norm(c) for c in cols]))
-        for i in set(range(m)) - {a}:
-            both = pairs[min(a, i), max(a, i)][j] / s2
-            plus, minus = cols[a] + cols[i], cols[a] - cols[i]
-            if np.linalg.norm(both - np.outer(minus, minus)) < np.linalg.norm(both - np.outer(plus, plus)):
-                cols[i] = -cols[i]
-        J = np.column_stack(cols)
-        factors.append(J if np.linalg.norm(J - want) <= np.linalg.norm(J + want) else -J)
+        cols = [c if np.linalg.norm(c - w) <= np.linalg.norm(c + w) else -c for c, w in zip(cols, want.T)]
+        factors.append(np.column_stack(cols))
     return factors
 
 
@@ -156,3 +153,51 @@ def _rank_one_factor(B: Matrix) -> Vector:
     """c with c c^T nearest the symmetric part of B: its leading eigenvector, scaled."""
     w, V = np.linalg.eigh((B + B.T) / 2)
     return np.sqrt(max(w[-1], 0.0)) * V[:, -1]
+
+
+def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], setting: probes.Setting) -> Finding:
+    """Each landmark's block is L_p P_pose L_p^T + L_z Q L_z^T (MODEL.md "Landmark initialisation")
+    with the student's own L_p and L_z (inferred, each column up to its sign), so that a wrong
+    Jacobian fails its own check only; with correlated P_pose or Q, a block that uses only their
+    diagonals, or a Jacobian column of the wrong sign (which diagonal noise cannot show), is named."""
+    P_pose, Q = setting.pose_cov, setting.Q
+
+    def blocks(P: Matrix, R: Matrix, flip_p: Vector, flip_z: Vector) -> list[Matrix]:
+        return [(Lp * flip_p) @ P @ (Lp * flip_p).T + (Lz * flip_z) @ R @ (Lz * flip_z).T for Lp, Lz in zip(L_p, L_z)]
+
+    actual = [cov[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] for j in range(len(L_p))]
+
+    def matches(candidate: list[Matrix]) -> bool:
+        return all(np.abs(a - c).max() <= 1e-9 * max(np.abs(c).max(), 1e-300) for a, c in zip(actual, candidate))
+
+    ones_p, ones_z = np.ones(3), np.ones(2)
+    problems: list[str] = []
+    if matches(blocks(P_pose, Q, ones_p, ones_z)):
+        pass
+    elif matches(blocks(np.diag(np.diag(P_pose)), np.diag(np.diag(Q)), ones_p, ones_z)):
+        problems = ["uses only the diagonals of init_pose_cov and init_measure_cov"]
+    else:
+        flips = [(p, z) for p in _sign_patterns(3) for z in _sign_patterns(2)]
+        flipped = next(((p, z) for p, z in flips if matches(blocks(P_pose, Q, p, z))), None)
+        if flipped is not None:
+            columns = [f"L_p's column for {v}" for v, f in zip(("x", "y", "theta"), flipped[0]) if f < 0]
+            columns += [f"L_z's column for {v}" for v, f in zip(("beta", "r"), flipped[1]) if f < 0]
+            problems = [f"{' and '.join(columns)} has the wrong sign (relative to the others)"]
+        else:
+            expected = blocks(P_pose, Q, ones_p, ones_z)
+            j = max(range(len(actual)), key=lambda j: np.abs(actual[j] - expected[j]).max())
+            problems = [
+                f"landmark {j}'s block is {np.round(actual[j], 6).tolist()}, expected {np.round(expected[j], 6).tolist()}"
+            ]
+    return finding(
+        "init_landmarks",
+        "landmark covariance",
+        problems,
+        "each landmark's covariance is L_p P_pose L_p^T + L_z Q L_z^T (with your L_p and L_z)",
+        f'each block L_p P_pose L_p^T + L_z Q L_z^T with the whole matrices, {L_P_TEXT}, {L_Z_TEXT} (MODEL.md "Landmark initialisation")',
+    )
+
+
+def _sign_patterns(m: int) -> list[Vector]:
+    """Column sign patterns of an m-column Jacobian that a covariance tells apart (first column +1)."""
+    return [np.array((1.0, *signs)) for signs in itertools.product((1.0, -1.0), repeat=m - 1)]

@@ -12,15 +12,27 @@ from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
 from slamviz.teaching.student import StudentFilter
 
-PREDICT_X = np.array([1.0, 2.0, 0.6, 4.0, 3.0, -1.0, 5.0])  # pose and 2 landmarks
+PREDICT_POSE = np.array([1.0, 2.0, 0.6])
 CONTROL = (1.5, 0.4)
 G_TEXT = "G = [[1, 0, -d sin(theta)], [0, 1, d cos(theta)], [0, 0, 1]], theta before the move"
 
+FUNCTION = "predict"
+#: The checks in the course's setting, in order (a grade's tests).
+CHECKS = (
+    "mean",
+    "motion Jacobian G",
+    "motion noise",
+    "pose covariance",
+    "landmark block",
+    "symmetric",
+    "positive semi-definite",
+)
+
 
 def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
-    x, (d, alpha) = PREDICT_X, CONTROL
+    k, (d, alpha) = setting.k, CONTROL
+    x = probes.state_of(PREDICT_POSE, k)
     n = len(x)
-    k = (n - 3) // 2
     names = probes.names_of(k)
     shapes = ((n, 1), (n, n))
     P = probes.covariance(n)
@@ -28,7 +40,9 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     quiet[:3, :] = quiet[:, :3] = 0.0
 
     def predict(case: str, P_in: Matrix) -> tuple:
-        return call(student, "predict", case, probes.column(x), P_in, probes.column([d, alpha]), setting.R, k, shapes=shapes)
+        return call(
+            student, "predict", case, probes.column(x), P_in, probes.column([d, alpha]), setting.R, k, shapes=shapes
+        )
 
     X_pre, P_pre = predict(f"k = {k}, d = {d}, alpha = {alpha}, a full P", P)
     _, P_noise = predict("the same with P's pose rows and columns zero", quiet)
@@ -49,9 +63,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     G = P_pre[:3, 3:] @ np.linalg.pinv(P[:3, 3:])
     G_fd = jacobian(lambda p: motion(p, d, alpha), x[:3])
     if np.allclose(G, np.eye(3), atol=1e-9) and not np.allclose(G_fd, np.eye(3), atol=1e-9):
-        problems = [
-            "P_pre[pose, map] is P[pose, map] unchanged: the pose-landmark block must become G P[pose, map]"
-        ]
+        problems = ["P_pre[pose, map] is P[pose, map] unchanged: the pose-landmark block must become G P[pose, map]"]
     else:
         pose_names = ("x", "y", "theta")
         problems = probes.entry_problems(
@@ -112,14 +124,12 @@ def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], 
 
     if near(expected):
         problems = []
+    elif setting.correlated and near(rotation(theta) @ np.diag(np.diag(setting.R)) @ rotation(theta).T):
+        problems = ["uses only the diagonal of control_cov"]
     elif near(setting.R):
-        problems = [
-            "P_pre[pose, pose] is control_cov as given: the motion noise is not rotated into the world frame"
-        ]
+        problems = ["P_pre[pose, pose] is control_cov as given: the motion noise is not rotated into the world frame"]
     elif near(rotation(theta + alpha) @ setting.R @ rotation(theta + alpha).T):
-        problems = [
-            "the motion noise is rotated with the heading after the move (theta + alpha), not before it"
-        ]
+        problems = ["the motion noise is rotated with the heading after the move (theta + alpha), not before it"]
     elif near(rotation(theta).T @ setting.R @ rotation(theta)):
         problems = [
             "the motion noise is rotated the wrong way: Rot(theta)^T R Rot(theta) instead of Rot(theta) R Rot(theta)^T"

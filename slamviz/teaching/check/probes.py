@@ -16,25 +16,63 @@ from slamviz.teaching.check.findings import Finding, finding
 SEED = 16833
 
 
+COURSE_K = 6  # the course's data has six landmarks, and students' code often assumes it
+OTHER_K = 3
+CORRELATION = 0.4  # between every two variables of a correlated noise covariance
+
+
 @dataclass(frozen=True)
 class Setting:
-    """The model's noise the student's functions are probed with: R and Q of ``sigmas`` and the
-    initial pose covariance of ``pose_sigmas`` (default: the course's, MODEL.md "State")."""
+    """What the student's functions are probed with: ``k`` landmarks, R and Q of ``sigmas`` and the
+    initial pose covariance of ``pose_sigmas`` (default: the course's, MODEL.md "State"), diagonal
+    as in the course or, ``correlated``, with every correlation ``CORRELATION``."""
 
     sigmas: Sigmas = Sigmas()
     pose_sigmas: tuple[float, float, float] = POSE_SIGMAS
+    k: int = COURSE_K
+    correlated: bool = False
 
     @property
     def R(self) -> Matrix:
-        return self.sigmas.R
+        return self._noise(self.sigmas.R)
 
     @property
     def Q(self) -> Matrix:
-        return self.sigmas.Q
+        return self._noise(self.sigmas.Q)
 
     @property
     def pose_cov(self) -> Matrix:
-        return np.diag(np.square(self.pose_sigmas))
+        return self._noise(np.diag(np.square(self.pose_sigmas)))
+
+    def _noise(self, diagonal: Matrix) -> Matrix:
+        if not self.correlated:
+            return diagonal
+        s = np.sqrt(np.diag(diagonal))
+        m = len(s)
+        return np.outer(s, s) * (CORRELATION * np.ones((m, m)) + (1 - CORRELATION) * np.eye(m))
+
+    def differs(self) -> str:
+        """How this setting differs from the course's, for a note."""
+        if self.correlated:
+            return "with correlated noise covariances (the course's are diagonal)"
+        return f"with k = {self.k} landmarks (the course's data has {COURSE_K})"
+
+
+def landmark_rays(k: int) -> Matrix:
+    """(bearing, range) of k landmarks seen from a pose: bearings spread over (-2.4, 2.4), away
+    from +-pi, ranges 2 to 5 m (fixed, so a report is reproducible)."""
+    bearings = np.linspace(-2.4, 2.4, k) + 0.13
+    ranges = 2.0 + 3.0 * ((np.arange(k) * 0.618) % 1.0)
+    return np.column_stack([bearings, ranges])
+
+
+def state_of(pose: Vector, k: int) -> Vector:
+    """The state (pose, then the k landmarks of ``landmark_rays``) seen from ``pose``."""
+    rays = landmark_rays(k)
+    phi = pose[2] + rays[:, 0]
+    points = pose[:2] + rays[:, 1:] * np.column_stack([np.cos(phi), np.sin(phi)])
+    return np.concatenate([pose, points.ravel()])
+
 
 def column(v: Vector) -> Matrix:
     return np.asarray(v, dtype=np.float64).reshape(-1, 1)
@@ -95,9 +133,7 @@ def cov_names(names: list[str]) -> Callable[[int, int], str]:
     return lambda i, j: f"cov({names[i]}, {names[j]})"
 
 
-def covariance_findings(
-    function: str, label: str, P: Matrix, names: list[str], hint: str
-) -> Iterator[Finding]:
+def covariance_findings(function: str, label: str, P: Matrix, names: list[str], hint: str) -> Iterator[Finding]:
     """P = P^T to 1e-9 of its largest entry, and no eigenvalue of (P + P^T)/2 below -1e-9 of the largest
     (MODEL.md "State": P is symmetric positive semi-definite)."""
     scale = max(np.abs(P).max(), 1e-300)
@@ -112,9 +148,7 @@ def covariance_findings(
     eigenvalues = np.linalg.eigvalsh((P + P.T) / 2)
     low = eigenvalues[0] < -1e-9 * max(abs(eigenvalues).max(), 1e-300)
     problems = (
-        [f"{label} has the eigenvalue {number(eigenvalues[0])} (largest {number(eigenvalues[-1])})"]
-        if low
-        else []
+        [f"{label} has the eigenvalue {number(eigenvalues[0])} (largest {number(eigenvalues[-1])})"] if low else []
     )
     yield finding(
         function,

@@ -6,6 +6,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from slamviz.core.models.course import inverse_measure
 from slamviz.core.numerics import Matrix, Vector, jacobian, wrap
 from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
@@ -15,7 +16,7 @@ EPS = 1e-10  # P_pre = EPS I: S = Q (1 + O(1e-6)) with the course's Q
 DELTA = 0.1  # measurement step of the H probes (the correction is affine in z)
 GAIN_STEP = 1e-3  # measurement step of the gain probes at a full P_pre (central: sequential is exact to O(step^2))
 
-UPDATE_X = np.array([0.5, -0.3, 0.4, 3.0, 1.0, -1.0, 2.5, 1.5, -2.5])  # bearings far from +-pi
+UPDATE_POSE = np.array([0.5, -0.3, 0.4])
 H_HINTS = {
     ("bearing", "pose"): "look at the pose part of your H row for the bearing: [dy/q, -dx/q, -1]",
     ("range", "pose"): "look at the pose part of your H row for the range: [-dx/sqrt(q), -dy/sqrt(q), 0]",
@@ -23,20 +24,31 @@ H_HINTS = {
     ("range", "landmark"): "look at the landmark part of your H row for the range: [dx/sqrt(q), dy/sqrt(q)]",
 }
 
+FUNCTION = "update"
+#: The checks in the course's setting, in order (a grade's tests).
+CHECKS = (
+    "measurement Jacobian H",
+    "predicted measurement",
+    "bearing wrapping",
+    "Kalman gain",
+    "covariance update",
+    "symmetric",
+    "positive semi-definite",
+)
 
-def _wrap_case() -> Vector:
-    """A pose with landmarks just inside +pi and -pi of its heading, and one ahead."""
-    pose = np.array([0.5, -0.3, 0.3])
-    rays = ((np.pi - 0.01, 3.0), (-np.pi + 0.01, 4.0), (0.5, 2.5))
-    return np.concatenate(
-        [pose] + [pose[:2] + r * np.array([np.cos(pose[2] + b), np.sin(pose[2] + b)]) for b, r in rays]
-    )
+
+def _wrap_case(k: int) -> Vector:
+    """A pose with landmarks just inside +pi and -pi of its heading, the others as ``landmark_rays``."""
+    x = probes.state_of(np.array([0.5, -0.3, 0.3]), k)
+    for j, (bearing, r) in enumerate(((np.pi - 0.01, 3.0), (-np.pi + 0.01, 4.0))):
+        x[3 + 2 * j : 5 + 2 * j] = x[:2] + r * np.array([np.cos(x[2] + bearing), np.sin(x[2] + bearing)])
+    return x
 
 
 def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]:
-    x = UPDATE_X
+    k = setting.k
+    x = probes.state_of(UPDATE_POSE, k)
     n = len(x)
-    k = (n - 3) // 2
     names = probes.names_of(k)
     z_names = [f"{kind} of landmark {j}" for j in range(k) for kind in ("bearing", "range")]
     Q_big = np.kron(np.eye(k), setting.Q)
@@ -60,28 +72,47 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         ]
     )
     H = Q_big @ M.T
-    yield _jacobian_finding(
-        H, jacobian(lambda s: probes.measure_all(s, k), x, probes.measurement_difference), names, z_names
-    )
-
     z_model = probes.measure_all(x, k)
+    H_model = _measurement_jacobian(x, k)
+    nu = probes.measurement_difference(z0, z_model)
+    c0 = probes.state_difference(X0, x) / EPS  # = H^T Q^-1 nu at P_pre = EPS I
+    H_measured = _at_measurement(x, z0, k)
+    if _near(c0, H_measured.T @ np.linalg.solve(Q_big, nu)) and not _near(c0, H_model.T @ np.linalg.solve(Q_big, nu)):
+        # At z0 the correction is H_measured^T Q^-1 nu; at zero innovation H_measured is the model's.
+        M, H = H_measured.T @ np.linalg.inv(Q_big), H_model
+        yield finding(
+            "update",
+            "measurement Jacobian H",
+            [
+                "H is evaluated at the landmark position the measurement gives, not at the estimate in X_pre "
+                f"(the correction at P_pre = {EPS:g} I with a nonzero innovation matches that H)"
+            ],
+            "",
+            'H = dh/dX at X_pre: dx = l_x - x, dy = l_y - y from X_pre, never from measure (MODEL.md "Update")',
+        )
+    else:
+        yield _jacobian_finding(H, H_model, names, z_names)
+
     if np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
         z_hat = z_model
-        problems = [
-            "cannot be inferred: your correction does not tell the 2k measurement components apart (see H)"
-        ]
+        problems = ["cannot be inferred: your correction does not tell the 2k measurement components apart (see H)"]
         hint = "fix H first"
     else:
         z_hat = z0 - np.linalg.lstsq(M, probes.state_difference(X0, x) / EPS, rcond=None)[0]
-        wrong = np.flatnonzero(np.abs(probes.measurement_difference(z_hat, z_model)) > 1e-5)
+        offset = probes.measurement_difference(z_hat, z_model)
+        wrong = np.flatnonzero(np.abs(offset) > 1e-5)
         shown = np.where(np.arange(2 * k) % 2 == 0, wrap(z_hat), z_hat)
-        problems = [
-            f"z_hat[{i}] ({z_names[i]}) is {shown[i]:+.4f}, expected {z_model[i]:+.4f}" for i in wrong
-        ]
+        problems = [f"z_hat[{i}] ({z_names[i]}) is {shown[i]:+.4f}, expected {z_model[i]:+.4f}" for i in wrong]
         hint = (
             "beta_hat = wrap(atan2(dy, dx) - theta), r_hat = sqrt(dx^2 + dy^2), dx = l_x - x, dy = l_y - y "
             '(MODEL.md "Measurement")'
         )
+        added = _added_noise(offset, setting)
+        if problems and added:
+            problems = [f"z_hat adds {added} to every predicted measurement: {problems[0]}"]
+            hint = (
+                "the predicted measurement is h(X_pre) alone; the noise enters through Q in S = H P_pre H^T + Q " + hint
+            )
     yield finding(
         "update",
         "predicted measurement",
@@ -133,6 +164,38 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     )
 
 
+def _measurement_jacobian(x: Vector, k: int) -> Matrix:
+    """dh/dX of the stacked z_hat at ``x``, by finite differences (MODEL.md "Measurement")."""
+    return jacobian(lambda s: probes.measure_all(s, k), x, probes.measurement_difference)
+
+
+def _at_measurement(x: Vector, z: Vector, k: int) -> Matrix:
+    """H with each landmark's rows taken where its measurement puts it (the landmark
+    initialisation of MODEL.md applied to z), the mistake of linearising at the measurement."""
+    H = np.zeros((2 * k, len(x)))
+    for j in range(k):
+        moved = x.copy()
+        moved[3 + 2 * j : 5 + 2 * j] = inverse_measure(x[:3], z[2 * j : 2 * j + 2])
+        H[2 * j : 2 * j + 2] = _measurement_jacobian(moved, k)[2 * j : 2 * j + 2]
+    return H
+
+
+def _near(a: Vector, b: Vector) -> bool:
+    return bool(np.linalg.norm(a - b) <= 1e-4 * np.linalg.norm(b))
+
+
+def _added_noise(offset: Vector, setting: probes.Setting) -> str:
+    """What constant the student's z_hat adds to each (beta, r): measure_cov's variances or sigmas."""
+    per_landmark = offset.reshape(-1, 2)
+    for text, value in (
+        ("measure_cov's variances (sigma_beta^2, sigma_r^2)", np.diag(setting.Q)),
+        ("the sensor sigmas (sigma_beta, sigma_r)", np.sqrt(np.diag(setting.Q))),
+    ):
+        if np.allclose(per_landmark, value, rtol=1e-3, atol=1e-7):
+            return text
+    return ""
+
+
 def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: list[str]) -> Finding:
     """The inferred H (2k x n) against finite differences of the stacked z_hat, entry by entry."""
 
@@ -174,7 +237,7 @@ def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: li
 def _wrapping_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
     """Bearing innovations are wrapped (MODEL.md "Measurement"): stepping a measured bearing across
     +-pi must change the correction as much as the same step away from it (the update is affine in z)."""
-    x = _wrap_case()
+    x = _wrap_case(k)
     z_model = probes.measure_all(x, k)
     jumps = []
     for j in (0, 1):

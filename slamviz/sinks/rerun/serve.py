@@ -1,0 +1,121 @@
+"""``--serve``: the recording on a gRPC server and Rerun's web viewer, both on one address
+(127.0.0.1, this machine only, unless ``--bind`` says otherwise), until SIGTERM or Ctrl-C."""
+
+from __future__ import annotations
+
+import contextlib
+import ipaddress
+import re
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import webbrowser
+from collections.abc import Iterator
+from urllib.parse import quote
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+from slamviz.errors import SlamvizError
+from slamviz.sinks.console import say
+from slamviz.sinks.stopping import StopRequests
+
+LOCAL = "127.0.0.1"
+GRPC_PORT, WEB_PORT = 9876, 9090  # Rerun's defaults
+POLL_S = 0.05  # how often the starting web viewer is looked at
+START_S = 20.0  # how long it may take to listen
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+@contextlib.contextmanager
+def serving(
+    rec: rr.RecordingStream, blueprint: rrb.Blueprint, bind: str, rerun: list[str], browser: bool
+) -> Iterator[None]:
+    """Serve ``rec`` on address ``bind`` only, and say where and to whom: the gRPC server in this
+    process (``rr.GrpcServerSink``), Rerun's web viewer from the command line tool (``rerun``, its
+    argv) with its ``--bind``, since ``rr.serve_web_viewer`` listens on every interface whatever
+    is asked. ``browser``: also open the page."""
+    address = ipaddress.ip_address(bind)
+    for port in (GRPC_PORT, WEB_PORT):
+        _check_free(bind, port)
+    host = socket.gethostname() if address.is_unspecified else str(address)
+    host = f"[{host}]" if ":" in host else host
+    grpc_url = f"rerun+http://{host}:{GRPC_PORT}/proxy"
+    # The page reads the gRPC server from the browser: allow its origin (Rerun allows localhost's
+    # and 127.0.0.1's); on every interface the page is reached by whatever name the machine has.
+    origins = [f"http://{'*' if address.is_unspecified else host}:{WEB_PORT}"]
+    grpc_bind = f"[{bind}]" if address.version == 6 else bind  # it is written before ":port"
+    rec.set_sinks(rr.GrpcServerSink(bind_ip=grpc_bind, port=GRPC_PORT, cors_allow_origin=origins), default_blueprint=blueprint)
+    viewer = _web_viewer(rerun, bind, grpc_url)
+    try:
+        url = f"http://{host}:{WEB_PORT}/?url={quote(grpc_url, safe='')}"
+        say(f"slamviz: serving the web viewer (port {WEB_PORT}) and the recording (gRPC, port {GRPC_PORT}) "
+            f"on {bind}, {_reach(address)}; Ctrl-C stops\nslamviz: open {url}", sys.stderr)
+        if browser:
+            webbrowser.open(url)
+        yield
+    finally:
+        viewer.terminate()
+        try:
+            viewer.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            viewer.kill()
+            viewer.wait()
+
+
+def until_stopped() -> None:
+    """Keep serving until SIGTERM or Ctrl-C, which end the serve: the run is complete, no error."""
+    with contextlib.ExitStack() as stack:
+        stop = StopRequests.current() or stack.enter_context(StopRequests())
+        stop.wait()
+
+
+def _reach(address: ipaddress.IPv4Address | ipaddress.IPv6Address) -> str:
+    """Who can read what is served on ``address``."""
+    if address.is_loopback:
+        return "to this machine only (--bind ADDR opens them to a network)"
+    if address.is_unspecified:
+        return "to the whole network: anyone who can reach this machine can read the recording"
+    return f"to the network of {address}: anyone who can reach that address can read the recording"
+
+
+def _check_free(bind: str, port: int) -> None:
+    """A clear error now if ``bind:port`` is taken or not this machine's (Rerun would only log it)."""
+    family = socket.AF_INET6 if ipaddress.ip_address(bind).version == 6 else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((bind, port))
+        except OSError as exc:
+            raise SlamvizError(f"--serve: cannot listen on {bind} port {port}: {exc.strerror}") from None
+
+
+def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
+    """``rerun --serve-web`` on ``bind``, showing ``grpc_url``, once it listens."""
+    address = ipaddress.ip_address(bind)
+    reach = ("::1" if address.version == 6 else LOCAL) if address.is_unspecified else bind
+    with tempfile.TemporaryFile("w+") as log:
+        viewer = subprocess.Popen(
+            [*rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(WEB_PORT), grpc_url],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+        )
+        deadline = time.monotonic() + START_S
+        while not _listening(reach, WEB_PORT):
+            if viewer.poll() is not None or time.monotonic() > deadline:
+                viewer.kill()
+                viewer.wait()
+                log.seek(0)
+                last = (ANSI.sub("", log.read()).strip().splitlines() or ["no output"])[-1]
+                raise SlamvizError(f"--serve: the web viewer did not start ({last})")
+            time.sleep(POLL_S)
+    return viewer
+
+
+def _listening(host: str, port: int) -> bool:
+    try:
+        socket.create_connection((host, port), timeout=POLL_S).close()
+    except OSError:
+        return False
+    return True
