@@ -8,7 +8,7 @@ import json
 import sys
 from dataclasses import asdict
 
-from slamviz.cli.options import positive_float, positive_int
+from slamviz.cli.options import add_executor_options, positive_float
 from slamviz.errors import SlamvizError
 from slamviz.teaching.check import Finding
 from slamviz.teaching.gradescope import results
@@ -48,9 +48,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help=f"seconds one call of a student function may take before it is stopped and reported "
         f"(default %(default)s; importing the file may take {IMPORT_CALLS} times as long)",
     )
-    parser.add_argument(
-        "--workers", type=positive_int, metavar="W", help="submissions checked at once (default: one per core)"
-    )
+    add_executor_options(parser, "submissions checked at once (default: one per core)")
     parser.add_argument(
         "--format",
         dest="output_format",
@@ -75,7 +73,7 @@ def main(args: argparse.Namespace) -> int:
     reports = []
     if len(paths) > 1 and args.output_format == "text":
         print(f"{'submission':<40} {'verdict':<10} failing functions", flush=True)
-    for report in grade_all(paths, args.timeout, args.workers):
+    for report in grade_all(paths, args.timeout, args.workers, executor=args.executor):
         reports.append(report)
         if len(paths) > 1 and args.output_format == "text":
             print(_row(report), flush=True)

@@ -53,7 +53,7 @@ def main(args: argparse.Namespace) -> int:
         scenario.run(0)  # a bad world fails here, before any process starts
     except ValueError as exc:
         raise SlamvizError(f"consistency: {exc}") from None
-    result = monte_carlo(scenario, config, args.runs, args.workers)
+    result = monte_carlo(scenario, config, args.runs, args.workers, args.executor)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
         target_from_args(args), consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))

@@ -16,6 +16,7 @@ from slamviz.core.records import Dataset
 from slamviz.dataset import load
 from slamviz.dataset.named import NAMED
 from slamviz.errors import SlamvizError
+from slamviz.studies.pool import LOCAL, Executor, executor_for
 
 if TYPE_CHECKING:
     from slamviz.sinks.rerun.output import Target
@@ -70,7 +71,9 @@ def ip_address(text: str) -> str:
     try:
         return str(ipaddress.ip_address(text))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an IP address such as 127.0.0.1 or 0.0.0.0, found {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected an IP address such as 127.0.0.1 or 0.0.0.0, found {text!r}"
+        ) from None
 
 
 def target_from_args(args: argparse.Namespace) -> Target:
@@ -85,9 +88,31 @@ def target_from_args(args: argparse.Namespace) -> Target:
 
 def add_study_outputs(parser: argparse.ArgumentParser) -> None:
     """Worker processes, --json and Rerun's sink flags, for the commands that run many filters."""
-    parser.add_argument("--workers", type=positive_int, metavar="W", help="processes (default: one per core)")
+    add_executor_options(parser, "processes (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     add_sink_flags(parser)
+
+
+def add_executor_options(parser: argparse.ArgumentParser, workers_help: str) -> None:
+    """--workers and --executor (where the runs execute)."""
+    parser.add_argument("--workers", type=positive_int, metavar="W", help=workers_help)
+    parser.add_argument(
+        "--executor",
+        type=executor_arg,
+        default=LOCAL,
+        metavar="E",
+        help="where the runs execute: local worker processes (default), dask://HOST:PORT (a Dask "
+        "distributed scheduler) or ray://HOST:PORT (a Ray cluster's client server); the workers there "
+        "need slamviz installed (pip install 'slamviz[cluster]' here)",
+    )
+
+
+def executor_arg(text: str) -> Executor:
+    """An argparse type: ``executor_for`` with its error as argparse's."""
+    try:
+        return executor_for(text)
+    except SlamvizError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--executor: ")) from None
 
 
 def check_study_outputs(args: argparse.Namespace, command: str) -> None:

@@ -63,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
             f"sweep: {dataset.path} is too big to sweep: every run keeps P at every step, "
             f"{need / 2**30:.0f} GiB for {len(runs)} runs (at most {MEMORY_LIMIT / 2**30:.0f}); use play for it"
         )
-    results = run_all(dataset, config, runs, args.workers)
+    results = run_all(dataset, config, runs, args.workers, args.executor)
     table = comparison_table(results, dataset.truth)
     blueprint = sweep_blueprint(results, world_bounds(dataset, config))
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"

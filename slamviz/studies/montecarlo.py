@@ -17,7 +17,7 @@ from slamviz.core.run import run_steps
 from slamviz.core.steps import UpdateStep
 from slamviz.dataset.simulate import Scenario
 from slamviz.errors import DivergenceError, SlamvizError
-from slamviz.studies.pool import parallel_map
+from slamviz.studies.pool import LOCAL, Executor, parallel_map
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,10 +58,13 @@ class Consistency:
     nis: Averaged
 
 
-def monte_carlo(scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None) -> Consistency:
-    """``runs`` filtered runs in ``workers`` processes (default: one per core), averaged per step."""
+def monte_carlo(
+    scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None, executor: Executor = LOCAL
+) -> Consistency:
+    """``runs`` filtered runs on ``executor`` (locally in ``workers`` processes, default one per
+    core), averaged per step."""
     results = parallel_map(
-        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8)
+        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8), executor=executor
     )
     nees = np.stack([r.nees for r in results])
     nis = np.stack([r.nis for r in results])

@@ -1,18 +1,114 @@
-"""Independent filter runs in worker processes."""
+"""Where independent runs execute: local worker processes, a Dask scheduler or a Ray cluster.
+
+``--executor local`` (the default) spawns processes here; ``dask://HOST:PORT`` sends the runs to a
+running Dask distributed scheduler, ``ray://HOST:PORT`` to a Ray cluster's client server. The
+workers there need slamviz installed (the same version) and, for ``check``, the submissions at the
+same paths. Results come back in order, and each run's randomness is its own (seeded by its index),
+so a study gives the same numbers wherever it runs.
+"""
 
 from __future__ import annotations
 
 import multiprocessing
+import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from typing import TypeVar
 
+from slamviz.errors import SlamvizError
+
 T = TypeVar("T")
+SCHEMES = ("dask", "ray")
+INSTALL = "pip install 'slamviz[cluster]'"
 
 
-def parallel_map(fn: Callable[..., T], *iterables: Iterable, workers: int | None = None, chunksize: int = 1) -> list[T]:
-    """``[fn(*args) for args in zip(*iterables)]`` in ``workers`` processes (default: one per
-    core), in order. The workers are spawned, not forked, so none inherits the parent's threads
-    (Rerun's among them)."""
+@dataclass(frozen=True)
+class Executor:
+    """``local``, or a scheduler's ``scheme`` and ``address`` (HOST:PORT)."""
+
+    scheme: str = "local"
+    address: str = ""
+
+    def __str__(self) -> str:
+        return "local" if self.scheme == "local" else f"{self.scheme}://{self.address}"
+
+
+LOCAL = Executor()
+
+
+def executor_for(spec: str) -> Executor:
+    """``local``, ``dask://HOST:PORT`` or ``ray://HOST:PORT``; a ``SlamvizError`` for anything else."""
+    if spec == "local":
+        return LOCAL
+    scheme, sep, address = spec.partition("://")
+    host, colon, port = address.rpartition(":")
+    if not sep or scheme not in SCHEMES or not (host and colon and port.isdigit()):
+        raise SlamvizError(f"--executor: expected local, dask://HOST:PORT or ray://HOST:PORT, found {spec[:60]!r}")
+    return Executor(scheme, address)
+
+
+def parallel_map(
+    fn: Callable[..., T],
+    *iterables: Iterable,
+    workers: int | None = None,
+    chunksize: int = 1,
+    executor: Executor = LOCAL,
+) -> list[T]:
+    """``[fn(*args) for args in zip(*iterables)]`` on ``executor``, in order. Locally in ``workers``
+    processes (default: one per core), spawned, not forked, so none inherits the parent's threads
+    (Rerun's among them); on a cluster as one task per item (``workers`` and ``chunksize`` are the
+    scheduler's business there)."""
+    if executor.scheme != "local":
+        argsets = list(zip(*iterables))  # zip first: an iterable may be endless (itertools.repeat)
+        return (_on_dask if executor.scheme == "dask" else _on_ray)(fn, argsets, executor.address)
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         return list(pool.map(fn, *iterables, chunksize=chunksize))
+
+
+def _on_dask(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T]:
+    """One Dask task per item (``Client.map``, not pure: each run is its own) gathered in order."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SlamvizError(f"--executor dask://{address} needs dask's distributed scheduler: {INSTALL}") from None
+    try:
+        client = Client(f"tcp://{address}", timeout=10, set_as_default=False)
+    except OSError as exc:
+        raise SlamvizError(
+            f"--executor dask://{address}: no Dask scheduler answers there ({type(exc).__name__})"
+        ) from None
+    with client:
+        return client.gather(client.map(fn, *[list(column) for column in zip(*argsets)], pure=False))
+
+
+def _on_ray(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T]:
+    """One Ray task per item (``ray.remote``) through the cluster's client server, in order."""
+    try:
+        import ray
+    except ImportError:
+        raise SlamvizError(f"--executor ray://{address} needs Ray's client: {INSTALL}") from None
+    _connect_ray(ray, address)
+    try:
+        task = ray.remote(fn)
+        return ray.get([task.remote(*args) for args in argsets])
+    except ray.exceptions.RayTaskError as exc:  # the run's own error, not Ray's wrapping of it
+        raise exc.cause if isinstance(exc.cause, SlamvizError) else exc from None
+    finally:
+        ray.shutdown()
+
+
+def _connect_ray(ray, address: str, attempts: int = 4) -> None:
+    """``ray.init`` through the client server, retried: a busy head's client server sometimes fails
+    to start a client's session ("Initialization failure from server") and succeeds a moment later."""
+    for attempt in range(attempts):
+        try:
+            ray.init(address=f"ray://{address}", logging_level="ERROR", log_to_driver=False)
+            return
+        except (ConnectionError, RuntimeError) as exc:
+            text = str(exc).strip()
+            if attempt + 1 < attempts and "Initialization failure" in text:
+                time.sleep(2.0 * (attempt + 1))
+                continue
+            first = text.splitlines()[0] if text else type(exc).__name__
+            raise SlamvizError(f"--executor ray://{address}: no Ray client server answers there ({first})") from None

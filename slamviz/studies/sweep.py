@@ -16,7 +16,7 @@ from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
 from slamviz.core.steps import StateSnapshot, Step, UpdateStep
 from slamviz.errors import SlamvizError
-from slamviz.studies.pool import parallel_map
+from slamviz.studies.pool import LOCAL, Executor, parallel_map
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
 PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov")
@@ -127,6 +127,8 @@ def sweep_run(dataset: Dataset, config: FilterConfig, run: Run) -> RunResult:
         raise SlamvizError(f"sweep run {run.name}: {exc}") from None
 
 
-def run_all(dataset: Dataset, config: FilterConfig, runs: list[Run], workers: int | None = None) -> list[RunResult]:
-    """Every run, in spawned worker processes (default: one per core), in the order given."""
-    return parallel_map(sweep_run, repeat(dataset), repeat(config), runs, workers=workers)
+def run_all(
+    dataset: Dataset, config: FilterConfig, runs: list[Run], workers: int | None = None, executor: Executor = LOCAL
+) -> list[RunResult]:
+    """Every run on ``executor`` (locally in spawned worker processes, default one per core), in the order given."""
+    return parallel_map(sweep_run, repeat(dataset), repeat(config), runs, workers=workers, executor=executor)

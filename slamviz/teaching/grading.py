@@ -11,10 +11,12 @@ import re
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 
 from slamviz.core.models.course import Sigmas
 from slamviz.errors import SlamvizError
+from slamviz.studies.pool import LOCAL, Executor, parallel_map
 from slamviz.teaching.check import SUITES, Finding, check_student
 from slamviz.teaching.student import StudentFailure, StudentFilter
 
@@ -97,10 +99,17 @@ def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas()) -> Report:
 
 
 def grade_all(
-    paths: list[Path], timeout: float, workers: int | None = None, sigmas: Sigmas = Sigmas()
+    paths: list[Path],
+    timeout: float,
+    workers: int | None = None,
+    sigmas: Sigmas = Sigmas(),
+    executor: Executor = LOCAL,
 ) -> Iterator[Report]:
-    """``grade`` of every path, ``workers`` at a time (each student's code in its own process;
-    these threads only wait on them), in the order given."""
+    """``grade`` of every path, in the order given: locally ``workers`` at a time (each student's
+    code in its own process; these threads only wait on them), or as tasks on a cluster's ``executor``."""
+    if executor.scheme != "local":
+        yield from parallel_map(grade, paths, repeat(timeout), repeat(sigmas), executor=executor)
+        return
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
         yield from pool.map(lambda p: grade(p, timeout, sigmas), paths)
 

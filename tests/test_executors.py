@@ -1,0 +1,129 @@
+"""Studies on a cluster: --executor dask://HOST:PORT and ray://HOST:PORT give the same numbers as
+local processes (each run's noise is seeded by its index), and a bad or unreachable executor is
+one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import slamviz
+from students import student_file
+
+from slamviz.errors import SlamvizError
+from slamviz.studies.pool import LOCAL, Executor, executor_for
+
+STUDY = ("consistency", "loop", "--landmarks", "8", "--steps", "12", "--runs", "4", "--json")
+
+
+@pytest.mark.parametrize(
+    "spec, expected",
+    [
+        ("local", LOCAL),
+        ("dask://10.0.0.2:8786", Executor("dask", "10.0.0.2:8786")),
+        ("ray://[::1]:10001", Executor("ray", "[::1]:10001")),
+    ],
+)
+def test_executor_specs(spec, expected):
+    assert executor_for(spec) == expected and str(expected) == spec
+
+
+@pytest.mark.parametrize("spec", ["dask", "dask://host", "spark://h:1", "ray://:10001", "ray://h:port"])
+def test_a_bad_executor_is_refused(spec):
+    with pytest.raises(SlamvizError, match="expected local, dask://HOST:PORT or ray://HOST:PORT"):
+        executor_for(spec)
+
+
+def test_a_bad_executor_on_the_command_line_is_one_line():
+    result = slamviz(*STUDY, "--executor", "spark://h:1")
+    assert result.returncode == 2 and "expected local, dask://HOST:PORT or ray://HOST:PORT" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_unreachable_dask_scheduler_is_one_line():
+    pytest.importorskip("distributed")
+    result = slamviz(*STUDY, "--executor", f"dask://127.0.0.1:{free_port()}")
+    assert result.returncode == 2 and "no Dask scheduler answers there" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def dask_scheduler():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        yield cluster.scheduler_address.removeprefix("tcp://")
+
+
+def test_a_consistency_study_on_dask_equals_the_local_one(dask_scheduler):
+    local = slamviz(*STUDY, "--workers", "2")
+    remote = slamviz(*STUDY, "--executor", f"dask://{dask_scheduler}")
+    assert local.returncode == remote.returncode == 0, remote.stderr
+    assert json.loads(remote.stdout) == json.loads(local.stdout)
+
+
+def test_a_sweep_and_a_class_on_dask(dask_scheduler, tmp_path):
+    sweep = ("sweep", "data/data.txt", "--param", "sigma_r=0.05,0.08,0.2", "--json", "--headless")
+    local = slamviz(*sweep, "--save", str(tmp_path / "a.rrd"))
+    remote = slamviz(*sweep, "--save", str(tmp_path / "b.rrd"), "--executor", f"dask://{dask_scheduler}")
+    assert local.returncode == remote.returncode == 0, remote.stderr
+    assert json.loads(remote.stdout) == json.loads(local.stdout)
+    good, bad = student_file(tmp_path), student_file(tmp_path, "noise_not_rotated")
+    graded = slamviz("check", str(good), str(bad), "--json", "--executor", f"dask://{dask_scheduler}")
+    verdicts = [s["verdict"] for s in json.loads(graded.stdout)["submissions"]]
+    assert graded.returncode == 1 and verdicts == ["passed", "failed"]
+
+
+@pytest.fixture(scope="module")
+def ray_cluster(tmp_path_factory):
+    pytest.importorskip("ray")
+    ray = shutil.which("ray", path=str(Path(sys.executable).parent))
+    if ray is None:
+        pytest.skip("the ray command is not installed")
+    port, client_port = free_port(), 10001  # Ray's own client port: its helpers take ports near others
+    with socket.socket() as probe:
+        if probe.connect_ex(("127.0.0.1", client_port)) == 0:
+            pytest.skip("port 10001 (Ray's client server) is in use")
+    start = [
+        ray,
+        "start",
+        "--head",
+        f"--port={port}",
+        f"--ray-client-server-port={client_port}",
+        "--num-cpus=2",
+        "--include-dashboard=false",
+        "--disable-usage-stats",
+        f"--temp-dir={tmp_path_factory.mktemp('ray')}",
+    ]
+    token = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(16)}  # Ray's token authentication, on
+    started = subprocess.run(start, capture_output=True, text=True, timeout=180, env=token)
+    if started.returncode != 0:
+        pytest.fail(f"ray start failed: {started.stderr[-500:]}")
+    warm_up = "import ray; ray.init(address='ray://127.0.0.1:%d'); ray.shutdown()" % client_port
+    for _ in range(5):  # a just-started head's first client sessions may fail while its agents start
+        if subprocess.run([sys.executable, "-c", warm_up], capture_output=True, timeout=120, env=token).returncode == 0:
+            break
+    try:
+        yield f"127.0.0.1:{client_port}", token
+    finally:
+        subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=120, env=token)
+
+
+def test_a_consistency_study_on_ray_equals_the_local_one(ray_cluster):
+    address, token = ray_cluster
+    local = slamviz(*STUDY, "--workers", "2")
+    remote = slamviz(*STUDY, "--executor", f"ray://{address}", env=token)
+    assert local.returncode == remote.returncode == 0, remote.stderr[-2000:]
+    assert json.loads(remote.stdout) == json.loads(local.stdout)
