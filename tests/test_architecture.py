@@ -72,7 +72,9 @@ def test_each_layer_imports_only_the_layers_below_it():
         "slamviz.dataset": {"slamviz.core", "slamviz.dataset", "slamviz.errors"},
         "slamviz.studies": {"slamviz.core", "slamviz.dataset", "slamviz.studies", "slamviz.errors"},
         # grading a class is a study of submissions: it runs where studies run (studies.pool)
-        "slamviz.teaching": {"slamviz.core", "slamviz.dataset", "slamviz.studies.pool", "slamviz.teaching", "slamviz.errors"},
+        "slamviz.teaching": {
+            "slamviz.core", "slamviz.dataset", "slamviz.studies.pool", "slamviz.teaching", "slamviz.errors",
+        },
     }
     for module, targets in graph().items():
         for layer, allowed in below.items():
