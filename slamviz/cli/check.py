@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections import Counter
 from dataclasses import asdict
 
 from slamviz.cli.options import add_executor_options, positive_float
@@ -149,7 +150,6 @@ def _json(report: Report) -> dict:
 
 
 def _counts(reports: list[Report]) -> dict:
-    verdicts: dict[str, int] = {}
-    for report in reports:
-        verdicts[report.verdict] = verdicts.get(report.verdict, 0) + 1
+    """How many submissions got each verdict (in the order first met), and whether all passed."""
+    verdicts = dict(Counter(report.verdict for report in reports))
     return {"verdicts": verdicts, "passed": verdicts.get("passed", 0) == len(reports)}

@@ -28,7 +28,7 @@ from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
 from slamviz.sinks.stopping import StopRequests
 from slamviz.teaching.replay import TOLERANCE, judge, run_student
-from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, load_student_path
+from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, explanation, load_student_path
 
 DEFAULT_FOLDER = Path("recordings")
 
@@ -135,7 +135,7 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
         try:
             student.start()
         except StudentFailure as failure:
-            say(f"{name}: {failure.message}; nothing recorded" + _explained(failure), out)
+            say(f"{name}: {failure.message}; nothing recorded" + explanation(failure.hint, failure.details), out)
             return 1
         run = run_student(student, dataset, config)
         printed = len(student.output().splitlines())
@@ -154,7 +154,7 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
     if run.failure is not None:
         failure = run.failure
         say(f"{name}: the run stopped at step {len(run.steps)} (line {run.failed_record_line}), in "
-            f"{failure.function}: {failure.message}" + _explained(failure), out)
+            f"{failure.function}: {failure.message}" + explanation(failure.hint, failure.details), out)
         say(f"slamviz: {len(run.steps)} of {len(dataset.records) + 1} steps recorded"
             + (f"; wrote {written}" if written else ""), out)
         return 1
@@ -168,6 +168,3 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
     return 0
 
 
-def _explained(failure: StudentFailure) -> str:
-    """The failure's hint and the student's traceback, on the lines below."""
-    return "".join(f"\n{text}" for text in (f"hint: {failure.hint}" if failure.hint else "", failure.details) if text)

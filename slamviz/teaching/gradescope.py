@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from slamviz.teaching.check import Finding
 from slamviz.teaching.grading import Report, check_names
+from slamviz.teaching.student import explanation
 
 
 def results(report: Report) -> dict:
@@ -50,6 +51,4 @@ def _test(function: str, check: str, passed: bool, output: str) -> dict:
 
 
 def _details(finding: Finding | None) -> str:
-    if finding is None or finding.passed:
-        return ""
-    return "".join(f"\n{text}" for text in (f"hint: {finding.hint}" if finding.hint else "", finding.details) if text)
+    return "" if finding is None or finding.passed else explanation(finding.hint, finding.details)

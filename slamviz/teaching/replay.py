@@ -1,9 +1,10 @@
 """Drive a student's filter over a dataset like the course's main loop, beside the reference engine.
 
-The student's functions see the course's shapes (student.py). The reference engine runs in both
-update modes with zero initial cross-covariance (what the course's loop builds), and the mode
-whose run the student's stays closest to is the one reported. Each student step becomes a step
-result with a state view, so the usual recorder draws the student's run.
+The student's functions see the course's shapes (student.py). Each function is judged on its own:
+at every step the reference engine (zero initial cross-covariance, what the course's loop builds)
+takes the same step from the state the student's previous step left, in both update modes, and
+the mode the student's update follows longest is the one reported. Each student step becomes a
+step result with a state view, so the usual recorder draws the student's run.
 """
 
 from __future__ import annotations

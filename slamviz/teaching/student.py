@@ -152,6 +152,11 @@ class StudentFilter:
         return failure
 
 
+def explanation(hint: str, details: str) -> str:
+    """A failure's hint and the student's traceback, each on a line of its own below the message."""
+    return "".join(f"\n{text}" for text in (f"hint: {hint}" if hint else "", details) if text)
+
+
 def load_student_path(path: str | os.PathLike[str]) -> Path:
     """``path``, if it is a Python file; a ``SlamvizError`` if not."""
     path = Path(path)
