@@ -53,9 +53,15 @@ def test_poses_are_optional(tmp_path):
 
 CASES = [
     ("slamviz-log 2\nobserve 0 1 2\n", 1, "expected the header 'slamviz-log 1', found 'slamviz-log 2'"),
-    ("slamviz-log 1\n", 1, "expected at least one observe line, found none"),
-    ("slamviz-log 1\nlook 0 1 2\n", 2, "expected one of setting, landmark, pose, observe, control, found 'look'"),
-    ("slamviz-log 1\ncontrol 1 0\n", 2, "expected an observe line first (what the robot sees where it starts), found a control"),
+    ("slamviz-log 1\n", 1, "expected at least one observe or scan line, found none"),
+    ("slamviz-log 1\nlook 0 1 2\n", 2, "expected one of setting, landmark, pose, observe, scan, sources, control, found 'look'"),
+    ("slamviz-log 1\nscan 0.1\n", 2, "expected 'scan' then pairs BETA R, found 1 values"),
+    ("slamviz-log 1\nscan 0.1 2 0.2 -1\n", 2, "expected a positive range for return 1 (field 5), found -1.0"),
+    ("slamviz-log 1\nobserve 0 1 2\nsources 0\n", 3, "expected a sources line only right after a scan line, once"),
+    ("slamviz-log 1\nscan 0.1 2 0.2 3\nsources 0\n", 3, "expected one source per return of the scan (2), found 1"),
+    ("slamviz-log 1\nscan 0.1 2\nsources x\n", 3, "expected a landmark id (a whole number >= 0), found 'x' (field 2)"),
+    ("slamviz-log 1\nscan 0.1 2\nsources 0\nsources 0\n", 4, "expected a sources line only right after a scan line, once"),
+    ("slamviz-log 1\ncontrol 1 0\n", 2, "expected an observe or scan line first (what the robot sees where it starts), found a control"),
     ("slamviz-log 1\nobserve 0 1\n", 2, "expected 'observe' then triples ID BETA R, found 2 values"),
     ("slamviz-log 1\nobserve x 1 2\n", 2, "expected a landmark id (a whole number >= 0), found 'x' (field 2)"),
     ("slamviz-log 1\nobserve -1 1 2\n", 2, "expected a landmark id (a whole number >= 0), found '-1' (field 2)"),

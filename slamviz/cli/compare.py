@@ -50,6 +50,9 @@ def main(args: argparse.Namespace) -> int:
     if not dataset.k:
         raise SlamvizError(f"compare: {dataset.path} has no landmark sightings: there is no map to compare")
     config = options.config_from_args(args, dataset)
+    if config.association.method not in ("auto", "known"):
+        raise SlamvizError("compare: the batch solution and the EKF are matched by the file's landmark ids; "
+                           "drop --association (play or eval score an association against those ids)")
     comparison = compare(dataset, config)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
     text = summary(dataset, config.update, comparison)

@@ -13,7 +13,7 @@ from slamviz.cli.options import add_filter_options, config_from_args, load_input
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import Filter, filter_for
 from slamviz.core.run import check_final_covariance, run_steps
-from slamviz.sinks.console import covariance_text, errors_table, estimates_table, run_header
+from slamviz.sinks.console import association_summary, covariance_text, errors_table, estimates_table, run_header
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -56,6 +56,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))
+    if (tally := getattr(engine, "tally", None)) is not None:
+        print(association_summary(tally))
     if args.print_cov:
         print("\ncovariance after initialisation:")
         print(covariance_text(initial_P))
@@ -78,6 +80,8 @@ def _as_json(
         "initial_covariance": initial_P.tolist(),
         "final_covariance": engine.P.tolist(),
     }
+    if (tally := getattr(engine, "tally", None)) is not None:
+        out["association"] = tally.as_dict()
     if errors is not None:
         out["landmarks"] = [
             {

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from slamviz.core.association import METHODS, AssociationConfig
 from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, FilterConfig
 from slamviz.core.models import family_of
 from slamviz.core.models.course import Sigmas
@@ -48,6 +49,17 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {text!r}")
+    return value
+
+
+def whole_number(text: str) -> int:
+    """An argparse type: a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, found {text!r}")
     return value
 
 
@@ -179,6 +191,7 @@ def add_filter_settings(parser: argparse.ArgumentParser) -> None:
         help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
         "(default), or the exact first-order terms",
     )
+    add_association_options(parser)
     add_sigma_options(group, what="course model: ")
     group.add_argument(
         "--pose-sigmas",
@@ -187,6 +200,46 @@ def add_filter_settings(parser: argparse.ArgumentParser) -> None:
         help="the initial pose's sigmas (default 0.02,0.02,0.1, the course's; for iSAM files, whose "
         "first pose is the map's origin, 0.001,0.001,0.001)",
     )
+
+
+def add_association_options(parser: argparse.ArgumentParser) -> None:
+    """How returns are paired with landmarks (``AssociationConfig``)."""
+    defaults = AssociationConfig()
+    group = parser.add_argument_group("data association")
+    group.add_argument(
+        "--association", choices=METHODS, default=defaults.method,
+        help="which landmark each return observes: known (the data's ids), nn (nearest compatible "
+        "landmark), jcbb (joint compatibility branch and bound); auto (default): known where the data "
+        "carries ids, jcbb for scans. nn and jcbb on data with ids ignore them and score against them",
+    )
+    group.add_argument(
+        "--gate", type=open_probability, default=defaults.gate, metavar="P",
+        help="a pairing must pass the chi-square test of probability P on its innovation's Mahalanobis "
+        "distance (default %(default)s: chi2_2 = 9.21); jcbb tests the scan's pairings jointly too",
+    )
+    group.add_argument(
+        "--new-landmark-gate", type=open_probability, default=defaults.new_landmark_gate, metavar="P",
+        help="an unpaired return starts a landmark only if it is beyond this chi-square gate of every "
+        "landmark (default %(default)s: chi2_2 = 18.4); between the gates it is discarded",
+    )
+    group.add_argument(
+        "--confirm", type=whole_number, default=defaults.confirm, metavar="N",
+        help="against clutter: a new landmark is tentative until paired in N later scans, and dropped "
+        "(marginalised out) at the first scan that does not pair it (default 0: no tentative landmarks)",
+    )
+    group.add_argument(
+        "--jcbb-budget", type=positive_int, default=defaults.budget, metavar="NODES",
+        help="JCBB's search nodes per scan; a scan that needs more falls back to nn, which the log says "
+        "(default %(default)s)",
+    )
+
+
+def open_probability(text: str) -> float:
+    """An argparse type: a number strictly between 0 and 1."""
+    value = positive_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
+    return value
 
 
 def sigma_triple(text: str) -> tuple[float, float, float]:
@@ -207,7 +260,15 @@ def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -
         initial_pose_sigmas=args.pose_sigmas or default,
         update=args.update,
         init_cross_cov=args.init_cross_cov,
+        association=association_from_args(args),
     )
+
+
+def association_from_args(args: argparse.Namespace) -> AssociationConfig:
+    try:
+        return AssociationConfig(args.association, args.gate, args.new_landmark_gate, args.confirm, args.jcbb_budget)
+    except ValueError as exc:
+        raise SlamvizError(str(exc)) from None
 
 
 def load_inputs(args: argparse.Namespace) -> Dataset:

@@ -16,12 +16,12 @@ from slamviz.cli.options import (
     positive_int,
     target_from_args,
 )
-from slamviz.core.filters import FilterConfig
+from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
 from slamviz.sinks import drive
-from slamviz.sinks.console import Progress, say, summary
+from slamviz.sinks.console import Progress, association_summary, say, summary
 from slamviz.sinks.rerun import Recorder, play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
@@ -101,20 +101,27 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
+        if not dataset.identified or config.association.method not in ("auto", "known"):
+            raise SlamvizError("play: --filter runs a student's filter with the data's landmark ids; this run needs "
+                               "its own association (scans, or --association nn/jcbb): drop --filter")
         if args.tum_out:
             raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
         return _play_student(args, dataset, config, default_path)
     tum = tum_sinks(args, dataset, config)
+    engine = filter_for(dataset, config)
     with StopRequests() as stop:
         with open_recording(target_from_args(args), play_blueprint(dataset, config), default_path) as (rec, written):
             errors = record_run(
                 rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
-                heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, sinks=[Progress(), *tum, stop],
+                heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, filter=engine,
+                sinks=[Progress(), *tum, stop],
             )
             stop.check()
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
+    if (tally := getattr(engine, "tally", None)) is not None:
+        say(association_summary(tally), sys.stderr if args.stdout else None)
     return 0
 
 

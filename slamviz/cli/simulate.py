@@ -17,7 +17,8 @@ SCENARIO_HELP = (
     "course: the course's 6 landmarks and its 29-control loop; "
     "loop: a circle of radius 10 m driven once in 36 steps by default, N landmarks (default 20) "
     "in a ring around it; random: N landmarks (default 30) in a 30 m box and a wandering path "
-    "of 60 2-m steps by default"
+    "of 60 2-m steps by default; grid: N landmarks (default 200) on a 2.5 m grid, each moved by up to "
+    "0.25 m, and such a path of 500 steps by default (for data association)"
 )
 
 
@@ -35,8 +36,27 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
         "--fov", type=positive_float, default=360.0, metavar="DEG",
         help="the sensor's field of view in degrees, centred on the heading (default 360)",
     )
+    group.add_argument(
+        "--detection-prob", type=probability, default=1.0, metavar="P",
+        help="each landmark in view is detected with probability P (default 1: always)",
+    )
     group.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     add_sigma_options(group, prefix="sim-", what="injected ")
+
+
+def probability(text: str) -> float:
+    """An argparse type: a number in (0, 1]."""
+    value = positive_float(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1], found {text!r}")
+    return value
+
+
+def rate(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    if text.strip() in ("0", "0.0"):
+        return 0.0
+    return positive_float(text)
 
 
 def scenario_from_args(
@@ -46,10 +66,13 @@ def scenario_from_args(
         name=args.scenario,
         landmarks=args.landmarks,
         steps=args.steps,
-        sensor=Sensor(args.range, np.radians(min(args.fov, 360.0))),
+        sensor=Sensor(
+            args.range, np.radians(min(args.fov, 360.0)), args.detection_prob, getattr(args, "clutter", 0.0)
+        ),
         sigmas=sigmas_from_args(args, prefix="sim_"),
         seed=args.seed,
         start_sigmas=start_sigmas,
+        hide_ids=getattr(args, "hide_ids", False),
     )
 
 
@@ -71,6 +94,16 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "--truth-out", metavar="FILE", help="also write the true landmarks, one 'x y' per line"
     )
     parser.add_argument(
+        "--hide-ids", action="store_true",
+        help="write each measurement as a scan: its returns without landmark ids, in random order, the "
+        "true landmark of each (or 'clutter') kept on a 'sources' line for scoring (needs --format log)",
+    )
+    parser.add_argument(
+        "--clutter", type=rate, default=0.0, metavar="RATE",
+        help="false returns per scan, Poisson with mean RATE, uniform over the sensor's range and field "
+        "of view (needs --hide-ids and --range)",
+    )
+    parser.add_argument(
         "--start-sigmas", type=sigma_triple, metavar="SX,SY,STHETA",
         help="draw the true start from N(0, diag(SX, SY, STHETA)^2) instead of starting exactly at "
         "0: the filter's prior (--pose-sigmas) says how uncertain its start is, and a fair NEES "
@@ -80,8 +113,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    scenario = scenario_from_args(args, args.start_sigmas)
     try:
+        scenario = scenario_from_args(args, args.start_sigmas)
         sim = scenario.run()
         texts = {args.output: simulation_text(sim, scenario, args.format)}
     except ValueError as exc:

@@ -103,6 +103,10 @@ def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
         rule += "---:|---:|"
     head += " mean NIS / dof |" + (" mean NEES |" if poses else "")
     rule += "---:|" + ("---:|" if poses else "")
+    scored = any(r.association is not None and r.association["precision"] is not None for r in results)
+    if scored:
+        head += " precision | recall | map / true landmarks |"
+        rule += "---:|---:|---:|"
     rows = [head, rule]
     for r in results:
         sigma = np.sqrt(np.diag(r.final.P)[:3])
@@ -113,8 +117,20 @@ def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
         row += f" {'n/a' if math.isnan(nis) else f'{nis:.3f}'} |"
         if poses:
             row += f" {r.mean_nees(truth_data):.3f} |"
+        if scored:
+            row += _association_cells(r)
         rows.append(row)
     return "\n".join(rows)
+
+
+def _association_cells(result: RunResult) -> str:
+    """Precision, recall and the map's landmarks against the true ones seen ("known" for a run
+    with the data's ids, whose map holds every landmark it saw)."""
+    a = result.association
+    if a is None:
+        k = len(result.final.landmark_ids)
+        return f" known | known | {k} / {k} |"
+    return f" {a['precision']:.4f} | {a['recall']:.4f} | {a['map_landmarks']} / {a['true_landmarks_seen']} |"
 
 
 def _run_json(result: RunResult) -> dict[str, object]:
@@ -126,4 +142,6 @@ def _run_json(result: RunResult) -> dict[str, object]:
     if result.errors is not None:
         out["mean_euclidean"] = result.errors.mean_euclidean
         out["mean_mahalanobis"] = result.errors.mean_mahalanobis
+    if result.association is not None:
+        out["association"] = result.association
     return out

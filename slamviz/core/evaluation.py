@@ -42,16 +42,18 @@ class LandmarkErrors:
 
 def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     """Euclidean and Mahalanobis distance of every mapped landmark whose truth is known
-    (None when there is none: a log may give true poses but no landmark truth)."""
-    order = sorted((j, i) for i, j in enumerate(engine.landmark_ids) if j in truth.landmarks)
-    if not order:
+    (None when there is none: a log may give true poses but no landmark truth).
+
+    A filter that associates returns itself names its landmarks and says in ``origins`` which true
+    landmark each was started from: each true landmark is then compared with the first landmark
+    started from it (a duplicate or a landmark started from clutter has no truth to compare)."""
+    rows, true_ids = _truth_pairs(engine, truth)
+    if not rows:
         return None
-    order = [(i, j) for j, i in order]
-    rows = [i for i, _ in order]
-    ids = tuple(j for _, j in order)
+    ids = tuple(engine.landmark_ids[i] for i in rows)
     estimates = engine.landmark_means()[rows]
     covariances = engine.landmark_covariances()[rows]
-    true = truth.positions(ids)
+    true = truth.positions(true_ids)
     with np.errstate(all="ignore"):  # an overflow is reported below, once
         e = estimates - true
         euclidean = np.hypot(e[:, 0], e[:, 1])  # hypot, not sqrt(x^2 + y^2): no overflow below 1.8e308
@@ -68,6 +70,18 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
         if np.isinf([errors.mean_euclidean, errors.mean_mahalanobis]).any():
             raise SlamvizError("the mean landmark error is beyond double precision (its sum overflows)")
     return errors
+
+
+def _truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
+    """(state rows, true ids) of the landmarks compared with the truth, in the order of the ids."""
+    origins = getattr(engine, "origins", None)
+    pairs: dict[int, int] = {}  # true id -> state row
+    for i, j in enumerate(engine.landmark_ids):
+        true = j if origins is None else origins.get(j)
+        if true in truth.landmarks and true not in pairs:
+            pairs[true] = i
+    order = sorted(pairs.items(), key=lambda item: engine.landmark_ids[item[1]])
+    return [i for _, i in order], [t for t, _ in order]
 
 
 def _mahalanobis(e: np.ndarray, P: Matrix) -> float:

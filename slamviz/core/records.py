@@ -29,17 +29,26 @@ class Odometry:
 
 @dataclass(frozen=True, eq=False)
 class Measurement:
-    """Observations z of the landmarks ``landmark_ids``.
+    """Observations z of the landmarks ``landmark_ids``, or a scan: returns whose landmarks the
+    data does not say (``landmark_ids`` None), for a filter that associates them itself.
 
-    ``z`` has shape (m, 2), one row per observed landmark, in file order: range-bearing
-    (beta, r) for the course model, the point (x, y) in the robot frame for the Victoria Park
-    model. ``cov`` (m, 2, 2) is each row's noise when the file gives it (else the filter's Q).
+    ``z`` has shape (m, 2), one row per return, in file order: range-bearing (beta, r) for the
+    course model, the point (x, y) in the robot frame for the Victoria Park model. ``cov``
+    (m, 2, 2) is each row's noise when the file gives it (else the filter's Q). A scan's
+    ``sources`` are the true landmark of each return (None: clutter) when the file records them
+    (``simulate --hide-ids``): ground truth, for scoring associations, never for making them.
     """
 
-    landmark_ids: tuple[int, ...]
+    landmark_ids: tuple[int, ...] | None
     z: npt.NDArray[np.float64] = field(repr=False)
     line: int
     cov: npt.NDArray[np.float64] | None = field(default=None, repr=False)
+    sources: tuple[int | None, ...] | None = field(default=None, repr=False)
+
+    @property
+    def identified(self) -> bool:
+        """Whether the data says which landmark each row observes."""
+        return self.landmark_ids is not None
 
 
 Motion = Control | Odometry
@@ -86,6 +95,11 @@ class Dataset:
     def controls(self) -> int:
         return sum(not isinstance(r, Measurement) for r in self.records)
 
+    @property
+    def identified(self) -> bool:
+        """Whether every measurement says which landmark each of its rows observes (no scans)."""
+        return all(r.identified for r in (self.first, *self.records) if isinstance(r, Measurement))
+
 
 def read_only(a: np.ndarray) -> np.ndarray:
     """``a`` itself, made read-only: records cannot change after parsing."""
@@ -93,6 +107,8 @@ def read_only(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def measurement(ids: tuple[int, ...], values: list[float] | np.ndarray, line: int) -> Measurement:
-    """A Measurement with a read-only (m, 2) array of (beta, r) rows."""
-    return Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 2)), line)
+def measurement(ids: tuple[int, ...] | None, values: list[float] | np.ndarray, line: int,
+                sources: tuple[int | None, ...] | None = None) -> Measurement:
+    """A Measurement (a scan when ``ids`` is None) with a read-only (m, 2) array of (beta, r) rows."""
+    z = read_only(np.array(values, dtype=np.float64).reshape(-1, 2))
+    return Measurement(None if ids is None else tuple(ids), z, line, sources=sources)

@@ -11,6 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
+from slamviz.core.association.decisions import Association
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, landmark_blocks
 from slamviz.core.records import Measurement, Motion
 
@@ -58,6 +59,7 @@ class InitStep:
     landmarks: tuple[int, ...]
     pose: PoseBelief
     kind: str = field(default="init", init=False)
+    association: Association | None = None  # when the filter associated the returns itself
 
     @property
     def posterior(self) -> PoseBelief:
@@ -73,6 +75,7 @@ class PredictStep:
     prior: PoseBelief
     posterior: PoseBelief
     kind: str = field(default="predict", init=False)
+    association: None = field(default=None, init=False)  # a control has nothing to associate
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +85,8 @@ class UpdateStep:
 
     ``nis`` is the NIS of the line's m known landmarks with ``dof`` = 2m degrees of freedom: the
     stacked nu^T S^-1 nu in batch mode, the sum of the per-landmark NIS in sequential mode.
+    A filter that associates returns itself gives ``record`` with the ids it chose (the returns
+    it discarded left out) and says what it decided in ``association``.
     """
 
     record: Measurement
@@ -92,6 +97,7 @@ class UpdateStep:
     dof: int
     initialised: tuple[int, ...] = ()
     kind: str = field(default="update", init=False)
+    association: Association | None = None  # when the filter associated the returns itself
 
 
 Step = InitStep | PredictStep | UpdateStep
@@ -135,11 +141,14 @@ class State(Protocol):
 
 @dataclass(frozen=True, eq=False)
 class StateSnapshot:
-    """A copy of a filter's x and P after a step, read like the engine's own state views."""
+    """A copy of a filter's x and P after a step, read like the engine's own state views; for a
+    filter that associates returns itself, which true landmark each landmark was started from
+    (``origins``, see ``Associating``)."""
 
     x: Vector
     P: Matrix
     landmark_ids: tuple[int, ...]
+    origins: dict[int, int | None] | None = None
 
     def slot(self, landmark: int) -> int:
         return 3 + 2 * self.landmark_ids.index(landmark)

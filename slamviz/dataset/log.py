@@ -6,14 +6,18 @@
     landmark 3 7.0 8.0                 the true position of landmark 3
     pose 0.0 0.0 0.0                   the true pose now (x y theta)
     observe 0 1.107 6.706 3 0.852 10.64  observations by landmark id: id beta r, repeated
+    scan 1.107 6.706 0.852 10.64       returns without ids: beta r, repeated (for --association)
+    sources 0 clutter                  the true landmark of each return of the scan above, or clutter
     control 3.0 0.0                    drive d along the heading, then turn alpha
 
-The first record (observe or control) must be an observe. True poses are optional; where given,
-one comes before the first record and one after every control.
+The first record (observe, scan or control) must be an observe or a scan. True poses are optional;
+where given, one comes before the first record and one after every control. ``sources`` lines are
+optional too (ground truth, like poses), each right after its scan.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -24,7 +28,8 @@ from slamviz.errors import DataError
 
 HEADER = "slamviz-log"
 VERSION = "1"
-KEYWORDS = ("setting", "landmark", "pose", "observe", "control")
+KEYWORDS = ("setting", "landmark", "pose", "observe", "scan", "sources", "control")
+CLUTTER = "clutter"
 
 
 def is_log(lines: list[str]) -> bool:
@@ -109,11 +114,32 @@ class _LogParser:
         positive_ranges(self.name, line_no, values[1::2], [i + 4 for i in range(0, len(args), 3)], ids)
         self.add(line_no, measurement(tuple(ids), values, line_no))
 
+    def scan(self, line_no: int, args: list[str]) -> None:
+        if len(args) % 2:
+            raise self.fail(line_no, f"expected 'scan' then pairs BETA R, found {len(args)} values")
+        values = numbers(self.name, line_no, args, 2)
+        returns = len(args) // 2
+        positive_ranges(self.name, line_no, values[1::2], [2 * i + 3 for i in range(returns)], list(range(returns)), "return")
+        self.add(line_no, measurement(None, values, line_no))
+
+    def sources(self, line_no: int, args: list[str]) -> None:
+        last = self.records[-1] if self.records else None
+        if not isinstance(last, Measurement) or last.identified or last.sources is not None:
+            raise self.fail(line_no, "expected a sources line only right after a scan line, once")
+        if len(args) != len(last.z):
+            raise self.fail(line_no, f"expected one source per return of the scan ({len(last.z)}), found {len(args)}")
+        labels = tuple(
+            None if token == CLUTTER else self.landmark_id(line_no, token, i + 2) for i, token in enumerate(args)
+        )
+        self.records[-1] = dataclasses.replace(last, sources=labels)
+
     def control(self, line_no: int, args: list[str]) -> None:
         if len(args) != 2:
             raise self.fail(line_no, f"expected 'control D ALPHA', found {len(args)} values")
         if not self.records:
-            raise self.fail(line_no, "expected an observe line first (what the robot sees where it starts), found a control")
+            raise self.fail(
+                line_no, "expected an observe or scan line first (what the robot sees where it starts), found a control"
+            )
         d, alpha = numbers(self.name, line_no, args, 2)
         self.add(line_no, Control(d, alpha, line_no))
         if self.current_pose is not None:
@@ -131,18 +157,20 @@ class _LogParser:
 
     def dataset(self) -> Dataset:
         if not self.records:
-            raise self.fail(1, "expected at least one observe line, found none")
+            raise self.fail(1, "expected at least one observe or scan line, found none")
         if self.pose_due_after is not None:
             raise self.fail(self.pose_due_after, "expected a pose line after this control, found the end of the file")
         first, *rest = self.records
-        ids = {j for r in self.records if isinstance(r, Measurement) for j in r.landmark_ids}
+        measurements = [r for r in self.records if isinstance(r, Measurement)]
+        ids = {j for r in measurements for j in (r.landmark_ids or r.sources or ()) if j is not None}
         missing = sorted(ids - set(self.landmarks))
         if self.landmarks and missing:
             raise self.fail(1, f"expected truth for every observed landmark (or none), missing {missing}")
         truth = None
         if self.landmarks or self.poses:
             truth = Truth(self.landmarks, read_only(np.array(self.poses)) if self.poses else None)
-        return Dataset(self.name, "log", len(ids), first, tuple(rest), truth, self.settings)
+        k = len(ids) if ids or all(r.identified for r in measurements) else len(self.landmarks)
+        return Dataset(self.name, "log", k, first, tuple(rest), truth, self.settings)
 
 
 def format_log(
@@ -168,7 +196,11 @@ def format_log(
             lines.append(f"control {f(record.d)} {f(record.alpha)}")
             if poses is not None:
                 lines.append("pose " + " ".join(map(f, poses[step])))
-        else:
+        elif record.identified:
             triples = (f"{j} {f(beta)} {f(r)}" for j, (beta, r) in zip(record.landmark_ids, record.z))
             lines.append(" ".join(["observe", *triples]))
+        else:
+            lines.append(" ".join(["scan", *(f"{f(beta)} {f(r)}" for beta, r in record.z)]))
+            if record.sources is not None:
+                lines.append(" ".join(["sources", *(CLUTTER if j is None else str(j) for j in record.sources)]))
     return "\n".join(lines) + "\n"

@@ -26,7 +26,7 @@ from slamviz.dataset.log import format_log
 #: The course's ground-truth landmarks (MODEL.md "Evaluation").
 COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
 DEFAULT_SEED = 16833
-SCENARIOS = ("course", "loop", "random")
+SCENARIOS = ("course", "loop", "random", "grid")
 FORMATS = ("course", "log")
 
 
@@ -59,10 +59,30 @@ class World:
 
 @dataclass(frozen=True)
 class Sensor:
-    """Which landmarks are seen: true range at most ``max_range``, |true bearing| at most fov/2."""
+    """Which landmarks are seen: true range at most ``max_range``, |true bearing| at most fov/2,
+    each detected with probability ``detection``; plus Poisson(``clutter``) false returns per scan,
+    uniform over the area the sensor covers (which then needs a finite range)."""
 
     max_range: float = np.inf
     fov: float = 2 * np.pi  # radians
+    detection: float = 1.0
+    clutter: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.detection <= 1:
+            raise ValueError(f"the detection probability must be in (0, 1], not {self.detection:g}")
+        if not 0 <= self.clutter < np.inf:
+            raise ValueError(f"the clutter rate must be a finite number >= 0, not {self.clutter:g}")
+        if self.clutter and not np.isfinite(self.max_range):
+            raise ValueError("clutter is drawn within the sensor's range: give --range")
+
+    def clutter_returns(self, rng: np.random.Generator) -> Matrix:
+        """False returns (k, 2) as (beta, r): k ~ Poisson(clutter), uniform over the sector of radius
+        ``max_range`` and angle ``fov`` (r = R sqrt(u): uniform in area, not in range)."""
+        k = rng.poisson(self.clutter)
+        beta = rng.uniform(-self.fov / 2, self.fov / 2, k)
+        r = self.max_range * np.sqrt(rng.uniform(0.0, 1.0, k))
+        return np.stack([beta, r], axis=-1)
 
     def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
         """Which ``landmarks`` are seen from ``pose`` (none at the sensor itself: no bearing there)."""
@@ -108,6 +128,24 @@ def random_world(landmarks: int, steps: int, rng: np.random.Generator, size: flo
     """Landmarks uniform in a ``size`` x ``size`` box around the start, and a wandering path of
     2 m legs that turns back toward the centre when it nears the edge."""
     points = rng.uniform(-size / 2, size / 2, (landmarks, 2))
+    return World(points, wander(steps, rng, size))
+
+
+def grid_world(landmarks: int, steps: int, rng: np.random.Generator, spacing: float = 2.5) -> World:
+    """Landmarks on a square grid of pitch ``spacing`` round the start, each moved by up to a tenth
+    of the pitch (so neighbours are 0.8 to 1.2 pitches apart, 2 to 3 m by default: never on top of
+    each other, what a data association can resolve), and the wandering path of ``random_world``
+    inside it."""
+    side = math.ceil(math.sqrt(landmarks))
+    cells = (np.arange(side) - (side - 1) / 2) * spacing
+    grid = np.stack(np.meshgrid(cells, cells), axis=-1).reshape(-1, 2)[:landmarks]
+    points = grid + rng.uniform(-0.1 * spacing, 0.1 * spacing, grid.shape)
+    return World(points, wander(steps, rng, side * spacing))
+
+
+def wander(steps: int, rng: np.random.Generator, size: float) -> tuple[tuple[float, float], ...]:
+    """2 m legs with N(0, 0.3 rad) turns, turning back toward the centre of a ``size`` box when the
+    point 6 m ahead would leave its inner 80%."""
     controls, pose = [], np.zeros(3)
     for _ in range(steps):
         d = 2.0
@@ -118,7 +156,7 @@ def random_world(landmarks: int, steps: int, rng: np.random.Generator, size: flo
             alpha = float(np.clip(wrap(home - pose[2]), -0.6, 0.6))
         controls.append((d, float(alpha)))
         pose = true_move(pose, d, alpha)
-    return World(points, tuple(controls))
+    return tuple(controls)
 
 
 def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.random.Generator) -> World:
@@ -131,6 +169,8 @@ def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.
         return loop_world(20 if landmarks is None else landmarks, 36 if steps is None else steps, rng)
     if scenario == "random":
         return random_world(30 if landmarks is None else landmarks, 60 if steps is None else steps, rng)
+    if scenario == "grid":
+        return grid_world(200 if landmarks is None else landmarks, 500 if steps is None else steps, rng)
     raise ValueError(f"unknown scenario {scenario!r}; choose from {SCENARIOS}")
 
 
@@ -141,22 +181,38 @@ def simulate(
     sensor: Sensor = Sensor(),
     start: np.ndarray | tuple[float, float, float] = (0.0, 0.0, 0.0),
     redraw: np.random.Generator | None = None,
+    hide_ids: bool = False,
+    scene: np.random.Generator | None = None,
 ) -> Simulation:
     """Drive ``world``'s controls from ``start`` with motion noise and observe what ``sensor`` sees;
     ranges that come out not positive are redrawn from ``redraw`` (default: ``rng`` itself).
+    Missed detections, clutter and the order of a scan's returns are drawn from ``scene`` (default
+    ``rng``). With ``hide_ids`` every measurement is a scan: its returns (clutter among them) in
+    random order, their true landmarks kept as the scan's ``sources``.
     A ValueError if the run's numbers overflow."""
     landmarks = world.landmarks
     sensor_sigma = np.array([sigmas.sigma_beta, sigmas.sigma_r])
     motion_sigma = np.array([sigmas.sigma_x, sigmas.sigma_y, sigmas.sigma_alpha])
     line = 1
 
+    if sensor.clutter and not hide_ids:
+        raise ValueError("clutter returns have no landmark id: hide the ids (--hide-ids) to simulate them")
+    scene = scene or rng
+
     def observe(pose: np.ndarray) -> Measurement:
         ids = np.flatnonzero(sensor.visible(pose, landmarks))
+        if sensor.detection < 1:
+            ids = ids[scene.uniform(size=len(ids)) < sensor.detection]
         true_z = np.array([true_measure(pose, landmarks[j]) for j in ids]).reshape(-1, 2)
         z = true_z + rng.normal(size=true_z.shape) * sensor_sigma
         z[:, 0] = wrap(z[:, 0])
         z[:, 1] = redraw_nonpositive(true_z[:, 1], z[:, 1], sigmas.sigma_r, redraw or rng)
-        return measurement(tuple(int(j) for j in ids), z, line)
+        if not hide_ids:
+            return measurement(tuple(int(j) for j in ids), z, line)
+        returns = np.concatenate([z, sensor.clutter_returns(scene)])
+        sources = [int(j) for j in ids] + [None] * (len(returns) - len(ids))
+        order = scene.permutation(len(returns))
+        return measurement(None, returns[order], line, tuple(sources[i] for i in order))
 
     pose = np.array(start, dtype=np.float64)
     poses = [pose]
@@ -199,6 +255,12 @@ def redraw_rng(seed: int, run: int = 0) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2, run)))
 
 
+def scene_rng(seed: int, run: int = 0) -> np.random.Generator:
+    """The stream of missed detections, clutter and return order: a fourth one, so that a run
+    without them draws what it always drew."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3, run)))
+
+
 def rngs(seed: int, run: int = 0) -> tuple[np.random.Generator, np.random.Generator]:
     """(world, noise) random streams: the world depends on ``seed`` only, the noise on the run too."""
     world = np.random.SeedSequence(seed, spawn_key=(0,))
@@ -218,6 +280,7 @@ class Scenario:
     sigmas: Sigmas = Sigmas()
     seed: int = DEFAULT_SEED
     start_sigmas: tuple[float, float, float] | None = None
+    hide_ids: bool = False
 
     def run(self, run: int = 0) -> Simulation:
         """Run number ``run``: the same world for every run, fresh noise for each."""
@@ -226,7 +289,10 @@ class Scenario:
         start = np.zeros(3)
         if self.start_sigmas is not None:
             start = noise_rng.normal(size=3) * np.array(self.start_sigmas)
-        return simulate(world, self.sigmas, noise_rng, self.sensor, start, redraw_rng(self.seed, run))
+        return simulate(
+            world, self.sigmas, noise_rng, self.sensor, start, redraw_rng(self.seed, run), self.hide_ids,
+            scene_rng(self.seed, run),
+        )
 
     def settings(self) -> dict[str, str]:
         """The settings a log file records."""
@@ -236,6 +302,9 @@ class Scenario:
         out |= {"range": repr(self.sensor.max_range), "fov_deg": repr(float(np.degrees(self.sensor.fov)))}
         out |= {"start_sigmas": "none" if self.start_sigmas is None else " ".join(map(repr, self.start_sigmas))}
         out |= {f"sim_{name}": repr(value) for name, value in self.sigmas.as_dict().items()}
+        out |= {"detection_prob": repr(self.sensor.detection)} if self.sensor.detection < 1 else {}
+        out |= {"clutter": repr(self.sensor.clutter)} if self.sensor.clutter else {}
+        out |= {"hide_ids": "yes"} if self.hide_ids else {}
         return out
 
 
@@ -245,6 +314,8 @@ def simulation_text(sim: Simulation, scenario: Scenario, format: str) -> str:
     if format == "log":
         return format_log(sim.first, sim.records, sim.truth, scenario.settings())
     every = tuple(range(len(sim.truth.landmarks)))
+    if scenario.hide_ids:
+        raise ValueError("the course format gives every landmark in a fixed order; hidden ids need --format log")
     if len(every) < 2:
         raise ValueError(
             "the course format needs at least 2 landmarks (with one, a 2-number line could be a control "

@@ -107,12 +107,14 @@ def whole_number(name: str, line_no: int, token: str, field: int, what: str = "a
     return int(token)
 
 
-def positive_ranges(name: str, line_no: int, ranges: list[float], fields: list[int], ids: list[int]) -> None:
-    """Every range r must be > 0; name the landmark and field of the first that is not."""
+def positive_ranges(
+    name: str, line_no: int, ranges: list[float], fields: list[int], ids: list[int], of: str = "landmark"
+) -> None:
+    """Every range r must be > 0; name the landmark (or return: ``of``) and field of the first that is not."""
     for r, field, landmark in zip(ranges, fields, ids):
         if r <= 0:
             raise DataError(
                 name,
                 line_no,
-                f"expected a positive range for landmark {landmark} (field {field}), found {float(r)!r}",
+                f"expected a positive range for {of} {landmark} (field {field}), found {float(r)!r}",
             )

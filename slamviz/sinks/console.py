@@ -9,6 +9,7 @@ from typing import TextIO
 
 import numpy as np
 
+from slamviz.core.association.decisions import Tally
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
@@ -82,6 +83,21 @@ def summary(records: int, written: str | None, errors: LandmarkErrors | None) ->
             + (f" ({errors.undefined} landmarks without one: P_jj not positive definite)" if errors.undefined else "")
         )
     return "slamviz: " + "; ".join(parts)
+
+
+def association_summary(tally: Tally) -> str:
+    """The run's association in two lines: the map, and (with truth) precision and recall."""
+    text = f"association {tally.method}: {tally.scans} scans, {tally.map_landmarks} landmarks in the map"
+    if tally.labelled:
+        v = tally.verdicts
+        text += (
+            f" ({len(tally.seen)} true landmarks seen)\npairings: precision {tally.precision:.4f}, recall "
+            f"{tally.recall:.4f}; {v['correct']} correct, {v['wrong']} wrong, {v['spurious']} clutter paired, "
+            f"{v['missed'] + v['duplicate']} missed ({v['duplicate']} started a duplicate)"
+        )
+    if tally.budget_spent:
+        text += f"\nJCBB spent its node budget on {tally.budget_spent} scans (those fell back to nearest neighbour)"
+    return text
 
 
 def distance(m: float) -> str:

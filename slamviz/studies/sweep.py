@@ -8,6 +8,7 @@ from itertools import repeat
 
 import numpy as np
 
+from slamviz.core.association import METHODS
 from slamviz.core.consistency import pose_nees
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, filter_for
@@ -19,7 +20,8 @@ from slamviz.errors import SlamvizError
 from slamviz.studies.pool import LOCAL, Executor, parallel_map
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
-PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov")
+ASSOCIATION_PARAMETERS = {"association": "method", "gate": "gate", "new_landmark_gate": "new_landmark_gate"}
+PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov", *ASSOCIATION_PARAMETERS)
 STUDY_FACTORS = (0.1, 1.0, 10.0)
 
 
@@ -41,6 +43,9 @@ class Run:
             return dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, **{self.parameter: float(self.value)}))
         if self.parameter == "pose_sigmas":
             return dataclasses.replace(base, initial_pose_sigmas=self.value)
+        if self.parameter in ASSOCIATION_PARAMETERS:
+            field = ASSOCIATION_PARAMETERS[self.parameter]
+            return dataclasses.replace(base, association=dataclasses.replace(base.association, **{field: self.value}))
         return dataclasses.replace(base, **{self.parameter: self.value})
 
 
@@ -54,8 +59,8 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
     if name not in PARAMETERS:
         raise ValueError(f"{name!r} is not a filter option; choose from {', '.join(PARAMETERS)}")
     items = [v.strip() for v in values.split(",") if v.strip()]
-    if name == "update" or name == "init_cross_cov":
-        allowed = UPDATE_MODES if name == "update" else CROSS_COV_MODES
+    if name in ("update", "init_cross_cov", "association"):
+        allowed = {"update": UPDATE_MODES, "init_cross_cov": CROSS_COV_MODES, "association": METHODS}[name]
         if bad := [v for v in items if v not in allowed]:
             raise ValueError(f"{name} takes {', '.join(allowed)}, not {', '.join(bad)}")
         return name, items
@@ -70,6 +75,8 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
         raise ValueError(f"{name} takes numbers, found {values!r}") from None
     if any(not np.isfinite(v) or v <= 0 for v in numbers):
         raise ValueError(f"{name} takes positive numbers, found {values!r}")
+    if name in ASSOCIATION_PARAMETERS and any(v >= 1 for v in numbers):
+        raise ValueError(f"{name} takes probabilities strictly between 0 and 1, found {values!r}")
     if name == "pose_sigmas":
         return name, [tuple(numbers[i : i + 3]) for i in range(0, len(numbers), 3)]
     return name, numbers
@@ -98,6 +105,7 @@ class RunResult:
     run: Run
     steps: list[tuple[Step, StateSnapshot]]
     errors: LandmarkErrors | None
+    association: dict | None = None  # ``Tally.as_dict`` when the filter associated the returns
 
     @property
     def final(self) -> StateSnapshot:
@@ -122,7 +130,9 @@ def sweep_run(dataset: Dataset, config: FilterConfig, run: Run) -> RunResult:
     truth = dataset.truth
     try:
         steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
-        return RunResult(run, steps, landmark_errors(engine, truth) if truth is not None else None)
+        tally = getattr(engine, "tally", None)
+        errors = landmark_errors(engine, truth) if truth is not None else None
+        return RunResult(run, steps, errors, None if tally is None else tally.as_dict())
     except SlamvizError as exc:
         raise SlamvizError(f"sweep run {run.name}: {exc}") from None
 

@@ -89,6 +89,26 @@ class EkfSlam:
         engine._slot = {j: 3 + 2 * i for i, j in enumerate(state.landmark_ids)}
         return engine
 
+    def pose_rows(self) -> Matrix:
+        """P[pose, :] (3 x n, a copy), O(n)."""
+        return self._pose_rows()
+
+    def covariance_block(self, idx: np.ndarray) -> Matrix:
+        """P[idx, idx] (a copy) for state indices ``idx``, from the lower triangle."""
+        idx = np.asarray(idx)
+        B = self._P[np.ix_(idx, idx)]
+        return np.where(idx[:, None] >= idx[None, :], B, B.T)
+
+    def forget(self, landmarks: tuple[int, ...] | list[int]) -> None:
+        """Remove ``landmarks`` from the state: their entries of x, their rows and columns of P.
+        In covariance form that is their exact marginal (ALGORITHMS.md "Marginalisation")."""
+        gone = set(landmarks)
+        kept = [j for j in self._slot if j not in gone]
+        keep = np.concatenate([np.arange(3), *(self._slot[j] + np.arange(2) for j in kept)]).astype(int)
+        self._x = self._x[keep]
+        self._P = self._P[np.ix_(keep, keep)]  # rows and columns kept in order: the lower triangle stays lower
+        self._slot = {j: 3 + 2 * i for i, j in enumerate(kept)}
+
     # -- reading the lower-triangle storage ----------------------------------------------
     def _block(self, rows: slice) -> Matrix:
         """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""

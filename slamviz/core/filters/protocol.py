@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+from slamviz.core.association.config import AssociationConfig
 from slamviz.core.errors import SlamvizError
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
@@ -37,6 +38,8 @@ class FilterConfig:
     init_cross_cov : "zero" or "exact"
         The first line's landmarks start uncorrelated (the course run) or with the exact
         first-order cross-covariances.
+    association : AssociationConfig
+        Which landmark each return observes: the data's ids, or decided by the filter.
     """
 
     sigmas: Sigmas = Sigmas()
@@ -44,6 +47,7 @@ class FilterConfig:
     initial_pose_sigmas: tuple[float, float, float] = POSE_SIGMAS
     update: UpdateMode = "sequential"
     init_cross_cov: CrossCov = "zero"
+    association: AssociationConfig = AssociationConfig()
 
     def __post_init__(self) -> None:
         if self.update not in UPDATE_MODES:

@@ -156,7 +156,7 @@ class RangeBearing:
         return (inverse_measure(pose, z), *inverse_measure_jacobians(pose, z))
 
     def noise(self, measurement: Measurement) -> Matrix:
-        return np.broadcast_to(self.Q, (len(measurement.landmark_ids), 2, 2))
+        return np.broadcast_to(self.Q, (len(measurement.z), 2, 2))
 
 
 def course_models(sigmas: Sigmas) -> Models:

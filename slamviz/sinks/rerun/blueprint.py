@@ -6,10 +6,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from slamviz.core.filters import FilterConfig
+from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import models_for
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
+from slamviz.sinks.rerun.association import NOW
 
 
 def all_past(timeline: str) -> rrb.VisibleTimeRange:
@@ -60,13 +61,19 @@ def play_blueprint(dataset: Dataset, config: FilterConfig, comparison: bool = Fa
     """``play``'s layout for ``dataset``: bounded by ``world_bounds``, with the NEES and pose-error
     plots where true poses are known, or (``comparison``) a student's difference from the reference."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
-    return default_blueprint(world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison)
+    associated = association_method(dataset, config) != "known"
+    return default_blueprint(
+        world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison, association=associated
+    )
 
 
-def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool = False) -> rrb.Blueprint:
+def default_blueprint(
+    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False
+) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
-    difference from the reference (P difference heatmap, largest state error)."""
+    difference from the reference (P difference heatmap, largest state error); with
+    ``association`` the association's metrics (its returns, pairs and gates show at each update)."""
     visual_bounds = y_up_bounds(bounds)
     history = history_view("History (all past steps)", "", visual_bounds)
     current = rrb.Spatial2DView(
@@ -74,7 +81,11 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
         origin="/",
         contents=["+ /world/**"],
         visual_bounds=visual_bounds,
-        overrides={"/world/measurements": NOW_ONLY, "/world/robot/trajectory": PATH_SO_FAR},
+        overrides={
+            "/world/measurements": NOW_ONLY,
+            "/world/robot/trajectory": PATH_SO_FAR,
+            **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
+        },
     )
     tensors = [
         rrb.TensorView(
@@ -111,6 +122,10 @@ def default_blueprint(bounds: Matrix, pose_truth: bool = False, comparison: bool
         ]
     if comparison:
         series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
+    if association:
+        parts = {"per_scan": "per scan", "so_far": "precision, recall", "map": "map vs truth", "jcbb_nodes": "JCBB nodes"}
+        views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/association/{path}") for path, name in parts.items()]
+        series.insert(0, rrb.Horizontal(*views, name="Association"))
     metrics = rrb.Tabs(*series)
     documents = rrb.Tabs(
         rrb.TextDocumentView(name="Narration", origin="/narration"),
@@ -146,6 +161,7 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
         contents=[
             f"+ {prefix}/world/**",
             f"- {prefix}/world/measurements",
+            *(f"- {prefix}/world/association/{name}" for name in NOW),
             f"- {prefix}/world/robot/pose/**",
             f"- {prefix}/world/robot/truth/pose",
         ],

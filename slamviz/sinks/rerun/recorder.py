@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from slamviz.core.association.decisions import Tally
 from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import FilterConfig
@@ -19,6 +20,7 @@ from slamviz.core.records import Dataset, Truth
 from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.association import log_association, log_association_metrics, narrate_association
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
@@ -74,6 +76,7 @@ class Recorder:
         self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
         self._previous_P: Matrix | None = None  # kept for narration while P is small
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
+        self.tally = Tally()  # the associations so far, when the filter decides them
 
     def _log(self, path: str, *args: object, **kwargs: object) -> None:
         self.rec.log(self.prefix + path, *args, **kwargs)
@@ -172,7 +175,7 @@ class Recorder:
         self._times = {"step": index, "t": self._t} | ({"substep": self._substep} if self.substeps else {})
         for timeline, sequence in self._times.items():
             rec.set_time(timeline, sequence=sequence)
-        self._log_robot(step)
+        self._log_robot(step, state)
         self._log_landmarks(step, state, last)
         if last or index % self.heatmap_every == 0:
             self._log_covariance(state.P)
@@ -180,6 +183,9 @@ class Recorder:
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
         self._gather("log", rr.TextLog, text=[log_line(index, step)], level=[rr.TextLogLevel.INFO])
+        if step.association is not None and step.association.budget_spent:
+            text = f"step {index}: JCBB ran out of its node budget (--jcbb-budget); this scan fell back to nearest neighbour"
+            self._gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
         self._log_narration(index, step, state)
         self._index = index + 1
 
@@ -188,7 +194,7 @@ class Recorder:
         self._log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
 
     # -- one entity family each ------------------------------------------------------------
-    def _log_robot(self, step: Step) -> None:
+    def _log_robot(self, step: Step, state: State) -> None:
         pose = step.posterior
         xy, theta = pose.mean[:2], pose.mean[2]
         segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
@@ -204,6 +210,9 @@ class Recorder:
         )
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
+        if (association := step.association) is not None:
+            log_association(self, association, step.prior.mean if isinstance(step, UpdateStep) else pose.mean,
+                             state, self.models)
 
     def _log_pose(self, pose: PoseBelief, kind: str) -> None:
         """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise."""
@@ -258,6 +267,8 @@ class Recorder:
             names = state_names(state.landmark_ids)
             created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
         text = narrate(index, step, self.models, created)
+        if (association := step.association) is not None:
+            text += "\n" + narrate_association(association) + "\n"
         self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
         self._last_pose = step.posterior
         self._previous_P = P
@@ -278,6 +289,9 @@ class Recorder:
         if isinstance(step, UpdateStep) and step.dof:
             self._scalar("metrics/nis", step.nis)
             self._scalar("metrics/nis/band", band(step.dof))
+        if (association := step.association) is not None:
+            self.tally.add(association)
+            log_association_metrics(self, association, self.tally)
 
     def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
         """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""

@@ -1,0 +1,137 @@
+"""What an association decided, seen: each return where the predicted pose puts it, a line to the
+landmark it was paired with, the gates of the landmarks it was judged against, the metrics that
+score it against the truth, and the words that say why.
+
+Entities (under the recorder's prefix): ``world/association/returns`` (points, coloured by verdict
+or decision), ``world/association/pairs`` (return to landmark), ``world/association/gates`` (the
+set of landmark positions whose predicted return is inside the gate: the ellipse D^2 = chi2_2(gate)
+of C_j = H_j P H_j^T + Q mapped into the world through H_landmark^-1); ``metrics/association/``
+``per_scan/{correct,wrong,spurious,missed}``, ``so_far/{precision,recall}`` (with truth),
+``map/{landmarks,true_landmarks_seen}`` and ``jcbb_nodes``; with truth also
+``world/association/mistakes``, each wrong or clutter pairing, which History keeps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.association.decisions import Association, Tally
+from slamviz.core.models import Models
+from slamviz.core.numerics import Matrix, ellipse_points
+from slamviz.core.steps import State
+from slamviz.sinks.rerun import style
+
+GREY = (150, 150, 150)
+#: Colours by verdict against the truth, and by decision where the truth is not known.
+COLORS = {
+    "correct": style.UPDATED_LANDMARK,
+    "wrong": style.NEW_LANDMARK,
+    "spurious": (255, 60, 160),
+    "missed": style.HEADING,
+    "duplicate": style.HEADING,
+    "new": style.TRUTH,
+    "clutter-new": (255, 60, 160),
+    "discarded": GREY,
+    "clutter-discarded": GREY,
+    "paired": style.UPDATED,
+}
+GATE = (200, 200, 120, 150)
+METRICS = ("correct", "wrong", "spurious", "missed")
+MISTAKES = ("wrong", "spurious")
+NOW = ("returns", "pairs", "gates")  # the entities shown at their own update only
+
+
+def gate_ellipses(association: Association) -> Matrix:
+    """Each gate's closed outline (g, samples + 1, 2) in the world."""
+    if not len(association.gate_ids):
+        return np.zeros((0, 2, 2))
+    return ellipse_points(association.gate_centres, association.gate_covariances, np.sqrt(association.gate_threshold))
+
+
+def log_association(recorder, association: Association, pose: np.ndarray, state: State, models: Models) -> None:
+    """The scan's returns seen from the predicted ``pose``, their pairs and the gates (``recorder``:
+    the ``Recorder`` whose step is being logged)."""
+    points = models.points(pose, association.scan)
+    colors = [COLORS[r.verdict or r.decision] if r.decision != "discarded" or r.verdict else GREY for r in association.returns]
+    quiet = ("correct", "paired", "new")  # labelled only where something is worth reading about
+    labels = ["" if (r.verdict or r.decision) in quiet else f"r{r.index} {r.verdict or r.decision}" for r in association.returns]
+    recorder._gather(
+        "world/association/returns", rr.Points2D, positions=points, colors=colors, labels=labels, radii=[style.POINT]
+    )
+    ids = set(state.landmark_ids)
+    pairs = [
+        (points[r.index], state.landmark_means()[(state.slot(r.landmark) - 3) // 2], COLORS[r.verdict or "paired"])
+        for r in association.returns
+        if r.decision == "paired" and r.landmark in ids
+    ]
+    strips = np.array([[a, b] for a, b, _ in pairs]).reshape(-1, 2, 2)
+    recorder._gather(
+        "world/association/pairs", rr.LineStrips2D, strips=strips, colors=[c for _, _, c in pairs] or [GREY], radii=[style.LINE]
+    )
+    if association.labelled:  # every wrong pairing stays in History: where the map was damaged
+        wrong = [r.verdict in MISTAKES for r in association.returns if r.decision == "paired" and r.landmark in ids]
+        recorder._gather(
+            "world/association/mistakes", rr.LineStrips2D, strips=strips[np.array(wrong, dtype=bool)],
+            colors=[COLORS["wrong"]], radii=[style.LINE],
+        )
+    recorder._gather(
+        "world/association/gates", rr.LineStrips2D, strips=gate_ellipses(association), colors=[GATE], radii=[style.THIN]
+    )
+
+
+def log_association_metrics(recorder, association: Association, tally: Tally) -> None:
+    """Per scan: each verdict's count and JCBB's nodes; so far: precision, recall, the map's
+    confirmed landmarks and the true landmarks seen."""
+    counts = association.counts()
+    if association.labelled:
+        for name in METRICS:
+            recorder._scalar(f"metrics/association/per_scan/{name}", counts[name])
+        for name, value in (("precision", tally.precision), ("recall", tally.recall)):
+            if not math.isnan(value):
+                recorder._scalar(f"metrics/association/so_far/{name}", value)
+        recorder._scalar("metrics/association/map/true_landmarks_seen", len(tally.seen))
+    recorder._scalar("metrics/association/map/landmarks", tally.map_landmarks)
+    recorder._scalar("metrics/association/jcbb_nodes", association.nodes)
+
+
+def narrate_association(association: Association) -> str:
+    """Per return: its distances to the nearest candidates, the decision and why."""
+    gate = association.gate_threshold
+    new = association.new_landmark_threshold
+    lines = [(
+        f"**Association ({association.method})**: pair if D^2 < {gate:.2f} (chi2_2 at {association.gate:g}); "
+        f"start a landmark if D^2 > {new:.2f} to every landmark (at {association.new_landmark_gate:g})."
+    )]
+    if association.budget_spent:
+        lines.append(
+            f"JCBB ran out of its node budget ({association.nodes} nodes visited): this scan fell back to nearest neighbour."
+        )
+    elif association.method == "jcbb" and association.nodes:
+        lines.append(
+            f"JCBB visited {association.nodes} nodes; the pairing's joint D^2 = {association.joint_d2:.2f}."
+        )
+    for r in association.returns:
+        near = ", ".join(f"L{j} {d2:.2f}" for j, d2 in r.candidates) or "none within the new-landmark gate"
+        if r.decision == "paired":
+            why = f"paired with L{r.landmark}"
+            nearest = r.candidates[0][0] if r.candidates else None
+            if nearest is not None and nearest != r.landmark:
+                why += " (not the nearest: the joint test or an earlier return chose otherwise)"
+            if r.tentative:
+                why += ", a tentative landmark: started again from this return, nothing else corrected"
+        elif r.decision == "new":
+            why = f"new landmark L{r.landmark}: beyond the new-landmark gate of every landmark"
+        else:
+            why = "discarded: outside every gate it could pair in, but too near a landmark to start one"
+        verdict = f" [{r.verdict}]" if r.verdict else ""
+        lines.append(f"- r{r.index}: D^2 {near} -> {why}{verdict}")
+    if association.confirmed:
+        lines.append("Confirmed: " + ", ".join(f"L{j}" for j in association.confirmed) + ".")
+    if association.dropped:
+        lines.append(
+            "Dropped (tentative, not paired again; marginalised out): " + ", ".join(f"L{j}" for j in association.dropped) + "."
+        )
+    return "\n".join(lines)
