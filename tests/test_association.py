@@ -347,3 +347,47 @@ def test_a_spent_budget_falls_back_to_nn_and_says_so(scan_log, tmp_path, capsys)
     one = json.loads(one)["association"]
     assert one["budget_spent"] == one["scans"] - 1  # a budget of one node: every scan after the first falls back
     assert one["verdicts"] == json.loads(nn)["association"]["verdicts"]
+
+
+def write(tmp_path, name: str, text: str):
+    path = tmp_path / name
+    path.write_text("slamviz-log 1\n" + text)
+    return path
+
+
+@pytest.mark.parametrize("method", ["nn", "jcbb"])
+def test_a_second_return_at_a_landmark_paired_already_is_discarded(tmp_path, method):
+    """Two identical returns of L0: one pairs with it; the other is within its gate too, so it
+    must not start a landmark on top of it, though the second pass no longer offers L0."""
+    data = load(write(tmp_path, "twice.txt", "scan 0.1 5 2.0 6\ncontrol 1 0\nscan 0.1 4 0.1 4 2.1 5.5\n"))
+    f = filter_for(data, FilterConfig(association=AssociationConfig(method)))
+    steps = list(run_steps(f, data))
+    decisions = [(r.decision, r.landmark) for r in steps[-1].association.returns]
+    assert sorted(decisions[:2], key=str) == [("discarded", None), ("paired", 0)]
+
+
+def test_a_restarted_tentative_landmark_stands_for_the_return_it_restarted_from(tmp_path):
+    """Scan 1 starts a tentative landmark from true landmark 0; scans 2-4 see landmark 1, 0.15 m
+    away: the restart makes the map landmark landmark 1's, and later pairings are correct."""
+    text = "landmark 0 5 0\nlandmark 1 5 0.15\nscan 0 5\nsources 0\n"
+    text += "".join("control 0 0\nscan 0.03 5.002\nsources 1\n" for _ in range(3))
+    data = load(write(tmp_path, "restart.txt", text))
+    config = FilterConfig(sigmas=Sigmas(sigma_beta=0.01, sigma_r=0.05), association=AssociationConfig("jcbb", confirm=1))
+    f = filter_for(data, config)
+    verdicts = [r.verdict for s in run_steps(f, data) if s.association for r in s.association.returns]
+    assert verdicts == ["new", "wrong", "correct", "correct"]
+    assert f.origins == {0: 1}
+
+
+def test_a_sweep_run_without_pairings_shows_n_a(tmp_path, capsys):
+    data = write(tmp_path, "two.txt", "landmark 0 5 0\nobserve 0 0 5\ncontrol 1 0\nobserve 0 0.05 4.1\n")
+    code, stdout, err = run_cli(capsys, "sweep", data, "--param", "gate=0.0001,0.99", "--association", "nn",
+                                "--save", tmp_path / "s.rrd", "--workers", "1")
+    assert code == 0, err
+    row = next(line for line in stdout.splitlines() if line.startswith("| gate=0.0001"))
+    assert "| n/a | n/a |" in row
+
+
+def test_a_swept_gate_beyond_the_other_is_one_line(tmp_path, capsys):
+    one_line_error(*run_cli(capsys, "sweep", BUNDLED_DATA, "--param", "gate=0.5,0.99999", "--save", tmp_path / "x.rrd"),
+                   "gate=0.99999", "must be at least the pairing gate")

@@ -79,8 +79,10 @@ CASES = [
     ("slamviz-log 1\nlandmark 0 1\nobserve 0 1 2\n", 2, "expected 'landmark ID X Y', found 2 values"),
     ("slamviz-log 1\nlandmark 0 1 1\nlandmark 0 2 2\nobserve 0 1 2\n", 3,
      "expected each landmark's truth once, found landmark 0 again"),
-    ("slamviz-log 1\nlandmark 0 1 1\nobserve 0 1 2 1 1 2\n", 1,
+    ("slamviz-log 1\nlandmark 0 1 1\nobserve 0 1 2 1 1 2\n", 3,
      "expected truth for every observed landmark (or none), missing [1]"),
+    ("slamviz-log 1\nlandmark 0 1 1\nscan 1 2\nsources 0\ncontrol 1 0\nscan 1 2 1 3\nsources 0 7\n", 6,
+     "expected truth for every observed landmark (or none), missing [7]"),
     ("slamviz-log 1\nsetting seed\nobserve 0 1 2\n", 2, "expected 'setting NAME VALUE', found 1 words after it"),
     ("slamviz-log 1\npose 0 0 inf\nobserve 0 1 2\n", 2, "expected finite numbers, found 'inf' (field 4)"),
 ]

@@ -83,6 +83,7 @@ def _as_json(
     if (tally := getattr(engine, "tally", None)) is not None:
         out["association"] = tally.as_dict()
     if errors is not None:
+        origins = getattr(engine, "origins", None)  # a filter that named its own landmarks
         out["landmarks"] = [
             {
                 "index": j,
@@ -90,6 +91,7 @@ def _as_json(
                 "truth": true.tolist(),
                 "euclidean": float(e),
                 "mahalanobis": float(m),
+                **({"true_index": origins[j]} if origins is not None else {}),
             }
             for j, est, true, e, m in zip(
                 errors.ids, errors.estimates, errors.truth, errors.euclidean, errors.mahalanobis

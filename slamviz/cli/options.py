@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from slamviz.core.association import METHODS, AssociationConfig
-from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, FilterConfig
+from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
 from slamviz.core.models import family_of
 from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset
@@ -192,6 +192,7 @@ def add_filter_settings(parser: argparse.ArgumentParser) -> None:
         "(default), or the exact first-order terms",
     )
     add_association_options(parser)
+    add_scale_options(parser)
     add_sigma_options(group, what="course model: ")
     group.add_argument(
         "--pose-sigmas",
@@ -234,6 +235,39 @@ def add_association_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_scale_options(parser: argparse.ArgumentParser) -> None:
+    """The compressed form, its region, and forgetting (``FilterConfig.form``, ``region``, ``forgetting``)."""
+    region = Region()
+    group = parser.add_argument_group("scale")
+    group.add_argument(
+        "--form", choices=FORMS, default="full",
+        help="full: every update downdates all of P, O(n^2) per step (default); compressed: only the region "
+        "around the robot, with one global update of the rest when the robot leaves it (Guivant & Nebot): "
+        "the same x and P, cheaper where the region is small against the map",
+    )
+    group.add_argument(
+        "--region-radius", type=positive_float, default=region.radius, metavar="M",
+        help="compressed: the region holds the landmarks within M metres of the robot when it is made "
+        "(default %(default)s: a 10 m sensor's range plus --region-leave; each global update costs about "
+        "n_A n_B^2, so a smaller region pays)",
+    )
+    group.add_argument(
+        "--region-leave", type=positive_float, default=region.leave, metavar="M",
+        help="compressed: a new region is made when the robot is M metres from the last one's centre "
+        "(default %(default)s, 0.9 ranges); keep M plus the sensor's range within the radius",
+    )
+    group.add_argument(
+        "--forget-beyond", type=positive_float, metavar="M",
+        help="remove landmarks farther than M metres from the robot from the state (their exact marginal; "
+        "seen again, a landmark is a new one)",
+    )
+    group.add_argument(
+        "--max-landmarks", type=positive_int, metavar="N",
+        help="keep at most N landmarks in the state, forgetting the least recently seen (then the farthest) "
+        "down to 90%% of N when there are more: bounded memory and time per step",
+    )
+
+
 def open_probability(text: str) -> float:
     """An argparse type: a number strictly between 0 and 1."""
     value = positive_float(text)
@@ -261,6 +295,9 @@ def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -
         update=args.update,
         init_cross_cov=args.init_cross_cov,
         association=association_from_args(args),
+        form=args.form,
+        region=Region(args.region_radius, args.region_leave),
+        forgetting=Forgetting(args.forget_beyond, args.max_landmarks),
     )
 
 

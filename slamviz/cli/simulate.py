@@ -18,7 +18,9 @@ SCENARIO_HELP = (
     "loop: a circle of radius 10 m driven once in 36 steps by default, N landmarks (default 20) "
     "in a ring around it; random: N landmarks (default 30) in a 30 m box and a wandering path "
     "of 60 2-m steps by default; grid: N landmarks (default 200) on a 2.5 m grid, each moved by up to "
-    "0.25 m, and such a path of 500 steps by default (for data association)"
+    "0.25 m, and such a path of 500 steps by default (for data association); city: streets on a 40 m grid "
+    "with N trees (default 2000) along both sides every 5 m, a route round its blocks of 2000 controls by "
+    "default (for scale: --step-length, --measure-every)"
 )
 
 
@@ -41,6 +43,14 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
         help="each landmark in view is detected with probability P (default 1: always)",
     )
     group.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
+    group.add_argument(
+        "--step-length", type=positive_float, default=2.0, metavar="M",
+        help="city: metres driven per control (default %(default)s)",
+    )
+    group.add_argument(
+        "--measure-every", type=positive_int, default=1, metavar="N",
+        help="city: a measurement after every N-th control (default %(default)s: after each)",
+    )
     add_sigma_options(group, prefix="sim-", what="injected ")
 
 
@@ -54,9 +64,13 @@ def probability(text: str) -> float:
 
 def rate(text: str) -> float:
     """An argparse type: a finite number >= 0."""
-    if text.strip() in ("0", "0.0"):
-        return 0.0
-    return positive_float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, found {text!r}")
+    return value
 
 
 def scenario_from_args(
@@ -73,6 +87,8 @@ def scenario_from_args(
         seed=args.seed,
         start_sigmas=start_sigmas,
         hide_ids=getattr(args, "hide_ids", False),
+        step_length=args.step_length,
+        measure_every=args.measure_every,
     )
 
 

@@ -58,6 +58,11 @@ def main(args: argparse.Namespace) -> int:
         )
     if len({r.name for r in runs}) != len(runs):
         raise SlamvizError("sweep: two runs would have the same name; list each value once")
+    for run in runs:  # a value that cannot be combined with the other options, said before any run
+        try:
+            run.config(config)
+        except (ValueError, SlamvizError) as exc:
+            raise SlamvizError(f"sweep: run {run.name}: {exc}") from None
     if (need := snapshot_bytes(dataset) * len(runs)) > MEMORY_LIMIT:
         raise SlamvizError(
             f"sweep: {dataset.path} is too big to sweep: every run keeps P at every step, "
@@ -130,7 +135,10 @@ def _association_cells(result: RunResult) -> str:
     if a is None:
         k = len(result.final.landmark_ids)
         return f" known | known | {k} / {k} |"
-    return f" {a['precision']:.4f} | {a['recall']:.4f} | {a['map_landmarks']} / {a['true_landmarks_seen']} |"
+    def share(value: float | None) -> str:
+        return "n/a" if value is None else f"{value:.4f}"
+
+    return f" {share(a['precision'])} | {share(a['recall'])} | {a['map_landmarks']} / {a['true_landmarks_seen']} |"
 
 
 def _run_json(result: RunResult) -> dict[str, object]:

@@ -22,17 +22,22 @@ def run_steps(filter: Filter, dataset: Dataset, on_correction: Correction | None
     breaks, a ``DivergenceError`` names the step, the source line and what broke, and nothing of
     that step is yielded. A predict changes the pose rows and columns only (MODEL.md "Motion"),
     so only those are checked then. Floating-point warnings are silenced inside the filter's
-    operations: the checks say what they would have meant."""
+    operations: the checks say what they would have meant. A filter with ``settle`` (the
+    compressed form) is settled after the last record, before its step is yielded."""
     outside = np.geterr()
+    last = len(dataset.records)
     for index, record in enumerate((dataset.first, *dataset.records)):
         try:
             with np.errstate(all="ignore"):
                 step = _apply(filter, record, index == 0, on_correction, outside)
+                if index == last and (settle := getattr(filter, "settle", None)) is not None:
+                    settle()  # the compressed form's last global update: the last step's state exact
+                scope = _scope(filter)
                 if isinstance(step, PredictStep):
-                    check_pose(filter, step.posterior)
+                    check_pose(scope, step.posterior)
                 else:
-                    check_numbers(filter, getattr(step, "innovations", ()), getattr(step, "nis", 0.0))
-                    check_blocks(filter, step.posterior)
+                    check_numbers(scope, getattr(step, "innovations", ()), getattr(step, "nis", 0.0))
+                    check_blocks(scope, step.posterior)
         except DivergenceError as exc:
             raise exc.at(index, record.line or None, dataset.path) from None
         yield step
@@ -48,12 +53,19 @@ def _apply(filter: Filter, record: Record, first: bool, on_correction: Correctio
         return filter.predict(record)
 
     def checked(innovations: tuple[Innovation, ...]) -> None:
-        check_numbers(filter, innovations)
+        check_numbers(_scope(filter), innovations)
         if on_correction is not None:
             with np.errstate(**outside):
                 on_correction(innovations)
 
     return filter.update(record, checked)
+
+
+def _scope(filter: Filter):
+    """The part of ``filter``'s state its last operation can have changed (``checked_scope``, the
+    compressed form's region between global updates), else the filter itself."""
+    scope = getattr(filter, "checked_scope", None)
+    return filter if scope is None else scope()
 
 
 def check_final_covariance(filter: Filter, dataset: Dataset) -> None:

@@ -98,6 +98,7 @@ class UpdateStep:
     initialised: tuple[int, ...] = ()
     kind: str = field(default="update", init=False)
     association: Association | None = None  # when the filter associated the returns itself
+    forgotten: tuple[int, ...] = ()  # landmarks removed from the state after it (marginalised)
 
 
 Step = InitStep | PredictStep | UpdateStep

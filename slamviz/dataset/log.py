@@ -165,7 +165,8 @@ class _LogParser:
         ids = {j for r in measurements for j in (r.landmark_ids or r.sources or ()) if j is not None}
         missing = sorted(ids - set(self.landmarks))
         if self.landmarks and missing:
-            raise self.fail(1, f"expected truth for every observed landmark (or none), missing {missing}")
+            line = min(r.line for r in measurements if set(r.landmark_ids or r.sources or ()) & set(missing))
+            raise self.fail(line, f"expected truth for every observed landmark (or none), missing {missing}")
         truth = None
         if self.landmarks or self.poses:
             truth = Truth(self.landmarks, read_only(np.array(self.poses)) if self.poses else None)

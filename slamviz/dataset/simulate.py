@@ -20,13 +20,15 @@ import numpy as np
 from slamviz.core.models.course import Sigmas
 from slamviz.core.numerics import Matrix, wrap
 from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
+from slamviz.dataset.city import city_world
 from slamviz.dataset.course import format_course
 from slamviz.dataset.log import format_log
+from slamviz.dataset.world import World
 
 #: The course's ground-truth landmarks (MODEL.md "Evaluation").
 COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
 DEFAULT_SEED = 16833
-SCENARIOS = ("course", "loop", "random", "grid")
+SCENARIOS = ("course", "loop", "random", "grid", "city")
 FORMATS = ("course", "log")
 
 
@@ -47,14 +49,6 @@ def true_move(pose: np.ndarray, d: float, alpha: float, noise: np.ndarray = np.z
     c, s = math.cos(theta), math.sin(theta)
     nx, ny, ntheta = (float(v) for v in noise)
     return np.array([x + d * c + (c * nx - s * ny), y + d * s + (s * nx + c * ny), theta + alpha + ntheta])
-
-
-@dataclass(frozen=True, eq=False)
-class World:
-    """What a run happens in: true landmarks (N, 2) and the commanded controls."""
-
-    landmarks: Matrix
-    controls: tuple[tuple[float, float], ...]
 
 
 @dataclass(frozen=True)
@@ -85,9 +79,16 @@ class Sensor:
         return np.stack([beta, r], axis=-1)
 
     def visible(self, pose: np.ndarray, landmarks: Matrix) -> np.ndarray:
-        """Which ``landmarks`` are seen from ``pose`` (none at the sensor itself: no bearing there)."""
-        z = np.array([true_measure(pose, l) for l in landmarks]).reshape(-1, 2)
-        return (z[:, 1] > 0) & (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
+        """Which ``landmarks`` are seen from ``pose`` (none at the sensor itself: no bearing there).
+        Only those in the square of the range round the robot are measured (scalar libm, as
+        ``true_measure``), so a big world costs a vector comparison per landmark."""
+        seen = np.zeros(len(landmarks), dtype=bool)
+        near = np.arange(len(landmarks))
+        if np.isfinite(self.max_range) and len(landmarks):
+            near = np.flatnonzero((np.abs(landmarks - np.asarray(pose[:2], dtype=np.float64)) <= self.max_range).all(axis=1))
+        z = np.array([true_measure(pose, landmarks[j]) for j in near]).reshape(-1, 2)
+        seen[near] = (z[:, 1] > 0) & (z[:, 1] <= self.max_range) & (np.abs(z[:, 0]) <= self.fov / 2)
+        return seen
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,8 +160,12 @@ def wander(steps: int, rng: np.random.Generator, size: float) -> tuple[tuple[flo
     return tuple(controls)
 
 
-def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.random.Generator) -> World:
-    """The world of ``scenario``; ``landmarks`` and ``steps`` default per scenario."""
+def make_world(
+    scenario: str, landmarks: int | None, steps: int | None, rng: np.random.Generator, step_length: float = 2.0,
+    measure_every: int = 1,
+) -> World:
+    """The world of ``scenario``; ``landmarks`` and ``steps`` default per scenario (``step_length``
+    and ``measure_every``: the city's)."""
     if scenario == "course":
         if landmarks not in (None, 6):
             raise ValueError("the course scenario has its 6 landmarks")
@@ -171,6 +176,9 @@ def make_world(scenario: str, landmarks: int | None, steps: int | None, rng: np.
         return random_world(30 if landmarks is None else landmarks, 60 if steps is None else steps, rng)
     if scenario == "grid":
         return grid_world(200 if landmarks is None else landmarks, 500 if steps is None else steps, rng)
+    if scenario == "city":
+        landmarks, steps = 2000 if landmarks is None else landmarks, 2000 if steps is None else steps
+        return city_world(landmarks, steps, rng, step_length=step_length, measure_every=measure_every)
     raise ValueError(f"unknown scenario {scenario!r}; choose from {SCENARIOS}")
 
 
@@ -219,15 +227,17 @@ def simulate(
     with np.errstate(all="ignore"):  # an overflow is refused below, once
         first = observe(pose)
         records: list[Record] = []
-        for d, alpha in world.controls:
+        for step, command in enumerate(world.commands(), start=1):
+            d, alpha = command(pose)
             line += 1
             records.append(Control(d, alpha, line))
             pose = true_move(pose, d, alpha, rng.normal(size=3) * motion_sigma)
             pose[2] = wrap(pose[2])
             poses.append(pose)
-            line += 1
-            records.append(observe(pose))
-            poses.append(pose)
+            if step % world.measure_every == 0:
+                line += 1
+                records.append(observe(pose))
+                poses.append(pose)
     measured = [r.z for r in (first, *records) if isinstance(r, Measurement)]
     if not (np.isfinite(poses).all() and all(np.isfinite(z).all() for z in measured)):
         raise ValueError("the simulated run overflows double precision; choose smaller --sim-sigma-* values")
@@ -281,11 +291,13 @@ class Scenario:
     seed: int = DEFAULT_SEED
     start_sigmas: tuple[float, float, float] | None = None
     hide_ids: bool = False
+    step_length: float = 2.0  # the city's metres per control
+    measure_every: int = 1  # the city's controls per measurement
 
     def run(self, run: int = 0) -> Simulation:
         """Run number ``run``: the same world for every run, fresh noise for each."""
         world_rng, noise_rng = rngs(self.seed, run)
-        world = make_world(self.name, self.landmarks, self.steps, world_rng)
+        world = make_world(self.name, self.landmarks, self.steps, world_rng, self.step_length, self.measure_every)
         start = np.zeros(3)
         if self.start_sigmas is not None:
             start = noise_rng.normal(size=3) * np.array(self.start_sigmas)
@@ -305,6 +317,7 @@ class Scenario:
         out |= {"detection_prob": repr(self.sensor.detection)} if self.sensor.detection < 1 else {}
         out |= {"clutter": repr(self.sensor.clutter)} if self.sensor.clutter else {}
         out |= {"hide_ids": "yes"} if self.hide_ids else {}
+        out |= {"step_length": repr(self.step_length), "measure_every": str(self.measure_every)} if self.name == "city" else {}
         return out
 
 

@@ -115,8 +115,9 @@ def run_header(dataset: Dataset, config: FilterConfig) -> str:
         sigmas = "noise from each line of the file"
     else:
         sigmas = ", ".join(f"{name}={value:g}" for name, value in config.sigmas.as_dict().items())
+    landmarks = f"{dataset.k} landmarks" if dataset.identified else "scans without landmark ids"
     return (
-        f"{dataset.path}: {dataset.k} landmarks, {len(dataset.records)} records after the first "
+        f"{dataset.path}: {landmarks}, {len(dataset.records)} records after the first "
         f"line ({dataset.controls} controls); update {config.update}, "
         f"init cross-cov {config.init_cross_cov}; {sigmas}"
     )

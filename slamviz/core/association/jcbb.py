@@ -45,7 +45,9 @@ def joint_gates(gate: float, m: int) -> np.ndarray:
 def jcbb(
     D2: Matrix, nu: Matrix, Q: Matrix, columns: np.ndarray, HPH: Matrix, gate: float, threshold: float, budget: int
 ) -> Search:
-    """The jointly compatible pairing with most pairings (then least D^2_H).
+    """The pairing with most pairings (then least D^2_H) among the hypotheses JCBB builds: every
+    pair individually compatible and every prefix, in return order, jointly compatible (a set
+    whose prefixes fail a tighter early test is not reached, as in Neira and Tardos's search).
 
     Parameters
     ----------

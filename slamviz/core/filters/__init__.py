@@ -1,9 +1,10 @@
 """The filters: the ``Filter`` protocol, its configuration, and the variants by name.
 
 Adding a filter variant: a module beside ``ekf.py`` with a class that follows ``Filter`` (taking
-a ``FilterConfig`` and the data's ``Models``), plus one line in ``FILTERS``. Association is not a
-variant but a layer in front of any of them (``associating.Associating``), chosen by
-``FilterConfig.association``.
+a ``FilterConfig`` and the data's ``Models``), plus one line in ``FILTERS``. Association and
+forgetting are not variants but layers in front of any of them (``associating.Associating``,
+``forgetting.Forgetful``, both ``layer.Layer``), chosen by ``FilterConfig.association`` and
+``FilterConfig.forgetting``.
 """
 
 from __future__ import annotations
@@ -12,36 +13,44 @@ import dataclasses
 
 from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.associating import Associating
+from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
-from slamviz.core.filters.protocol import CROSS_COV_MODES, UPDATE_MODES, Filter, FilterConfig
+from slamviz.core.filters.forgetting import Forgetful
+from slamviz.core.filters.protocol import CROSS_COV_MODES, FORMS, UPDATE_MODES, Filter, FilterConfig, Forgetting, Region
 from slamviz.core.models import models_for
 from slamviz.core.records import Dataset
 
 __all__ = [
-    "CROSS_COV_MODES", "FILTERS", "UPDATE_MODES", "Associating", "EkfSlam", "Filter", "FilterConfig", "association_method",
-    "filter_for",
+    "CROSS_COV_MODES", "FILTERS", "FORMS", "UPDATE_MODES", "Associating", "CompressedEkf", "EkfSlam", "Filter",
+    "FilterConfig", "Forgetful", "Forgetting", "Region", "association_method", "filter_for",
 ]
 
-FILTERS = {"ekf": EkfSlam}
+FILTERS = {"full": EkfSlam, "compressed": CompressedEkf}
 
 
-def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig(), form: str = "ekf") -> Filter:
-    """A filter of variant ``form`` in the motion and measurement models ``dataset`` is written in.
+def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filter:
+    """A filter of variant ``config.form`` in the motion and measurement models ``dataset`` is
+    written in, with the association and forgetting layers the config asks for in front.
 
     Parameters
     ----------
     dataset : Dataset
         Parsed data (``slamviz.load``); its records choose the models.
     config : FilterConfig
-        Noise, initial pose and update options.
-    form : str
-        A key of ``FILTERS``.
+        Noise, initial pose, update options; ``form`` a key of ``FILTERS``.
     """
     method = association_method(dataset, config)
-    engine = FILTERS[form](config, models_for(dataset, config.sigmas))
-    if method == "known":
-        return engine
-    return Associating(engine, dataclasses.replace(config.association, method=method))
+    if method != "known" and config.form == "compressed":
+        raise SlamvizError(
+            "--form compressed takes the data's landmark ids for now: its gating would need B's covariances "
+            "exact during a phase; use --form full with --association nn or jcbb"
+        )
+    engine = FILTERS[config.form](config, models_for(dataset, config.sigmas))
+    if method != "known":
+        engine = Associating(engine, dataclasses.replace(config.association, method=method))
+    if config.forgetting.active:
+        engine = Forgetful(engine, config.forgetting)
+    return engine
 
 
 def association_method(dataset: Dataset, config: FilterConfig) -> str:

@@ -21,23 +21,21 @@ from slamviz.core.association.decisions import Association, Return, Tally, judge
 from slamviz.core.association.gating import Prediction, chi2_gate, distances, predict_all
 from slamviz.core.association.jcbb import Search, jcbb
 from slamviz.core.association.nn import UNPAIRED, nearest_neighbour
-from slamviz.core.filters.ekf import EkfSlam
-from slamviz.core.filters.protocol import Correction
-from slamviz.core.numerics import Matrix, Vector
-from slamviz.core.records import Measurement, Motion, read_only
-from slamviz.core.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, UpdateStep
+from slamviz.core.filters.layer import Layer
+from slamviz.core.filters.protocol import Correction, Filter
+from slamviz.core.numerics import Matrix
+from slamviz.core.records import Measurement, read_only
+from slamviz.core.steps import InitStep, StateSnapshot, UpdateStep
 
 CANDIDATES_SHOWN = 3  # the nearest landmarks a return's decision lists
 
 
-class Associating:
+class Associating(Layer):
     """``engine`` with ``association``'s method ("nn" or "jcbb") choosing each return's landmark.
     It follows the ``Filter`` protocol; its state views are the engine's."""
 
-    def __init__(self, engine: EkfSlam, association: AssociationConfig) -> None:
-        self.engine = engine
-        self.config = engine.config
-        self.models = engine.models
+    def __init__(self, engine: Filter, association: AssociationConfig) -> None:
+        super().__init__(engine)
         self.association = association
         self.threshold = chi2_gate(association.gate, 2)
         self.new_threshold = chi2_gate(association.new_landmark_gate, 2)
@@ -46,36 +44,15 @@ class Associating:
         self.tally = Tally()
         self._next_id = 0
 
-    # -- the state, as the engine holds it ---------------------------------------------
-    @property
-    def x(self) -> Vector:
-        return self.engine.x
-
-    @property
-    def P(self) -> Matrix:
-        return self.engine.P
-
-    @property
-    def landmark_ids(self) -> tuple[int, ...]:
-        return self.engine.landmark_ids
-
-    def slot(self, landmark: int) -> int:
-        return self.engine.slot(landmark)
-
-    def variances(self) -> Vector:
-        return self.engine.variances()
-
-    def landmark_means(self) -> Matrix:
-        return self.engine.landmark_means()
-
-    def landmark_covariances(self) -> Matrix:
-        return self.engine.landmark_covariances()
-
-    def pose_belief(self) -> PoseBelief:
-        return self.engine.pose_belief()
-
     def snapshot(self) -> StateSnapshot:
         return dataclasses.replace(self.engine.snapshot(), origins=dict(self.origins))
+
+    def forget(self, landmarks: tuple[int, ...] | list[int]) -> None:
+        """The engine forgets them; so do the origins and the tentative list."""
+        self.engine.forget(landmarks)
+        for j in landmarks:
+            self.origins.pop(j, None)
+            self.tentative.pop(j, None)
 
     @property
     def confirmed(self) -> int:
@@ -89,9 +66,6 @@ class Associating:
         scan.settle_unpaired()
         step = self.engine.initialise(scan.relabelled(scan.started))
         return dataclasses.replace(step, association=self._settle(scan.association()))
-
-    def predict(self, control: Motion) -> PredictStep:
-        return self.engine.predict(control)
 
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
         """Associate the scan against the predicted state and correct with the pairs; then, if
@@ -157,6 +131,8 @@ class Associating:
                 self.origins[r.landmark] = r.source
                 if self.association.confirm:
                     self.tentative[r.landmark] = 0
+            elif r.decision == "paired" and r.tentative:
+                self.origins[r.landmark] = r.source  # started again from this return
             elif r.decision == "paired" and r.landmark in self.origins and self.origins[r.landmark] is None:
                 self.origins[r.landmark] = r.source  # started from clutter: it stands for what it was first paired with
         settled = dataclasses.replace(
@@ -178,7 +154,7 @@ class _Scan:
         m = len(self.z)
         self.unpaired = list(range(m))
         self.landmark: dict[int, int] = {}  # return -> the landmark it was paired with or started
-        self.nearest = np.full(m, np.inf)  # each return's smallest D^2, in the last pass it took part in
+        self.nearest = np.full(m, np.inf)  # each return's smallest D^2 to any landmark, over the passes
         self.candidates: dict[int, tuple[tuple[int, float], ...]] = {}
         self.started: list[int] = []  # returns that start a landmark (new, or a tentative one again)
         self.paired: list[int] = []
@@ -216,9 +192,11 @@ class _Scan:
                     self.joint_d2 = search.joint_d2
         paired = []
         for k, i in enumerate(rows):
-            self.nearest[i] = D2[k].min(initial=np.inf)
+            # over every pass: a landmark another return took in the first is still near this one
+            self.nearest[i] = min(self.nearest[i], D2[k].min(initial=np.inf))
             order = np.argsort(D2[k], kind="stable")[:CANDIDATES_SHOWN]
-            self.candidates[i] = tuple((ids[j], float(D2[k, j])) for j in order if D2[k, j] <= f.new_threshold)
+            found = dict(self.candidates.get(i, ())) | {ids[j]: float(D2[k, j]) for j in order if D2[k, j] <= f.new_threshold}
+            self.candidates[i] = tuple(sorted(found.items(), key=lambda item: item[1])[:CANDIDATES_SHOWN])
             if pairing[k] != UNPAIRED:
                 self.landmark[i] = ids[pairing[k]]
                 paired.append(i)

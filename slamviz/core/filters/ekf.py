@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from slamviz.core.divergence import block_nis, innovation_factor
-from slamviz.core.filters.lower import block_diagonal_part, downdate_lower, from_lower, read_only_view, solve_lower
+from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
@@ -154,25 +154,27 @@ class EkfSlam:
         P_pose = self._block(POSE)
         means = np.empty(2 * m)
         L_pose = np.empty((2 * m, 3))
-        sensor_part = np.zeros((2 * m, 2 * m))
+        sensor_blocks = np.empty((m, 2, 2))
         for i, (_, z, Q) in enumerate(triples):
             block = slice(2 * i, 2 * i + 2)
             means[block], L_pose[block], L_z = self.models.measurement.initialise(pose, z)
-            sensor_part[block, block] = L_z @ Q @ L_z.T
-        pose_part = L_pose @ P_pose @ L_pose.T
-        if exact:
-            cross = L_pose @ self._pose_rows()
-        else:
-            cross = np.zeros((2 * m, n))
-            pose_part = block_diagonal_part(pose_part)
-        new_block = symmetric(pose_part + sensor_part)
-
-        x = np.concatenate([self._x, means])
+            sensor_blocks[i] = L_z @ Q @ L_z.T
         P = np.zeros((n + 2 * m, n + 2 * m))
         P[:n, :n] = self._P
-        P[n:, :n] = cross
-        P[n:, n:] = new_block
-        self._x, self._P = x, P
+        if exact:
+            P[n:, :n] = L_pose @ self._pose_rows()
+            new_block = L_pose @ P_pose @ L_pose.T
+            diagonal = np.arange(m)
+            new_block.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += sensor_blocks
+            P[n:, n:] = symmetric(new_block)
+        else:  # only each landmark's own 2x2 block: written in place, no 2m x 2m temporaries
+            L = L_pose.reshape(m, 2, 3)
+            blocks = L @ P_pose @ np.swapaxes(L, 1, 2) + sensor_blocks
+            blocks = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
+            rows = n + 2 * np.arange(m)[:, None, None] + np.arange(2)[None, :, None]
+            cols = n + 2 * np.arange(m)[:, None, None] + np.arange(2)[None, None, :]
+            P[rows, cols] = blocks
+        self._x, self._P = np.concatenate([self._x, means]), P
         for i, (landmark, _, _) in enumerate(triples):
             self._slot[landmark] = n + 2 * i
 

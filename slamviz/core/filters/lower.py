@@ -61,13 +61,6 @@ def downdate_lower(P: Matrix, W_t: Matrix) -> None:
     dsyrk(-1.0, W_t.T, beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
 
 
-def block_diagonal_part(M: Matrix) -> Matrix:
-    """M with everything outside its 2x2 diagonal blocks set to zero."""
-    m = len(M) // 2
-    mask = np.kron(np.eye(m, dtype=bool), np.ones((2, 2), dtype=bool))
-    return np.where(mask, M, 0.0)
-
-
 def read_only_view(a: np.ndarray) -> np.ndarray:
     """A read-only view of ``a``: readers see the filter's arrays but cannot change them."""
     view = a.view()

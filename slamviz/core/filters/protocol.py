@@ -15,10 +15,43 @@ from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.records import Measurement, Motion
 from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
+Form = Literal["full", "compressed"]
+FORMS: tuple[Form, ...] = ("full", "compressed")
 UpdateMode = Literal["sequential", "batch"]
 CrossCov = Literal["zero", "exact"]
 UPDATE_MODES: tuple[UpdateMode, ...] = ("sequential", "batch")
 CROSS_COV_MODES: tuple[CrossCov, ...] = ("zero", "exact")
+
+
+@dataclass(frozen=True)
+class Region:
+    """The compressed form's region policy: A holds the landmarks within ``radius`` (m) of the robot
+    when a phase starts; the phase ends when the robot is farther than ``leave`` (m) from where it
+    started. With a sensor of range r, ``leave`` + r <= ``radius`` keeps every landmark seen during
+    a phase in A. The defaults suit r = 10 m: Guivant and Nebot's leave at 0.9 r, and a radius of
+    2 r, where they take 3 r: a smaller A makes each global update cheaper (it costs about
+    n_A n_B^2), measured in benchmarks/scale.py."""
+
+    radius: float = 20.0
+    leave: float = 9.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.leave < math.inf and 0 < self.radius < math.inf):
+            raise SlamvizError("the region's radius and leaving distance must be positive numbers")
+
+
+@dataclass(frozen=True)
+class Forgetting:
+    """Marginalisation (ALGORITHMS.md): landmarks farther than ``beyond`` (m) from the robot, and
+    beyond the ``most`` landmarks the state may hold the least recently seen (then the farthest),
+    are removed from the state, rows and columns: their exact marginal. None: no limit."""
+
+    beyond: float | None = None
+    most: int | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.beyond is not None or self.most is not None
 
 
 @dataclass(frozen=True)
@@ -40,6 +73,11 @@ class FilterConfig:
         first-order cross-covariances.
     association : AssociationConfig
         Which landmark each return observes: the data's ids, or decided by the filter.
+    form : "full" or "compressed"
+        Every update touching all of P, or only the region around the robot (exactly the same
+        result, ``compressed.CompressedEkf``), with its ``region`` policy.
+    forgetting : Forgetting
+        Landmarks removed from the state as the robot moves on.
     """
 
     sigmas: Sigmas = Sigmas()
@@ -48,10 +86,15 @@ class FilterConfig:
     update: UpdateMode = "sequential"
     init_cross_cov: CrossCov = "zero"
     association: AssociationConfig = AssociationConfig()
+    form: Form = "full"
+    region: Region = Region()
+    forgetting: Forgetting = Forgetting()
 
     def __post_init__(self) -> None:
         if self.update not in UPDATE_MODES:
             raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")
+        if self.form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, not {self.form!r}")
         if self.init_cross_cov not in CROSS_COV_MODES:
             raise ValueError(f"init_cross_cov must be one of {CROSS_COV_MODES}")
         pose = zip(("initial pose sigma " + axis for axis in ("x", "y", "theta")), self.initial_pose_sigmas)

@@ -62,18 +62,21 @@ def play_blueprint(dataset: Dataset, config: FilterConfig, comparison: bool = Fa
     plots where true poses are known, or (``comparison``) a student's difference from the reference."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
+    scaled = config.form == "compressed" or config.forgetting.active
     return default_blueprint(
-        world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison, association=associated
+        world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison, association=associated,
+        scale=scaled,
     )
 
 
 def default_blueprint(
-    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False
+    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
     difference from the reference (P difference heatmap, largest state error); with
-    ``association`` the association's metrics (its returns, pairs and gates show at each update)."""
+    ``association`` the association's metrics (its returns, pairs and gates show at each update);
+    with ``scale`` the state's size, each step's and each global update's cost."""
     visual_bounds = y_up_bounds(bounds)
     history = history_view("History (all past steps)", "", visual_bounds)
     current = rrb.Spatial2DView(
@@ -122,6 +125,10 @@ def default_blueprint(
         ]
     if comparison:
         series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
+    if scale:
+        parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
+        views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/scale/{path}") for path, name in parts.items()]
+        series.insert(0, rrb.Horizontal(*views, name="Scale"))
     if association:
         parts = {"per_scan": "per scan", "so_far": "precision, recall", "map": "map vs truth", "jcbb_nodes": "JCBB nodes"}
         views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/association/{path}") for path, name in parts.items()]
@@ -162,6 +169,8 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
             f"+ {prefix}/world/**",
             f"- {prefix}/world/measurements",
             *(f"- {prefix}/world/association/{name}" for name in NOW),
+            f"- {prefix}/world/region",
+            f"- {prefix}/world/landmarks/outside_region",
             f"- {prefix}/world/robot/pose/**",
             f"- {prefix}/world/robot/truth/pose",
         ],

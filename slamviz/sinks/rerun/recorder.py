@@ -25,12 +25,18 @@ from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
+from slamviz.sinks.rerun.scale import ScaleView
 
 HEADING_LENGTH = 1.0  # metres
 POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
 BAND_NAMES = ["95% band, lower", "95% band, upper"]
 AXES = ("x", "y", "theta")
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
+
+
+def _scaled(state: State) -> bool:
+    """Whether the filter is one of those built for scale (the compressed form, forgetting)."""
+    return getattr(state, "updates", None) is not None or getattr(state, "forgotten", None) is not None
 
 
 def band_style() -> rr.SeriesLines:
@@ -77,6 +83,7 @@ class Recorder:
         self._previous_P: Matrix | None = None  # kept for narration while P is small
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
         self.tally = Tally()  # the associations so far, when the filter decides them
+        self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
 
     def _log(self, path: str, *args: object, **kwargs: object) -> None:
         self.rec.log(self.prefix + path, *args, **kwargs)
@@ -186,7 +193,10 @@ class Recorder:
         if step.association is not None and step.association.budget_spent:
             text = f"step {index}: JCBB ran out of its node budget (--jcbb-budget); this scan fell back to nearest neighbour"
             self._gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
-        self._log_narration(index, step, state)
+        events = self._scale.log(self, step, state) if _scaled(state) else []
+        for event in events:
+            self._gather("log", rr.TextLog, text=[f"step {index}: {event}"], level=[rr.TextLogLevel.INFO])
+        self._log_narration(index, step, state, [e for e in events if not e.startswith("Global update (read)")])
         self._index = index + 1
 
     def log_evaluation(self, markdown: str) -> None:
@@ -258,7 +268,7 @@ class Recorder:
         ellipses = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
         self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
 
-    def _log_narration(self, index: int, step: Step, state: State) -> None:
+    def _log_narration(self, index: int, step: Step, state: State, events: list[str]) -> None:
         small = len(state.x) <= NARRATION_MAX_STATE
         P = state.P if small else None
         created = []
@@ -269,6 +279,8 @@ class Recorder:
         text = narrate(index, step, self.models, created)
         if (association := step.association) is not None:
             text += "\n" + narrate_association(association) + "\n"
+        if events:
+            text += "\n" + "\n\n".join(events) + "\n"
         self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
         self._last_pose = step.posterior
         self._previous_P = P

@@ -1,0 +1,68 @@
+"""What the filters built for scale show: the compressed form's region and global updates, the
+landmarks forgotten, and what a step costs.
+
+Entities (under the recorder's prefix): ``world/region`` (the region's circle, at each global
+update), ``world/landmarks/outside_region`` (B's landmarks, dim, as of that update),
+``world/landmarks/forgotten`` (where each forgotten landmark was, grey), ``metrics/scale/state_size``
+(entries of x), ``metrics/scale/step_ms`` (the filter's time for the step) and
+``metrics/scale/global_update_s`` (each global update's cost).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.numerics import ellipse_points
+from slamviz.core.steps import State, Step
+from slamviz.sinks.rerun import style
+
+DIM = (120, 120, 120, 110)
+FORGOTTEN = (150, 150, 150)
+REGION = (255, 210, 40, 120)
+
+
+class ScaleView:
+    """Follows a run's steps for the recorder: logs the entities above and says in words what
+    happened (``events``), for the narration and the log."""
+
+    def __init__(self) -> None:
+        self._updates = 0  # global updates logged so far
+        self._last = time.perf_counter()
+
+    def log(self, recorder, step: Step, state: State) -> list[str]:
+        """This step's entities; returns the sentences that say what happened at it."""
+        events = []
+        step_ms = 1000 * (time.perf_counter() - self._last)
+        recorder._scalar("metrics/scale/state_size", len(state.x))
+        recorder._scalar("metrics/scale/step_ms", step_ms)
+        updates = getattr(state, "updates", None)
+        if updates is not None and len(updates) > self._updates:
+            for update in updates[self._updates :]:
+                recorder._scalar("metrics/scale/global_update_s", update.seconds)
+                events.append(
+                    f"Global update ({update.reason}): B brought up to date in {1000 * update.seconds:.1f} ms; "
+                    f"A now holds {update.a_landmarks} landmarks, B {update.b_landmarks}."
+                )
+            self._updates = len(updates)
+            self._log_region(recorder, state)
+        if gone := getattr(step, "forgotten", ()):
+            where = np.array([state.forgotten[j] for j in gone])
+            recorder._log("world/landmarks/forgotten", rr.Points2D(where, colors=FORGOTTEN, radii=style.THIN))
+            events.append(
+                f"Forgotten (marginalised out, their rows and columns of P deleted): {len(gone)} landmarks, "
+                f"{', '.join(f'L{j}' for j in gone[:8])}{' ...' if len(gone) > 8 else ''}; seen again, each is a new one."
+            )
+        self._last = time.perf_counter()
+        return events
+
+    def _log_region(self, recorder, state: State) -> None:
+        """The region's circle and B's landmarks (dim), as the global update left them."""
+        circle = ellipse_points(state.centre, np.eye(2) * state.region.radius**2, 1.0)
+        recorder._log("world/region", rr.LineStrips2D(circle[None], colors=REGION, radii=style.THIN))
+        b = set(state.b_ids)
+        means = state.landmark_means()
+        outside = means[[j in b for j in state.landmark_ids]] if b else np.zeros((0, 2))
+        recorder._log("world/landmarks/outside_region", rr.Points2D(outside, colors=DIM, radii=style.POINT))

@@ -1,0 +1,136 @@
+"""The compressed EKF equals the full one (x and P to 1e-9 relative) on every format, in both update
+modes, through many region changes; forgetting is the exact marginal and keeps the state bounded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import BUNDLED_DATA
+
+from slamviz.core.filters import CompressedEkf, EkfSlam, FilterConfig, Forgetting, Region, filter_for
+from slamviz.core.models import family_of, models_for
+from slamviz.core.models.course import Sigmas
+from slamviz.core.run import run, run_steps
+from slamviz.dataset import load
+from slamviz.dataset.simulate import Scenario, Sensor
+from slamviz.errors import SlamvizError
+
+SMALL = Sigmas(0.05, 0.02, 0.01)
+
+
+def simulated(scenario: str, **kw):
+    return Scenario(scenario, sigmas=SMALL, **kw).run().dataset()
+
+
+def cases():
+    """(name, dataset loader, region): each with regions small enough to change many times."""
+    return [
+        pytest.param(lambda: load(BUNDLED_DATA), Region(5.0, 2.0), id="course"),
+        pytest.param(lambda: simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi)), Region(6.0, 2.0), id="log-loop"),
+        pytest.param(lambda: simulated("city", landmarks=300, steps=300, sensor=Sensor(10.0)), Region(20.0, 9.0), id="log-city"),
+        pytest.param(lambda: load("victoria-park-1k"), Region(30.0, 9.0), id="g2o-victoria-park-1k"),
+        pytest.param(lambda: load("victoria-park"), Region(30.0, 9.0), id="isam-victoria-park"),
+    ]
+
+
+def same_as_full(data, region, update):
+    family = family_of(data)
+    config = FilterConfig(sigmas=SMALL if family.name == "course" else Sigmas(), update=update,
+                          initial_pose_sigmas=family.pose_sigmas, region=region)
+    models = models_for(data, config.sigmas)
+    full = run(EkfSlam(config, models), data)
+    compressed = run(CompressedEkf(config, models), data)
+    return full, compressed
+
+
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+@pytest.mark.parametrize(("load_data", "region"), cases())
+def test_compressed_equals_full(load_data, region, update):
+    try:
+        data = load_data()
+    except SlamvizError:
+        pytest.skip("needs gtsam's datasets (pip install 'slamviz[datasets]')")
+    full, compressed = same_as_full(data, region, update)
+    assert len(compressed.updates) >= 5  # the region changed many times
+    assert compressed.landmark_ids == full.landmark_ids
+    scale = np.abs(full.P).max()
+    assert np.abs(compressed.x - full.x).max() <= 1e-9 * np.abs(full.x).max()
+    assert np.abs(compressed.P - full.P).max() <= 1e-9 * scale
+    np.testing.assert_array_equal(compressed.P, compressed.P.T)
+
+
+def test_b_is_untouched_during_a_phase_and_exact_after_it():
+    """Mid-run, before the global update, B's stored covariance is the phase start's; the global
+    update then gives the full EKF's, and x is exact throughout."""
+    data = simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi))
+    config = FilterConfig(sigmas=SMALL, region=Region(6.0, 2.0))
+    models = models_for(data, SMALL)
+    full, compressed = EkfSlam(config, models), CompressedEkf(config, models)
+    records = (data.first, *data.records)
+    full.initialise(records[0]), compressed.initialise(records[0])
+    checked = 0
+    for record in records[1:]:
+        for f in (full, compressed):
+            (f.update if hasattr(record, "landmark_ids") else f.predict)(record)
+        if compressed._pending and compressed.b_ids:
+            stale = compressed.P_BB.copy()
+            np.testing.assert_allclose(compressed.x, full.x, rtol=0, atol=1e-9 * np.abs(full.x).max())
+            P = compressed.P  # the global update
+            assert not compressed._pending
+            np.testing.assert_allclose(P, full.P, rtol=0, atol=1e-9 * np.abs(full.P).max())
+            checked += not np.allclose(stale, compressed.P_BB)  # the update did change B
+    assert checked >= 5
+
+
+def test_forgetting_is_the_marginal():
+    """Forgetting B landmarks (and an A one) in the compressed form gives the full EKF's P with
+    those rows and columns deleted."""
+    data = simulated("loop", landmarks=60, steps=60, sensor=Sensor(6.0, np.pi))
+    full, compressed = same_as_full(data, Region(6.0, 2.0), "sequential")
+    gone = [compressed.b_ids[0], compressed.b_ids[3], compressed.a_ids[0]]
+    keep = [i for i, j in enumerate(full.landmark_ids) if j not in gone]
+    idx = np.concatenate([np.arange(3), *(3 + 2 * i + np.arange(2) for i in keep)])
+    compressed.forget(gone)
+    assert compressed.landmark_ids == tuple(full.landmark_ids[i] for i in keep)
+    np.testing.assert_allclose(compressed.P, full.P[np.ix_(idx, idx)], rtol=0, atol=1e-9 * np.abs(full.P).max())
+
+
+@pytest.mark.parametrize("form", ["full", "compressed"])
+def test_a_bound_on_the_landmarks_keeps_the_state_small(form):
+    data = simulated("city", landmarks=800, steps=600, sensor=Sensor(10.0))
+    config = FilterConfig(sigmas=SMALL, form=form, region=Region(20.0, 9.0), forgetting=Forgetting(most=60))
+    f = filter_for(data, config)
+    sizes = [len(f.landmark_ids) for _ in run_steps(f, data)]
+    assert max(sizes) <= 60 + 20  # at most one update's new landmarks over the bound
+    assert len(f.forgotten) > 100  # it did forget, and
+    seen_again = [j for j in f.forgotten if j in f.landmark_ids]
+    assert seen_again, "a forgotten landmark seen again is a new one, in the state again"
+
+
+def test_the_recording_shows_the_region_global_updates_and_forgetting(tmp_path, capsys):
+    import json
+
+    import rrd
+    from inprocess import run_cli
+
+    data, out = tmp_path / "city.txt", tmp_path / "city.rrd"
+    code, _, err = run_cli(capsys, "simulate", "city", "--landmarks", "300", "--steps", "150", "--range", "10",
+                           "--format", "log", "-o", data, "--sim-sigma-x", "0.05", "--sim-sigma-y", "0.02",
+                           "--sim-sigma-alpha", "0.01")
+    assert code == 0, err
+    options = ["--form", "compressed", "--region-radius", "20", "--max-landmarks", "60",
+               "--sigma-x", "0.05", "--sigma-y", "0.02", "--sigma-alpha", "0.01"]
+    code, _, err = run_cli(capsys, "play", data, "--save", out, *options)
+    assert code == 0, err
+    steps = len(load(data).records) + 1
+    sizes = [row["Scalars:scalars"][0] for _, row in rrd.rows(out, "/metrics/scale/state_size")]
+    assert len(sizes) == steps and max(sizes) <= 3 + 2 * (60 + 20)
+    logs = [row["TextLog:text"][0] for _, row in rrd.rows(out, "/log")]
+    left = [line for line in logs if "Global update (left the region)" in line]
+    regions = [row for step, row in rrd.rows(out, "/world/region") if step is not None]
+    assert len(left) >= 3 and len(regions) >= len(left)
+    forgotten = sum(len(row["Points2D:positions"]) for _, row in rrd.rows(out, "/world/landmarks/forgotten"))
+    said = sum(int(line.split("): ")[1].split(" landmarks")[0]) for line in logs if "Forgotten" in line)
+    assert forgotten == said > 0
+    code, stdout, _ = run_cli(capsys, "eval", data, "--json", *options)
+    assert len(json.loads(stdout)["landmark_ids"]) <= 60 + 20
