@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
+import math
+from collections.abc import Callable
 from dataclasses import fields
 from typing import TYPE_CHECKING
-
-import numpy as np
 
 from slamviz.core.association import METHODS, AssociationConfig
 from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
@@ -31,35 +31,50 @@ SIGMA_HELP = {
 }
 
 
+def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
+    """``text`` read as ``kind`` (int or float), an argparse error unless ``ok`` holds for it."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {'a whole number' if kind is int else 'a number'}, found {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {wanted}, found {text!r}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not np.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}")
-    return value
+    return _parsed(text, float, lambda v: 0 < v < math.inf, "a positive number")
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")
 
 
 def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, found {text!r}")
-    return value
+    """An argparse type: a whole number >= 1."""
+    return _parsed(text, int, lambda v: v >= 1, "a whole number >= 1")
 
 
 def whole_number(text: str) -> int:
     """An argparse type: a whole number >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, found {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, found {text!r}")
+    return _parsed(text, int, lambda v: v >= 0, "a whole number >= 0")
+
+
+def probability(text: str) -> float:
+    """An argparse type: a number in (0, 1]."""
+    value = positive_float(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1], found {text!r}")
+    return value
+
+
+def open_probability(text: str) -> float:
+    """An argparse type: a number strictly between 0 and 1."""
+    value = positive_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
     return value
 
 
@@ -266,14 +281,6 @@ def add_scale_options(parser: argparse.ArgumentParser) -> None:
         help="keep at most N landmarks in the state, forgetting the least recently seen (then the farthest) "
         "down to 90%% of N when there are more: bounded memory and time per step",
     )
-
-
-def open_probability(text: str) -> float:
-    """An argparse type: a number strictly between 0 and 1."""
-    value = positive_float(text)
-    if value >= 1:
-        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
-    return value
 
 
 def sigma_triple(text: str) -> tuple[float, float, float]:

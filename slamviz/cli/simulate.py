@@ -6,7 +6,15 @@ import argparse
 
 import numpy as np
 
-from slamviz.cli.options import add_sigma_options, positive_float, positive_int, sigma_triple, sigmas_from_args
+from slamviz.cli.options import (
+    add_sigma_options,
+    nonnegative_float,
+    positive_float,
+    positive_int,
+    probability,
+    sigma_triple,
+    sigmas_from_args,
+)
 from slamviz.dataset import format_truth
 from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError
@@ -54,25 +62,6 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     add_sigma_options(group, prefix="sim-", what="injected ")
 
 
-def probability(text: str) -> float:
-    """An argparse type: a number in (0, 1]."""
-    value = positive_float(text)
-    if value > 1:
-        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1], found {text!r}")
-    return value
-
-
-def rate(text: str) -> float:
-    """An argparse type: a finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from None
-    if not 0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, found {text!r}")
-    return value
-
-
 def scenario_from_args(
     args: argparse.Namespace, start_sigmas: tuple[float, float, float] | None
 ) -> Scenario:
@@ -115,7 +104,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "true landmark of each (or 'clutter') kept on a 'sources' line for scoring (needs --format log)",
     )
     parser.add_argument(
-        "--clutter", type=rate, default=0.0, metavar="RATE",
+        "--clutter", type=nonnegative_float, default=0.0, metavar="RATE",
         help="false returns per scan, Poisson with mean RATE, uniform over the sensor's range and field "
         "of view (needs --hide-ids and --range)",
     )

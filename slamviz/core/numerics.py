@@ -57,13 +57,14 @@ def jacobian(
     return np.stack(columns, axis=-1)
 
 
-def every_landmark_block(P: Matrix) -> Matrix:
+def every_landmark_block(P: Matrix, first: int = 3) -> Matrix:
     """``landmark_blocks`` of every landmark of a state laid out as (pose, l1, l2, ...), (k, 2, 2),
-    read with strided slices rather than an index array."""
+    read with strided slices rather than an index array; ``first``: where l1 starts (0 for a block
+    of landmarks alone)."""
     d, off = np.diagonal(P), np.diagonal(P, -1)
-    blocks = np.empty(((len(P) - 3) // 2, 2, 2))
-    blocks[:, 0, 0], blocks[:, 1, 1] = d[3::2], d[4::2]
-    blocks[:, 0, 1] = blocks[:, 1, 0] = off[3::2]
+    blocks = np.empty(((len(P) - first) // 2, 2, 2))
+    blocks[:, 0, 0], blocks[:, 1, 1] = d[first::2], d[first + 1 :: 2]
+    blocks[:, 0, 1] = blocks[:, 1, 0] = off[first::2]
     return blocks
 
 

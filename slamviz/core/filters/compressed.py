@@ -29,18 +29,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters.ekf import EkfSlam
-from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower
+from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
-from slamviz.core.numerics import Matrix, Vector
+from slamviz.core.numerics import Matrix, Vector, every_landmark_block
 from slamviz.core.records import Measurement, Motion
 from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 
 @dataclass(frozen=True)
 class GlobalUpdate:
-    """One global update: why, when (the step), its cost, and A's and B's sizes (landmarks)."""
+    """One global update: why, its cost, and A's and B's sizes (landmarks) after it."""
 
     reason: str
     seconds: float
@@ -51,14 +51,6 @@ class GlobalUpdate:
 def _entries(landmarks: np.ndarray, offset: int = 0) -> np.ndarray:
     """The state entries (x, y of each) of the landmarks at positions ``landmarks``, after ``offset``."""
     return (offset + 2 * landmarks[:, None] + np.arange(2)).ravel().astype(int)
-
-
-def _take(lower: Matrix, rows: np.ndarray, cols: np.ndarray) -> Matrix:
-    """P[rows][:, cols] of the symmetric P whose lower triangle ``lower`` holds."""
-    if not len(rows) or not len(cols):
-        return np.zeros((len(rows), len(cols)))
-    below = rows[:, None] >= cols[None, :]
-    return np.where(below, lower[np.ix_(rows, cols)], lower[np.ix_(cols, rows)].T)
 
 
 def _gather_into(out: Matrix, P: Matrix, idx: np.ndarray) -> None:
@@ -102,18 +94,13 @@ class CompressedEkf:
     def _start_phase(self) -> None:
         n = len(self.local.x)
         self.Phi, self.theta = np.eye(n), np.zeros(n)
-        self._Psi_rows: list[Matrix] = []  # Psi = R^T R with R these rows stacked (see Psi)
+        self._Psi_rows: list[Matrix] = []  # Psi = R^T R with R these rows stacked (see _Psi_factor)
         self._pending = False  # whether Phi, Psi, theta hold anything B has not been given
 
-    @property
-    def Psi(self) -> Matrix:
-        """Psi = sum M~^T M~ over the phase's corrections (M~ = L^-1 H_A Phi), formed on demand:
-        the global update uses its factor, the stacked M~, as the full EKF uses each W."""
-        R = self._Psi_factor()
-        return R.T @ R
-
     def _Psi_factor(self) -> Matrix:
-        """R with R^T R = Psi: the stacked M~, triangularised (QR) when they outnumber Psi's columns."""
+        """R with R^T R = Psi = sum M~^T M~ over the phase's corrections (M~ = L^-1 H_A Phi): the
+        stacked M~, triangularised (QR) when they outnumber Psi's columns. The global update uses
+        the factor, as the full EKF uses each W; Psi itself is never formed."""
         n = len(self.theta)
         if not self._Psi_rows:
             return np.zeros((0, n))
@@ -163,10 +150,10 @@ class CompressedEkf:
         keep = np.concatenate([np.arange(3), keep])
         come, stay = _entries(np.flatnonzero(near_b)), _entries(np.flatnonzero(~near_b))
         P_AA, P_AB, P_BB = self.local._P, self.P_AB0, self.P_BB  # P_AA, P_BB: their lower triangles
-        new_a = np.block([[_take(P_AA, keep, keep), P_AB[np.ix_(keep, come)]],
-                          [P_AB[np.ix_(keep, come)].T, _take(P_BB, come, come)]])
-        new_ab = np.block([[P_AB[np.ix_(keep, stay)], _take(P_AA, keep, out)],
-                           [_take(P_BB, come, stay), P_AB[np.ix_(out, come)].T]])
+        new_a = np.block([[symmetric_take(P_AA, keep, keep), P_AB[np.ix_(keep, come)]],
+                          [P_AB[np.ix_(keep, come)].T, symmetric_take(P_BB, come, come)]])
+        new_ab = np.block([[P_AB[np.ix_(keep, stay)], symmetric_take(P_AA, keep, out)],
+                           [symmetric_take(P_BB, come, stay), P_AB[np.ix_(out, come)].T]])
         s, n_b = len(stay), len(stay) + len(out)
         new_b = np.empty((n_b, n_b))  # only its lower triangle is kept current
         _gather_into(new_b[:s, :s], P_BB, stay)
@@ -288,10 +275,7 @@ class CompressedEkf:
 
     def landmark_covariances(self) -> Matrix:
         """Each landmark's 2x2 block: A's exact, B's as of the last global update."""
-        d, off = np.diagonal(self.P_BB), np.diagonal(self.P_BB, -1)
-        b = np.empty((len(self.b_ids), 2, 2))
-        b[:, 0, 0], b[:, 1, 1] = d[0::2], d[1::2]
-        b[:, 0, 1] = b[:, 1, 0] = off[0::2]
+        b = every_landmark_block(self.P_BB, first=0)
         return np.concatenate([self.local.landmark_covariances(), b])[self._order()]
 
     def pose_belief(self) -> PoseBelief:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from slamviz.core.divergence import block_nis, innovation_factor
-from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower
+from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
@@ -95,9 +95,7 @@ class EkfSlam:
 
     def covariance_block(self, idx: np.ndarray) -> Matrix:
         """P[idx, idx] (a copy) for state indices ``idx``, from the lower triangle."""
-        idx = np.asarray(idx)
-        B = self._P[np.ix_(idx, idx)]
-        return np.where(idx[:, None] >= idx[None, :], B, B.T)
+        return symmetric_take(self._P, idx, idx)
 
     def forget(self, landmarks: tuple[int, ...] | list[int]) -> None:
         """Remove ``landmarks`` from the state: their entries of x, their rows and columns of P.

@@ -61,6 +61,15 @@ def downdate_lower(P: Matrix, W_t: Matrix) -> None:
     dsyrk(-1.0, W_t.T, beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
 
 
+def symmetric_take(lower: Matrix, rows: np.ndarray, cols: np.ndarray) -> Matrix:
+    """P[rows][:, cols] (a copy) of the symmetric P whose lower triangle ``lower`` holds: each entry
+    read where it is current, P[r, c] for r >= c, else P[c, r]."""
+    rows, cols = np.asarray(rows), np.asarray(cols)
+    if not len(rows) or not len(cols):
+        return np.zeros((len(rows), len(cols)))
+    return np.where(rows[:, None] >= cols[None, :], lower[np.ix_(rows, cols)], lower[np.ix_(cols, rows)].T)
+
+
 def read_only_view(a: np.ndarray) -> np.ndarray:
     """A read-only view of ``a``: readers see the filter's arrays but cannot change them."""
     view = a.view()
