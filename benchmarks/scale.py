@@ -16,13 +16,16 @@ step lengths (metres per update): updates per phase against the global updates' 
 Part 3, bounded: 20,000 trees and 20,000 controls of 2 m, the full form with --max-landmarks 300
 (the survey left out: the map grows as the robot drives); the filter's time and the simulation's,
 peak memory, and the mean time per step in the first and the last quarter of the run.
+Part 4, recording (--record-trees, default 5000): the compressed form on part 1's city, filtered
+alone and then recorded as ``play --save`` records it (default cadences; the final flush and the
+verification included); the two times, their ratio and the .rrd's size.
 
 Goals: compressed equals full to 1e-9; its local steps within 1.5x from 500 to 5000 trees; 10x
 faster than full at 5000 trees (at a stated update rate); the bounded run under 2 minutes and
-500 MB, its time per step not growing.
+500 MB, its time per step not growing; the recording within 1.5x the filter's time and 300 MB.
 
     python benchmarks/scale.py [--sizes 500,1000,2000,5000] [--steps 400] [--step-length 0.1]
-                               [--rates 0.05,0.5] [--no-bounded] [--json]
+                               [--rates 0.05,0.5] [--no-bounded] [--record-trees 5000] [--json]
 
 BLAS runs on one thread (see benchmarks/recording.py).
 """
@@ -37,7 +40,9 @@ import argparse
 import json
 import multiprocessing
 import resource
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -114,6 +119,32 @@ def run_form(args: tuple) -> dict[str, object]:
     return out
 
 
+def record_form(args: tuple) -> dict[str, object]:
+    """The compressed form over one city, filtered alone, then recorded to a file as ``play``
+    records it; in a fresh process (rerun is imported here alone: the other parts' peak memory
+    leaves it out)."""
+    from slamviz.sinks.rerun.blueprint import play_blueprint
+    from slamviz.sinks.rerun.output import recording_file
+    from slamviz.sinks.rerun.record import record_run
+
+    trees, steps, step_length = args
+    data = city(trees, steps, step_length, True)
+    config = FORMS["compressed"]
+    start = time.perf_counter()
+    for _ in run_steps(filter_for(data, config), data):
+        pass
+    filter_only = time.perf_counter() - start
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "city.rrd"
+        start = time.perf_counter()
+        with recording_file(out, play_blueprint(data, config)) as rec:
+            record_run(rec, data, config)
+        recording = time.perf_counter() - start
+        size = out.stat().st_size / 2**20
+    return {"trees": trees, "steps": len(data.records) + 1, "filter_only_s": filter_only, "recording_s": recording,
+            "ratio": recording / filter_only, "rrd_mib": size}
+
+
 def peak_mib() -> float:
     """This process's peak resident memory: VmHWM, which starts afresh at exec (ru_maxrss carries
     the parent's over a fork and an exec, and the parent here has held whole P's)."""
@@ -124,9 +155,9 @@ def peak_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def in_process(args: tuple) -> dict[str, object]:
+def in_process(args: tuple, job=run_form) -> dict[str, object]:
     with multiprocessing.get_context("spawn").Pool(1) as pool:
-        return pool.apply(run_form, (args,))
+        return pool.apply(job, (args,))
 
 
 def difference(full: dict, compressed: dict) -> float:
@@ -146,6 +177,7 @@ def main() -> None:
     )
     parser.add_argument("--rates", default="0.05,0.5", help="step lengths for part 2 (empty: skip)")
     parser.add_argument("--no-bounded", action="store_true", help="skip part 3")
+    parser.add_argument("--record-trees", type=int, default=5000, help="part 4's city (0: skip)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     result: dict[str, object] = {"blas_threads": os.environ["OPENBLAS_NUM_THREADS"], "step_length": args.step_length}
@@ -182,6 +214,13 @@ def main() -> None:
                   f"(simulation {bounded['simulation_s']:.1f} s) "
                   f"(goal < 120), peak {bounded['peak_mib']:.0f} MiB (goal < 500); per step {bounded['first_quarter_ms']:.2f} ms "
                   f"in the first quarter, {bounded['last_quarter_ms']:.2f} ms in the last; {bounded['landmarks_at_end']} landmarks kept")
+    if args.record_trees:
+        recorded = in_process((args.record_trees, args.steps, args.step_length), record_form)
+        result["recording"] = recorded
+        if not args.json:
+            print(f"\nrecording: {recorded['trees']} trees, compressed, {recorded['steps']} steps: filter alone "
+                  f"{recorded['filter_only_s']:.2f} s, recorded {recorded['recording_s']:.2f} s, ratio "
+                  f"{recorded['ratio']:.2f} (goal at most 1.5), rrd {recorded['rrd_mib']:.1f} MiB (goal under 300)")
     if args.json:
         print(json.dumps(result))
         return

@@ -10,6 +10,7 @@ from conftest import BUNDLED_DATA
 from slamviz.core.filters import CompressedEkf, EkfSlam, FilterConfig, Forgetting, Region, filter_for
 from slamviz.core.models import family_of, models_for
 from slamviz.core.models.course import Sigmas
+from slamviz.core.records import measurement
 from slamviz.core.run import run, run_steps
 from slamviz.dataset import load
 from slamviz.dataset.simulate import Scenario, Sensor
@@ -59,19 +60,58 @@ def test_compressed_equals_full(load_data, region, update):
     np.testing.assert_array_equal(compressed.P, compressed.P.T)
 
 
+def test_the_public_P_by_blocks_is_the_gathered_one(monkeypatch):
+    """P in the public order, copied block by block over the runs of internal entries, is the
+    fancy gather of the internal P (the path taken when the runs are many), entry for entry."""
+    import slamviz.core.filters.partition as partition
+
+    data = simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi))
+    _, compressed = same_as_full(data, Region(6.0, 2.0), "sequential")
+    idx = compressed._state_index()
+    assert np.count_nonzero(np.diff(idx) != 1) >= 5  # many runs, A's landmarks among B's
+    by_blocks = compressed.P.copy()
+    monkeypatch.setattr(partition, "MANY_RUNS", 0)
+    np.testing.assert_array_equal(compressed.P, by_blocks)
+    np.testing.assert_array_equal(by_blocks, compressed._parts().whole()[np.ix_(idx, idx)])
+
+
+LOOP_CONFIG = FilterConfig(sigmas=SMALL, region=Region(6.0, 2.0))
+
+
+def lock_step(*filters):
+    """A 60-landmark loop run through ``filters`` side by side: (index, record) after each has taken it."""
+    data = simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi))
+    for f in filters:
+        f.initialise(data.first)
+    for i, record in enumerate(data.records):
+        for f in filters:
+            (f.update if hasattr(record, "landmark_ids") else f.predict)(record)
+        yield i, record
+
+
+def test_landmarks_added_right_after_a_global_update_reach_b():
+    """A reader's global update, then a measurement of new landmarks alone (no motion between):
+    Phi's new rows are all that is pending, and the next global update carries them to P_AB."""
+    full, compressed = EkfSlam(LOOP_CONFIG), CompressedEkf(LOOP_CONFIG)
+    added = 0
+    for i, record in lock_step(full, compressed):
+        if hasattr(record, "landmark_ids") and i % 20 < 2 and compressed.b_ids:
+            compressed.P  # a reader: the global update, nothing pending after it
+            new = measurement((1000 + added, 1001 + added), np.array([[0.3, 2.0], [-0.4, 3.0]]), 0)
+            full.update(new), compressed.update(new)
+            np.testing.assert_allclose(compressed.P, full.P, rtol=0, atol=1e-9 * np.abs(full.P).max())
+            added += 2
+    assert added >= 4 and len(compressed.updates) >= 5
+    assert compressed.landmark_ids == full.landmark_ids
+    np.testing.assert_allclose(compressed.P, full.P, rtol=0, atol=1e-9 * np.abs(full.P).max())
+
+
 def test_b_is_untouched_during_a_phase_and_exact_after_it():
     """Mid-run, before the global update, B's stored covariance is the phase start's; the global
     update then gives the full EKF's, and x is exact throughout."""
-    data = simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi))
-    config = FilterConfig(sigmas=SMALL, region=Region(6.0, 2.0))
-    models = models_for(data, SMALL)
-    full, compressed = EkfSlam(config, models), CompressedEkf(config, models)
-    records = (data.first, *data.records)
-    full.initialise(records[0]), compressed.initialise(records[0])
+    full, compressed = EkfSlam(LOOP_CONFIG), CompressedEkf(LOOP_CONFIG)
     checked = 0
-    for record in records[1:]:
-        for f in (full, compressed):
-            (f.update if hasattr(record, "landmark_ids") else f.predict)(record)
+    for _, record in lock_step(full, compressed):
         if compressed._pending and compressed.b_ids:
             stale = compressed.P_BB.copy()
             np.testing.assert_allclose(compressed.x, full.x, rtol=0, atol=1e-9 * np.abs(full.x).max())

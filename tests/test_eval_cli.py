@@ -85,3 +85,20 @@ def test_course_data_of_every_year_parses_and_runs(course_file):
         assert data.k == 6
         engine = run(EkfSlam(), data)
         assert np.all(np.isfinite(engine.P))
+
+
+def test_mahalanobis_distances_equal_the_inverse_blocks_and_are_nan_without_one():
+    from slamviz.core.evaluation import _mahalanobis
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(50, 2, 2))
+    P = A @ A.transpose(0, 2, 1) + 1e-3 * np.eye(2)
+    e = rng.normal(size=(50, 2))
+    P[7] = [[1.0, 2.0], [2.0, 1.0]]  # indefinite
+    P[9] = [[0.0, 0.0], [0.0, 1.0]]  # semi-definite
+    keep = np.setdiff1d(np.arange(50), [7, 9])
+    expected = np.sqrt(np.einsum("ij,ijk,ik->i", e[keep], np.linalg.inv(P[keep]), e[keep]))
+    with np.errstate(all="ignore"):
+        got = _mahalanobis(e, P)
+    assert np.isnan(got[[7, 9]]).all()
+    np.testing.assert_allclose(got[keep], expected, rtol=1e-10)

@@ -125,10 +125,30 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
 
 def test_course_format_is_refused_when_a_landmark_goes_unseen(tmp_path):
     out = tmp_path / "x.txt"
-    result = slamviz("simulate", "loop", "--range", "8", "-o", str(out))
+    result = slamviz("simulate", "loop", "--range", "8", "--format", "course", "-o", str(out))
     assert result.returncode == 2 and not out.exists()
     assert result.stderr.startswith("slamviz: simulate: the course format needs every landmark measured")
     assert "use --format log" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_the_default_format_is_the_course_one_when_the_run_fits_it_else_the_log(tmp_path):
+    every, some = tmp_path / "every.txt", tmp_path / "some.txt"
+    assert slamviz("simulate", "loop", "-o", str(every)).returncode == 0
+    assert slamviz("simulate", "loop", "--range", "8", "-o", str(some)).returncode == 0
+    assert load(every).format == "course" and load(some).format == "log"
+
+
+def test_the_city_sensor_sees_a_street_not_the_map(tmp_path):
+    """``simulate city`` defaults to a 10 m sensor (the whole map at every update would be the
+    course format and an O(n) measurement, not a city)."""
+    out = tmp_path / "city.txt"
+    assert slamviz("simulate", "city", "--landmarks", "400", "--steps", "50", "-o", str(out)).returncode == 0
+    data = load(out)
+    assert data.format == "log"
+    for record in data.records:
+        if hasattr(record, "landmark_ids"):
+            assert 0 < len(record.landmark_ids) < 40
+            assert (record.z[:, 1] <= 10.0 + 1.0).all()  # (bearing, range): ranges, with the sensor's noise
 
 
 # -- every file simulate writes is one slamviz reads -----------------------------------------------
@@ -201,7 +221,7 @@ def test_a_landmark_at_the_sensor_is_not_seen():
 
 
 def test_a_course_file_of_one_landmark_or_an_overflowing_run_is_refused(tmp_path, capsys):
-    line = one_line_error(*run_cli(capsys, "simulate", "loop", "--landmarks", "1", "-o", tmp_path / "a.txt"))
+    line = one_line_error(*run_cli(capsys, "simulate", "loop", "--landmarks", "1", "--format", "course", "-o", tmp_path / "a.txt"))
     assert "the course format needs at least 2 landmarks" in line and "use --format log" in line
     line = one_line_error(*run_cli(capsys, "simulate", "loop", "--sim-sigma-x", "1e308", "-o", tmp_path / "b.txt"))
     assert "the simulated run overflows double precision" in line

@@ -21,6 +21,8 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
 from slamviz.sinks.stopping import StopRequests
 
+CITY_RANGE = 10.0  # metres: the city's default sensor sees a street's trees, not the whole map
+
 SCENARIO_HELP = (
     "course: the course's 6 landmarks and its 29-control loop; "
     "loop: a circle of radius 10 m driven once in 36 steps by default, N landmarks (default 20) "
@@ -39,8 +41,8 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--landmarks", type=positive_int, metavar="N", help="landmark count (loop, random)")
     group.add_argument("--steps", type=positive_int, metavar="N", help="controls to drive")
     group.add_argument(
-        "--range", type=positive_float, default=np.inf, metavar="R",
-        help="the sensor sees landmarks up to R metres (default: any distance)",
+        "--range", type=positive_float, metavar="R",
+        help=f"the sensor sees landmarks up to R metres (default: any distance; city: {CITY_RANGE:g}, a street's trees)",
     )
     group.add_argument(
         "--fov", type=positive_float, default=360.0, metavar="DEG",
@@ -70,7 +72,8 @@ def scenario_from_args(
         landmarks=args.landmarks,
         steps=args.steps,
         sensor=Sensor(
-            args.range, np.radians(min(args.fov, 360.0)), args.detection_prob, getattr(args, "clutter", 0.0)
+            args.range or (CITY_RANGE if args.scenario == "city" else np.inf),
+            np.radians(min(args.fov, 360.0)), args.detection_prob, getattr(args, "clutter", 0.0),
         ),
         sigmas=sigmas_from_args(args, prefix="sim_"),
         seed=args.seed,
@@ -92,8 +95,9 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     add_scenario_options(parser)
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="data file to write")
     parser.add_argument(
-        "--format", choices=FORMATS, default="course",
-        help="course (default) or log: the slamviz log format, see the README",
+        "--format", choices=FORMATS,
+        help="course or log (the slamviz log format, see the README); default: course when every "
+        "landmark is seen at every update (what that format holds), else log",
     )
     parser.add_argument(
         "--truth-out", metavar="FILE", help="also write the true landmarks, one 'x y' per line"

@@ -57,7 +57,7 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     with np.errstate(all="ignore"):  # an overflow is reported below, once
         e = estimates - true
         euclidean = np.hypot(e[:, 0], e[:, 1])  # hypot, not sqrt(x^2 + y^2): no overflow below 1.8e308
-        mahalanobis = np.array([_mahalanobis(e_j, P_jj) for e_j, P_jj in zip(e, covariances)])
+        mahalanobis = _mahalanobis(e, covariances)
     if not np.isfinite(euclidean).all() or np.isinf(mahalanobis).any():  # (NaN: no P_jj^-1, said above)
         j = int(np.flatnonzero(~np.isfinite(euclidean) | np.isinf(mahalanobis))[0])
         what = "error" if not np.isfinite(euclidean[j]) else "Mahalanobis distance"
@@ -84,13 +84,17 @@ def _truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
     return [i for _, i in order], [t for t, _ in order]
 
 
-def _mahalanobis(e: np.ndarray, P: Matrix) -> float:
-    """sqrt(e^T P^-1 e) through P's Cholesky factor, NaN when P is not positive definite."""
-    try:
-        L = np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        return float("nan")
-    return float(np.hypot(*np.linalg.solve(L, e)))
+def _mahalanobis(e: Matrix, P: np.ndarray) -> np.ndarray:
+    """sqrt(e_j^T P_j^-1 e_j) for each row e_j of e (m, 2) and 2x2 block P_j of P (m, 2, 2), through
+    P_j's Cholesky factor written out (l11 = sqrt(a), l21 = b / l11, l22 = sqrt(c - l21^2));
+    NaN where P_j is not positive definite. Call under np.errstate(all="ignore")."""
+    a, b, c = P[:, 0, 0], P[:, 1, 0], P[:, 1, 1]
+    l11 = np.sqrt(np.where(a > 0, a, np.nan))
+    l21 = b / l11
+    pivot = c - l21**2
+    l22 = np.sqrt(np.where(pivot > 0, pivot, np.nan))
+    y1 = e[:, 0] / l11
+    return np.hypot(y1, (e[:, 1] - l21 * y1) / l22)
 
 
 def _g(values: np.ndarray) -> str:

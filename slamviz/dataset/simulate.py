@@ -321,16 +321,28 @@ class Scenario:
         return out
 
 
-def simulation_text(sim: Simulation, scenario: Scenario, format: str) -> str:
-    """The run as a file of ``format``: the course format (a ValueError naming the first update
-    that misses a landmark, which that format cannot say) or the slamviz log with the settings."""
+def simulation_text(sim: Simulation, scenario: Scenario, format: str | None = None) -> str:
+    """The run as a file of ``format``: the course format (a ValueError naming what that format
+    cannot say, e.g. the first update that misses a landmark) or the slamviz log with the settings;
+    None: the course format when the run fits it, else the log."""
+    misfit = course_misfit(sim, scenario)
+    if format is None:
+        format = "log" if misfit else "course"
     if format == "log":
         return format_log(sim.first, sim.records, sim.truth, scenario.settings())
+    if misfit:
+        raise ValueError(misfit)
+    return format_course(sim.first, sim.records)
+
+
+def course_misfit(sim: Simulation, scenario: Scenario) -> str | None:
+    """Why the course format cannot hold the run (it gives every landmark at every update in a
+    fixed order), or None when it can."""
     every = tuple(range(len(sim.truth.landmarks)))
     if scenario.hide_ids:
-        raise ValueError("the course format gives every landmark in a fixed order; hidden ids need --format log")
+        return "the course format gives every landmark in a fixed order; hidden ids need --format log"
     if len(every) < 2:
-        raise ValueError(
+        return (
             "the course format needs at least 2 landmarks (with one, a 2-number line could be a control "
             "or a measurement); use --format log"
         )
@@ -338,9 +350,9 @@ def simulation_text(sim: Simulation, scenario: Scenario, format: str) -> str:
         ids = getattr(record, "landmark_ids", every)
         if ids != every:
             missing = sorted(set(every) - set(ids))
-            raise ValueError(
+            return (
                 f"the course format needs every landmark measured at every update, but "
                 f"landmark {missing[0]} is not seen at step {step} (range {scenario.sensor.max_range:g} m, "
                 f"field of view {np.degrees(scenario.sensor.fov):g} degrees); use --format log"
             )
-    return format_course(sim.first, sim.records)
+    return None

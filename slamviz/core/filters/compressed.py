@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters.ekf import EkfSlam
-from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
+from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_lower, symmetric_take
+from slamviz.core.filters.partition import Partitioned, entries, gather_into
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
@@ -46,27 +47,6 @@ class GlobalUpdate:
     seconds: float
     a_landmarks: int
     b_landmarks: int
-
-
-def _entries(landmarks: np.ndarray, offset: int = 0) -> np.ndarray:
-    """The state entries (x, y of each) of the landmarks at positions ``landmarks``, after ``offset``."""
-    return (offset + 2 * landmarks[:, None] + np.arange(2)).ravel().astype(int)
-
-
-def _gather_into(out: Matrix, P: Matrix, idx: np.ndarray) -> None:
-    """out = P[idx][:, idx] for sorted ``idx``, copied block by block over its contiguous runs (a
-    few landmarks leave B at a time, so a few runs: memory speed, where fancy indexing is ~7x slower)."""
-    if not len(idx):
-        return
-    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
-    starts, ends = np.r_[0, breaks], np.r_[breaks, len(idx)]
-    if len(starts) > 32:
-        out[...] = P[np.ix_(idx, idx)]
-        return
-    for a0, a1 in zip(starts, ends):
-        rows = slice(idx[a0], idx[a1 - 1] + 1)
-        for b0, b1 in zip(starts, ends):
-            out[a0:a1, b0:b1] = P[rows, idx[b0] : idx[b1 - 1] + 1]
 
 
 class CompressedEkf:
@@ -129,7 +109,7 @@ class CompressedEkf:
             self.x_B = self.x_B + self.P_AB0.T @ self.theta
         if self._pending:
             self.P_AB0 = self.Phi @ self.P_AB0  # (n_A, n_B): A may have grown
-        self._start_phase()
+            self._start_phase()
 
     def _record(self, reason: str, start: float) -> None:
         self._b_changed = True
@@ -146,9 +126,9 @@ class CompressedEkf:
         near_a = np.hypot(*(x_A[3:].reshape(-1, 2) - pose[:2]).T) <= self.region.radius
         near_b = np.hypot(*(x_B.reshape(-1, 2) - pose[:2]).T) <= self.region.radius
         near_b |= np.isin(np.array(self.b_ids, dtype=np.int64), np.array(sorted(into_a), dtype=np.int64))
-        keep, out = _entries(np.flatnonzero(near_a), 3), _entries(np.flatnonzero(~near_a), 3)
+        keep, out = entries(np.flatnonzero(near_a), 3), entries(np.flatnonzero(~near_a), 3)
         keep = np.concatenate([np.arange(3), keep])
-        come, stay = _entries(np.flatnonzero(near_b)), _entries(np.flatnonzero(~near_b))
+        come, stay = entries(np.flatnonzero(near_b)), entries(np.flatnonzero(~near_b))
         P_AA, P_AB, P_BB = self.local._P, self.P_AB0, self.P_BB  # P_AA, P_BB: their lower triangles
         new_a = np.block([[symmetric_take(P_AA, keep, keep), P_AB[np.ix_(keep, come)]],
                           [P_AB[np.ix_(keep, come)].T, symmetric_take(P_BB, come, come)]])
@@ -156,9 +136,9 @@ class CompressedEkf:
                            [symmetric_take(P_BB, come, stay), P_AB[np.ix_(out, come)].T]])
         s, n_b = len(stay), len(stay) + len(out)
         new_b = np.empty((n_b, n_b))  # only its lower triangle is kept current
-        _gather_into(new_b[:s, :s], P_BB, stay)
+        gather_into(new_b[:s, :s], P_BB, stay)
         new_b[s:, :s] = P_AB[np.ix_(out, stay)]
-        _gather_into(new_b[s:, s:], P_AA, out)
+        gather_into(new_b[s:, s:], P_AA, out)
         b_ids = self.b_ids
         moved_in = [b_ids[i] for i in np.flatnonzero(near_b)]
         self.b_ids = [b_ids[i] for i in np.flatnonzero(~near_b)] + [a_ids[i] for i in np.flatnonzero(~near_a)]
@@ -212,15 +192,9 @@ class CompressedEkf:
         x_B = self.x_B + self.P_AB0.T @ self.theta if self._pending and self.b_ids else self.x_B
         return np.concatenate([self.local.x, x_B])
 
-    def _internal_P(self) -> Matrix:
-        """[[P_AA, P_AB], [P_BA, P_BB]] (A, then B), with nothing pending."""
-        n_a, n_b = len(self.local.x), len(self.x_B)
-        full = np.empty((n_a + n_b, n_a + n_b))
-        full[:n_a, :n_a] = self.local.P
-        full[:n_a, n_a:] = self.P_AB0
-        full[n_a:, :n_a] = self.P_AB0.T
-        full[n_a:, n_a:] = from_lower(self.P_BB)
-        return full
+    def _parts(self) -> Partitioned:
+        """The whole P as its parts, with nothing pending."""
+        return Partitioned(self.local.P, self.P_AB0, self.P_BB)
 
     def _changed(self) -> None:
         """Landmarks came, went or moved between A and B: the orders are made again when read."""
@@ -239,7 +213,7 @@ class CompressedEkf:
         if self._orders is None:
             place = {j: i for i, j in enumerate(self.local.landmark_ids + tuple(self.b_ids))}
             order = np.array([place[j] for j in self._added], dtype=int)
-            self._orders = order, np.concatenate([np.arange(3), _entries(order, 3)]).astype(int)
+            self._orders = order, np.concatenate([np.arange(3), entries(order, 3)]).astype(int)
         return self._orders
 
     @property
@@ -251,8 +225,7 @@ class CompressedEkf:
     def P(self) -> Matrix:
         """The whole covariance, after a global update (exact; O(n_A n_B^2) when one is pending)."""
         self.global_update("read")
-        idx = self._state_index()
-        full = self._internal_P()[np.ix_(idx, idx)]
+        full = self._parts().gathered(self._state_index())
         full.flags.writeable = False
         return full
 
@@ -288,6 +261,10 @@ class CompressedEkf:
     def a_ids(self) -> tuple[int, ...]:
         """The landmarks of the region (A)."""
         return self.local.landmark_ids
+
+    def a_means(self) -> Matrix:
+        """The means of A's landmarks, in ``a_ids``' order."""
+        return self.local.landmark_means()
 
     # -- the three operations --------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
@@ -370,3 +347,4 @@ class CompressedEkf:
         pose = step.posterior.mean
         rows = [self.models.measurement.initialise(pose, z[j])[1] @ self.Phi[:3] for j in step.initialised]
         self.Phi = np.vstack([self.Phi, *rows])
+        self._pending = True

@@ -15,12 +15,18 @@ from slamviz.sinks import Sink, run_filter
 from slamviz.sinks.rerun.recorder import Recorder
 
 HEATMAPS_AT_SCALE = 10
+HEATMAP_CHEAP_LANDMARKS = 1000
 
 
 def default_heatmap_every(k: int, steps: int) -> int:
-    """Every step for maps up to 100 landmarks; else about 10 heatmaps per run (the pair for a
-    1000-landmark P costs ~60 ms, a few update steps: materialise, normalise, pool twice)."""
-    return 1 if k <= 100 else max(1, steps // HEATMAPS_AT_SCALE)
+    """Every step for maps up to 100 landmarks; else about 10 heatmaps per run up to 1000
+    landmarks (the pair for a 1000-landmark P costs ~60 ms, a few update steps: materialise,
+    normalise, pool twice), and fewer as k^2 above (a heatmap reads all of P: the compressed
+    form's local step does not), down to the first step and the last."""
+    if k <= 100:
+        return 1
+    count = HEATMAPS_AT_SCALE * min(1.0, (HEATMAP_CHEAP_LANDMARKS / k) ** 2)
+    return max(1, int(steps // max(1.0, count)))
 
 
 #: Landmark ellipse points a recording holds at most by default (8 bytes each, before compression).

@@ -240,10 +240,12 @@ class Recorder:
         self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
-        means = state.landmark_means()
+        """The estimates at every step (the compressed form's region alone: B's are drawn at each
+        global update, ``ScaleView``), the ellipses at their cadence."""
+        ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
         self._log(
             "world/landmarks/estimates",
-            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(state.landmark_ids)),
+            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(ids)),
         )
         if isinstance(step, PredictStep) and not last:
             return  # predict leaves every landmark's block as it was
@@ -288,9 +290,9 @@ class Recorder:
     def _log_covariance(self, P: Matrix) -> None:
         """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
         worked on in float32 (half the memory traffic; what is logged is float16 or float32)."""
-        scale = max_abs(P)
         if len(P) > LIMIT:
             P = P.astype(np.float32)
+        scale = max_abs(P)
         self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
         self._log("covariance/correlation", rr.Tensor(heatmap(correlation(P)), value_range=(-1.0, 1.0)))
 

@@ -2,7 +2,8 @@
 landmarks forgotten, and what a step costs.
 
 Entities (under the recorder's prefix): ``world/region`` (the region's circle, at each global
-update), ``world/landmarks/outside_region`` (B's landmarks, dim, as of that update),
+update), ``world/landmarks/outside_region`` (B's landmarks, dim, as of that update; the compressed form's
+``world/landmarks/estimates`` holds A's alone),
 ``world/landmarks/forgotten`` (where each forgotten landmark was, grey), ``metrics/scale/state_size``
 (entries of x), ``metrics/scale/step_ms`` (the filter's time for the step) and
 ``metrics/scale/global_update_s`` (each global update's cost).
@@ -57,6 +58,15 @@ class ScaleView:
             )
         self._last = time.perf_counter()
         return events
+
+    def estimates(self, state: State) -> tuple[tuple[int, ...], np.ndarray]:
+        """The landmarks whose estimates are drawn at every step, and their means: the region's
+        (A) in the compressed form, where B's are drawn dim at each global update (x_B moves by
+        P_AB0^T theta between them, a small shift of thousands of points), else all."""
+        a_ids = getattr(state, "a_ids", None)
+        if a_ids is None:
+            return state.landmark_ids, state.landmark_means()
+        return a_ids, state.a_means()
 
     def _log_region(self, recorder, state: State) -> None:
         """The region's circle and B's landmarks (dim), as the global update left them."""
