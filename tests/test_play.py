@@ -74,8 +74,34 @@ def test_recording_verifies(recording):
 def test_a_blueprint_is_stored(recording):
     views = rrd.blueprint_views(recording)
     assert views["History (all past steps)"] == "2D" and views["Current step"] == "2D"
-    assert views["P"] == "Tensor" and views["Correlation"] == "Tensor"
+    assert views["P"] == "2D" and views["Correlation"] == "2D"  # drawn: names, block lines, colour bars
+    assert views["P (values)"] == "Tensor"
     assert views["Evaluation"] == "TextDocument" and "TimeSeries" in views.values()
+
+
+def image(row: dict) -> np.ndarray:
+    """An RGB Image row as an (h, w, 3) array."""
+    shape = row["Image:format"][0]
+    return np.array(row["Image:buffer"][0], dtype=np.uint8).reshape(shape["height"], shape["width"], 3)
+
+
+def test_the_drawn_P_is_its_entries_on_a_signed_log_scale_with_names_and_numbers(recording, engine_states):
+    """Each cell's colour, derived here from P alone: u = sign(v) log(1 + |v|/t) / log(1 + m/t),
+    m = max |P|, t = m 1e-4, then linear from cyan (-1) through dark grey (0) to yellow (+1)."""
+    P = engine_states[-1][2]
+    m = np.abs(P).max()
+    t = m * 1e-4
+    u = np.sign(P) * np.log1p(np.abs(P) / t) / np.log1p(m / t)
+    anchors = np.array([[0, 190, 255], [38, 38, 38], [255, 220, 0]], dtype=float)
+    expected = np.stack([np.interp(u, [-1, 0, 1], anchors[:, c]) for c in range(3)], axis=-1)
+    cells = [r for step, r in rrd.rows(recording, "heatmaps/P/cells") if step == len(engine_states) - 1 and "Image:buffer" in r]
+    np.testing.assert_allclose(image(cells[0]), expected, atol=1.0)  # rounding to uint8
+    (_, names), *_ = [r for r in rrd.rows(recording, "heatmaps/P/rows") if r[0] == len(engine_states) - 1]
+    assert names["Points2D:labels"] == ["x", "y", "θ", "L0", "L1", "L2", "L3", "L4", "L5"]
+    (_, ticks), *_ = [r for r in rrd.rows(recording, "heatmaps/P/scale/ticks") if r[0] == len(engine_states) - 1]
+    assert ticks["Points2D:labels"][0] == f"{m:.2g}" and ticks["Points2D:labels"][-1].startswith("P, step 58")
+    (_, rho), *_ = [r for r in rrd.rows(recording, "heatmaps/correlation/cells") if r[0] == 58 and "Image:buffer" in r[1]]
+    assert image(rho)[0, 0].tolist() == [255, 220, 0]  # rho_xx = 1: the top of a linear [-1, 1] scale
 
 
 def test_pose_ellipses_are_logged_at_their_steps_in_their_colours(recording, engine_states):

@@ -1,14 +1,22 @@
-"""``slamviz snapshot``: a real PNG where a Vulkan driver exists, one clear line where none does."""
+"""``slamviz snapshot`` and ``slamviz figures``: real PNGs where a Vulkan driver exists, one clear
+line where none does; the view names, layouts and figure plans checked without a viewer."""
 
 from __future__ import annotations
 
 import ctypes.util
+import hashlib
 import os
 import struct
 import zlib
 
 import pytest
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+
+from slamviz.errors import SlamvizError
+from slamviz.sinks.rerun.figures import layout, plan
+from slamviz.sinks.rerun.viewer import ViewInfo, alone, pick_view
+
+needs_vulkan = pytest.mark.skipif(ctypes.util.find_library("vulkan") is None, reason="no Vulkan loader installed")
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +27,7 @@ def recording(tmp_path_factory):
 
 
 def png_pixels(path):
-    """(width, height, distinct byte values in the image data) of an 8-bit PNG."""
+    """(width, height, distinct byte values in a sample of the image data) of an 8-bit PNG."""
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = struct.unpack(">II", data[16:24])
@@ -30,9 +38,68 @@ def png_pixels(path):
             chunks.append(data[i + 8 : i + 8 + length])
         i += 12 + length
     raw = zlib.decompress(b"".join(chunks))
-    return width, height, len(set(raw[:: 97]))
+    return width, height, len(set(raw[::97]))
 
 
+# -- without a viewer ------------------------------------------------------------------------------
+VIEWS = [ViewInfo(str(i), name, kind, origin) for i, (name, kind, origin) in enumerate([
+    ("P", "2D", "/heatmaps/P"), ("Pose sigma", "TimeSeries", "/metrics/pose_sigma"),
+    ("NIS", "TimeSeries", "/metrics/nis"), ("Narration", "TextDocument", "/narration"),
+    ("Log", "TextLog", "/log"), ("error x", "TimeSeries", "/metrics/error/x"),
+    ("error y", "TimeSeries", "/metrics/error/y"), ("Evaluation", "TextDocument", "/evaluation"),
+    ("P (values)", "Tensor", "/covariance/P"),
+])]
+
+
+def test_an_exact_name_wins_over_a_prefix_and_an_ambiguous_prefix_is_refused():
+    assert pick_view(VIEWS, "p").name == "P"  # not "Pose sigma" or "P (values)"
+    assert pick_view(VIEWS, "pose").name == "Pose sigma"
+    assert pick_view(VIEWS, "NIS").name == "NIS"
+    with pytest.raises(SlamvizError, match=r"--view 'n' is ambiguous: it names 'NIS', 'Narration'"):
+        pick_view(VIEWS, "n")
+    with pytest.raises(SlamvizError, match=r"no such view; the recording has Evaluation, Log, NIS, Narration, P, P \(values\)"):
+        pick_view(VIEWS, "nope")
+
+
+def stored_blueprint():
+    """A blueprint as the viewer reads it: P and NIS in tabs, the pose errors in a named row."""
+    view = lambda i: {"ViewBlueprint": {"display_name": VIEWS[i].name, "space_origin": VIEWS[i].origin}}  # noqa: E731
+    return {
+        "/viewport": {"ViewportBlueprint": {"root_container": "root"}},
+        "/container/root": {"ContainerBlueprint": {"container_kind": "Vertical", "contents": ["/container/tabs", "/container/errors", "/view/7"]}},
+        "/container/tabs": {"ContainerBlueprint": {"container_kind": "Tabs", "contents": [f"/view/{i}" for i in (0, 8, 1, 2, 3, 4)]}},
+        "/container/errors": {"ContainerBlueprint": {"container_kind": "Horizontal", "display_name": "Pose errors",
+                                                     "contents": ["/view/5", "/view/6"]}},
+        **{f"/view/{i}": view(i) for i in range(9)},
+        "/view/0/TensorScalarMapping": {"TensorScalarMapping": {"colormap": "CyanToYellow"}},
+        "/time_panel": {"TimePanelBlueprint": {"timeline": "step", "state": "Collapsed"}},
+    }
+
+
+def test_a_view_alone_keeps_its_settings_and_nothing_else():
+    out = alone(stored_blueprint(), ["0", "2"], columns=2)
+    assert out["/view/0/TensorScalarMapping"] == {"TensorScalarMapping": {"colormap": "CyanToYellow"}}
+    assert "/view/1" not in out and "/container/tabs" not in out
+    root = out[f"/container/{out['/viewport']['ViewportBlueprint']['root_container']}"]["ContainerBlueprint"]
+    spacer, grid = root["contents"]
+    assert out[spacer]["ViewBlueprint"]["class_identifier"] == "TextDocument"  # the strip that takes the notices
+    assert out[grid]["ContainerBlueprint"]["contents"] == ["/view/0", "/view/2"]
+    referenced = {c for k, v in out.items() if k.startswith("/container/") for c in v["ContainerBlueprint"]["contents"]}
+    assert all(path in out for path in referenced)
+    assert out["/time_panel"]["TimePanelBlueprint"]["timeline"] == "step"
+
+
+def test_the_figures_follow_the_layout_with_data_heatmaps_twice_and_named_groups_together():
+    no_evaluation = lambda v: v.origin != "/evaluation"  # noqa: E731 (a run without truth)
+    figures = plan(layout(stored_blueprint(), VIEWS), no_evaluation)
+    assert [(f.stem, f.when, [v.name for v in f.views]) for f in figures] == [
+        ("p-initial", "first", ["P"]), ("p-final", "last", ["P"]),
+        ("pose-sigma", "last", ["Pose sigma"]), ("nis", "last", ["NIS"]),
+        ("pose-errors", "last", ["error x", "error y"]),
+    ]
+
+
+# -- with the viewer ---------------------------------------------------------------------------------
 def test_without_a_renderer_one_line_and_nothing_written(recording, tmp_path):
     env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "no-such-driver.json"))
     out = tmp_path / "fig.png"
@@ -43,19 +110,50 @@ def test_without_a_renderer_one_line_and_nothing_written(recording, tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.skipif(ctypes.util.find_library("vulkan") is None, reason="no Vulkan loader installed")
-def test_renders_one_view_at_a_step(recording, tmp_path):
-    out = tmp_path / "history.png"
-    result = slamviz("snapshot", str(recording), "--step", "10", "--view", "History", "-o", str(out), timeout=180)
+@needs_vulkan
+def test_views_in_tabs_that_are_not_showing_render_each_to_its_own_file(recording, tmp_path):
+    """Evaluation and NIS sit in tabs behind Narration and Pose sigma in the stored layout."""
+    folder = tmp_path / "shots"
+    result = slamviz("snapshot", str(recording), "--view", "Evaluation", "--view", "NIS", "--view", "history",
+                     "-o", str(folder), timeout=180)
     assert result.returncode == 0, result.stderr
-    width, height, distinct = png_pixels(out)
-    assert 200 < width < 1920 and 200 < height < 1080  # one view, not the whole window
-    assert distinct > 10  # drawn content, not a blank frame
+    files = sorted(p.name for p in folder.iterdir())
+    assert files == ["evaluation.png", "history-all-past-steps.png", "nis.png"]
+    digests = set()
+    for name in files:
+        width, height, distinct = png_pixels(folder / name)
+        assert 200 < width and 200 < height and distinct > 10  # drawn content, not a blank frame
+        digests.add(hashlib.sha256((folder / name).read_bytes()).hexdigest())
+    assert len(digests) == 3
+    assert "step 58" in result.stdout
 
 
-def test_unknown_view_lists_the_views(recording, tmp_path):
-    if ctypes.util.find_library("vulkan") is None:
-        pytest.skip("no Vulkan loader installed")
-    result = slamviz("snapshot", str(recording), "--view", "nope", "-o", str(tmp_path / "x.png"), timeout=180)
-    assert result.returncode == 2
-    assert "no such view; the recording has" in result.stderr and "History (all past steps)" in result.stderr
+@needs_vulkan
+def test_a_time_on_another_timeline_and_its_range(recording, tmp_path):
+    early, late = tmp_path / "early.png", tmp_path / "late.png"
+    for out, at in ((early, "3"), (late, "29")):
+        result = slamviz("snapshot", str(recording), "--view", "History", "--timeline", "t", "--time", at, "-o", str(out), timeout=180)
+        assert result.returncode == 0, result.stderr
+    assert early.read_bytes() != late.read_bytes()
+    result = slamviz("snapshot", str(recording), "--timeline", "t", "--time", "99", "-o", str(tmp_path / "x.png"), timeout=180)
+    assert result.returncode == 2 and result.stderr.strip() == "slamviz: --time 99: the t timeline runs from 0 to 29"
+    result = slamviz("snapshot", str(recording), "--view", "n", "-o", str(tmp_path / "x.png"), timeout=180)
+    assert result.returncode == 2 and "is ambiguous: it names 'NIS', 'Narration'" in result.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+@needs_vulkan
+def test_figures_of_the_bundled_run_are_titled_distinct_pngs(recording, tmp_path):
+    folder = tmp_path / "figures"
+    result = slamviz("figures", str(recording), "-o", str(folder), timeout=300)
+    assert result.returncode == 0, result.stderr
+    files = sorted(p.name for p in folder.iterdir())
+    assert files == sorted([
+        "history-all-past-steps.png", "current-step.png", "pose-sigma.png", "nis.png", "landmark-variance.png",
+        "p-initial.png", "p-final.png", "correlation-initial.png", "correlation-final.png", "evaluation.png",
+    ])
+    digests = {hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in files}
+    assert len(digests) == len(files)
+    for name in files:
+        width, height, distinct = png_pixels(folder / name)
+        assert width > 300 and height > 150 and distinct > 10

@@ -1,10 +1,12 @@
-"""``slamviz snapshot``: a PNG of a recording, rendered by the real Rerun viewer."""
+"""``slamviz snapshot``: PNGs of a recording, rendered by the real Rerun viewer."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from slamviz.cli.options import whole_number
+from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
 
 
@@ -12,24 +14,36 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser = sub.add_parser(
         "snapshot",
         help=help,
-        description="Open REC.rrd in a headless Rerun viewer with its stored blueprint, go to "
-        "--step, and save a screenshot of the whole layout or of one --view. Needs a Vulkan "
-        "driver; on Debian a CPU one comes with: apt-get install libvulkan1 mesa-vulkan-drivers.",
+        description="Open REC.rrd in a headless Rerun viewer, pause at a time (default: the last "
+        "of the recording's main timeline: step for play, pose for compare) and save a PNG of the "
+        "stored layout, or of each --view shown on its own (a view in a tab that is not showing "
+        "too). Needs a Vulkan driver; on Debian a CPU one comes with: apt-get install libvulkan1 "
+        "mesa-vulkan-drivers. For a write-up's set of figures in one go, see `slamviz figures`.",
     )
-    parser.add_argument("recording", metavar="REC.rrd", type=Path, help="a recording made by play")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="FIG.png")
-    parser.add_argument("--step", type=int, metavar="N", help="the step to show (default: the last)")
+    parser.add_argument("recording", metavar="REC.rrd", type=Path, help="a recording made by slamviz")
     parser.add_argument(
-        "--view",
-        metavar="NAME",
-        help="only this view (a prefix of its name, e.g. History, Current, P, Evaluation)",
+        "-o", "--output", required=True, type=Path, metavar="OUT",
+        help="the PNG to write; with several --view's, a folder that gets one <view-name>.png each",
     )
+    parser.add_argument(
+        "--view", action="append", default=[], metavar="NAME",
+        help="a view to show alone: its name, any case, or the start of one name (History, P, "
+        "Correlation, NIS, Evaluation, ...); an exact name wins over a prefix. Repeat for several",
+    )
+    parser.add_argument("--timeline", metavar="NAME", help="the timeline of --time: step, t, substep, pose, ... (default: the main one)")
+    parser.add_argument("--time", type=whole_number, metavar="T", help="the time on --timeline (default: its last)")
+    parser.add_argument("--step", type=whole_number, metavar="N", help="the same as --timeline step --time N")
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
     from slamviz.sinks.rerun.snapshot import snapshot
 
-    shown = snapshot(args.recording, args.output, step=args.step, view=args.view)
-    say(f"slamviz: wrote {args.output} ({shown})")
+    timeline, at = args.timeline, args.time
+    if args.step is not None:
+        if at is not None or timeline not in (None, "step"):
+            raise SlamvizError("snapshot: --step N is --timeline step --time N; give one or the other")
+        timeline, at = "step", args.step
+    for line in snapshot(args.recording, args.output, views=args.view, timeline=timeline, at=at):
+        say(f"slamviz: wrote {line}")
     return 0

@@ -311,7 +311,7 @@ class Scenario:
         out = {"scenario": self.name, "seed": str(self.seed)}
         out |= {"landmarks": str(self.landmarks)} if self.landmarks is not None else {}
         out |= {"steps": str(self.steps)} if self.steps is not None else {}
-        out |= {"range": repr(self.sensor.max_range), "fov_deg": repr(float(np.degrees(self.sensor.fov)))}
+        out |= {"range": repr(self.sensor.max_range), "fov_deg": f"{np.degrees(self.sensor.fov):.12g}"}
         out |= {"start_sigmas": "none" if self.start_sigmas is None else " ".join(map(repr, self.start_sigmas))}
         out |= {f"sim_{name}": repr(value) for name, value in self.sigmas.as_dict().items()}
         out |= {"detection_prob": repr(self.sensor.detection)} if self.sensor.detection < 1 else {}

@@ -11,6 +11,7 @@ from slamviz.core.models import models_for
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks.rerun.association import NOW
+from slamviz.sinks.rerun.heatmap_view import SIDE
 
 
 def all_past(timeline: str) -> rrb.VisibleTimeRange:
@@ -90,20 +91,13 @@ def default_blueprint(
             **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
         },
     )
-    tensors = [
-        rrb.TensorView(
-            name="P",
-            origin="/covariance/P",
-            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
-            view_fit="FillKeepAspectRatio",
-        ),
-        rrb.TensorView(
-            name="Correlation",
-            origin="/covariance/correlation",
-            scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
-            view_fit="FillKeepAspectRatio",
-        ),
-    ]
+    tensors = [heatmap_view("P", "/heatmaps/P"), heatmap_view("Correlation", "/heatmaps/correlation")]
+    tensors.append(rrb.TensorView(
+        name="P (values)",
+        origin="/covariance/P",
+        scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
+        view_fit="FillKeepAspectRatio",
+    ))
     if comparison:
         tensors.insert(0, rrb.TensorView(
             name="P - reference P",
@@ -147,6 +141,15 @@ def default_blueprint(
             column_shares=[3, 1.2],
         ),
         *panels(),
+    )
+
+
+def heatmap_view(name: str, origin: str) -> rrb.Spatial2DView:
+    """A drawn heatmap (``heatmap_view``): its cells, names, block lines and colour bar in fixed bounds."""
+    side = SIDE
+    return rrb.Spatial2DView(
+        name=name, origin=origin,
+        visual_bounds=rrb.VisualBounds2D(x_range=[-0.12 * side, 1.32 * side], y_range=[-0.1 * side, 1.06 * side]),
     )
 
 

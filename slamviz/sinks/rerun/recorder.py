@@ -24,6 +24,7 @@ from slamviz.sinks.rerun.association import log_association, log_association_met
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
+from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 
@@ -185,7 +186,7 @@ class Recorder:
         self._log_robot(step, state)
         self._log_landmarks(step, state, last)
         if last or index % self.heatmap_every == 0:
-            self._log_covariance(state.P)
+            self._log_covariance(state.P, state.landmark_ids, index)
         self._log_metrics(step, state)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
@@ -287,14 +288,20 @@ class Recorder:
         self._last_pose = step.posterior
         self._previous_P = P
 
-    def _log_covariance(self, P: Matrix) -> None:
+    def _log_covariance(self, P: Matrix, landmark_ids: tuple[int, ...], index: int) -> None:
         """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
-        worked on in float32 (half the memory traffic; what is logged is float16 or float32)."""
+        worked on in float32 (half the memory traffic; what is logged is float16 or float32):
+        as tensors (the numbers) and drawn with their states' names and colour bars (``heatmap_view``)."""
         if len(P) > LIMIT:
             P = P.astype(np.float32)
         scale = max_abs(P)
-        self._log("covariance/P", rr.Tensor(heatmap(P), value_range=(-scale, scale)))
-        self._log("covariance/correlation", rr.Tensor(heatmap(correlation(P)), value_range=(-1.0, 1.0)))
+        every = -(-len(P) // LIMIT)
+        names = state_names(landmark_ids)
+        pooled_P, pooled_rho = heatmap(P), heatmap(correlation(P))
+        self._log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
+        self._log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
+        log_heatmap(self._log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", log_scale=True)
+        log_heatmap(self._log, "correlation", pooled_rho, names, every, f"correlation, step {index}", log_scale=False)
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()

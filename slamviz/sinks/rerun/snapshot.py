@@ -1,104 +1,42 @@
-"""Render a recording with the real Rerun viewer, headless, to a PNG (figures for a write-up).
-
-Needs a Vulkan driver; on Debian a CPU one is ``apt-get install libvulkan1 mesa-vulkan-drivers``.
-"""
+"""Render a recording with the real Rerun viewer, headless, to PNGs: the stored layout or any of
+its views, at a time of any timeline (figures for a write-up)."""
 
 from __future__ import annotations
 
-import contextlib
-import os
-import socket
-import sys
-import time
-from collections.abc import Iterator
+import re
 from pathlib import Path
 
 from slamviz.errors import SlamvizError
-from slamviz.sinks.atomic import atomic_path
-from slamviz.sinks.rerun.output import rerun_binary
-
-LOAD_TIMEOUT_S = 60.0
-SETTLE_S = 4.0  # the viewer's start-up notices fade and the first frame is painted
-NO_RENDERER = (
-    "no renderer available: the headless Rerun viewer needs a Vulkan driver "
-    "(on Debian: apt-get install libvulkan1 mesa-vulkan-drivers)"
-)
+from slamviz.sinks.atomic import atomic_paths
+from slamviz.sinks.rerun.viewer import HeadlessViewer, pick_view
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+def slug(name: str) -> str:
+    """A file name's stem for a view's name: "History (all past steps)" -> "history-all-past-steps"."""
+    return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-") or "view"
 
 
-@contextlib.contextmanager
-def _quiet_stderr() -> Iterator[None]:
-    """Send this process's stderr (inherited by the viewer it spawns) to /dev/null meanwhile:
-    the viewer logs start-up notices and, without a driver, a panic; we report in one line."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with open(os.devnull, "w") as null:
-        os.dup2(null.fileno(), 2)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
-def snapshot(recording: Path, output: Path, *, step: int | None, view: str | None) -> str:
-    """Save the stored blueprint's layout (or one view of it) at ``step``; returns the view shown."""
-    if not recording.is_file():
-        raise SlamvizError(f"{recording}: expected a recording file, found no such file")
-    with _quiet_stderr():
-        return _render(recording, output, step, view)
-
-
-def _render(recording: Path, output: Path, step: int | None, view: str | None) -> str:
-    from rerun.experimental import ViewerClient
-
-    try:
-        client = ViewerClient.spawn(
-            headless=True,
-            port=_free_port(),
-            hide_welcome_screen=True,
-            executable_path=rerun_binary(),
-        )
-    except Exception as exc:  # the viewer reports a missing adapter in many ways
-        raise SlamvizError(f"{NO_RENDERER} ({type(exc).__name__})") from None
-    with client:
-        try:
-            client.open(str(recording.resolve()))
-            deadline = time.monotonic() + LOAD_TIMEOUT_S
-            while client.get_state().loading:
-                if time.monotonic() > deadline:
-                    raise SlamvizError(f"{recording}: the viewer did not finish loading it")
-                time.sleep(0.1)
-            if step is not None:
-                client.set_time("step", sequence=step, play_state="paused")
-            views = {v.name: v for v in client.get_state().views}
-            chosen = None
-            if view is not None:
-                matches = [v for name, v in views.items() if name.lower().startswith(view.lower())]
-                if not matches:
-                    raise SlamvizError(
-                        f"--view {view!r}: no such view; the recording has {', '.join(sorted(views))}"
-                    )
-                chosen = matches[0]
-            time.sleep(SETTLE_S)
-            with atomic_path(output) as tmp:
-                client.save_screenshot(
-                    str(tmp.resolve()), view_id=None if chosen is None else chosen.view_id
-                )
-                if not tmp.stat().st_size:
-                    raise SlamvizError(f"{output}: the viewer saved an empty screenshot")
-        except RuntimeError as exc:
-            if "Deadline" in str(exc):  # the viewer is there but still painting
-                raise SlamvizError(
-                    f"{recording}: the viewer did not answer in time: a big recording paints slowly on a "
-                    "CPU renderer; try one view (--view Current)"
-                ) from None
-            raise SlamvizError(f"{NO_RENDERER}: {exc}") from None
-        except (ConnectionError, OSError) as exc:
-            raise SlamvizError(f"{NO_RENDERER}: {exc}") from None
-    return "the whole layout" if chosen is None else chosen.name
+def snapshot(recording: Path, output: Path, *, views: list[str], timeline: str | None, at: int | None) -> list[str]:
+    """Save the stored layout (no ``views``), one view to ``output``, or several, each to
+    ``output/<slug>.png``, at ``at`` on ``timeline`` (default: the main timeline's last time).
+    Returns what was written, one line each."""
+    with HeadlessViewer(recording) as viewer:
+        timeline, at = viewer.time_on(timeline, at)
+        chosen = [pick_view(viewer.views, name) for name in views]
+        if len(chosen) > 1:
+            if output.exists() and not output.is_dir():
+                raise SlamvizError(f"{output}: several --view's are written to a folder, and this is a file")
+            output.mkdir(parents=True, exist_ok=True)
+            targets = [output / f"{slug(v.name)}.png" for v in chosen]
+            if len(set(targets)) < len(targets):
+                raise SlamvizError("--view: two of the views would be written to the same file; name each once")
+        else:
+            targets = [output]
+        shots = [viewer.shoot([v], timeline, at)[0] for v in chosen] or viewer.shoot(None, timeline, at)
+    with atomic_paths(targets) as temporaries:
+        for shot, tmp, target in zip(shots, temporaries, targets):
+            if not shot:
+                raise SlamvizError(f"{target}: the viewer returned an empty screenshot")
+            tmp.write_bytes(shot)
+    what = [v.name for v in chosen] or ["the whole layout"]
+    return [f"{target} ({name}, {timeline} {at})" for target, name in zip(targets, what)]

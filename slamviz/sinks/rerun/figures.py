@@ -1,0 +1,176 @@
+"""A write-up's figures from any slamviz recording, in one headless viewer session: each view
+that holds data (in the layout's order) or each named group of views (a sweep's runs of one
+parameter, the pose errors) shown on its own at the main timeline's last time, the heatmaps at
+the first time too, each composed into a PNG under a title (Pillow: decoding, laying out and
+lettering PNGs is its job)."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+from slamviz.errors import SlamvizError
+from slamviz.sinks.atomic import atomic_paths
+from slamviz.sinks.rerun.snapshot import slug
+from slamviz.sinks.rerun.viewer import HeadlessViewer, ViewInfo
+
+NOT_FIGURES = {"TextLog", "Tensor"}  # the log is read in the viewer; a tensor's numbers are drawn as heatmaps
+NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's own description
+#: What each of play's views shows, for its title (the course write-up's words).
+CAPTIONS = {
+    "History (all past steps)": "The run: the trajectory and every step's 3-sigma ellipses (magenta predicted, "
+    "blue updated pose; red new, green updated landmarks; gold truth)",
+    "Current step": "The current step: the pose, its rays to the measured points and the landmark estimates",
+    "P": "The covariance P",
+    "Correlation": "The correlations of P",
+    "Pose sigma": "The pose's standard deviations",
+    "NIS": "NIS per update, with its 95% band",
+    "NEES": "Pose NEES, with its 95% band",
+    "Landmark variance": "The sum of the landmark variances",
+    "Evaluation": "The landmarks against the truth",
+}
+BACKGROUND, INK = (13, 13, 13), (235, 235, 235)
+COLUMNS = 3
+FIGURE_WINDOW, FIGURE_ZOOM = (1400, 900), 6  # a view of about 1400 x 750 with the viewer's text at 1.7x
+MARGIN = 16  # pixels of background kept round a panel's content
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One PNG: its file stem, title, the views shown together and when ("first" or "last")."""
+
+    stem: str
+    title: str
+    views: tuple[ViewInfo, ...]
+    when: str = "last"
+
+
+def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, list[ViewInfo]]]:
+    """The layout's views in order, depth first from the root: (a named container's name, its
+    views) for a container with a name that holds views alone, (None, [view]) for each other."""
+    by_id = {v.view_id: v for v in views}
+    root = blueprint.get("/viewport", {}).get("ViewportBlueprint", {}).get("root_container")
+    out: list[tuple[str | None, list[ViewInfo]]] = []
+
+    def visit(path: str) -> None:
+        if path.startswith("/view/"):
+            if path[6:] in by_id:
+                out.append((None, [by_id[path[6:]]]))
+            return
+        container = blueprint.get(path, {}).get("ContainerBlueprint", {})
+        contents = container.get("contents", [])
+        name = container.get("display_name")
+        if name and contents and all(c.startswith("/view/") for c in contents):
+            out.append((name, [by_id[c[6:]] for c in contents if c[6:] in by_id]))
+            return
+        for child in contents:
+            visit(child)
+
+    if root:
+        visit(f"/container/{root}")
+    return out
+
+
+def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data) -> list[Figure]:
+    """The figures: each group with data, a heatmap at the first time and the last."""
+    figures = []
+    for name, views in groups:
+        views = [v for v in views if v.kind not in NOT_FIGURES and v.name not in NOT_FIGURE_NAMES and has_data(v)]
+        if not views:
+            continue
+        if name is not None:
+            figures.append(Figure(slug(name), f"{name}: {', '.join(v.name for v in views)}", tuple(views)))
+            continue
+        view = views[0]
+        title = CAPTIONS.get(view.name, view.name)
+        if view.origin.startswith("/heatmaps/"):
+            figures.append(Figure(f"{slug(view.name)}-initial", f"{title}, initial", (view,), "first"))
+            figures.append(Figure(f"{slug(view.name)}-final", f"{title}, final", (view,)))
+        else:
+            figures.append(Figure(slug(view.name), title, (view,)))
+    return figures
+
+
+def figures(recording: Path, folder: Path) -> list[str]:
+    """Every figure of ``recording`` into ``folder`` (made if need be), all written once all are
+    made; returns a line per file."""
+    if folder.exists() and not folder.is_dir():
+        raise SlamvizError(f"{folder}: figures are written to a folder, and this is a file")
+    with HeadlessViewer(recording, window=FIGURE_WINDOW, zoom=FIGURE_ZOOM) as viewer:
+        entities = viewer.entity_paths()
+
+        def has_data(view: ViewInfo) -> bool:
+            origin = view.origin.rstrip("/") + "/"
+            return any((e + "/").startswith(origin) for e in entities)
+
+        todo = plan(layout(viewer.blueprint, viewer.views), has_data)
+        if not todo:
+            raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
+        timeline = viewer.main_timeline
+        first, last = viewer.timelines[timeline]
+        made = []
+        for figure in todo:
+            at = first if figure.when == "first" else last
+            panels = viewer.shoot(list(figure.views), timeline, at)
+            captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
+            made.append((figure, at, compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")))
+    folder.mkdir(parents=True, exist_ok=True)
+    targets = [folder / f"{figure.stem}.png" for figure, _, _ in made]
+    with atomic_paths(targets) as temporaries:
+        for (_, _, png), tmp in zip(made, temporaries):
+            tmp.write_bytes(png)
+    return [f"{target} ({figure.title.split(':')[0]}, {timeline} {at})" for target, (figure, at, _) in zip(targets, made)]
+
+
+def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
+    """The panels (PNGs) in rows of up to COLUMNS, each under its caption, all under ``title``."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    images = [_trimmed(Image.open(io.BytesIO(p)).convert("RGB")) for p in panels]
+    width, height = max(i.width for i in images), max(i.height for i in images)
+    columns = min(COLUMNS, len(images))
+    rows = -(-len(images) // columns)
+    size = max(22, min(48, columns * width // 45))
+    font, small = ImageFont.load_default(size=size), ImageFont.load_default(size=int(size * 0.8))
+    caption = int(size * 1.4) if captions else 0
+    lines = _wrapped(title, font, columns * width - size)
+    top = int(size * 1.3) * len(lines) + size // 2
+    sheet = Image.new("RGB", (columns * width, top + rows * (caption + height)), BACKGROUND)
+    draw = ImageDraw.Draw(sheet)
+    for k, line in enumerate(lines):
+        draw.text((size // 2, size // 4 + k * int(size * 1.3)), line, fill=INK, font=font)
+    for k, image in enumerate(images):
+        x, y = (k % columns) * width, top + (k // columns) * (caption + height)
+        if captions:
+            draw.text((x + size // 2, y + size // 4), captions[k], fill=INK, font=small)
+        sheet.paste(image, (x, y + caption))
+    out = io.BytesIO()
+    sheet.save(out, format="PNG")
+    return out.getvalue()
+
+
+def _trimmed(image):
+    """``image`` cropped to its content (what differs from the background at its corner) and a margin."""
+    from PIL import Image, ImageChops
+
+    background = Image.new(image.mode, image.size, image.getpixel((0, 0)))
+    box = ImageChops.difference(image, background).convert("L").point(lambda v: 255 if v > 12 else 0).getbbox()
+    if box is None:
+        return image
+    left, top, right, bottom = box
+    return image.crop((max(0, left - MARGIN), max(0, top - MARGIN), min(image.width, right + MARGIN),
+                       min(image.height, bottom + MARGIN)))
+
+
+def _wrapped(text: str, font, width: int) -> list[str]:
+    """``text`` in lines of at most ``width`` pixels in ``font``."""
+    lines, line = [], ""
+    for word in text.split():
+        candidate = f"{line} {word}".strip()
+        if line and font.getlength(candidate) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = candidate
+    return [*lines, line]

@@ -1,0 +1,91 @@
+"""A heatmap that reads on its own: the matrix as colour cells, its states named on both axes,
+lines between the pose block and each landmark's, and a colour bar with its numbers.
+
+Everything is drawn in a square of SIDE units whatever the matrix's size, so the view's bounds
+never change. P spans many decades (a new landmark's variance can be 10^4 times the rest), so it
+is coloured on a signed log scale over DECADES decades below its largest |entry|: sign(v)
+log(1 + |v| / t) / log(1 + max / t), t = max 10^-DECADES; the correlations linearly on [-1, 1].
+Entities under ``heatmaps/<name>/``: ``cells`` (Image, RGB), ``rows``, ``columns`` (Points2D
+labels), ``blocks`` (LineStrips2D), ``scale/bar`` (Image), ``scale/ticks`` (Points2D labels).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.numerics import Matrix
+
+SIDE = 100.0  # the cells' square, in view units
+DECADES = 4
+MAX_LABELS = 40  # per axis: past that, every k-th landmark is named
+#: The diverging colours at -1, 0 and +1 (cyan, dark grey, yellow: the viewer's own CyanToYellow ends).
+ANCHORS = np.array([[0, 190, 255], [38, 38, 38], [255, 220, 0]], dtype=np.float64)
+LINE = (120, 120, 120, 160)
+BAR = (104.0, 5.0)  # the colour bar's left edge and width
+LABEL_COLOR = (220, 220, 220)
+LABEL_GAP = 4.0  # view units between the cells and their names
+
+
+def symlog(M: Matrix, largest: float) -> Matrix:
+    """M's entries on the signed log scale in [-1, 1] (module docstring)."""
+    t = largest * 10.0**-DECADES if largest > 0 else 1.0
+    return np.sign(M) * np.log1p(np.abs(M) / t) / np.log1p(largest / t if largest > 0 else 1.0)
+
+
+def colors(u: Matrix) -> np.ndarray:
+    """RGB (uint8) of values u in [-1, 1]: between the anchors, linearly in each channel."""
+    u = np.clip(u, -1.0, 1.0)
+    out = np.empty((*u.shape, 3), dtype=np.uint8)
+    for c in range(3):
+        out[..., c] = np.interp(u, [-1.0, 0.0, 1.0], ANCHORS[:, c]).round()
+    return out
+
+
+def log_heatmap(log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool) -> None:
+    """Draw ``M`` (pooled: each cell ``every`` states) at ``heatmaps/<path>/`` through ``log(path,
+    archetype)``; ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
+    colour bar."""
+    M = np.asarray(M, dtype=np.float64)
+    m = len(M)
+    cell = SIDE / max(m, 1)
+    largest = float(np.abs(M).max()) if M.size else 0.0
+    u = symlog(M, largest) if log_scale else M
+    base = f"heatmaps/{path}"
+    log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
+    log(f"{base}/cells", rr.Image(colors(u)))
+    starts = _block_starts(len(names))
+    shown = starts[:: max(1, -(-len(starts) // MAX_LABELS))]
+    at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in shown]) * cell  # a block's middle
+    text = [names[s].split(".")[0] if s >= 3 else names[s].replace("theta", "θ") for s in shown]
+    log(f"{base}/rows", rr.Points2D(np.c_[np.full(len(at), -LABEL_GAP), at], labels=text, radii=0.01, colors=LABEL_COLOR))
+    log(f"{base}/columns", rr.Points2D(np.c_[at, np.full(len(at), -LABEL_GAP)], labels=text, radii=0.01, colors=LABEL_COLOR))
+    edges = np.array([s / every for s in shown if s >= 3]) * cell
+    lines = [[[0.0, e], [SIDE, e]] for e in edges] + [[[e, 0.0], [e, SIDE]] for e in edges]
+    log(f"{base}/blocks", rr.LineStrips2D(np.array(lines).reshape(-1, 2, 2), colors=LINE, radii=rr.Radius.ui_points(0.5)))
+    _log_scale(log, base, largest, title, log_scale)
+
+
+def _block_starts(n: int) -> list[int]:
+    """The state index of x, y, theta and of each landmark's block."""
+    return [0, 1, 2, *range(3, n, 2)]
+
+
+def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:
+    """The colour bar, +1 at the top, with its numbers."""
+    left, width = BAR
+    u = np.linspace(1.0, -1.0, 256)[:, None]
+    log(f"{base}/scale/bar", rr.Transform3D(translation=[left, 0.0, 0.0], scale=[width, SIDE / 256, 1.0]))
+    log(f"{base}/scale/bar", rr.Image(colors(u)))
+    if log_scale:
+        values = [largest * 10.0**-k for k in range(0, DECADES + 1, 2)]  # every other decade
+        values = [*values, 0.0, *(-v for v in reversed(values))]
+        where = symlog(np.array(values), largest)
+    else:
+        values = [1.0, 0.5, 0.0, -0.5, -1.0]
+        where = np.array(values)
+    y = (1.0 - where) / 2.0 * SIDE
+    labels = [f"{v:.2g}" for v in values]
+    points = np.c_[np.full(len(y), left + width + 1.0), y]
+    log(f"{base}/scale/ticks", rr.Points2D(np.vstack([points, [left, -2.2 * LABEL_GAP]]), labels=[*labels, title],
+                                           radii=0.01, colors=LABEL_COLOR))
