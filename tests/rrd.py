@@ -43,11 +43,10 @@ def static_entities(path: Path) -> set[str]:
 
 
 def blueprint_views(path: Path) -> dict[str, str]:
-    """{view display name: view class} from the blueprint stored in the recording."""
+    """{view display name: view class} from the blueprint the recording shows (the last sent)."""
     reader = RrdReader(str(path))
-    (store,) = reader.blueprints()
     views = {}
-    for chunk in reader.stream(store=store):
+    for chunk in reader.stream(store=reader.blueprints()[-1]):
         batch = chunk.to_record_batch()
         if "ViewBlueprint:class_identifier" in batch.schema.names:
             for i in range(chunk.num_rows):
@@ -55,6 +54,28 @@ def blueprint_views(path: Path) -> dict[str, str]:
                 kind = batch.column("ViewBlueprint:class_identifier")[i].as_py()
                 views[name[0] if isinstance(name, list) else name] = kind[0] if isinstance(kind, list) else kind
     return views
+
+
+def blueprint_stores(path: Path) -> list:
+    return RrdReader(str(path)).blueprints()
+
+
+def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
+    """{view display name: {"x_range": [...], "y_range": [...]}} of the 2D views with bounds in the
+    recording's ``store``-th blueprint (default: the last sent, the one shown)."""
+    reader = RrdReader(str(path))
+    names, bounds = {}, {}
+    for chunk in reader.stream(store=reader.blueprints()[store]):
+        batch = chunk.to_record_batch()
+        view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            name = batch.column("ViewBlueprint:display_name")[0].as_py()
+            names[view] = name[0] if isinstance(name, list) else name
+        for column in batch.schema.names:
+            if column.startswith("VisualBounds2D:"):
+                value = batch.column(column)[0].as_py()
+                bounds[view] = value[0] if isinstance(value, list) else value
+    return {names[v]: b for v, b in bounds.items() if v in names}
 
 
 def rgba(packed: int) -> tuple[int, int, int, int]:

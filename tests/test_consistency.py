@@ -67,7 +67,7 @@ def test_command_json_and_recording(tmp_path):
     # The recording holds the averaged curves and their bands, step by step.
     means = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, "consistency/nees/mean") if s is not None]
     assert [s for s, _ in means] == list(range(41))
-    np.testing.assert_allclose([v for _, v in means], nees["mean_per_step"], rtol=1e-12)
+    np.testing.assert_allclose([v for _, v in means], np.array(nees["mean_per_step"]) / 3, rtol=1e-12)  # per dof
     bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "consistency/nees/band") if s is not None]
-    np.testing.assert_allclose(bands[0], nees["band"])
+    np.testing.assert_allclose(bands[0], np.array(nees["band"]) / 3)
     assert "consistency of loop: 6 runs" in rrd.rows(out, "consistency/summary")[0][1]["TextDocument:text"][0]

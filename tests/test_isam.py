@@ -81,7 +81,7 @@ def test_play_records_an_isam_file_with_its_dead_reckoning(tiny, tmp_path):
         pose = odometry.compose(pose, delta)
         expected.append(pose[:2])
     np.testing.assert_allclose(path, expected, atol=1e-6)
-    labels = [row for step, row in rows(out, "world/landmarks/estimates") if step == 5]
+    labels = [row for step, row in rows(out, "world/landmarks/names") if step == 5]
     assert labels[0]["Points2D:labels"] == ["L7", "L8"]
     log = [row["TextLog:text"][0] for _, row in rows(out, "log")]
     assert log[0].startswith("step 0 init (line 0): initialised no landmarks")

@@ -24,11 +24,13 @@ def substeps(tmp_path_factory):
 
 
 def substep_rows(path, entity):
-    """(step or None, substep, row) of every row of ``entity``."""
+    """(step or None, substep, row) of every row of ``entity`` on the substep timeline."""
     rows = []
     for chunk in RrdReader(str(path)).stream().filter(content=entity):
         batch = chunk.to_record_batch()
         names = batch.schema.names
+        if "substep" not in names:
+            continue
         steps = batch.column("step").to_pylist() if "step" in names else [None] * chunk.num_rows
         subs = batch.column("substep").to_pylist()
         for i in range(chunk.num_rows):
@@ -97,3 +99,28 @@ def test_sequential_narration_chains_each_landmarks_sigma_from_the_correction_be
     assert f"L{second.landmark} sigma (x, y) ({chained[0]:.4f}, {chained[1]:.4f}) ->" in line
     unchained = np.sqrt(np.diagonal(after[first_of_update - 1][second.landmark]))
     assert f"({unchained[0]:.4f}, {unchained[1]:.4f}) ->" not in line  # the figure the bug gave
+
+
+def test_each_correction_shows_what_the_filter_holds_after_it(substeps):
+    """At each substep: rays from the pose as corrected so far to every point measured so far in
+    the update, and P drawn as it is after the correction (not frozen at the step's)."""
+    data = load(BUNDLED_DATA)
+    engine = EkfSlam()
+    holds = []  # (pose, P) after each correction, from the engine itself
+    updates = [r for r in data.records if hasattr(r, "landmark_ids")]
+    engine.initialise(data.first)
+    for record in data.records:
+        if hasattr(record, "landmark_ids"):
+            engine.update(record, lambda innovations: holds.append((innovations[-1].posterior.mean.copy(), engine.P.copy())))
+        else:
+            engine.predict(record)
+    rays = [(sub, row) for step, sub, row in substep_rows(substeps, "world/measurements") if step is None]
+    assert len(rays) == len(holds) == 6 * len(updates)
+    for k, (sub, row) in enumerate(rays):
+        strips = rrd.strips(row)
+        assert len(strips) == k % 6 + 1  # the points measured so far in this update
+        np.testing.assert_allclose([s[0] for s in strips], np.broadcast_to(holds[k][0][:2], (len(strips), 2)), atol=1e-5)
+    P_rows = [rrd.tensor(row) for step, sub, row in substep_rows(substeps, "covariance/P") if step is None]
+    assert len(P_rows) == len(holds)
+    for (_, P), logged in zip(holds, P_rows):
+        np.testing.assert_allclose(logged, P, rtol=1e-6, atol=1e-9)

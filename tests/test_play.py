@@ -53,7 +53,8 @@ def engine_states():
 
 
 def steps_of(recording: Path, entity: str) -> list[int]:
-    return [step for step, _ in rrd.rows(recording, entity)]
+    """The steps ``entity`` has rows at (its static rows, as a series' name, left out)."""
+    return [step for step, _ in rrd.rows(recording, entity) if step is not None]
 
 
 def is_magenta(c): return c[0] > 200 and c[2] > 200 and c[1] < 150
@@ -69,6 +70,19 @@ def test_every_documented_entity_is_recorded(recording):
 def test_recording_verifies(recording):
     result = rrd.verify(recording)
     assert result.returncode == 0 and "1 file verified without error" in result.stderr
+
+
+def test_the_layout_shown_is_bounded_by_the_estimate_and_the_truth(recording, engine_states):
+    """The layout sent at the end holds every estimated pose and landmark and the truth (the one
+    stored at the start could only follow the dead-reckoned path)."""
+    history = rrd.view_bounds(recording)["History (all past steps)"]
+    x = engine_states[-1][1]
+    poses = np.array([state[1][:2] for state in engine_states])
+    points = np.vstack([poses, x[3:].reshape(-1, 2), parse_truth(str(BUNDLED_TRUTH), 6).positions(range(6))])
+    (x0, x1), (y0, y1) = history["x_range"], history["y_range"]
+    assert (x0 < points[:, 0]).all() and (points[:, 0] < x1).all()
+    assert (y0 < -points[:, 1]).all() and (-points[:, 1] < y1).all()  # the views are y-up: their y is -y
+    assert len(rrd.blueprint_stores(recording)) == 2 and history != rrd.view_bounds(recording, 0)["History (all past steps)"]
 
 
 def test_a_blueprint_is_stored(recording):
@@ -166,7 +180,10 @@ def test_final_P_and_trajectory_equal_the_engine(recording, engine_states):
     np.testing.assert_allclose(
         estimates["Points2D:positions"], engine_states[-1][1][3:].reshape(-1, 2), atol=1e-5
     )
-    assert estimates["Points2D:labels"] == [f"L{j}" for j in range(6)]
+    _, names = rrd.rows(recording, "world/landmarks/names")[-1]
+    assert names["Points2D:labels"] == [f"L{j}" for j in range(6)]
+    offset = np.array(names["Points2D:positions"]) - estimates["Points2D:positions"]
+    assert (offset > 0).all() and np.allclose(offset, offset[0])  # beside each point, not on it
 
 
 def test_truth_is_static_and_equals_the_truth_file(recording):
@@ -187,7 +204,9 @@ def test_measurements_and_nis_only_at_update_steps(recording, engine_states):
     temporal = [(s, row) for s, row in rrd.rows(recording, "metrics/pose_sigma") if s is not None]
     assert [s for s, _ in temporal] == list(range(len(engine_states)))
     step, sigmas = temporal[5]
-    np.testing.assert_allclose(sigmas["Scalars:scalars"], np.sqrt(np.diag(engine_states[5][2])[:3]))
+    np.testing.assert_allclose(sigmas["Scalars:scalars"], np.sqrt(np.diag(engine_states[5][2])[:2]))  # metres
+    (_, theta), *_ = [r for r in rrd.rows(recording, "metrics/pose_sigma_theta") if r[0] == 5]
+    np.testing.assert_allclose(theta["Scalars:scalars"], np.degrees(np.sqrt(engine_states[5][2][2, 2])))  # its own plot
 
 
 def test_timelines_step_and_t(recording, engine_states):

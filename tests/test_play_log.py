@@ -57,10 +57,10 @@ def test_true_path_dead_reckoning_and_nees_are_recorded(run):
     for i, step in enumerate(run_steps(engine, data)):
         belief = step.pose if step.kind == "init" else step.posterior
         expected.append(pose_nees(belief, data.truth.poses[i]))
-    nees = [r["Scalars:scalars"][0] for s, r in rrd.rows(out, "metrics/nees")]
-    np.testing.assert_allclose(nees, expected, rtol=1e-6)
+    nees = [r["Scalars:scalars"][0] for s, r in rrd.rows(out, "metrics/nees") if s is not None]
+    np.testing.assert_allclose(nees, np.array(expected) / 3, rtol=1e-6)  # per degree of freedom
     bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/nees/band") if s is not None]
-    np.testing.assert_allclose(bands[0], band(3))
+    np.testing.assert_allclose(bands[0], np.array(band(3)) / 3)
     error_x = [r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/error/x") if s is not None]
     assert len(error_x) == len(expected) and all(e[1] == -e[2] > 0 for e in error_x)
 
@@ -72,4 +72,4 @@ def test_nis_band_follows_the_landmarks_seen(run):
     bands = {s: r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/nis/band") if s is not None}
     assert bands.keys() == dofs.keys() and len(set(dofs.values())) > 1
     for step, dof in dofs.items():
-        np.testing.assert_allclose(bands[step], band(dof))
+        np.testing.assert_allclose(bands[step], np.array(band(dof)) / dof)  # per degree of freedom, as the NIS

@@ -55,9 +55,9 @@ def test_an_exact_name_wins_over_a_prefix_and_an_ambiguous_prefix_is_refused():
     assert pick_view(VIEWS, "p").name == "P"  # not "Pose sigma" or "P (values)"
     assert pick_view(VIEWS, "pose").name == "Pose sigma"
     assert pick_view(VIEWS, "NIS").name == "NIS"
-    with pytest.raises(SlamvizError, match=r"--view 'n' is ambiguous: it names 'NIS', 'Narration'"):
+    with pytest.raises(SlamvizError, match=r"--view 'n' is ambiguous: it names 'Narration', 'NIS'"):
         pick_view(VIEWS, "n")
-    with pytest.raises(SlamvizError, match=r"no such view; the recording has Evaluation, Log, NIS, Narration, P, P \(values\)"):
+    with pytest.raises(SlamvizError, match=r"no such view; the recording has error x, error y, Evaluation, Log, Narration, NIS, P, P \(values\)"):
         pick_view(VIEWS, "nope")
 
 
@@ -138,7 +138,7 @@ def test_a_time_on_another_timeline_and_its_range(recording, tmp_path):
     result = slamviz("snapshot", str(recording), "--timeline", "t", "--time", "99", "-o", str(tmp_path / "x.png"), timeout=180)
     assert result.returncode == 2 and result.stderr.strip() == "slamviz: --time 99: the t timeline runs from 0 to 29"
     result = slamviz("snapshot", str(recording), "--view", "n", "-o", str(tmp_path / "x.png"), timeout=180)
-    assert result.returncode == 2 and "is ambiguous: it names 'NIS', 'Narration'" in result.stderr
+    assert result.returncode == 2 and "is ambiguous: it names 'Narration', 'NIS per dof, 95% band grey'" in result.stderr
     assert not (tmp_path / "x.png").exists()
 
 
@@ -149,8 +149,9 @@ def test_figures_of_the_bundled_run_are_titled_distinct_pngs(recording, tmp_path
     assert result.returncode == 0, result.stderr
     files = sorted(p.name for p in folder.iterdir())
     assert files == sorted([
-        "history-all-past-steps.png", "current-step.png", "pose-sigma.png", "nis.png", "landmark-variance.png",
-        "p-initial.png", "p-final.png", "correlation-initial.png", "correlation-final.png", "evaluation.png",
+        "history-all-past-steps.png", "current-step.png", "legend.png", "pose-sigma.png", "pose-sigma-theta.png",
+        "nis.png", "landmark-variance.png", "p-initial.png", "p-final.png", "correlation-initial.png",
+        "correlation-final.png", "evaluation.png",
     ])
     digests = {hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in files}
     assert len(digests) == len(files)

@@ -58,7 +58,7 @@ def main(args: argparse.Namespace) -> int:
     text = summary(dataset, config.update, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
-        options.target_from_args(args), compare_blueprint(comparison, dead_reckoning), default_path,
+        options.target_from_args(args), compare_blueprint(comparison, dead_reckoning, args.ellipse_sigma), default_path,
         lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
     )
     if args.json:

@@ -47,7 +47,7 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     A filter that associates returns itself names its landmarks and says in ``origins`` which true
     landmark each was started from: each true landmark is then compared with the first landmark
     started from it (a duplicate or a landmark started from clutter has no truth to compare)."""
-    rows, true_ids = _truth_pairs(engine, truth)
+    rows, true_ids = truth_pairs(engine, truth)
     if not rows:
         return None
     ids = tuple(engine.landmark_ids[i] for i in rows)
@@ -72,7 +72,7 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     return errors
 
 
-def _truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
+def truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
     """(state rows, true ids) of the landmarks compared with the truth, in the order of the ids."""
     origins = getattr(engine, "origins", None)
     pairs: dict[int, int] = {}  # true id -> state row

@@ -21,17 +21,18 @@ def all_past(timeline: str) -> rrb.VisibleTimeRange:
     )
 
 
-ALL_PAST = all_past("step")
+TIMELINES = ("step", "t", "substep")
 #: The trajectory is logged a segment per step: the path so far is every segment up to the
 #: cursor, on whichever timeline the user scrubs.
-PATH_SO_FAR = rrb.VisibleTimeRanges([all_past(timeline) for timeline in ("step", "t", "substep")])
-NOW_ONLY = rrb.VisibleTimeRanges(
+PATH_SO_FAR = rrb.VisibleTimeRanges([all_past(timeline) for timeline in TIMELINES])
+NOW_ONLY = rrb.VisibleTimeRanges([
     rrb.VisibleTimeRange(
-        "step",
+        timeline,
         start=rrb.TimeRangeBoundary.cursor_relative(seq=0),
         end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
     )
-)
+    for timeline in TIMELINES
+])
 DIVERGING = rr.components.Colormap.CyanToYellow
 
 
@@ -58,14 +59,17 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     return np.stack([low - margin, high + margin], axis=1)
 
 
-def play_blueprint(dataset: Dataset, config: FilterConfig, comparison: bool = False) -> rrb.Blueprint:
-    """``play``'s layout for ``dataset``: bounded by ``world_bounds``, with the NEES and pose-error
-    plots where true poses are known, or (``comparison``) a student's difference from the reference."""
+def play_blueprint(
+    dataset: Dataset, config: FilterConfig, comparison: bool = False, bounds: Matrix | None = None
+) -> rrb.Blueprint:
+    """``play``'s layout for ``dataset``: bounded by ``bounds`` (default ``world_bounds``), with the
+    NEES and pose-error plots where true poses are known, or (``comparison``) a student's
+    difference from the reference."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
     scaled = config.form == "compressed" or config.forgetting.active
     return default_blueprint(
-        world_bounds(dataset, config), pose_truth=poses and not comparison, comparison=comparison, association=associated,
+        world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
         scale=scaled,
     )
 
@@ -83,7 +87,7 @@ def default_blueprint(
     current = rrb.Spatial2DView(
         name="Current step",
         origin="/",
-        contents=["+ /world/**"],
+        contents=["+ /world/**", "- /world/robot/covariance/predicted", "- /world/robot/covariance/updated"],
         visual_bounds=visual_bounds,
         overrides={
             "/world/measurements": NOW_ONLY,
@@ -107,21 +111,23 @@ def default_blueprint(
         ))
     heatmaps = rrb.Tabs(*tensors)
     series = [
-        rrb.TimeSeriesView(name="Pose sigma", origin="/metrics/pose_sigma"),
-        rrb.TimeSeriesView(name="NIS", origin="/metrics/nis"),
-        rrb.TimeSeriesView(name="Landmark variance", origin="/metrics/landmark_variance"),
+        plot("Pose sigma (m): x red, y blue", "/metrics/pose_sigma"),
+        plot("Heading sigma (deg)", "/metrics/pose_sigma_theta"),
+        plot("NIS per dof, 95% band grey", "/metrics/nis", CONSISTENCY_RANGE),
+        plot("log10 total landmark variance (m^2)", "/metrics/landmark_variance"),
     ]
     if pose_truth:
-        errors = [rrb.TimeSeriesView(name=f"error {a}", origin=f"/metrics/error/{a}") for a in ("x", "y", "theta")]
-        series[1:1] = [
-            rrb.TimeSeriesView(name="NEES", origin="/metrics/nees"),
+        errors = [plot(f"error {a} ({u}), +-sigma bounds grey", f"/metrics/error/{a}") for a, u in zip("xy", "mm")]
+        errors.append(plot("error theta (deg), +-sigma bounds grey", "/metrics/error/theta"))
+        series[2:2] = [
+            plot("Pose NEES per dof, 95% band grey", "/metrics/nees", CONSISTENCY_RANGE),
             rrb.Horizontal(*errors, name="Pose errors"),
         ]
     if comparison:
         series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
     if scale:
         parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
-        views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/scale/{path}") for path, name in parts.items()]
+        views = [plot(name, f"/metrics/scale/{path}") for path, name in parts.items()]
         series.insert(0, rrb.Horizontal(*views, name="Scale"))
     if association:
         parts = {"per_scan": "per scan", "so_far": "precision, recall", "map": "map vs truth", "jcbb_nodes": "JCBB nodes"}
@@ -136,11 +142,28 @@ def default_blueprint(
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(rrb.Horizontal(history, current), metrics, row_shares=[3, 1]),
+            rrb.Vertical(rrb.Horizontal(history, current, legend_view(), column_shares=[1, 1, 0.42]), metrics, row_shares=[3, 1]),
             rrb.Vertical(heatmaps, documents, row_shares=[1, 1]),
             column_shares=[3, 1.2],
         ),
         *panels(),
+    )
+
+
+STEP_ZERO_TO_CURSOR = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=0), end=rrb.TimeRangeBoundary.cursor_relative(seq=0))
+#: NIS and NEES per degree of freedom: their 95% bands sit in [0, 4] from a few dof on (the
+#: axis can be zoomed out; the numbers are in the log and the narration).
+CONSISTENCY_RANGE = (0.0, 4.0)
+
+
+def plot(name: str, origin: str, y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:
+    """A metric's plot: its colours named in ``name`` (no legend over the data), the step axis
+    from step 0 to the cursor in every plot so that they line up (NIS has no value before the
+    first update, NEES has one at step 0)."""
+    return rrb.TimeSeriesView(
+        name=name, origin=origin, plot_legend=rrb.PlotLegend(visible=False),
+        axis_x=rrb.TimeAxis(view_range=STEP_ZERO_TO_CURSOR),
+        **({"axis_y": rrb.ScalarAxis(range=y_range)} if y_range else {}),
     )
 
 
@@ -175,12 +198,21 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
             f"- {prefix}/world/region",
             f"- {prefix}/world/landmarks/outside_region",
             f"- {prefix}/world/robot/pose/**",
+            f"- {prefix}/world/robot/covariance/current",
             f"- {prefix}/world/robot/truth/pose",
         ],
-        time_ranges=ALL_PAST,
+        time_ranges=PATH_SO_FAR,  # on every timeline: substep shows each correction's ellipses too
         visual_bounds=visual_bounds,
-        overrides={f"{prefix}/world/landmarks/estimates": NOW_ONLY, f"{prefix}/world/robot/trajectory": PATH_SO_FAR},
+        overrides={
+            **{f"{prefix}/world/landmarks/{name}": NOW_ONLY for name in ("estimates", "names", "errors")},
+            f"{prefix}/world/robot/trajectory": PATH_SO_FAR,
+        },
     )
+
+
+def legend_view() -> rrb.Spatial2DView:
+    """Every colour the world views use, with its words (``legend.py``)."""
+    return rrb.Spatial2DView(name="Legend", origin="/legend")
 
 
 def panels() -> tuple:

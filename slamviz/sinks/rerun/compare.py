@@ -15,11 +15,15 @@ from slamviz.studies.compare import Comparison
 POSE_DIFFERENCE_NAMES = ["|position| (m)", "heading (rad)"]
 
 
-def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix) -> rrb.Blueprint:
-    """The maps (all of both trajectories and the dead reckoning in view), the pose difference, the table."""
-    xy = np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2]])
+def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
+    """The maps (both trajectories, both maps' landmarks and the dead reckoning in view, with room
+    for the ellipses), the pose difference, the table."""
+    errors = comparison.errors
+    reach = ellipse_sigma * np.sqrt(np.diagonal(errors.covariances, axis1=1, axis2=2))  # each ellipse's half extent
+    xy = np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2],
+                    errors.estimates - reach, errors.estimates + reach, errors.truth])
     low, high = xy.min(axis=0), xy.max(axis=0)
-    margin = 0.05 * (high - low).max() + 1.0
+    margin = 0.15 * (high - low).max() + 1.0
     bounds = np.stack([low - margin, high + margin], axis=1)
     return rrb.Blueprint(
         rrb.Horizontal(

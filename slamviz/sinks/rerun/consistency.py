@@ -8,16 +8,17 @@ import rerun.blueprint as rrb
 
 from slamviz.core.consistency import Averaged
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.blueprint import panels
+from slamviz.sinks.rerun.blueprint import CONSISTENCY_RANGE, panels, plot
 from slamviz.sinks.rerun.recorder import band_style
 from slamviz.studies.montecarlo import Consistency
 
 
 def consistency_blueprint() -> rrb.Blueprint:
+    """The averaged NEES and NIS per degree of freedom, their bands in view, and the summary."""
     return rrb.Blueprint(
         rrb.Vertical(
-            rrb.TimeSeriesView(name="Average pose NEES", origin="/consistency/nees"),
-            rrb.TimeSeriesView(name="Average NIS", origin="/consistency/nis"),
+            plot("Average pose NEES per dof, 95% band grey", "/consistency/nees", CONSISTENCY_RANGE),
+            plot("Average NIS per dof, 95% band grey", "/consistency/nis", CONSISTENCY_RANGE),
             rrb.TextDocumentView(name="Summary", origin="/consistency/summary"),
             row_shares=[2, 2, 1],
         ),
@@ -38,10 +39,10 @@ def averaged_name(path: str) -> str:
 
 def _log_curve(rec: rr.RecordingStream, path: str, averaged: Averaged) -> None:
     rec.log(f"{path}/band", band_style(), static=True)
-    rec.log(f"{path}/mean", rr.SeriesLines(names=[f"mean of {averaged_name(path)}"], colors=[style.SERIES]), static=True)
+    rec.log(f"{path}/mean", rr.SeriesLines(names=[f"mean of {averaged_name(path)} per dof"], colors=[style.SERIES]), static=True)
     steps = np.flatnonzero(~np.isnan(averaged.mean))
     times = rr.TimeColumn("step", sequence=steps)
-    rec.send_columns(f"{path}/mean", indexes=[times], columns=rr.Scalars.columns(scalars=averaged.mean[steps]))
-    rec.send_columns(
-        f"{path}/band", indexes=[times], columns=rr.Scalars.columns(scalars=averaged.bands[steps]).partition([2] * len(steps))
-    )
+    dof = np.asarray(averaged.dof, dtype=np.float64)[steps]  # per degree of freedom, as play's
+    rec.send_columns(f"{path}/mean", indexes=[times], columns=rr.Scalars.columns(scalars=averaged.mean[steps] / dof))
+    bands = averaged.bands[steps] / dof[:, None]
+    rec.send_columns(f"{path}/band", indexes=[times], columns=rr.Scalars.columns(scalars=bands).partition([2] * len(steps)))

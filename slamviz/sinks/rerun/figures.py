@@ -12,28 +12,26 @@ from pathlib import Path
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
-from slamviz.sinks.rerun.snapshot import slug
-from slamviz.sinks.rerun.viewer import HeadlessViewer, ViewInfo
+from slamviz.sinks.rerun.snapshot import slug, stem_of
+from slamviz.sinks.rerun.viewer import SPACER_SHARE, HeadlessViewer, ViewInfo
 
 NOT_FIGURES = {"TextLog", "Tensor"}  # the log is read in the viewer; a tensor's numbers are drawn as heatmaps
 NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's own description
 #: What each of play's views shows, for its title (the course write-up's words).
 CAPTIONS = {
     "History (all past steps)": "The run: the trajectory and every step's 3-sigma ellipses (magenta predicted, "
-    "blue updated pose; red new, green updated landmarks; gold truth)",
+    "blue updated pose; red new, green updated landmarks; gold crosses the truth)",
     "Current step": "The current step: the pose, its rays to the measured points and the landmark estimates",
     "P": "The covariance P",
     "Correlation": "The correlations of P",
-    "Pose sigma": "The pose's standard deviations",
-    "NIS": "NIS per update, with its 95% band",
-    "NEES": "Pose NEES, with its 95% band",
-    "Landmark variance": "The sum of the landmark variances",
+    "Legend": "What the colours of the world views mean",
     "Evaluation": "The landmarks against the truth",
 }
 BACKGROUND, INK = (13, 13, 13), (235, 235, 235)
 COLUMNS = 3
 FIGURE_WINDOW, FIGURE_ZOOM = (1400, 900), 6  # a view of about 1400 x 750 with the viewer's text at 1.7x
 MARGIN = 16  # pixels of background kept round a panel's content
+TEXT_TOP, TEXT_ROW, MAX_HEIGHT = 220, 40, 6000  # a document's height: its heading, a line (zoomed), at most
 
 
 @dataclass(frozen=True)
@@ -54,6 +52,7 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
     out: list[tuple[str | None, list[ViewInfo]]] = []
 
     def visit(path: str) -> None:
+        path = "/" + path.lstrip("/")  # a container's contents name their paths with or without the root slash
         if path.startswith("/view/"):
             if path[6:] in by_id:
                 out.append((None, [by_id[path[6:]]]))
@@ -61,8 +60,9 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
         container = blueprint.get(path, {}).get("ContainerBlueprint", {})
         contents = container.get("contents", [])
         name = container.get("display_name")
-        if name and contents and all(c.startswith("/view/") for c in contents):
-            out.append((name, [by_id[c[6:]] for c in contents if c[6:] in by_id]))
+        views = [c.lstrip("/")[5:] for c in contents if c.lstrip("/").startswith("view/")]
+        if name and contents and len(views) == len(contents):
+            out.append((name, [by_id[v] for v in views if v in by_id]))
             return
         for child in contents:
             visit(child)
@@ -80,21 +80,23 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data) -> list[Figu
         if not views:
             continue
         if name is not None:
-            figures.append(Figure(slug(name), f"{name}: {', '.join(v.name for v in views)}", tuple(views)))
+            figures.append(Figure(slug(name), name, tuple(views)))
             continue
         view = views[0]
         title = CAPTIONS.get(view.name, view.name)
+        stem = stem_of(view)
         if view.origin.startswith("/heatmaps/"):
-            figures.append(Figure(f"{slug(view.name)}-initial", f"{title}, initial", (view,), "first"))
-            figures.append(Figure(f"{slug(view.name)}-final", f"{title}, final", (view,)))
+            figures.append(Figure(f"{stem}-initial", f"{title}, initial", (view,), "first"))
+            figures.append(Figure(f"{stem}-final", f"{title}, final", (view,)))
         else:
-            figures.append(Figure(slug(view.name), title, (view,)))
+            figures.append(Figure(stem, title, (view,)))
     return figures
 
 
 def figures(recording: Path, folder: Path) -> list[str]:
     """Every figure of ``recording`` into ``folder`` (made if need be), all written once all are
-    made; returns a line per file."""
+    made; returns a line per file. The documents are shot in a second viewer whose window is as
+    tall as the longest of them needs (a table of 150 landmarks is not cut at the 20th)."""
     if folder.exists() and not folder.is_dir():
         raise SlamvizError(f"{folder}: figures are written to a folder, and this is a file")
     with HeadlessViewer(recording, window=FIGURE_WINDOW, zoom=FIGURE_ZOOM) as viewer:
@@ -109,18 +111,41 @@ def figures(recording: Path, folder: Path) -> list[str]:
             raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
         timeline = viewer.main_timeline
         first, last = viewer.timelines[timeline]
-        made = []
-        for figure in todo:
-            at = first if figure.when == "first" else last
-            panels = viewer.shoot(list(figure.views), timeline, at)
-            captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
-            made.append((figure, at, compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")))
+        texts = [f for f in todo if all(v.kind == "TextDocument" for v in f.views)]
+        made = {f: shot(viewer, f, timeline, first, last) for f in todo if f not in texts}
+    if texts:
+        lines = max(document_lines(recording, v.origin) for f in texts for v in f.views)
+        window = (FIGURE_WINDOW[0], max(FIGURE_WINDOW[1], min(MAX_HEIGHT, int((TEXT_TOP + TEXT_ROW * lines) / (1 - SPACER_SHARE)))))
+        with HeadlessViewer(recording, window=window, zoom=FIGURE_ZOOM) as tall:
+            made |= {f: shot(tall, f, timeline, first, last) for f in texts}
+    made = [(f, *made[f]) for f in todo]
     folder.mkdir(parents=True, exist_ok=True)
     targets = [folder / f"{figure.stem}.png" for figure, _, _ in made]
     with atomic_paths(targets) as temporaries:
         for (_, _, png), tmp in zip(made, temporaries):
             tmp.write_bytes(png)
     return [f"{target} ({figure.title.split(':')[0]}, {timeline} {at})" for target, (figure, at, _) in zip(targets, made)]
+
+
+def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last: int) -> tuple[int, bytes]:
+    """(the time shown, the figure's PNG)."""
+    at = first if figure.when == "first" else last
+    panels = viewer.shoot(list(figure.views), timeline, at)
+    captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
+    return at, compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")
+
+
+def document_lines(recording: Path, origin: str) -> int:
+    """The most lines any TextDocument at ``origin`` holds in the recording."""
+    from rerun.chunk import RrdReader
+
+    most = 0
+    for chunk in RrdReader(str(recording)).stream().filter(content=origin):
+        batch = chunk.to_record_batch()
+        if "TextDocument:text" in batch.schema.names:
+            for text in batch.column("TextDocument:text").to_pylist():
+                most = max(most, *(t.count("\n") + 1 for t in (text or [""])))
+    return most
 
 
 def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
@@ -146,7 +171,7 @@ def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
             draw.text((x + size // 2, y + size // 4), captions[k], fill=INK, font=small)
         sheet.paste(image, (x, y + caption))
     out = io.BytesIO()
-    sheet.save(out, format="PNG")
+    sheet.save(out, format="PNG", optimize=True)
     return out.getvalue()
 
 

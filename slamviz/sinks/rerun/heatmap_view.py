@@ -18,7 +18,7 @@ from slamviz.core.numerics import Matrix
 
 SIDE = 100.0  # the cells' square, in view units
 DECADES = 4
-MAX_LABELS = 40  # per axis: past that, every k-th landmark is named
+MAX_ROWS, MAX_COLUMNS = 24, 12  # names per axis: past that, every k-th landmark's (names are wider than tall)
 #: The diverging colours at -1, 0 and +1 (cyan, dark grey, yellow: the viewer's own CyanToYellow ends).
 ANCHORS = np.array([[0, 190, 255], [38, 38, 38], [255, 220, 0]], dtype=np.float64)
 LINE = (120, 120, 120, 160)
@@ -54,25 +54,31 @@ def log_heatmap(log, path: str, M: Matrix, names: list[str], every: int, title: 
     base = f"heatmaps/{path}"
     log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
     log(f"{base}/cells", rr.Image(colors(u)))
-    starts = _block_starts(len(names))
-    shown = starts[:: max(1, -(-len(starts) // MAX_LABELS))]
-    at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in shown]) * cell  # a block's middle
-    text = [names[s].split(".")[0] if s >= 3 else names[s].replace("theta", "θ") for s in shown]
-    log(f"{base}/rows", rr.Points2D(np.c_[np.full(len(at), -LABEL_GAP), at], labels=text, radii=0.01, colors=LABEL_COLOR))
-    log(f"{base}/columns", rr.Points2D(np.c_[at, np.full(len(at), -LABEL_GAP)], labels=text, radii=0.01, colors=LABEL_COLOR))
-    edges = np.array([s / every for s in shown if s >= 3]) * cell
+    rows, columns = _named(names, MAX_ROWS), _named(names, MAX_COLUMNS)
+    for part, (starts, text) in (("rows", rows), ("columns", columns)):
+        at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell  # a block's middle
+        gap = np.full(len(at), -LABEL_GAP)
+        where = np.c_[gap, at] if part == "rows" else np.c_[at, gap]
+        log(f"{base}/{part}", rr.Points2D(where, labels=text, radii=0.01, colors=LABEL_COLOR))
+    edges = np.array([s / every for s in rows[0] if s >= 3]) * cell
     lines = [[[0.0, e], [SIDE, e]] for e in edges] + [[[e, 0.0], [e, SIDE]] for e in edges]
     log(f"{base}/blocks", rr.LineStrips2D(np.array(lines).reshape(-1, 2, 2), colors=LINE, radii=rr.Radius.ui_points(0.5)))
     _log_scale(log, base, largest, title, log_scale)
 
 
-def _block_starts(n: int) -> list[int]:
-    """The state index of x, y, theta and of each landmark's block."""
-    return [0, 1, 2, *range(3, n, 2)]
+def _named(names: list[str], most: int) -> tuple[list[int], list[str]]:
+    """(state index, name) of what an axis names: x, y, θ and each landmark (L<id>), every k-th
+    landmark past ``most`` names; the pose as one "pose" past ``most`` landmarks."""
+    landmarks = list(range(3, len(names), 2))
+    landmarks = landmarks[:: max(1, -(-len(landmarks) // most))]
+    text = [names[s].split(".")[0] for s in landmarks]
+    if len(landmarks) > most // 2:
+        return [1, *landmarks], ["pose", *text]
+    return [0, 1, 2, *landmarks], ["x", "y", "θ", *text]
 
 
 def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:
-    """The colour bar, +1 at the top, with its numbers."""
+    """The colour bar, +1 at the top, with its numbers; the title under the cells."""
     left, width = BAR
     u = np.linspace(1.0, -1.0, 256)[:, None]
     log(f"{base}/scale/bar", rr.Transform3D(translation=[left, 0.0, 0.0], scale=[width, SIDE / 256, 1.0]))
@@ -87,5 +93,5 @@ def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> N
     y = (1.0 - where) / 2.0 * SIDE
     labels = [f"{v:.2g}" for v in values]
     points = np.c_[np.full(len(y), left + width + 1.0), y]
-    log(f"{base}/scale/ticks", rr.Points2D(np.vstack([points, [left, -2.2 * LABEL_GAP]]), labels=[*labels, title],
+    log(f"{base}/scale/ticks", rr.Points2D(np.vstack([points, [SIDE / 2, SIDE + 1.5 * LABEL_GAP]]), labels=[*labels, title],
                                            radii=0.01, colors=LABEL_COLOR))

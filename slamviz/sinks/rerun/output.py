@@ -162,7 +162,8 @@ def open_recording(
             if _stdout_full():  # Rerun's rec.stdout can hang when its first write fails
                 raise SlamvizError(f"stdout: cannot write there: {os.strerror(errno.ENOSPC)}; nothing written")
             stack.enter_context(_dying_on_a_closed_pipe())
-            rec.stdout(default_blueprint=blueprint)
+            rec.stdout()  # the blueprint goes as a message: given to stdout() and too big for the room left, it hangs
+            rec.send_blueprint(blueprint)
         elif target.serve:
             stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available()))
         elif target.connect:

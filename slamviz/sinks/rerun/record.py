@@ -3,13 +3,15 @@ the run loop; the cadences that keep big runs small."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
+import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Filter, FilterConfig, filter_for
-from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE
+from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks import Sink, run_filter
 from slamviz.sinks.rerun.recorder import Recorder
@@ -27,6 +29,16 @@ def default_heatmap_every(k: int, steps: int) -> int:
         return 1
     count = HEATMAPS_AT_SCALE * min(1.0, (HEATMAP_CHEAP_LANDMARKS / k) ** 2)
     return max(1, int(steps // max(1.0, count)))
+
+
+#: Pose ellipses of each kind History shows at most by default: more make a solid band.
+HISTORY_POSES = 300
+
+
+def default_history_every(steps: int) -> int:
+    """History's pose ellipses every step while they are at most HISTORY_POSES, else every N-th
+    (the course: 1; Victoria Park's 10300 steps: 35)."""
+    return max(1, -(-steps // HISTORY_POSES))
 
 
 #: Landmark ellipse points a recording holds at most by default (8 bytes each, before compression).
@@ -52,14 +64,28 @@ def record_run(
     ellipses_every: int | None = None,
     filter: Filter | None = None,
     sinks: Sequence[Sink] = (),
+    refit: Callable[[Matrix], rrb.Blueprint] | None = None,
 ) -> LandmarkErrors | None:
     """Run ``filter`` (default: the EKF for ``dataset`` and ``config``) over ``dataset`` and log
     every step to ``rec``, the evaluation too when the dataset has truth; ``sinks`` run after the
-    recorder at every step (a progress bar, a stop check). Returns the landmark errors."""
+    recorder at every step (a progress bar, a stop check). With ``refit``, the layout it makes for
+    the bounds of the estimate and the truth is sent at the end (the stored one could only know
+    the dead-reckoned path, which can leave the map). Returns the landmark errors."""
     filter = filter or filter_for(dataset, config)
     recorder = Recorder(
         rec, filter.models, config, ellipse_sigma=ellipse_sigma, substeps=substeps,
         heatmap_every=heatmap_every or default_heatmap_every(dataset.k, len(dataset.records) + 1),
         ellipses_every=ellipses_every or default_ellipses_every(dataset),
+        history_every=default_history_every(len(dataset.records) + 1),
     )
-    return run_filter(filter, dataset, [recorder, *sinks])
+    errors = run_filter(filter, dataset, [recorder, *sinks])
+    if refit is not None and (extent := recorder.extent()) is not None:
+        rec.send_blueprint(refit(with_margin(extent)))
+    return errors
+
+
+def with_margin(extent: Matrix) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] widened by 15% of the larger side and 1 m each way (as
+    ``world_bounds``: room for the ellipses round the means)."""
+    margin = 0.15 * float((extent[:, 1] - extent[:, 0]).max()) + 1.0
+    return extent + np.array([-margin, margin])

@@ -12,24 +12,26 @@ import rerun as rr
 
 from slamviz.core.association.decisions import Tally
 from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
-from slamviz.core.evaluation import LandmarkErrors
-from slamviz.core.filters import FilterConfig
+from slamviz.core.evaluation import LandmarkErrors, truth_pairs
+from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
-from slamviz.core.records import Dataset, Truth
+from slamviz.core.records import Dataset, Truth, measurement
 from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.association import log_association, log_association_metrics, narrate_association
+from slamviz.sinks.rerun.association import COLORS, log_association, log_association_metrics, narrate_association
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
+from slamviz.sinks.rerun.legend import legend_entries, log_legend
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
+from slamviz.sinks.rerun.world import HEADING, beside, error_lines, log_grid, log_truth_landmarks, span
 
-HEADING_LENGTH = 1.0  # metres
-POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)", "sigma theta (rad)"]
+POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)"]
+SIGMA_COLORS = [(240, 110, 90), (90, 160, 255)]  # x red, y blue: the views' names say so
 BAND_NAMES = ["95% band, lower", "95% band, upper"]
 AXES = ("x", "y", "theta")
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
@@ -62,6 +64,7 @@ class Recorder:
         prefix: str = "",
         heatmap_every: int = 1,
         ellipses_every: int = 1,
+        history_every: int = 1,
     ) -> None:
         self.rec = rec
         self._columns = Columns(rec)  # the small entities' rows, sent as columns
@@ -70,6 +73,9 @@ class Recorder:
         self.config = config
         self.heatmap_every = heatmap_every
         self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
+        self.history_every = history_every  # History's pose ellipses at every N-th step (and the last)
+        self._span = 1.0  # the world's larger side (m), known at ``start``: marks and names scale with it
+        self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
         self._updates = 0
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps = substeps
@@ -80,6 +86,7 @@ class Recorder:
         self._substep = 0
         self._index = 0  # the step being recorded
         self._updated: set[int] = set()
+        self._corrected: list[tuple[int, np.ndarray]] = []  # (landmark, z) corrected so far in the update being logged
         self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
         self._previous_P: Matrix | None = None  # kept for narration while P is small
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
@@ -98,6 +105,18 @@ class Recorder:
         """A metric's row at the step being logged."""
         self._gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
 
+    def extent(self) -> Matrix | None:
+        """[[x_min, x_max], [y_min, y_max]] of the estimate (poses, landmarks) and the truth so far."""
+        return np.stack([self._low, self._high], axis=1) if np.isfinite(self._low).all() else None
+
+    def _widen(self, points: Matrix) -> None:
+        """The extent grown to hold ``points`` (n, 2) that are finite."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        points = points[np.isfinite(points).all(axis=1)]
+        if len(points):
+            self._low = np.minimum(self._low, points.min(axis=0))
+            self._high = np.maximum(self._high, points.max(axis=0))
+
     @property
     def true_poses(self) -> Matrix | None:
         return None if self.truth is None else self.truth.poses
@@ -110,7 +129,11 @@ class Recorder:
         self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         text = description(dataset, self.config, self.ellipse_sigma)
         self._log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES), static=True)
+        self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES, colors=SIGMA_COLORS), static=True)
+        self._log("metrics/pose_sigma_theta", rr.SeriesLines(names=["sigma theta (deg)"], colors=[style.SERIES]), static=True)
+        self._log("metrics/landmark_variance", rr.SeriesLines(names=["log10 total landmark variance (m^2)"],
+                                                                colors=[style.SERIES]), static=True)
+        self._log("metrics/nis", rr.SeriesLines(names=["NIS per dof"], colors=[style.SERIES]), static=True)
         self._log("metrics/nis/band", band_style(), static=True)
         path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
         self._log(
@@ -118,23 +141,33 @@ class Recorder:
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
             static=True,
         )
+        from slamviz.sinks.rerun.blueprint import world_bounds
+
+        bounds = world_bounds(dataset, self.config)
+        self._span = span(bounds)
+        log_grid(self._log, bounds)
+        scaled = self.config.form == "compressed" or self.config.forgetting.active
+        associated = COLORS if association_method(dataset, self.config) != "known" else None
+        pose_truth = self.true_poses is not None
+        log_legend(self._log, legend_entries(self.truth is not None, pose_truth, associated, scaled))
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)
-        self._log(
-            "world/landmarks/truth",
-            rr.Points2D(self.truth.positions(ids), colors=style.TRUTH, radii=style.TRUTH_POINT),
-            static=True,
-        )
-        if self.true_poses is not None:
+        positions = self.truth.positions(ids)
+        self._widen(positions)
+        named = pose_truth and len(ids) <= MANY  # a simulation's truth: its own names (a course truth file is in id order)
+        log_truth_landmarks(self._log, positions, [f"L{j}" for j in ids] if named else None, bounds)
+        if pose_truth:
             self._log(
                 "world/robot/truth/trajectory",
-                rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUTH, radii=style.THIN),
+                rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUE_POSE, radii=style.THIN),
                 static=True,
             )
+            self._log("metrics/nees", rr.SeriesLines(names=["pose NEES per dof"], colors=[style.SERIES]), static=True)
             self._log("metrics/nees/band", band_style(), static=True)
             for axis in AXES:
-                names = [f"error {axis}", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
+                unit = "deg" if axis == "theta" else "m"
+                names = [f"error {axis} ({unit})", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
                 colors = [style.SERIES, style.BAND, style.BAND]
                 self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
@@ -155,7 +188,9 @@ class Recorder:
     # -- logging ---------------------------------------------------------------------------
     def log_substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
         """``Filter.update``'s hook with ``substeps``: one correction as its own tick on the
-        ``substep`` timeline only: the pose and landmark ellipses right after it, and its narration."""
+        ``substep`` timeline only: what the filter holds right after it (the pose and landmark
+        ellipses, rays from the pose as corrected so far to the points measured so far, P and the
+        correlations while the state is small) and its narration."""
         rec = self.rec
         self._substep += 1
         rec.disable_timeline("step")
@@ -165,8 +200,18 @@ class Recorder:
         pose = innovations[-1].posterior
         self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
+        self._log_estimates(state)
         self._log_landmark_ellipses(state)
+        self._corrected += [(inn.landmark, inn.z) for inn in innovations]
+        ids, z = zip(*self._corrected)
+        points = self.models.points(pose.mean, measurement(ids, np.array(z), 0))
+        rays = np.stack([np.broadcast_to(pose.mean[:2], points.shape), points], axis=1)
+        self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
         lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
+        if len(state.x) <= NARRATION_MAX_STATE:
+            self._log_covariance(state.P, state.landmark_ids, self._index)
+        else:
+            lines.append(f"*P and the correlations are drawn per step: a state of {len(state.x)} entries is too big to draw at every correction.*")
         self._last_pose = pose
         text = f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines)
         self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
@@ -181,6 +226,8 @@ class Recorder:
         if not (isinstance(step, UpdateStep) and step.innovations and self.substeps):
             self._substep += 1  # an update's last correction already took its tick
         self._times = {"step": index, "t": self._t} | ({"substep": self._substep} if self.substeps else {})
+        self._corrected = []
+        self._in_history = last or index % self.history_every == 0
         for timeline, sequence in self._times.items():
             rec.set_time(timeline, sequence=sequence)
         self._log_robot(step, state)
@@ -213,11 +260,12 @@ class Recorder:
         self._gather(
             "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
         )
-        self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated")
-        heading = HEADING_LENGTH * np.array([np.cos(theta), np.sin(theta)])
+        self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated", self._in_history)
+        self._widen(xy)
+        heading = HEADING * self._span * np.array([np.cos(theta), np.sin(theta)])
         self._gather(
             "world/robot/pose/heading", rr.Arrows2D,
-            origins=xy[None], vectors=heading[None], colors=[style.HEADING], radii=[style.THIN],
+            origins=xy[None], vectors=heading[None], colors=[style.ESTIMATE], radii=[style.ARROW],
         )
         if isinstance(step, UpdateStep):
             self._log_measurements(step)
@@ -225,29 +273,31 @@ class Recorder:
             log_association(self, association, step.prior.mean if isinstance(step, UpdateStep) else pose.mean,
                              state, self.models)
 
-    def _log_pose(self, pose: PoseBelief, kind: str) -> None:
-        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise."""
+    def _log_pose(self, pose: PoseBelief, kind: str, history: bool = True) -> None:
+        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise:
+        as the current one (``covariance/current``) and, at History's cadence, as History's."""
         xy = pose.mean[:2]
         self._gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
         color = style.PREDICTED if kind == "predicted" else style.UPDATED
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
-        self._gather(f"world/robot/covariance/{kind}", rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
+        paths = ["world/robot/covariance/current", *([f"world/robot/covariance/{kind}"] if history else [])]
+        for path in paths:
+            self._gather(path, rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
         origin = step.prior.mean
         points = self.models.points(origin, step.record)
         rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)  # (m, 2, 2)
+        times = self._times
+        if self.substeps and step.innovations:  # on the substep timeline each correction has its own rays
+            self._times = {k: v for k, v in times.items() if k != "substep"}
         self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        self._times = times
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
-        """The estimates at every step (the compressed form's region alone: B's are drawn at each
-        global update, ``ScaleView``), the ellipses at their cadence."""
-        ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
-        self._log(
-            "world/landmarks/estimates",
-            rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT, labels=self._landmark_labels(ids)),
-        )
+        """The estimates at every step, the ellipses at their cadence."""
+        self._log_estimates(state)
         if isinstance(step, PredictStep) and not last:
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
@@ -256,6 +306,15 @@ class Recorder:
             if not last and self._updates % self.ellipses_every:
                 return
         self._log_landmark_ellipses(state)
+
+    def _log_estimates(self, state: State) -> None:
+        """The landmark means and their names beside them (the compressed form's region alone:
+        B's are drawn at each global update, ``ScaleView``)."""
+        ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
+        self._log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
+        self._log("world/landmarks/names", rr.Points2D(
+            beside(means, self._span), labels=self._landmark_labels(ids), radii=0.0, colors=style.ESTIMATE, show_labels=True,
+        ))
 
     def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:
         """"L<id>" for each of ``ids``, made again only when the landmarks change."""
@@ -270,6 +329,11 @@ class Recorder:
         samples = SAMPLES if len(means) <= MANY else SAMPLES_AT_SCALE
         ellipses = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
         self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
+        self._widen(means)
+        if self.truth is not None and self.truth.landmarks:
+            rows, true_ids = truth_pairs(state, self.truth)
+            lines = error_lines(means[rows], self.truth.positions(true_ids)) if rows else np.zeros((0, 2, 2))
+            self._log("world/landmarks/errors", rr.LineStrips2D(lines, colors=style.TRUTH_ERROR, radii=style.THIN))
 
     def _log_narration(self, index: int, step: Step, state: State, events: list[str]) -> None:
         small = len(state.x) <= NARRATION_MAX_STATE
@@ -305,21 +369,25 @@ class Recorder:
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()
-        self._scalar("metrics/pose_sigma", np.sqrt(variances[:3]))
-        self._scalar("metrics/landmark_variance", variances[3:].sum())
+        self._scalar("metrics/pose_sigma", np.sqrt(variances[:2]))
+        self._scalar("metrics/pose_sigma_theta", np.degrees(np.sqrt(variances[2])))
+        total = variances[3:].sum()
+        self._scalar("metrics/landmark_variance", np.log10(total) if total > 0 else np.nan)
         if isinstance(step, UpdateStep) and step.dof:
-            self._scalar("metrics/nis", step.nis)
-            self._scalar("metrics/nis/band", band(step.dof))
+            self._scalar("metrics/nis", step.nis / step.dof)
+            self._scalar("metrics/nis/band", np.array(band(step.dof)) / step.dof)
         if (association := step.association) is not None:
             self.tally.add(association)
             log_association_metrics(self, association, self.tally)
 
     def _log_consistency(self, step: Step, true_pose: np.ndarray) -> None:
-        """Pose NEES with its 3-dof band, and each axis's error with its +-n sigma bounds."""
+        """Pose NEES per dof with its 3-dof band, and each axis's error with its +-n sigma bounds
+        (theta's in degrees)."""
         belief = step.posterior
-        self._scalar("metrics/nees", pose_nees(belief, true_pose))
-        self._scalar("metrics/nees/band", band(POSE_DOF))
+        self._scalar("metrics/nees", pose_nees(belief, true_pose) / POSE_DOF)
+        self._scalar("metrics/nees/band", np.array(band(POSE_DOF)) / POSE_DOF)
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
-        self._gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUTH], radii=[style.POINT])
+        self._gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUE_POSE], radii=[style.POINT])
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
+            e, b = (np.degrees(e), np.degrees(b)) if axis == "theta" else (e, b)
             self._scalar(f"metrics/error/{axis}", [e, b, -b])

@@ -20,10 +20,6 @@ from slamviz.core.numerics import ellipse_points
 from slamviz.core.steps import State, Step
 from slamviz.sinks.rerun import style
 
-DIM = (120, 120, 120, 110)
-FORGOTTEN = (150, 150, 150)
-REGION = (255, 210, 40, 120)
-
 
 class ScaleView:
     """Follows a run's steps for the recorder: logs the entities above and says in words what
@@ -51,7 +47,7 @@ class ScaleView:
             self._log_region(recorder, state)
         if gone := getattr(step, "forgotten", ()):
             where = np.array([state.forgotten[j] for j in gone])
-            recorder._log("world/landmarks/forgotten", rr.Points2D(where, colors=FORGOTTEN, radii=style.THIN))
+            recorder._log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.THIN))
             events.append(
                 f"Forgotten (marginalised out, their rows and columns of P deleted): {len(gone)} landmarks, "
                 f"{', '.join(f'L{j}' for j in gone[:8])}{' ...' if len(gone) > 8 else ''}; seen again, each is a new one."
@@ -71,8 +67,8 @@ class ScaleView:
     def _log_region(self, recorder, state: State) -> None:
         """The region's circle and B's landmarks (dim), as the global update left them."""
         circle = ellipse_points(state.centre, np.eye(2) * state.region.radius**2, 1.0)
-        recorder._log("world/region", rr.LineStrips2D(circle[None], colors=REGION, radii=style.THIN))
+        recorder._log("world/region", rr.LineStrips2D(circle[None], colors=style.REGION, radii=style.THIN))
         b = set(state.b_ids)
         means = state.landmark_means()
         outside = means[[j in b for j in state.landmark_ids]] if b else np.zeros((0, 2))
-        recorder._log("world/landmarks/outside_region", rr.Points2D(outside, colors=DIM, radii=style.POINT))
+        recorder._log("world/landmarks/outside_region", rr.Points2D(outside, colors=style.DIM, radii=style.POINT))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
-from slamviz.sinks.rerun.viewer import HeadlessViewer, pick_view
+from slamviz.sinks.rerun.viewer import HeadlessViewer, ViewInfo, pick_view
 
 
 def slug(name: str) -> str:
@@ -16,9 +16,16 @@ def slug(name: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", name.lower()).strip("-") or "view"
 
 
+def stem_of(view: ViewInfo) -> str:
+    """A view's file stem: the last part of its entity origin (pose-sigma, nis, p, evaluation), or
+    its name for a view of the whole world (history-all-past-steps)."""
+    last = view.origin.strip("/").split("/")[-1]
+    return slug(last) if last else slug(view.name)
+
+
 def snapshot(recording: Path, output: Path, *, views: list[str], timeline: str | None, at: int | None) -> list[str]:
     """Save the stored layout (no ``views``), one view to ``output``, or several, each to
-    ``output/<slug>.png``, at ``at`` on ``timeline`` (default: the main timeline's last time).
+    ``output/<stem>.png``, at ``at`` on ``timeline`` (default: the main timeline's last time).
     Returns what was written, one line each."""
     with HeadlessViewer(recording) as viewer:
         timeline, at = viewer.time_on(timeline, at)
@@ -27,7 +34,7 @@ def snapshot(recording: Path, output: Path, *, views: list[str], timeline: str |
             if output.exists() and not output.is_dir():
                 raise SlamvizError(f"{output}: several --view's are written to a folder, and this is a file")
             output.mkdir(parents=True, exist_ok=True)
-            targets = [output / f"{slug(v.name)}.png" for v in chosen]
+            targets = [output / f"{stem_of(v)}.png" for v in chosen]
             if len(set(targets)) < len(targets):
                 raise SlamvizError("--view: two of the views would be written to the same file; name each once")
         else:

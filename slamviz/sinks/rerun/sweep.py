@@ -27,7 +27,7 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
         views = [history_view(r.run.name, f"/runs/{r.run.path}", visual_bounds) for r in group]
         tabs.append(rrb.Grid(*views, name=parameter, grid_columns=min(3, len(views))))
     variance = rrb.TimeSeriesView(
-        name="Landmark variance, every run",
+        name="log10 total landmark variance (m^2), every run",
         origin="/runs",
         contents=[f"+ /runs/{r.run.path}/metrics/landmark_variance" for r in results],
     )

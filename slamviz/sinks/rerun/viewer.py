@@ -54,9 +54,9 @@ def pick_view(views: list[ViewInfo], name: str) -> ViewInfo:
         if len(candidates) == 1:
             return candidates[0]
         if len(candidates) > 1:
-            names = ", ".join(repr(v.name) for v in candidates)
+            names = ", ".join(repr(v.name) for v in sorted(candidates, key=lambda v: v.name.lower()))
             raise SlamvizError(f"--view {name!r} is ambiguous: it names {names}; give more of the name")
-    raise SlamvizError(f"--view {name!r}: no such view; the recording has {', '.join(sorted(v.name for v in views))}")
+    raise SlamvizError(f"--view {name!r}: no such view; the recording has {', '.join(sorted((v.name for v in views), key=str.lower))}")
 
 
 def alone(blueprint: dict, view_ids: list[str], columns: int) -> dict:

@@ -1,0 +1,80 @@
+"""The world views' context: a metric grid with its numbers, the truth drawn as crosses that leave
+the smallest ellipse visible (with their names where the truth names them), names set beside
+their points, and the error line from each estimate to its truth.
+
+Sizes in metres follow the world's span (the views' bounds), so that they read alike on the
+course's 20 m and Victoria Park's 300 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.numerics import Matrix
+from slamviz.sinks.rerun import style
+
+GRID_LINES = 8  # about this many lines across the span
+MARK = 0.012  # a truth cross's half arm, as a share of the span
+NAME_OFFSET = 0.03  # a name's distance from its point (up and right), as a share of the span
+HEADING = 0.05  # the heading arrow's length, as a share of the span
+GRID = (80, 80, 80, 110)
+GRID_TEXT = (150, 150, 150)
+OUTLINE = (0, 0, 0, 200)
+
+
+def span(bounds: Matrix) -> float:
+    """The larger side of [[x_min, x_max], [y_min, y_max]]."""
+    return float(max(bounds[0, 1] - bounds[0, 0], bounds[1, 1] - bounds[1, 0]))
+
+
+def grid_spacing(width: float) -> float:
+    """A round step (1, 2 or 5 times a power of ten) giving about GRID_LINES lines over ``width``."""
+    raw = width / GRID_LINES
+    power = 10.0 ** np.floor(np.log10(raw))
+    return float(min((k * power for k in (1, 2, 5, 10)), key=lambda step: abs(step - raw)))
+
+
+def log_grid(log, bounds: Matrix) -> None:
+    """``world/grid``: lines every round number of metres over the bounds, each numbered at its end."""
+    step = grid_spacing(span(bounds))
+    (x0, x1), (y0, y1) = bounds
+    xs = np.arange(np.ceil(x0 / step) * step, x1, step)
+    ys = np.arange(np.ceil(y0 / step) * step, y1, step)
+    lines = [[[x, y0], [x, y1]] for x in xs] + [[[x0, y], [x1, y]] for y in ys]
+    log("world/grid", rr.LineStrips2D(np.array(lines), colors=GRID, radii=rr.Radius.ui_points(0.5)), static=True)
+    where = np.vstack([np.c_[xs, np.full(len(xs), y0)], np.c_[np.full(len(ys), x0), ys]])
+    text = [f"{0.0 if abs(v) < step * 1e-9 else v:g} m" for v in (*xs, *ys)]
+    log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
+
+
+def crosses(points: Matrix, arm: float) -> np.ndarray:
+    """Two strokes (+) of half length ``arm`` at each point: (2 m, 2, 2)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    dx, dy = np.array([arm, 0.0]), np.array([0.0, arm])
+    return np.concatenate([np.stack([points - dx, points + dx], axis=1), np.stack([points - dy, points + dy], axis=1)])
+
+
+def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> None:
+    """The true landmarks as gold crosses on a dark outline (the smallest ellipse shows through),
+    their points (``world/landmarks/truth``, tiny) and, when known, their names beside them."""
+    size = span(bounds)
+    marks = crosses(positions, MARK * size)
+    log("world/landmarks/truth/outline", rr.LineStrips2D(marks, colors=OUTLINE, radii=rr.Radius.ui_points(3.0)), static=True)
+    log("world/landmarks/truth/cross", rr.LineStrips2D(marks, colors=style.TRUTH, radii=rr.Radius.ui_points(1.2)), static=True)
+    log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0)), static=True)
+    if names:
+        log("world/landmarks/truth/names", rr.Points2D(
+            beside(positions, size, below=True), labels=names, radii=0.0, colors=style.TRUTH, show_labels=True
+        ), static=True)
+
+
+def beside(points: Matrix, size: float, below: bool = False) -> Matrix:
+    """Where the names of ``points`` go: up and right of each (down and right with ``below``)."""
+    offset = NAME_OFFSET * size
+    return np.asarray(points, dtype=np.float64).reshape(-1, 2) + [offset, -offset if below else offset]
+
+
+def error_lines(estimates: Matrix, truth: Matrix) -> np.ndarray:
+    """A segment from each estimate to its truth: (m, 2, 2)."""
+    return np.stack([np.asarray(estimates, dtype=np.float64), np.asarray(truth, dtype=np.float64)], axis=1)
