@@ -265,6 +265,14 @@ def test_simulate_on_a_full_disk_is_one_line(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_stream_to_a_file_at_its_size_limit_is_one_line_before_anything(tmp_path):
+    """No room for a first byte: said before Rerun's stdout writer starts (it can hang there)."""
+    with open(tmp_path / "stream.rrd", "w") as stream:
+        result = limited(0, "play", str(BUNDLED_DATA), "--stdout", stdout=stream, timeout=120)
+    assert result.returncode == 2
+    assert one_line(result.stderr) == "slamviz: stdout: cannot write there: File too large; nothing written"
+
+
 def test_a_stream_to_a_file_that_does_not_fit_is_one_line(tmp_path):
     with open(tmp_path / "stream.rrd", "w") as stream:
         result = limited(100_000, "play", str(BUNDLED_DATA), "--stdout", stdout=stream)

@@ -99,6 +99,16 @@ def test_the_figures_follow_the_layout_with_data_heatmaps_twice_and_named_groups
     ]
 
 
+def test_a_file_that_is_not_a_recording_is_one_line_before_any_viewer(tmp_path):
+    text = tmp_path / "notes.txt"
+    text.write_text("not a recording")
+    for command in ("snapshot", "figures"):
+        result = slamviz(command, str(text), "-o", str(tmp_path / "out"), timeout=60)
+        assert result.returncode == 2
+        assert result.stderr.strip() == f"slamviz: {text}: not a Rerun recording (.rrd): it does not begin as one"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
 # -- with the viewer ---------------------------------------------------------------------------------
 def test_without_a_renderer_one_line_and_nothing_written(recording, tmp_path):
     env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "no-such-driver.json"))

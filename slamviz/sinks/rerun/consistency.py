@@ -9,7 +9,7 @@ import rerun.blueprint as rrb
 from slamviz.core.consistency import Averaged
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import CONSISTENCY_RANGE, panels, plot
-from slamviz.sinks.rerun.recorder import band_style
+from slamviz.sinks.rerun.metrics import band_style
 from slamviz.studies.montecarlo import Consistency
 
 

@@ -45,7 +45,8 @@ def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> It
     with atomic_path(path) as tmp:
         rec = new_stream()
         try:
-            rec.save(tmp, default_blueprint=blueprint)
+            rec.save(tmp)  # the blueprint goes as a message (as for stdout): given to save() and too big for
+            rec.send_blueprint(blueprint)  # the room left, Rerun's writer can hang instead of failing
         except RuntimeError as exc:
             raise cannot_write(path, _write_failure(exc, tmp)) from None
         try:
@@ -159,8 +160,8 @@ def open_recording(
     rec = new_stream()
     with contextlib.ExitStack() as stack:
         if target.stdout:
-            if _stdout_full():  # Rerun's rec.stdout can hang when its first write fails
-                raise SlamvizError(f"stdout: cannot write there: {os.strerror(errno.ENOSPC)}; nothing written")
+            if full := _stdout_full():  # Rerun's rec.stdout can hang when its first write fails
+                raise SlamvizError(f"stdout: cannot write there: {os.strerror(full)}; nothing written")
             stack.enter_context(_dying_on_a_closed_pipe())
             rec.stdout()  # the blueprint goes as a message: given to stdout() and too big for the room left, it hangs
             rec.send_blueprint(blueprint)
@@ -202,12 +203,20 @@ def _flush_stdout(rec: rr.RecordingStream) -> None:
         raise SlamvizError(f"stdout: cannot write there: {reason}; the stream was cut short") from None
 
 
-def _stdout_full() -> bool:
-    """Whether stdout is a regular file on a file system with no block left for us."""
+def _stdout_full() -> int | None:
+    """Why stdout, a regular file, has no room for a first byte (ENOSPC: no block left on its file
+    system; EFBIG: at this process's file-size limit), or None."""
     if not hasattr(os, "fstatvfs") or not stat.S_ISREG(os.fstat(1).st_mode):
-        return False
+        return None
     fs = os.fstatvfs(1)
-    return (fs.f_bfree if os.geteuid() == 0 else fs.f_bavail) == 0
+    if (fs.f_bfree if os.geteuid() == 0 else fs.f_bavail) == 0:
+        return errno.ENOSPC
+    import resource  # with fstatvfs: a POSIX system
+
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+    if limit != resource.RLIM_INFINITY and os.lseek(1, 0, os.SEEK_CUR) >= limit:
+        return errno.EFBIG
+    return None
 
 
 def write_recording(

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -15,6 +14,7 @@ from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks import Sink, run_filter
 from slamviz.sinks.rerun.recorder import Recorder
+from slamviz.sinks.rerun.world import with_margin
 
 HEATMAPS_AT_SCALE = 10
 HEATMAP_CHEAP_LANDMARKS = 1000
@@ -82,10 +82,3 @@ def record_run(
     if refit is not None and (extent := recorder.extent()) is not None:
         rec.send_blueprint(refit(with_margin(extent)))
     return errors
-
-
-def with_margin(extent: Matrix) -> Matrix:
-    """[[x_min, x_max], [y_min, y_max]] widened by 15% of the larger side and 1 m each way (as
-    ``world_bounds``: room for the ellipses round the means)."""
-    margin = 0.15 * float((extent[:, 1] - extent[:, 0]).max()) + 1.0
-    return extent + np.array([-margin, margin])

@@ -26,25 +26,27 @@ from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import legend_entries, log_legend
+from slamviz.sinks.rerun.metrics import AXES, log_series_names
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
-from slamviz.sinks.rerun.world import HEADING, beside, error_lines, log_grid, log_truth_landmarks, span
+from slamviz.sinks.rerun.world import (
+    HEADING,
+    beside,
+    error_lines,
+    log_grid,
+    log_truth_landmarks,
+    span,
+    union,
+    with_margin,
+)
 
-POSE_SIGMA_NAMES = ["sigma x (m)", "sigma y (m)"]
-SIGMA_COLORS = [(240, 110, 90), (90, 160, 255)]  # x red, y blue: the views' names say so
-BAND_NAMES = ["95% band, lower", "95% band, upper"]
-AXES = ("x", "y", "theta")
+NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
 
 
 def _scaled(state: State) -> bool:
     """Whether the filter is one of those built for scale (the compressed form, forgetting)."""
     return getattr(state, "updates", None) is not None or getattr(state, "forgotten", None) is not None
-
-
-def band_style() -> rr.SeriesLines:
-    """Grey lower and upper lines of a 95% band."""
-    return rr.SeriesLines(names=BAND_NAMES, colors=[style.BAND, style.BAND])
 
 
 class Recorder:
@@ -75,6 +77,7 @@ class Recorder:
         self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
         self.history_every = history_every  # History's pose ellipses at every N-th step (and the last)
         self._span = 1.0  # the world's larger side (m), known at ``start``: marks and names scale with it
+        self._bounds = np.array([[-1.0, 1.0], [-1.0, 1.0]])  # the world's bounds at ``start``
         self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
         self._updates = 0
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
@@ -129,12 +132,7 @@ class Recorder:
         self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         text = description(dataset, self.config, self.ellipse_sigma)
         self._log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        self._log("metrics/pose_sigma", rr.SeriesLines(names=POSE_SIGMA_NAMES, colors=SIGMA_COLORS), static=True)
-        self._log("metrics/pose_sigma_theta", rr.SeriesLines(names=["sigma theta (deg)"], colors=[style.SERIES]), static=True)
-        self._log("metrics/landmark_variance", rr.SeriesLines(names=["log10 total landmark variance (m^2)"],
-                                                                colors=[style.SERIES]), static=True)
-        self._log("metrics/nis", rr.SeriesLines(names=["NIS per dof"], colors=[style.SERIES]), static=True)
-        self._log("metrics/nis/band", band_style(), static=True)
+        log_series_names(self._log, self.true_poses is not None, self.ellipse_sigma)
         path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
         self._log(
             "world/robot/dead_reckoning",
@@ -144,7 +142,7 @@ class Recorder:
         from slamviz.sinks.rerun.blueprint import world_bounds
 
         bounds = world_bounds(dataset, self.config)
-        self._span = span(bounds)
+        self._bounds, self._span = bounds, span(bounds)
         log_grid(self._log, bounds)
         scaled = self.config.form == "compressed" or self.config.forgetting.active
         associated = COLORS if association_method(dataset, self.config) != "known" else None
@@ -163,13 +161,6 @@ class Recorder:
                 rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUE_POSE, radii=style.THIN),
                 static=True,
             )
-            self._log("metrics/nees", rr.SeriesLines(names=["pose NEES per dof"], colors=[style.SERIES]), static=True)
-            self._log("metrics/nees/band", band_style(), static=True)
-            for axis in AXES:
-                unit = "deg" if axis == "theta" else "m"
-                names = [f"error {axis} ({unit})", f"+{self.ellipse_sigma:g} sigma", f"-{self.ellipse_sigma:g} sigma"]
-                colors = [style.SERIES, style.BAND, style.BAND]
-                self._log(f"metrics/error/{axis}", rr.SeriesLines(names=names, colors=colors), static=True)
 
     def step(self, index: int, step: Step, state: State, last: bool) -> None:
         self.log_step(index, step, state, last)
@@ -182,6 +173,8 @@ class Recorder:
         """Send what is still gathered (a live viewer gets every row logged, even when a run is
         stopped); the evaluation when the run ended with truth."""
         self._columns.flush()
+        if (extent := self.extent()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
+            log_grid(self._log, union(self._bounds, with_margin(extent)))
         if errors is not None:
             self.log_evaluation(evaluation(errors))
 
@@ -200,7 +193,7 @@ class Recorder:
         pose = innovations[-1].posterior
         self._log_pose(pose, "updated")
         self._updated.update(inn.landmark for inn in innovations)
-        self._log_estimates(state)
+        self._log_estimates(state, tuple(inn.landmark for inn in innovations))
         self._log_landmark_ellipses(state)
         self._corrected += [(inn.landmark, inn.z) for inn in innovations]
         ids, z = zip(*self._corrected)
@@ -297,7 +290,7 @@ class Recorder:
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
         """The estimates at every step, the ellipses at their cadence."""
-        self._log_estimates(state)
+        self._log_estimates(state, tuple(inn.landmark for inn in step.innovations) if isinstance(step, UpdateStep) else ())
         if isinstance(step, PredictStep) and not last:
             return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
@@ -307,13 +300,19 @@ class Recorder:
                 return
         self._log_landmark_ellipses(state)
 
-    def _log_estimates(self, state: State) -> None:
-        """The landmark means and their names beside them (the compressed form's region alone:
-        B's are drawn at each global update, ``ScaleView``)."""
+    def _log_estimates(self, state: State, observed: tuple[int, ...] = ()) -> None:
+        """The landmark means and their names beside them (past NAMED landmarks, only the
+        ``observed`` ones'; the compressed form's region alone: B's are drawn at each global
+        update, ``ScaleView``)."""
         ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
         self._log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
+        labels = self._landmark_labels(ids)
+        if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
+            seen = {*observed}
+            keep = [i for i, j in enumerate(ids) if j in seen]
+            means, labels = means[keep], [labels[i] for i in keep]
         self._log("world/landmarks/names", rr.Points2D(
-            beside(means, self._span), labels=self._landmark_labels(ids), radii=0.0, colors=style.ESTIMATE, show_labels=True,
+            beside(means, self._span), labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True,
         ))
 
     def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:

@@ -23,6 +23,7 @@ NO_RENDERER = (
     "no renderer available: the headless Rerun viewer needs a Vulkan driver "
     "(on Debian: apt-get install libvulkan1 mesa-vulkan-drivers)"
 )
+RRD_MAGIC = b"RRF2"  # how every .rrd file begins
 WINDOW = (1600, 1000)  # the viewer's window, logical points
 ZOOM_STEPS = 3  # the viewer's "Zoom in" steps: text and lines that read at a column's width
 START_TIMEOUT_S = 20.0
@@ -89,6 +90,9 @@ class HeadlessViewer:
     def __init__(self, recording: Path, window: tuple[int, int] = WINDOW, zoom: int = ZOOM_STEPS) -> None:
         if not recording.is_file():
             raise SlamvizError(f"{recording}: expected a recording file, found no such file")
+        with open(recording, "rb") as f:
+            if f.read(4) != RRD_MAGIC:  # the viewer would exit on it, which reads like a missing renderer
+                raise SlamvizError(f"{recording}: not a Rerun recording (.rrd): it does not begin as one")
         self.recording = recording
         self.window = window
         self.zoom = zoom

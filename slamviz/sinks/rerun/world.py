@@ -28,6 +28,18 @@ def span(bounds: Matrix) -> float:
     return float(max(bounds[0, 1] - bounds[0, 0], bounds[1, 1] - bounds[1, 0]))
 
 
+def with_margin(extent: Matrix) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] widened by 15% of the larger side and 1 m each way (as
+    ``world_bounds``: room for the ellipses round the means)."""
+    margin = 0.15 * float((extent[:, 1] - extent[:, 0]).max()) + 1.0
+    return extent + np.array([-margin, margin])
+
+
+def union(a: Matrix, b: Matrix) -> Matrix:
+    """The bounds that hold both ``a`` and ``b``."""
+    return np.stack([np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 1], b[:, 1])], axis=1)
+
+
 def grid_spacing(width: float) -> float:
     """A round step (1, 2 or 5 times a power of ten) giving about GRID_LINES lines over ``width``."""
     raw = width / GRID_LINES
