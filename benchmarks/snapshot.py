@@ -26,13 +26,16 @@ def slamviz(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "slamviz", *args], capture_output=True, text=True)
 
 
-def timed_shot(recording: Path, out: Path, *args: str) -> float:
+def timed_shot(recording: Path, out: Path, *args: str) -> float | str:
+    """The shot's seconds, or what it failed with."""
     start = time.perf_counter()
     result = slamviz("snapshot", str(recording), "-o", str(out), *args)
     seconds = time.perf_counter() - start
-    if result.returncode != 0:
-        raise SystemExit(f"snapshot failed: {result.stderr.strip()}")
-    return seconds
+    return seconds if result.returncode == 0 else f"failed after {seconds:.1f} s: {result.stderr.strip()}"
+
+
+def shown(value: float | str) -> str:
+    return f"{value:.2f} s" if isinstance(value, float) else value
 
 
 def main() -> None:
@@ -48,7 +51,8 @@ def main() -> None:
         slamviz("play", str(data / "data.txt"), "--truth", str(data / "truth.txt"), "--save", str(course))
         for name, view in (("course_history_s", ["--view", "History"]), ("course_layout_s", [])):
             times = [timed_shot(course, folder / "shot.png", *view) for _ in range(args.repeat)]
-            result[name] = statistics.median(times)
+            done = [t for t in times if isinstance(t, float)]
+            result[name] = statistics.median(done) if len(done) == len(times) else next(t for t in times if isinstance(t, str))
         park = folder / "vp.rrd"
         made = slamviz("play", "victoria-park", "--save", str(park))
         if made.returncode == 0:
@@ -59,11 +63,11 @@ def main() -> None:
     if args.json:
         print(json.dumps(result))
         return
-    print(f"course, History alone:    {result['course_history_s']:.2f} s (median of {args.repeat}; goal at most 2.5)")
-    print(f"course, the whole layout: {result['course_layout_s']:.2f} s")
+    print(f"course, History alone:    {shown(result['course_history_s'])} (median of {args.repeat}; goal at most 2.5)")
+    print(f"course, the whole layout: {shown(result['course_layout_s'])}")
     if "victoria_park_history_s" in result:
-        print(f"Victoria Park, last step, History alone: {result['victoria_park_history_s']:.2f} s (goal within 30)")
-        print(f"Victoria Park, last step, the whole layout: {result['victoria_park_layout_s']:.2f} s")
+        print(f"Victoria Park, last step, History alone: {shown(result['victoria_park_history_s'])} (goal within 30)")
+        print(f"Victoria Park, last step, the whole layout: {shown(result['victoria_park_layout_s'])}")
     else:
         print(f"Victoria Park skipped: {result['victoria_park']}")
 

@@ -25,7 +25,7 @@ NO_RENDERER = (
 )
 RRD_MAGIC = b"RRF2"  # how every .rrd file begins
 WINDOW = (1600, 1000)  # the viewer's window, logical points
-ZOOM_STEPS = 3  # the viewer's "Zoom in" steps: text and lines that read at a column's width
+ZOOM_STEPS = 0  # the viewer's "Zoom in" steps by default: none, the viewer as a user sees it (each costs a relayout)
 START_TIMEOUT_S = 20.0
 LOAD_TIMEOUT_S = 120.0
 GONE_S = 3.0
