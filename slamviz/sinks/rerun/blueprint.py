@@ -12,6 +12,7 @@ from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks.rerun.association import NOW
 from slamviz.sinks.rerun.heatmap_view import SIDE
+from slamviz.sinks.rerun.world import bounds_of
 
 
 def all_past(timeline: str) -> rrb.VisibleTimeRange:
@@ -53,10 +54,7 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
         points.append(truth.positions(sorted(truth.landmarks)))
         if truth.poses is not None:
             points.append(truth.poses[:, :2])
-    xy = np.vstack(points)
-    low, high = xy.min(axis=0), xy.max(axis=0)
-    margin = 0.15 * (high - low).max() + 1.0
-    return np.stack([low - margin, high + margin], axis=1)
+    return bounds_of(np.vstack(points))
 
 
 def play_blueprint(

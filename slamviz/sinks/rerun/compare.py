@@ -10,6 +10,7 @@ import rerun.blueprint as rrb
 from slamviz.core.numerics import Matrix, ellipse_points
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import y_up_bounds
+from slamviz.sinks.rerun.world import bounds_of
 from slamviz.studies.compare import Comparison
 
 POSE_DIFFERENCE_NAMES = ["|position| (m)", "heading (rad)"]
@@ -20,11 +21,8 @@ def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix, ellipse_si
     for the ellipses), the pose difference, the table."""
     errors = comparison.errors
     reach = ellipse_sigma * np.sqrt(np.diagonal(errors.covariances, axis1=1, axis2=2))  # each ellipse's half extent
-    xy = np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2],
-                    errors.estimates - reach, errors.estimates + reach, errors.truth])
-    low, high = xy.min(axis=0), xy.max(axis=0)
-    margin = 0.15 * (high - low).max() + 1.0
-    bounds = np.stack([low - margin, high + margin], axis=1)
+    bounds = bounds_of(np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2],
+                                  errors.estimates - reach, errors.estimates + reach, errors.truth]))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(

@@ -10,12 +10,17 @@ LIMIT = 512
 FLOAT16_RANGE = (1e-2, 6e4)  # |values| whose float16 rounding (1e-3 relative) a colormap cannot show
 
 
+def pooling(n: int, limit: int = LIMIT) -> int:
+    """The side b of the blocks an n x n matrix is pooled by: ceil(n / limit)."""
+    return -(-n // limit)
+
+
 def pooled(M: Matrix, limit: int = LIMIT) -> Matrix:
     """M reduced by blocks of b x b (b = ceil(n / limit), the last ones partial) to the entry of
     largest |value| in each block, sign kept (the positive one of a +-v tie), so strong
     correlations stay visible; M itself where it is small enough."""
     M = np.asarray(M)
-    b = -(-len(M) // limit)
+    b = pooling(len(M), limit)
     if b == 1:
         return M
     high, low = _block_reduce(M, b, np.maximum), _block_reduce(M, b, np.minimum)

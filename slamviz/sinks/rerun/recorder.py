@@ -23,7 +23,7 @@ from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.association import COLORS, log_association, log_association_metrics, narrate_association
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
-from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs
+from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, pooling
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import legend_entries, log_legend
 from slamviz.sinks.rerun.metrics import AXES, log_series_names
@@ -358,7 +358,7 @@ class Recorder:
         if len(P) > LIMIT:
             P = P.astype(np.float32)
         scale = max_abs(P)
-        every = -(-len(P) // LIMIT)
+        every = pooling(len(P))
         names = state_names(landmark_ids)
         pooled_P, pooled_rho = heatmap(P), heatmap(correlation(P))
         self._log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))

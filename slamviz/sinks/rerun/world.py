@@ -35,6 +35,12 @@ def with_margin(extent: Matrix) -> Matrix:
     return extent + np.array([-margin, margin])
 
 
+def bounds_of(points: Matrix) -> Matrix:
+    """``with_margin`` of the extent of ``points`` (n, 2)."""
+    points = np.asarray(points, dtype=np.float64)
+    return with_margin(np.stack([points.min(axis=0), points.max(axis=0)], axis=1))
+
+
 def union(a: Matrix, b: Matrix) -> Matrix:
     """The bounds that hold both ``a`` and ``b``."""
     return np.stack([np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 1], b[:, 1])], axis=1)
