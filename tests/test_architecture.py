@@ -103,6 +103,18 @@ def test_eval_does_not_import_rerun():
     assert out.strip().splitlines()[-1] == "False"
 
 
+def test_snapshot_imports_neither_the_recorder_nor_the_filter_options(tmp_path):
+    """Rendering a recording needs the viewer, not what records one (its start-up is the shot's budget)."""
+    code = (
+        "import sys, runpy\nsys.argv = ['slamviz', 'snapshot', r'%s', '-o', r'%s']\n"
+        "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('slamviz.sinks.rerun.recorder', 'slamviz.sinks.rerun.blueprint', 'slamviz.cli.options', "
+        "'slamviz.sinks.rerun.viewer') if m in sys.modules))" % (tmp_path / "none.rrd", tmp_path / "x.png")
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "['slamviz.sinks.rerun.viewer']"  # the viewer was reached
+
+
 def test_only_the_dataset_package_compares_format_names():
     pattern = re.compile(r"\.format\s*(==|!=|in\b|not in\b)")
     offenders = [

@@ -168,7 +168,7 @@ def test_a_run_that_ends_on_odometry_still_logs_the_last_ellipses(tiny, tmp_path
     out = tmp_path / "moving.rrd"
     result = slamviz("play", str(ends_moving), "--save", str(out), "--ellipses-every", "5")
     assert result.returncode == 0, result.stderr
-    assert [step for step, _ in rows(out, "world/landmarks/covariance")] == [0, 6]  # 2 updates: none on the cadence
+    assert [step for step, _ in rows(out, "world/landmarks/covariance/current")] == [0, 6]  # 2 updates: none on the cadence
 
 
 def test_sweeping_a_noise_sigma_of_an_isam_file_is_refused(tiny):

@@ -24,7 +24,7 @@ SIGMA = 2.0  # not the default, so the test sees the option work
 ENTITIES = {
     "/world/robot/trajectory", "/world/robot/pose", "/world/robot/pose/heading",
     "/world/robot/covariance/predicted", "/world/robot/covariance/updated",
-    "/world/landmarks/estimates", "/world/landmarks/covariance", "/world/landmarks/truth",
+    "/world/landmarks/estimates", "/world/landmarks/covariance/current", "/world/landmarks/truth",
     "/world/measurements", "/covariance/P", "/covariance/correlation",
     "/metrics/pose_sigma", "/metrics/landmark_variance", "/metrics/nis", "/evaluation", "/log",
 }
@@ -130,7 +130,7 @@ def test_pose_ellipses_are_logged_at_their_steps_in_their_colours(recording, eng
 
 
 def test_landmark_ellipses_are_red_at_initialisation_then_green(recording, engine_states):
-    rows = rrd.rows(recording, "world/landmarks/covariance")
+    rows = rrd.rows(recording, "world/landmarks/covariance/current")
     expected = [i for i, (kind, _, _) in enumerate(engine_states) if kind in ("init", "update")]
     assert [s for s, _ in rows] == expected
     first, *later = rows
@@ -138,6 +138,34 @@ def test_landmark_ellipses_are_red_at_initialisation_then_green(recording, engin
     assert all(is_red(rrd.rgba(c)) for c in first[1]["LineStrips2D:colors"])
     for _, row in later:
         assert all(is_green(rrd.rgba(c)) for c in row["LineStrips2D:colors"])
+
+
+def test_history_holds_every_landmark_ellipse_set_of_the_course(recording):
+    """The course's 30 sets are well within History's point budget: History's are the current ones."""
+    current = rrd.rows(recording, "world/landmarks/covariance/current")
+    history = rrd.rows(recording, "world/landmarks/covariance/history")
+    assert [s for s, _ in history] == [s for s, _ in current]
+    for (_, mine), (_, theirs) in zip(history, current):
+        np.testing.assert_array_equal(np.concatenate(rrd.strips(mine)), np.concatenate(rrd.strips(theirs)))
+
+
+def test_history_takes_every_nth_landmark_ellipse_set_and_the_last(tmp_path):
+    import rerun as rr
+
+    from slamviz.core.filters import FilterConfig, filter_for
+    from slamviz.sinks import run_filter
+    from slamviz.sinks.rerun.recorder import Recorder
+
+    out = tmp_path / "thinned.rrd"
+    dataset, config = parse_course(BUNDLED_DATA), FilterConfig()
+    engine = filter_for(dataset, config)
+    rec = rr.RecordingStream("slamviz-test")
+    rec.save(str(out))
+    run_filter(engine, dataset, [Recorder(rec, engine.models, config, landmark_history_every=4)])
+    rec.disconnect()  # closes the file and writes its footer
+    current = steps_of(out, "world/landmarks/covariance/current")
+    assert len(current) == 30  # step 0 and the 29 updates
+    assert steps_of(out, "world/landmarks/covariance/history") == [*current[::4], current[-1]]
 
 
 @pytest.mark.parametrize("step", [0, 1, 2, 31, 58])
@@ -148,7 +176,7 @@ def test_ellipses_are_the_n_sigma_contours_of_the_engine_covariance(recording, e
     (ellipse,) = rrd.strips(row)
     blocks = [(x[:2], P[:2, :2], ellipse)]
     if kind != "predict":
-        (lm_row,) = [r for s, r in rrd.rows(recording, "world/landmarks/covariance") if s == step]
+        (lm_row,) = [r for s, r in rrd.rows(recording, "world/landmarks/covariance/current") if s == step]
         for j, strip in enumerate(rrd.strips(lm_row)):
             s = 3 + 2 * j
             blocks.append((x[s : s + 2], P[s : s + 2, s : s + 2], strip))
@@ -303,13 +331,13 @@ def test_heavy_entities_follow_their_cadence(tmp_path):
     records = parse_course(BUNDLED_DATA).records
     updates = [i + 1 for i, r in enumerate(records) if not isinstance(r, Control)]
     last = len(records)
-    assert steps_of(out, "world/landmarks/covariance") == sorted({0, *updates[2::3], last})
+    assert steps_of(out, "world/landmarks/covariance/current") == sorted({0, *updates[2::3], last})
     assert steps_of(out, "covariance/P") == sorted({*range(0, last + 1, 10), last})
 
 
 def test_the_default_ellipse_cadence_keeps_big_runs_within_the_point_budget():
     from slamviz.core.records import Dataset, Measurement
-    from slamviz.sinks.rerun.record import default_ellipses_every
+    from slamviz.sinks.rerun.record import default_ellipses_every, default_landmark_history_every
 
     def dataset(k, updates):
         m = Measurement((), np.empty((0, 2)), 1)
@@ -318,3 +346,6 @@ def test_the_default_ellipse_cadence_keeps_big_runs_within_the_point_budget():
     assert default_ellipses_every(dataset(6, 29)) == 1  # the course: every update
     # Victoria Park's size: 3331 updates x 151 landmarks x 25 points = 12.6 M points, / 2 M -> 7
     assert default_ellipses_every(dataset(151, 3331)) == 7
+    # History's share: 476 sets of them x 151 x 25 = 1.8 M points, / 200 000 -> every 9th set
+    assert default_landmark_history_every(dataset(151, 3331), 7) == 9
+    assert default_landmark_history_every(dataset(6, 29), 1) == 1  # the course: 29 x 6 x 65 = 11 310 points

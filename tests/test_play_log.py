@@ -33,7 +33,7 @@ def test_a_landmark_seen_late_is_red_when_initialised_then_green(run):
     states = [(step, engine.landmark_ids) for step in run_steps(engine, data)]
     late = [(i, step.initialised[0]) for i, (step, _) in enumerate(states) if getattr(step, "initialised", ())]
     index, landmark = next((i, j) for i, j in late if i > 20)
-    rows = dict(rrd.rows(out, "world/landmarks/covariance"))
+    rows = dict(rrd.rows(out, "world/landmarks/covariance/current"))
     def colour_at(step):
         ids = states[step][1]
         return rrd.rgba(rows[step]["LineStrips2D:colors"][ids.index(landmark)])

@@ -7,14 +7,17 @@ import ctypes.util
 import hashlib
 import os
 import struct
+import subprocess
+import sys
 import zlib
 
 import pytest
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 
 from slamviz.errors import SlamvizError
+from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.figures import layout, plan
-from slamviz.sinks.rerun.viewer import ViewInfo, alone, pick_view
+from slamviz.sinks.rerun.viewer import ViewInfo, alone, check_whole, pick_view
 
 needs_vulkan = pytest.mark.skipif(ctypes.util.find_library("vulkan") is None, reason="no Vulkan loader installed")
 
@@ -109,6 +112,32 @@ def test_a_file_that_is_not_a_recording_is_one_line_before_any_viewer(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 
 
+def test_a_recording_cut_short_is_one_line_before_any_viewer(recording, tmp_path):
+    """A file that ends inside a message (a full disk, a copy stopped) would keep the viewer loading."""
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(recording.read_bytes()[: recording.stat().st_size // 2])
+    for command in ("snapshot", "figures"):
+        result = slamviz(command, str(cut), "-o", str(tmp_path / "out"), timeout=60)
+        assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
+        assert result.stderr.startswith(f"slamviz: {cut}: the recording is cut short or damaged (Message payload")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.rrd"]
+
+
+def test_a_whole_recording_without_a_footer_is_accepted(tmp_path):
+    """A stream that stopped between messages has no footer, yet every message is whole: it reads."""
+    path = tmp_path / "no-footer.rrd"
+    code = (
+        "import os, rerun as rr\nrec = rr.RecordingStream('t')\nrec.save(r'%s')\n"
+        "rec.log('p', rr.Points2D([[0, 0]]))\nrec.flush()\nos._exit(0)" % path
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    check_whole(path)  # no error
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(path.read_bytes()[:-10])
+    with pytest.raises(SlamvizError, match="cut short"):
+        check_whole(cut)
+
+
 # -- with the viewer ---------------------------------------------------------------------------------
 def test_without_a_renderer_one_line_and_nothing_written(recording, tmp_path):
     env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "no-such-driver.json"))
@@ -136,6 +165,27 @@ def test_views_in_tabs_that_are_not_showing_render_each_to_its_own_file(recordin
         digests.add(hashlib.sha256((folder / name).read_bytes()).hexdigest())
     assert len(digests) == 3
     assert "step 58" in result.stdout
+
+
+def pixels_near(path, colour, within=40):
+    """How many pixels of the PNG at ``path`` lie within ``within`` of ``colour`` (RGB)."""
+    import numpy as np
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+    return int((np.abs(rgb - np.array(colour)).max(axis=2) <= within).sum())
+
+
+@needs_vulkan
+def test_history_paints_the_past_landmark_ellipses_and_current_only_the_present(recording, tmp_path):
+    """At the last step History shows step 0's red ellipses under the later green ones; the
+    Current view only the present ones, all updated by then: green, no red."""
+    folder = tmp_path / "shots"
+    result = slamviz("snapshot", str(recording), "--view", "History", "--view", "Current", "-o", str(folder), timeout=180)
+    assert result.returncode == 0, result.stderr
+    history, current = folder / "history-all-past-steps.png", folder / "current-step.png"
+    assert pixels_near(history, style.NEW_LANDMARK) > 500 and pixels_near(history, style.UPDATED_LANDMARK) > 500
+    assert pixels_near(current, style.UPDATED_LANDMARK) > 200 and pixels_near(current, style.NEW_LANDMARK) == 0
 
 
 @needs_vulkan

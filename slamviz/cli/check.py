@@ -9,7 +9,8 @@ import sys
 from collections import Counter
 from dataclasses import asdict
 
-from slamviz.cli.options import add_executor_options, positive_float
+from slamviz.cli.options import add_executor_options
+from slamviz.cli.values import positive_float
 from slamviz.errors import SlamvizError
 from slamviz.teaching.check import Finding
 from slamviz.teaching.gradescope import results

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from slamviz.cli import options
+from slamviz.cli.values import positive_float
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
@@ -34,7 +35,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     )
     options.add_filter_options(parser)
     parser.add_argument(
-        "--ellipse-sigma", type=options.positive_float, default=3.0, metavar="N",
+        "--ellipse-sigma", type=positive_float, default=3.0, metavar="N",
         help="draw the EKF's N-sigma landmark ellipses (default %(default)s)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -13,10 +13,10 @@ from slamviz.cli.options import (
     add_study_outputs,
     check_study_outputs,
     config_from_args,
-    positive_int,
     target_from_args,
 )
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
+from slamviz.cli.values import positive_int
 from slamviz.core.consistency import Averaged, dof_summary
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say

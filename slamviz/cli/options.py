@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
-import math
-from collections.abc import Callable
 from dataclasses import fields
 from typing import TYPE_CHECKING
 
+from slamviz.cli.values import ip_address, open_probability, positive_float, positive_int, sigma_triple, whole_number
 from slamviz.core.association import METHODS, AssociationConfig
 from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
 from slamviz.core.models import family_of
@@ -31,53 +29,6 @@ SIGMA_HELP = {
 }
 
 
-def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
-    """``text`` read as ``kind`` (int or float), an argparse error unless ``ok`` holds for it."""
-    try:
-        value = kind(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {'a whole number' if kind is int else 'a number'}, found {text!r}") from None
-    if not ok(value):
-        raise argparse.ArgumentTypeError(f"expected {wanted}, found {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """An argparse type: a finite number > 0."""
-    return _parsed(text, float, lambda v: 0 < v < math.inf, "a positive number")
-
-
-def nonnegative_float(text: str) -> float:
-    """An argparse type: a finite number >= 0."""
-    return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: a whole number >= 1."""
-    return _parsed(text, int, lambda v: v >= 1, "a whole number >= 1")
-
-
-def whole_number(text: str) -> int:
-    """An argparse type: a whole number >= 0."""
-    return _parsed(text, int, lambda v: v >= 0, "a whole number >= 0")
-
-
-def probability(text: str) -> float:
-    """An argparse type: a number in (0, 1]."""
-    value = positive_float(text)
-    if value > 1:
-        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1], found {text!r}")
-    return value
-
-
-def open_probability(text: str) -> float:
-    """An argparse type: a number strictly between 0 and 1."""
-    value = positive_float(text)
-    if value >= 1:
-        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
-    return value
-
-
 def add_sink_flags(parser: argparse.ArgumentParser) -> None:
     """Rerun's own sink flags (``rr.script_add_args``: --save, --connect, --url, --serve,
     --stdout, --headless) and --bind for --serve; ``target_from_args`` reads them."""
@@ -91,16 +42,6 @@ def add_sink_flags(parser: argparse.ArgumentParser) -> None:
         help="with --serve: the address to serve on (default 127.0.0.1, this machine only; "
         "0.0.0.0 opens the recording to the whole network)",
     )
-
-
-def ip_address(text: str) -> str:
-    """An argparse type: an IPv4 or IPv6 address."""
-    try:
-        return str(ipaddress.ip_address(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an IP address such as 127.0.0.1 or 0.0.0.0, found {text!r}"
-        ) from None
 
 
 def target_from_args(args: argparse.Namespace) -> Target:
@@ -281,15 +222,6 @@ def add_scale_options(parser: argparse.ArgumentParser) -> None:
         help="keep at most N landmarks in the state, forgetting the least recently seen (then the farthest) "
         "down to 90%% of N when there are more: bounded memory and time per step",
     )
-
-
-def sigma_triple(text: str) -> tuple[float, float, float]:
-    """An argparse type: three positive numbers separated by commas."""
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected three numbers SX,SY,STHETA, found {text!r}")
-    x, y, theta = (positive_float(p) for p in parts)
-    return x, y, theta
 
 
 def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -> FilterConfig:

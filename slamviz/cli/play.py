@@ -7,25 +7,19 @@ import sys
 from pathlib import Path
 
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
-from slamviz.cli.options import (
-    add_filter_options,
-    add_sink_flags,
-    config_from_args,
-    load_inputs,
-    positive_float,
-    positive_int,
-    target_from_args,
-)
+from slamviz.cli.options import add_filter_options, add_sink_flags, config_from_args, load_inputs, target_from_args
+from slamviz.cli.values import positive_float, positive_int
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
 from slamviz.sinks import drive
 from slamviz.sinks.console import Progress, association_summary, say, summary
-from slamviz.sinks.rerun import Recorder, play_blueprint
+from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
+from slamviz.sinks.rerun.recorder import Recorder
 from slamviz.sinks.stopping import StopRequests
 from slamviz.teaching.replay import TOLERANCE, judge, run_student
 from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, explanation, load_student_path
@@ -82,7 +76,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         metavar="N",
         help="log every landmark's ellipse at every N-th update and at the last step (default: every "
         "update while all of them stay within 2 million points, else the N that keeps them there; "
-        "Victoria Park: 7); --substeps logs them at every correction regardless",
+        "Victoria Park: 7); --substeps logs them at every correction regardless. History draws every "
+        "M-th of these sets, so that it holds at most 200 000 points (the course: all; Victoria Park: every 9th)",
     )
     parser.add_argument(
         "--substeps",

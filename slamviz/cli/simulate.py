@@ -6,15 +6,8 @@ import argparse
 
 import numpy as np
 
-from slamviz.cli.options import (
-    add_sigma_options,
-    nonnegative_float,
-    positive_float,
-    positive_int,
-    probability,
-    sigma_triple,
-    sigmas_from_args,
-)
+from slamviz.cli.options import add_sigma_options, sigmas_from_args
+from slamviz.cli.values import nonnegative_float, positive_float, positive_int, probability, sigma_triple
 from slamviz.dataset import format_truth
 from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError

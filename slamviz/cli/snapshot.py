@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from slamviz.cli.options import whole_number
+from slamviz.cli.values import whole_number
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from slamviz.cli import options
+from slamviz.cli.values import positive_float
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Truth
 from slamviz.errors import SlamvizError
@@ -35,7 +36,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--param", action="append", metavar="NAME=V1,V2,...", help="a parameter and its values (repeatable)")
     what.add_argument("--study", choices=("sigmas",), help="sigmas: each sigma at 0.1x, 1x, 10x")
-    parser.add_argument("--ellipse-sigma", type=options.positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
+    parser.add_argument("--ellipse-sigma", type=positive_float, default=3.0, metavar="N", help="N-sigma ellipses (default 3)")
     options.add_study_outputs(parser)
     parser.set_defaults(handler=main)
 

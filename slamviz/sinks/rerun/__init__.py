@@ -1,6 +1,6 @@
-"""The Rerun sink: recorder, default blueprint, documents and style."""
+"""The Rerun sink: the recorder (``recorder``), the default layout (``blueprint``), documents,
+style, and the headless viewer that renders recordings (``viewer``, ``snapshot``, ``figures``).
 
-from slamviz.sinks.rerun.blueprint import play_blueprint
-from slamviz.sinks.rerun.recorder import Recorder
-
-__all__ = ["Recorder", "play_blueprint"]
+Import the module you need: this package imports nothing, so a command that only renders a
+recording does not load the recorder.
+"""

@@ -85,7 +85,10 @@ def default_blueprint(
     current = rrb.Spatial2DView(
         name="Current step",
         origin="/",
-        contents=["+ /world/**", "- /world/robot/covariance/predicted", "- /world/robot/covariance/updated"],
+        contents=[
+            "+ /world/**", "- /world/robot/covariance/predicted", "- /world/robot/covariance/updated",
+            "- /world/landmarks/covariance/history",
+        ],
         visual_bounds=visual_bounds,
         overrides={
             "/world/measurements": NOW_ONLY,
@@ -197,6 +200,7 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
             f"- {prefix}/world/landmarks/outside_region",
             f"- {prefix}/world/robot/pose/**",
             f"- {prefix}/world/robot/covariance/current",
+            f"- {prefix}/world/landmarks/covariance/current",  # History draws "history": the sets at its cadence
             f"- {prefix}/world/robot/truth/pose",
         ],
         time_ranges=PATH_SO_FAR,  # on every timeline: substep shows each correction's ellipses too

@@ -33,13 +33,14 @@ The **t** timeline counts poses as the course does (+1 after each update).
 |---|---|
 | magenta | [pose ellipse after predict](recording://world/robot/covariance/predicted) |
 | blue | [pose ellipse after update](recording://world/robot/covariance/updated) |
-| red | [landmark ellipse at initialisation](recording://world/landmarks/covariance) |
+| red | [landmark ellipse at initialisation](recording://world/landmarks/covariance/current) |
 | green | landmark ellipse after an update |
 | gold | [ground-truth landmarks](recording://world/landmarks/truth) (when given) |
 | cyan rays | [measurements](recording://world/measurements), drawn from the predicted pose (the centre of the magenta ellipse): the gap between a ray's end and its landmark is the innovation |
 
 Ellipses are {n}-sigma contours of the 2x2 position covariance. **History** shows every past
-ellipse at once, like the course figure; **Current step** shows only the present state.
+ellipse at once, like the course figure (on a long run, pose and landmark ellipses at a cadence that
+keeps them apart); **Current step** shows only the present state.
 [P](recording://covariance/P) is the full covariance (colour scale +-max|P| at each step),
 [correlation](recording://covariance/correlation) the same normalised to [-1, 1]: watch
 predict spread correlation along the pose rows and updates weave landmarks together.

@@ -43,14 +43,32 @@ def default_history_every(steps: int) -> int:
 
 #: Landmark ellipse points a recording holds at most by default (8 bytes each, before compression).
 ELLIPSE_POINTS = 2_000_000
+#: Of those, the points History draws at most by default: more paint slowly on a CPU renderer
+#: and pile up into blobs.
+HISTORY_ELLIPSE_POINTS = 200_000
+
+
+def ellipse_load(dataset: Dataset) -> tuple[int, int]:
+    """(the run's updates, the points of one set of landmark ellipses at the map's full size)."""
+    updates = sum(isinstance(r, Measurement) for r in dataset.records)
+    samples = SAMPLES if dataset.k <= MANY else SAMPLES_AT_SCALE
+    return updates, dataset.k * (samples + 1)
 
 
 def default_ellipses_every(dataset: Dataset) -> int:
     """Every update while all of its landmark ellipses fit ``ELLIPSE_POINTS``; else every N-th, so
     that they do (the course: 1; Victoria Park, 151 landmarks over 3331 updates: 7)."""
-    updates = sum(isinstance(r, Measurement) for r in dataset.records)
-    samples = SAMPLES if dataset.k <= MANY else SAMPLES_AT_SCALE
-    return max(1, -(-updates * dataset.k * (samples + 1) // ELLIPSE_POINTS))
+    updates, points = ellipse_load(dataset)
+    return max(1, -(-updates * points // ELLIPSE_POINTS))
+
+
+def default_landmark_history_every(dataset: Dataset, ellipses_every: int) -> int:
+    """History's landmark ellipses: every N-th set of those logged every ``ellipses_every``
+    updates, so that History holds at most ``HISTORY_ELLIPSE_POINTS`` (the course: every set;
+    Victoria Park: every 9th, 54 of its 477)."""
+    updates, points = ellipse_load(dataset)
+    sets = -(-updates // ellipses_every)
+    return max(1, -(-sets * points // HISTORY_ELLIPSE_POINTS))
 
 
 def record_run(
@@ -72,11 +90,13 @@ def record_run(
     the bounds of the estimate and the truth is sent at the end (the stored one could only know
     the dead-reckoned path, which can leave the map). Returns the landmark errors."""
     filter = filter or filter_for(dataset, config)
+    ellipses_every = ellipses_every or default_ellipses_every(dataset)
     recorder = Recorder(
         rec, filter.models, config, ellipse_sigma=ellipse_sigma, substeps=substeps,
         heatmap_every=heatmap_every or default_heatmap_every(dataset.k, len(dataset.records) + 1),
-        ellipses_every=ellipses_every or default_ellipses_every(dataset),
+        ellipses_every=ellipses_every,
         history_every=default_history_every(len(dataset.records) + 1),
+        landmark_history_every=default_landmark_history_every(dataset, ellipses_every),
     )
     errors = run_filter(filter, dataset, [recorder, *sinks])
     if refit is not None and (extent := recorder.extent()) is not None:

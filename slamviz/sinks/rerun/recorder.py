@@ -67,6 +67,7 @@ class Recorder:
         heatmap_every: int = 1,
         ellipses_every: int = 1,
         history_every: int = 1,
+        landmark_history_every: int = 1,
     ) -> None:
         self.rec = rec
         self._columns = Columns(rec)  # the small entities' rows, sent as columns
@@ -76,6 +77,8 @@ class Recorder:
         self.heatmap_every = heatmap_every
         self.ellipses_every = ellipses_every  # landmark ellipses at every N-th update (and step 0, the last)
         self.history_every = history_every  # History's pose ellipses at every N-th step (and the last)
+        self.landmark_history_every = landmark_history_every  # History's landmark ellipses: every N-th set (and the last)
+        self._ellipse_sets = 0  # sets of landmark ellipses logged so far
         self._span = 1.0  # the world's larger side (m), known at ``start``: marks and names scale with it
         self._bounds = np.array([[-1.0, 1.0], [-1.0, 1.0]])  # the world's bounds at ``start``
         self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
@@ -298,7 +301,7 @@ class Recorder:
             self._updates += 1
             if not last and self._updates % self.ellipses_every:
                 return
-        self._log_landmark_ellipses(state)
+        self._log_landmark_ellipses(state, last)
 
     def _log_estimates(self, state: State, observed: tuple[int, ...] = ()) -> None:
         """The landmark means and their names beside them (past NAMED landmarks, only the
@@ -321,13 +324,18 @@ class Recorder:
             self._labels = ids, [f"L{j}" for j in ids]
         return self._labels[1]
 
-    def _log_landmark_ellipses(self, state: State) -> None:
-        """Every landmark's ellipse: red until its first update, green after."""
+    def _log_landmark_ellipses(self, state: State, last: bool = False) -> None:
+        """Every landmark's ellipse, red until its first update, green after (``covariance/current``);
+        every ``landmark_history_every``-th set and the ``last`` for History too (``covariance/history``)."""
         colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in state.landmark_ids]
         means = state.landmark_means()
         samples = SAMPLES if len(means) <= MANY else SAMPLES_AT_SCALE
-        ellipses = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
-        self._log("world/landmarks/covariance", rr.LineStrips2D(ellipses, colors=colors, radii=style.LINE))
+        points = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
+        ellipses = rr.LineStrips2D(points, colors=colors, radii=style.LINE)
+        history = last or self._ellipse_sets % self.landmark_history_every == 0
+        self._ellipse_sets += 1
+        for path in ("world/landmarks/covariance/current", *(["world/landmarks/covariance/history"] if history else [])):
+            self._log(path, ellipses)
         self._widen(means)
         if self.truth is not None and self.truth.landmarks:
             rows, true_ids = truth_pairs(state, self.truth)

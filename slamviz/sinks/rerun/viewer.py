@@ -13,6 +13,7 @@ import socket
 import subprocess
 import time
 import uuid
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,6 +84,25 @@ def alone(blueprint: dict, view_ids: list[str], columns: int) -> dict:
     return out
 
 
+def check_whole(recording: Path) -> None:
+    """A one-line error unless every message of ``recording`` is whole: the viewer would wait for
+    the rest of a file cut short (a full disk, a copy stopped) until its load timed out. A file
+    whose footer (written last) is there is whole; one without it (cut short, or a stream saved
+    without one) has its messages read through."""
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        reader = RrdReader(str(recording))  # warns when the file has no footer
+    if said:
+        try:
+            for _ in reader.stream():
+                pass
+        except RuntimeError as exc:
+            reason = str(exc).split(": ")[-1]
+            raise SlamvizError(f"{recording}: the recording is cut short or damaged ({reason}); record it again") from None
+
+
 class HeadlessViewer:
     """``with HeadlessViewer(recording) as viewer:`` a headless viewer (its own process, quiet)
     with ``recording`` loaded; ``shoot`` returns PNGs of views at a time."""
@@ -93,6 +113,7 @@ class HeadlessViewer:
         with open(recording, "rb") as f:
             if f.read(4) != RRD_MAGIC:  # the viewer would exit on it, which reads like a missing renderer
                 raise SlamvizError(f"{recording}: not a Rerun recording (.rrd): it does not begin as one")
+        check_whole(recording)
         self.recording = recording
         self.window = window
         self.zoom = zoom

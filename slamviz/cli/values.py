@@ -1,0 +1,75 @@
+"""The value types of the command line (argparse ``type=``): each reads one text, or says in one
+line what it expected. Nothing here imports the filter, so any command can use them cheaply."""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import math
+from collections.abc import Callable
+
+
+def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
+    """``text`` read as ``kind`` (int or float), an argparse error unless ``ok`` holds for it."""
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {'a whole number' if kind is int else 'a number'}, found {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"expected {wanted}, found {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    return _parsed(text, float, lambda v: 0 < v < math.inf, "a positive number")
+
+
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
+    return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    return _parsed(text, int, lambda v: v >= 1, "a whole number >= 1")
+
+
+def whole_number(text: str) -> int:
+    """An argparse type: a whole number >= 0."""
+    return _parsed(text, int, lambda v: v >= 0, "a whole number >= 0")
+
+
+def probability(text: str) -> float:
+    """An argparse type: a number in (0, 1]."""
+    value = positive_float(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1], found {text!r}")
+    return value
+
+
+def open_probability(text: str) -> float:
+    """An argparse type: a number strictly between 0 and 1."""
+    value = positive_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
+    return value
+
+
+def ip_address(text: str) -> str:
+    """An argparse type: an IPv4 or IPv6 address."""
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an IP address such as 127.0.0.1 or 0.0.0.0, found {text!r}"
+        ) from None
+
+
+def sigma_triple(text: str) -> tuple[float, float, float]:
+    """An argparse type: three positive numbers separated by commas."""
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected three numbers SX,SY,STHETA, found {text!r}")
+    x, y, theta = (positive_float(p) for p in parts)
+    return x, y, theta
