@@ -58,7 +58,7 @@ def log_association(recorder, association: Association, pose: np.ndarray, state:
     colors = [COLORS[r.verdict or r.decision] if r.decision != "discarded" or r.verdict else GREY for r in association.returns]
     quiet = ("correct", "paired", "new")  # labelled only where something is worth reading about
     labels = ["" if (r.verdict or r.decision) in quiet else f"r{r.index} {r.verdict or r.decision}" for r in association.returns]
-    recorder._gather(
+    recorder.gather(
         "world/association/returns", rr.Points2D, positions=points, colors=colors, labels=labels, radii=[style.POINT]
     )
     ids = set(state.landmark_ids)
@@ -68,16 +68,16 @@ def log_association(recorder, association: Association, pose: np.ndarray, state:
         if r.decision == "paired" and r.landmark in ids
     ]
     strips = np.array([[a, b] for a, b, _ in pairs]).reshape(-1, 2, 2)
-    recorder._gather(
+    recorder.gather(
         "world/association/pairs", rr.LineStrips2D, strips=strips, colors=[c for _, _, c in pairs] or [GREY], radii=[style.LINE]
     )
     if association.labelled:  # every wrong pairing stays in History: where the map was damaged
         wrong = [r.verdict in MISTAKES for r in association.returns if r.decision == "paired" and r.landmark in ids]
-        recorder._gather(
+        recorder.gather(
             "world/association/mistakes", rr.LineStrips2D, strips=strips[np.array(wrong, dtype=bool)],
             colors=[COLORS["wrong"]], radii=[style.LINE],
         )
-    recorder._gather(
+    recorder.gather(
         "world/association/gates", rr.LineStrips2D, strips=gate_ellipses(association), colors=[GATE], radii=[style.THIN]
     )
 
@@ -88,13 +88,13 @@ def log_association_metrics(recorder, association: Association, tally: Tally) ->
     counts = association.counts()
     if association.labelled:
         for name in METRICS:
-            recorder._scalar(f"metrics/association/per_scan/{name}", counts[name])
+            recorder.scalar(f"metrics/association/per_scan/{name}", counts[name])
         for name, value in (("precision", tally.precision), ("recall", tally.recall)):
             if not math.isnan(value):
-                recorder._scalar(f"metrics/association/so_far/{name}", value)
-        recorder._scalar("metrics/association/map/true_landmarks_seen", len(tally.seen))
-    recorder._scalar("metrics/association/map/landmarks", tally.map_landmarks)
-    recorder._scalar("metrics/association/jcbb_nodes", association.nodes)
+                recorder.scalar(f"metrics/association/so_far/{name}", value)
+        recorder.scalar("metrics/association/map/true_landmarks_seen", len(tally.seen))
+    recorder.scalar("metrics/association/map/landmarks", tally.map_landmarks)
+    recorder.scalar("metrics/association/jcbb_nodes", association.nodes)
 
 
 def narrate_association(association: Association) -> str:

@@ -99,17 +99,17 @@ class Recorder:
         self.tally = Tally()  # the associations so far, when the filter decides them
         self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
 
-    def _log(self, path: str, *args: object, **kwargs: object) -> None:
+    def log(self, path: str, *args: object, **kwargs: object) -> None:
+        """``rec.log`` under this run's prefix (what the helper modules log through)."""
         self.rec.log(self.prefix + path, *args, **kwargs)
 
-    def _gather(self, path: str, archetype: type, **fields: object) -> None:
-        """A small entity's row at the step being logged (each field the row's batch, a sequence
-        of its values), sent with the next batch of columns."""
+    def gather(self, path: str, archetype: type, **fields: object) -> None:
+        """A small entity's row at the step being logged (each field a sequence), sent with the next columns."""
         self._columns.add(self.prefix + path, self._times, archetype, **fields)
 
-    def _scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
+    def scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
         """A metric's row at the step being logged."""
-        self._gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
+        self.gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
 
     def extent(self) -> Matrix | None:
         """[[x_min, x_max], [y_min, y_max]] of the estimate (poses, landmarks) and the truth so far."""
@@ -132,12 +132,12 @@ class Recorder:
         """Static context: the y-up world, the description, truth, the dead-reckoned path, and
         the names of the multi-series metrics."""
         self.truth = dataset.truth
-        self._log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        self.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         text = description(dataset, self.config, self.ellipse_sigma)
-        self._log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        log_series_names(self._log, self.true_poses is not None, self.ellipse_sigma)
+        self.log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+        log_series_names(self.log, self.true_poses is not None, self.ellipse_sigma)
         path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
-        self._log(
+        self.log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
             static=True,
@@ -146,20 +146,20 @@ class Recorder:
 
         bounds = world_bounds(dataset, self.config)
         self._bounds, self._span = bounds, span(bounds)
-        log_grid(self._log, bounds)
+        log_grid(self.log, bounds)
         scaled = self.config.form == "compressed" or self.config.forgetting.active
         associated = COLORS if association_method(dataset, self.config) != "known" else None
         pose_truth = self.true_poses is not None
-        log_legend(self._log, legend_entries(self.truth is not None, pose_truth, associated, scaled))
+        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, scaled))
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)
         positions = self.truth.positions(ids)
         self._widen(positions)
         named = pose_truth and len(ids) <= MANY  # a simulation's truth: its own names (a course truth file is in id order)
-        log_truth_landmarks(self._log, positions, [f"L{j}" for j in ids] if named else None, bounds)
+        log_truth_landmarks(self.log, positions, [f"L{j}" for j in ids] if named else None, bounds)
         if pose_truth:
-            self._log(
+            self.log(
                 "world/robot/truth/trajectory",
                 rr.LineStrips2D(self.true_poses[None, :, :2], colors=style.TRUE_POSE, radii=style.THIN),
                 static=True,
@@ -177,7 +177,7 @@ class Recorder:
         stopped); the evaluation when the run ended with truth."""
         self._columns.flush()
         if (extent := self.extent()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
-            log_grid(self._log, union(self._bounds, with_margin(extent)))
+            log_grid(self.log, union(self._bounds, with_margin(extent)))
         if errors is not None:
             self.log_evaluation(evaluation(errors))
 
@@ -202,7 +202,7 @@ class Recorder:
         ids, z = zip(*self._corrected)
         points = self.models.points(pose.mean, measurement(ids, np.array(z), 0))
         rays = np.stack([np.broadcast_to(pose.mean[:2], points.shape), points], axis=1)
-        self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
         lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
         if len(state.x) <= NARRATION_MAX_STATE:
             self._log_covariance(state.P, state.landmark_ids, self._index)
@@ -210,7 +210,7 @@ class Recorder:
             lines.append(f"*P and the correlations are drawn per step: a state of {len(state.x)} entries is too big to draw at every correction.*")
         self._last_pose = pose
         text = f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines)
-        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
+        self.gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
 
     def log_step(self, index: int, step: Step, state: State, last: bool = False) -> None:
         """Log step ``index`` (0 = initialisation) once ``state`` holds its result; the heatmaps
@@ -233,19 +233,19 @@ class Recorder:
         self._log_metrics(step, state)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
-        self._gather("log", rr.TextLog, text=[log_line(index, step)], level=[rr.TextLogLevel.INFO])
+        self.gather("log", rr.TextLog, text=[log_line(index, step)], level=[rr.TextLogLevel.INFO])
         if step.association is not None and step.association.budget_spent:
             text = f"step {index}: JCBB ran out of its node budget (--jcbb-budget); this scan fell back to nearest neighbour"
-            self._gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
+            self.gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
         events = self._scale.log(self, step, state) if _scaled(state) else []
         for event in events:
-            self._gather("log", rr.TextLog, text=[f"step {index}: {event}"], level=[rr.TextLogLevel.INFO])
+            self.gather("log", rr.TextLog, text=[f"step {index}: {event}"], level=[rr.TextLogLevel.INFO])
         self._log_narration(index, step, state, [e for e in events if not e.startswith("Global update (read)")])
         self._index = index + 1
 
     def log_evaluation(self, markdown: str) -> None:
         """The per-landmark error table, static, once the run is over."""
-        self._log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
+        self.log("evaluation", rr.TextDocument(markdown, media_type=rr.MediaType.MARKDOWN), static=True)
 
     # -- one entity family each ------------------------------------------------------------
     def _log_robot(self, step: Step, state: State) -> None:
@@ -253,13 +253,13 @@ class Recorder:
         xy, theta = pose.mean[:2], pose.mean[2]
         segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
         self._last_xy = xy
-        self._gather(
+        self.gather(
             "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
         )
         self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated", self._in_history)
         self._widen(xy)
         heading = HEADING * self._span * np.array([np.cos(theta), np.sin(theta)])
-        self._gather(
+        self.gather(
             "world/robot/pose/heading", rr.Arrows2D,
             origins=xy[None], vectors=heading[None], colors=[style.ESTIMATE], radii=[style.ARROW],
         )
@@ -273,12 +273,12 @@ class Recorder:
         """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise:
         as the current one (``covariance/current``) and, at History's cadence, as History's."""
         xy = pose.mean[:2]
-        self._gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
+        self.gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
         color = style.PREDICTED if kind == "predicted" else style.UPDATED
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
         paths = ["world/robot/covariance/current", *([f"world/robot/covariance/{kind}"] if history else [])]
         for path in paths:
-            self._gather(path, rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
+            self.gather(path, rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
@@ -288,7 +288,7 @@ class Recorder:
         times = self._times
         if self.substeps and step.innovations:  # on the substep timeline each correction has its own rays
             self._times = {k: v for k, v in times.items() if k != "substep"}
-        self._gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
         self._times = times
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
@@ -308,13 +308,13 @@ class Recorder:
         ``observed`` ones'; the compressed form's region alone: B's are drawn at each global
         update, ``ScaleView``)."""
         ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
-        self._log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
+        self.log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
         labels = self._landmark_labels(ids)
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
             seen = {*observed}
             keep = [i for i, j in enumerate(ids) if j in seen]
             means, labels = means[keep], [labels[i] for i in keep]
-        self._log("world/landmarks/names", rr.Points2D(
+        self.log("world/landmarks/names", rr.Points2D(
             beside(means, self._span), labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True,
         ))
 
@@ -335,12 +335,12 @@ class Recorder:
         history = last or self._ellipse_sets % self.landmark_history_every == 0
         self._ellipse_sets += 1
         for path in ("world/landmarks/covariance/current", *(["world/landmarks/covariance/history"] if history else [])):
-            self._log(path, ellipses)
+            self.log(path, ellipses)
         self._widen(means)
         if self.truth is not None and self.truth.landmarks:
             rows, true_ids = truth_pairs(state, self.truth)
             lines = error_lines(means[rows], self.truth.positions(true_ids)) if rows else np.zeros((0, 2, 2))
-            self._log("world/landmarks/errors", rr.LineStrips2D(lines, colors=style.TRUTH_ERROR, radii=style.THIN))
+            self.log("world/landmarks/errors", rr.LineStrips2D(lines, colors=style.TRUTH_ERROR, radii=style.THIN))
 
     def _log_narration(self, index: int, step: Step, state: State, events: list[str]) -> None:
         small = len(state.x) <= NARRATION_MAX_STATE
@@ -355,7 +355,7 @@ class Recorder:
             text += "\n" + narrate_association(association) + "\n"
         if events:
             text += "\n" + "\n\n".join(events) + "\n"
-        self._gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
+        self.gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
         self._last_pose = step.posterior
         self._previous_P = P
 
@@ -369,20 +369,20 @@ class Recorder:
         every = pooling(len(P))
         names = state_names(landmark_ids)
         pooled_P, pooled_rho = heatmap(P), heatmap(correlation(P))
-        self._log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
-        self._log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
-        log_heatmap(self._log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", log_scale=True)
-        log_heatmap(self._log, "correlation", pooled_rho, names, every, f"correlation, step {index}", log_scale=False)
+        self.log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
+        self.log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
+        log_heatmap(self.log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", log_scale=True)
+        log_heatmap(self.log, "correlation", pooled_rho, names, every, f"correlation, step {index}", log_scale=False)
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()
-        self._scalar("metrics/pose_sigma", np.sqrt(variances[:2]))
-        self._scalar("metrics/pose_sigma_theta", np.degrees(np.sqrt(variances[2])))
+        self.scalar("metrics/pose_sigma", np.sqrt(variances[:2]))
+        self.scalar("metrics/pose_sigma_theta", np.degrees(np.sqrt(variances[2])))
         total = variances[3:].sum()
-        self._scalar("metrics/landmark_variance", np.log10(total) if total > 0 else np.nan)
+        self.scalar("metrics/landmark_variance", np.log10(total) if total > 0 else np.nan)
         if isinstance(step, UpdateStep) and step.dof:
-            self._scalar("metrics/nis", step.nis / step.dof)
-            self._scalar("metrics/nis/band", np.array(band(step.dof)) / step.dof)
+            self.scalar("metrics/nis", step.nis / step.dof)
+            self.scalar("metrics/nis/band", np.array(band(step.dof)) / step.dof)
         if (association := step.association) is not None:
             self.tally.add(association)
             log_association_metrics(self, association, self.tally)
@@ -391,10 +391,10 @@ class Recorder:
         """Pose NEES per dof with its 3-dof band, and each axis's error with its +-n sigma bounds
         (theta's in degrees)."""
         belief = step.posterior
-        self._scalar("metrics/nees", pose_nees(belief, true_pose) / POSE_DOF)
-        self._scalar("metrics/nees/band", np.array(band(POSE_DOF)) / POSE_DOF)
+        self.scalar("metrics/nees", pose_nees(belief, true_pose) / POSE_DOF)
+        self.scalar("metrics/nees/band", np.array(band(POSE_DOF)) / POSE_DOF)
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
-        self._gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUE_POSE], radii=[style.POINT])
+        self.gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUE_POSE], radii=[style.POINT])
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):
             e, b = (np.degrees(e), np.degrees(b)) if axis == "theta" else (e, b)
-            self._scalar(f"metrics/error/{axis}", [e, b, -b])
+            self.scalar(f"metrics/error/{axis}", [e, b, -b])

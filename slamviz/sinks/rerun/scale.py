@@ -33,12 +33,12 @@ class ScaleView:
         """This step's entities; returns the sentences that say what happened at it."""
         events = []
         step_ms = 1000 * (time.perf_counter() - self._last)
-        recorder._scalar("metrics/scale/state_size", len(state.x))
-        recorder._scalar("metrics/scale/step_ms", step_ms)
+        recorder.scalar("metrics/scale/state_size", len(state.x))
+        recorder.scalar("metrics/scale/step_ms", step_ms)
         updates = getattr(state, "updates", None)
         if updates is not None and len(updates) > self._updates:
             for update in updates[self._updates :]:
-                recorder._scalar("metrics/scale/global_update_s", update.seconds)
+                recorder.scalar("metrics/scale/global_update_s", update.seconds)
                 events.append(
                     f"Global update ({update.reason}): B brought up to date in {1000 * update.seconds:.1f} ms; "
                     f"A now holds {update.a_landmarks} landmarks, B {update.b_landmarks}."
@@ -47,7 +47,7 @@ class ScaleView:
             self._log_region(recorder, state)
         if gone := getattr(step, "forgotten", ()):
             where = np.array([state.forgotten[j] for j in gone])
-            recorder._log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.THIN))
+            recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.THIN))
             events.append(
                 f"Forgotten (marginalised out, their rows and columns of P deleted): {len(gone)} landmarks, "
                 f"{', '.join(f'L{j}' for j in gone[:8])}{' ...' if len(gone) > 8 else ''}; seen again, each is a new one."
@@ -67,8 +67,8 @@ class ScaleView:
     def _log_region(self, recorder, state: State) -> None:
         """The region's circle and B's landmarks (dim), as the global update left them."""
         circle = ellipse_points(state.centre, np.eye(2) * state.region.radius**2, 1.0)
-        recorder._log("world/region", rr.LineStrips2D(circle[None], colors=style.REGION, radii=style.THIN))
+        recorder.log("world/region", rr.LineStrips2D(circle[None], colors=style.REGION, radii=style.THIN))
         b = set(state.b_ids)
         means = state.landmark_means()
         outside = means[[j in b for j in state.landmark_ids]] if b else np.zeros((0, 2))
-        recorder._log("world/landmarks/outside_region", rr.Points2D(outside, colors=style.DIM, radii=style.POINT))
+        recorder.log("world/landmarks/outside_region", rr.Points2D(outside, colors=style.DIM, radii=style.POINT))
