@@ -19,7 +19,7 @@ NOT_FIGURES = {"TextLog", "Tensor"}  # the log is read in the viewer; a tensor's
 NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's own description
 #: What each of play's views shows, for its title (the course write-up's words).
 CAPTIONS = {
-    "History (all past steps)": "The run: the trajectory and every step's 3-sigma ellipses (magenta predicted, "
+    "History (all past steps)": "The run: the trajectory and the past steps' covariance ellipses (magenta predicted, "
     "blue updated pose; red new, green updated landmarks; gold crosses the truth)",
     "Current step": "The current step: the pose, its rays to the measured points and the landmark estimates",
     "P": "The covariance P",
