@@ -17,6 +17,7 @@ import pytest
 import rrd
 from conftest import BUNDLED_DATA, slamviz
 
+from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, write_texts_atomic
 from slamviz.sinks.rerun.serve import GRPC_PORT, WEB_PORT
 from slamviz.sinks.stopping import Stopped, StopRequests, commit
@@ -148,6 +149,22 @@ def test_a_stop_during_a_stream_does_not_claim_nothing_was_written(tmp_path):
 
 
 # -- temporary files ---------------------------------------------------------------------------
+
+def test_a_pipe_or_device_is_refused_not_replaced(tmp_path):
+    """A rename would put a regular file where the pipe (or, as root, /dev/null) was."""
+    pipe = tmp_path / "pipe"
+    os.mkfifo(pipe)
+    with pytest.raises(SlamvizError, match=r"pipe: expected a file to write, found a pipe"):
+        write_texts_atomic({pipe: "x"})
+    assert stat.S_ISFIFO(os.lstat(pipe).st_mode) and sorted(p.name for p in tmp_path.iterdir()) == ["pipe"]
+
+
+def test_a_write_to_a_symbolic_link_goes_to_the_file_it_names(tmp_path):
+    (tmp_path / "real.txt").write_text("old")
+    (tmp_path / "link.txt").symlink_to("real.txt")
+    write_texts_atomic({tmp_path / "link.txt": "new"})
+    assert (tmp_path / "link.txt").is_symlink() and (tmp_path / "real.txt").read_text() == "new"
+
 
 def test_the_temporary_file_is_beside_the_destination_and_names_it_and_the_writer(tmp_path):
     with atomic_path(tmp_path / "out.rrd") as tmp:

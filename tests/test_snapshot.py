@@ -6,9 +6,11 @@ from __future__ import annotations
 import ctypes.util
 import hashlib
 import os
+import signal
 import struct
 import subprocess
 import sys
+import time
 import zlib
 
 import pytest
@@ -17,6 +19,7 @@ from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 from slamviz.errors import SlamvizError
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.figures import layout, plan
+from slamviz.sinks.rerun.snapshot import stems_of
 from slamviz.sinks.rerun.viewer import ViewInfo, alone, check_whole, pick_view
 
 needs_vulkan = pytest.mark.skipif(ctypes.util.find_library("vulkan") is None, reason="no Vulkan loader installed")
@@ -123,6 +126,42 @@ def test_a_recording_cut_short_is_one_line_before_any_viewer(recording, tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.rrd"]
 
 
+@pytest.mark.parametrize("make", ["too small", "random bytes", "a directory"])
+def test_a_damaged_recording_is_one_line_before_any_viewer(recording, tmp_path, make):
+    bad = tmp_path / "bad.rrd"
+    data = recording.read_bytes()
+    if make == "too small":
+        bad.write_bytes(data[:8])
+    elif make == "random bytes":
+        bad.write_bytes(data[:4] + bytes(range(256)) * 20)
+    else:
+        bad.mkdir()
+    result = slamviz("snapshot", str(bad), "-o", str(tmp_path / "x.png"), timeout=60)
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr
+    expected = "expected a recording file, found a directory" if make == "a directory" else "the recording is cut short or damaged ("
+    assert result.stderr.startswith(f"slamviz: {bad}: {expected}")
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_the_output_cannot_be_the_recording(recording, tmp_path):
+    same = tmp_path / "same.rrd"
+    same.write_bytes(recording.read_bytes())
+    result = slamviz("snapshot", str(same), "-o", str(tmp_path / ".." / tmp_path.name / "same.rrd"), timeout=60)
+    assert result.returncode == 2 and "that is the recording being rendered" in result.stderr
+    assert same.read_bytes() == recording.read_bytes()
+
+
+def test_empty_paths_and_timelines_are_refused(recording, tmp_path):
+    result = slamviz("figures", str(recording), "-o", "", cwd=tmp_path, timeout=60)
+    assert result.returncode == 2 and "expected a path, found ''" in result.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_views_that_show_the_same_data_get_files_by_their_names():
+    heatmap, values = pick_view(VIEWS, "P"), pick_view(VIEWS, "P (values)")
+    assert stems_of([heatmap, values]) == ["p", "p-values"]
+    assert stems_of([heatmap, pick_view(VIEWS, "NIS")]) == ["p", "nis"]
+
+
 def test_a_whole_recording_without_a_footer_is_accepted(tmp_path):
     """A stream that stopped between messages has no footer, yet every message is whole: it reads."""
     path = tmp_path / "no-footer.rrd"
@@ -189,6 +228,45 @@ def test_history_paints_the_past_landmark_ellipses_and_current_only_the_present(
 
 
 @needs_vulkan
+def test_sigterm_closes_the_viewer_and_writes_nothing(recording, tmp_path):
+    """SIGTERM as Ctrl-C: one line, exit 143, and no headless viewer left behind."""
+    folder = tmp_path / "figures"
+    proc = subprocess.Popen([sys.executable, "-m", "slamviz", "figures", str(recording), "-o", str(folder)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    viewers = []
+    for _ in range(200):  # the viewer: a child of the command
+        viewers = [pid for pid in os.listdir("/proc") if pid.isdigit() and parent_of(pid) == proc.pid]
+        if viewers:
+            break
+        time.sleep(0.05)
+    assert viewers, "the viewer never started"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and err == "slamviz: stopped by SIGTERM; no output written\n"
+    for _ in range(100):
+        if not any(os.path.exists(f"/proc/{pid}") and parent_of(pid) is not None for pid in viewers):
+            break
+        time.sleep(0.1)
+    assert not any(os.path.exists(f"/proc/{pid}") and state_of(pid) != "Z" for pid in viewers)
+    assert not folder.exists()
+
+
+def parent_of(pid: str) -> int | None:
+    try:
+        return int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def state_of(pid: str) -> str | None:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return None
+
+
+@needs_vulkan
 def test_a_time_on_another_timeline_and_its_range(recording, tmp_path):
     early, late = tmp_path / "early.png", tmp_path / "late.png"
     for out, at in ((early, "3"), (late, "29")):
@@ -196,7 +274,7 @@ def test_a_time_on_another_timeline_and_its_range(recording, tmp_path):
         assert result.returncode == 0, result.stderr
     assert early.read_bytes() != late.read_bytes()
     result = slamviz("snapshot", str(recording), "--timeline", "t", "--time", "99", "-o", str(tmp_path / "x.png"), timeout=180)
-    assert result.returncode == 2 and result.stderr.strip() == "slamviz: --time 99: the t timeline runs from 0 to 29"
+    assert result.returncode == 2 and result.stderr.strip() == "slamviz: t 99 is not in the recording: its t timeline runs from 0 to 29"
     result = slamviz("snapshot", str(recording), "--view", "n", "-o", str(tmp_path / "x.png"), timeout=180)
     assert result.returncode == 2 and "is ambiguous: it names 'Narration', 'NIS per dof, 95% band grey'" in result.stderr
     assert not (tmp_path / "x.png").exists()

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
+from slamviz.cli.values import path
 from slamviz.sinks.console import say
+from slamviz.sinks.stopping import StopRequests
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -20,14 +21,16 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "consistency and compare their plots, maps and tables. Needs a Vulkan driver; on Debian "
         "a CPU one comes with: apt-get install libvulkan1 mesa-vulkan-drivers.",
     )
-    parser.add_argument("recording", metavar="REC.rrd", type=Path, help="a recording made by slamviz")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="the folder to write them to")
+    parser.add_argument("recording", metavar="REC.rrd", type=path, help="a recording made by slamviz")
+    parser.add_argument("-o", "--output", required=True, type=path, metavar="DIR", help="the folder to write them to")
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
     from slamviz.sinks.rerun.figures import figures
 
-    for line in figures(args.recording, args.output):
+    with StopRequests():  # SIGTERM as Ctrl-C: the viewers closed, nothing written
+        lines = figures(args.recording, args.output)
+    for line in lines:
         say(f"slamviz: wrote {line}")
     return 0

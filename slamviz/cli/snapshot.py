@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-from slamviz.cli.values import whole_number
+from slamviz.cli.values import path, whole_number
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
+from slamviz.sinks.stopping import StopRequests
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -20,9 +20,9 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "too). Needs a Vulkan driver; on Debian a CPU one comes with: apt-get install libvulkan1 "
         "mesa-vulkan-drivers. For a write-up's set of figures in one go, see `slamviz figures`.",
     )
-    parser.add_argument("recording", metavar="REC.rrd", type=Path, help="a recording made by slamviz")
+    parser.add_argument("recording", metavar="REC.rrd", type=path, help="a recording made by slamviz")
     parser.add_argument(
-        "-o", "--output", required=True, type=Path, metavar="OUT",
+        "-o", "--output", required=True, type=path, metavar="OUT",
         help="the PNG to write; with several --view's, a folder that gets one <view-name>.png each",
     )
     parser.add_argument(
@@ -44,6 +44,8 @@ def main(args: argparse.Namespace) -> int:
         if at is not None or timeline not in (None, "step"):
             raise SlamvizError("snapshot: --step N is --timeline step --time N; give one or the other")
         timeline, at = "step", args.step
-    for line in snapshot(args.recording, args.output, views=args.view, timeline=timeline, at=at):
+    with StopRequests():  # SIGTERM as Ctrl-C: the viewer closed, nothing written
+        lines = snapshot(args.recording, args.output, views=args.view, timeline=timeline, at=at)
+    for line in lines:
         say(f"slamviz: wrote {line}")
     return 0

@@ -7,6 +7,7 @@ import argparse
 import ipaddress
 import math
 from collections.abc import Callable
+from pathlib import Path
 
 
 def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
@@ -73,3 +74,10 @@ def sigma_triple(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"expected three numbers SX,SY,STHETA, found {text!r}")
     x, y, theta = (positive_float(p) for p in parts)
     return x, y, theta
+
+
+def path(text: str) -> Path:
+    """An argparse type: a path that is not empty (an empty one would mean the current folder)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, found ''")
+    return Path(text)

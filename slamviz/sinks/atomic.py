@@ -35,7 +35,7 @@ def atomic_paths(paths: Sequence[str | os.PathLike[str]]) -> Iterator[list[Path]
     """Yield a temporary path beside each of ``paths``; rename them onto ``paths`` only if the
     block succeeds. On any exception (including KeyboardInterrupt and ``Stopped``) the temporary
     files are removed and existing files at ``paths`` are left untouched."""
-    targets = [Path(p) for p in paths]
+    targets = [_through_link(Path(p)) for p in paths]
     temporaries: list[Path] = []
     try:
         for target in targets:
@@ -84,9 +84,26 @@ def remove_stale(target: Path) -> None:
             Path(entry.path).unlink(missing_ok=True)
 
 
+def what_is(path: Path) -> str:
+    """What is at ``path`` that is not a regular file, in words: "no such file", "a directory", ..."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        return "no such file" if isinstance(exc, FileNotFoundError) else (exc.strerror or str(exc)).lower()
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe"), (stat.S_ISCHR, "a device"), (stat.S_ISBLK, "a device"),
+             (stat.S_ISSOCK, "a socket"))
+    return next((words for test, words in kinds if test(mode)), "something that is not a file")
+
+
+def _through_link(target: Path) -> Path:
+    """Where a write to ``target`` goes: through a symbolic link to the file it names (the link
+    stays, as with a shell's redirection), else ``target`` itself."""
+    return Path(os.path.realpath(target)) if target.is_symlink() else target
+
+
 def _temporary(target: Path) -> Path:
-    if target.is_dir():
-        raise SlamvizError(f"{target}: expected a file to write, found a directory")
+    if target.exists() and not target.is_file():  # a device or pipe would be replaced, not written to
+        raise SlamvizError(f"{target}: expected a file to write, found {what_is(target)}")
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         remove_stale(target)

@@ -12,8 +12,8 @@ from pathlib import Path
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
-from slamviz.sinks.rerun.snapshot import slug, stem_of
-from slamviz.sinks.rerun.viewer import SPACER_SHARE, HeadlessViewer, ViewInfo
+from slamviz.sinks.rerun.snapshot import check_output, make_folder, slug, stem_of
+from slamviz.sinks.rerun.viewer import READ_ERRORS, SPACER_SHARE, HeadlessViewer, ViewInfo, damaged
 
 NOT_FIGURES = {"TextLog", "Tensor"}  # the log is read in the viewer; a tensor's numbers are drawn as heatmaps
 NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's own description
@@ -99,6 +99,7 @@ def figures(recording: Path, folder: Path) -> list[str]:
     tall as the longest of them needs (a table of 150 landmarks is not cut at the 20th)."""
     if folder.exists() and not folder.is_dir():
         raise SlamvizError(f"{folder}: figures are written to a folder, and this is a file")
+    check_output(folder, recording)
     with HeadlessViewer(recording, window=FIGURE_WINDOW, zoom=FIGURE_ZOOM) as viewer:
         entities = viewer.entity_paths()
 
@@ -119,7 +120,7 @@ def figures(recording: Path, folder: Path) -> list[str]:
         with HeadlessViewer(recording, window=window, zoom=FIGURE_ZOOM) as tall:
             made |= {f: shot(tall, f, timeline, first, last) for f in texts}
     made = [(f, *made[f]) for f in todo]
-    folder.mkdir(parents=True, exist_ok=True)
+    make_folder(folder)
     targets = [folder / f"{figure.stem}.png" for figure, _, _ in made]
     with atomic_paths(targets) as temporaries:
         for (_, _, png), tmp in zip(made, temporaries):
@@ -140,11 +141,14 @@ def document_lines(recording: Path, origin: str) -> int:
     from rerun.chunk import RrdReader
 
     most = 0
-    for chunk in RrdReader(str(recording)).stream().filter(content=origin):
-        batch = chunk.to_record_batch()
-        if "TextDocument:text" in batch.schema.names:
-            for text in batch.column("TextDocument:text").to_pylist():
-                most = max(most, *(t.count("\n") + 1 for t in (text or [""])))
+    try:
+        for chunk in RrdReader(str(recording)).stream().filter(content=origin):
+            batch = chunk.to_record_batch()
+            if "TextDocument:text" in batch.schema.names:
+                for text in batch.column("TextDocument:text").to_pylist():
+                    most = max(most, *(t.count("\n") + 1 for t in (text or [""])))
+    except READ_ERRORS as exc:
+        raise damaged(recording, exc) from None
     return most
 
 

@@ -8,9 +8,12 @@ Needs a Vulkan driver; on Debian a CPU one is ``apt-get install libvulkan1 mesa-
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import socket
 import subprocess
+import sys
 import time
 import uuid
 import warnings
@@ -18,7 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from slamviz.errors import SlamvizError
+from slamviz.sinks.atomic import what_is
 from slamviz.sinks.rerun.output import rerun_binary
+from slamviz.sinks.stopping import check_requests
 
 NO_RENDERER = (
     "no renderer available: the headless Rerun viewer needs a Vulkan driver "
@@ -30,6 +35,8 @@ ZOOM_STEPS = 0  # the viewer's "Zoom in" steps by default: none, the viewer as a
 START_TIMEOUT_S = 20.0
 LOAD_TIMEOUT_S = 120.0
 GONE_S = 3.0
+PR_SET_PDEATHSIG = 1  # prctl(2)
+READ_ERRORS = (RuntimeError, ValueError, OSError)  # what Rerun's reader and Arrow raise on a damaged file
 CAPTURES = 12  # at most, waiting for two in a row to agree
 #: The viewer's one start-up notice ("Listening for gRPC connections ...") sits at the top right
 #: for about two seconds. A view shown alone sits under an empty strip that takes it; a shot of
@@ -85,22 +92,25 @@ def alone(blueprint: dict, view_ids: list[str], columns: int) -> dict:
 
 
 def check_whole(recording: Path) -> None:
-    """A one-line error unless every message of ``recording`` is whole: the viewer would wait for
-    the rest of a file cut short (a full disk, a copy stopped) until its load timed out. A file
-    whose footer (written last) is there is whole; one without it (cut short, or a stream saved
-    without one) has its messages read through."""
+    """A one-line error unless every message of ``recording`` reads (Rerun's own reader: its frames,
+    checksums and Arrow decoding): the viewer would wait for the rest of a file cut short (a full
+    disk, a copy stopped) until its load timed out, and draw a damaged one in part without a word.
+    A flipped byte inside a value can still pass. Reading costs about 7 ms per MB."""
     from rerun.chunk import RrdReader
 
-    with warnings.catch_warnings(record=True) as said:
-        warnings.simplefilter("always")
-        reader = RrdReader(str(recording))  # warns when the file has no footer
-    if said:
-        try:
-            for _ in reader.stream():
-                pass
-        except RuntimeError as exc:
-            reason = str(exc).split(": ")[-1]
-            raise SlamvizError(f"{recording}: the recording is cut short or damaged ({reason}); record it again") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "no footer": a stream saved without one reads all the same
+            for chunk in RrdReader(str(recording)).stream():
+                chunk.to_record_batch()
+    except READ_ERRORS as exc:
+        raise damaged(recording, exc) from None
+
+
+def damaged(recording: Path, exc: Exception) -> SlamvizError:
+    """The one-line error for a recording Rerun's reader could not read through."""
+    reason = str(exc).split(": ")[-1].strip() or type(exc).__name__
+    return SlamvizError(f"{recording}: the recording is cut short or damaged ({reason[:200]}); record it again")
 
 
 class HeadlessViewer:
@@ -109,7 +119,7 @@ class HeadlessViewer:
 
     def __init__(self, recording: Path, window: tuple[int, int] = WINDOW, zoom: int = ZOOM_STEPS) -> None:
         if not recording.is_file():
-            raise SlamvizError(f"{recording}: expected a recording file, found no such file")
+            raise SlamvizError(f"{recording}: expected a recording file, found {what_is(recording)}")
         with open(recording, "rb") as f:
             if f.read(4) != RRD_MAGIC:  # the viewer would exit on it, which reads like a missing renderer
                 raise SlamvizError(f"{recording}: not a Rerun recording (.rrd): it does not begin as one")
@@ -149,7 +159,7 @@ class HeadlessViewer:
         env = dict(os.environ, RERUN_APP_ONLY="true", RUST_LOG="off")  # no log notices painted over the views
         try:
             self._process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                             stderr=subprocess.DEVNULL)
+                                             stderr=subprocess.DEVNULL, preexec_fn=_dies_with_parent)
         except OSError as exc:
             raise SlamvizError(f"cannot start the Rerun viewer ({command[0]}): {exc.strerror}") from None
         self.started = time.monotonic()
@@ -161,6 +171,7 @@ class HeadlessViewer:
                 socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
                 break
             except OSError:
+                check_requests()
                 if time.monotonic() > deadline:
                     raise SlamvizError(f"the Rerun viewer did not start within {START_TIMEOUT_S:g} s") from None
                 time.sleep(0.05)
@@ -198,14 +209,14 @@ class HeadlessViewer:
 
     def time_on(self, timeline: str | None, at: int | None) -> tuple[str, int]:
         """(timeline, time): ``timeline`` or the main one; ``at`` or its last time, checked to be in its range."""
-        timeline = timeline or self.main_timeline
+        timeline = self.main_timeline if timeline is None else timeline
         if timeline not in self.timelines:
             raise SlamvizError(f"--timeline {timeline!r}: the recording has {', '.join(sorted(self.timelines))}")
         first, last = self.timelines[timeline]
         if at is None:
             return timeline, last
         if not first <= at <= last:
-            raise SlamvizError(f"--time {at}: the {timeline} timeline runs from {first} to {last}")
+            raise SlamvizError(f"{timeline} {at} is not in the recording: its {timeline} timeline runs from {first} to {last}")
         return timeline, at
 
     # -- pictures ------------------------------------------------------------------------------
@@ -238,9 +249,12 @@ class HeadlessViewer:
             return False
 
     def _call(self, method, *args, **kwargs):
-        """A control call, its failures one true line: the viewer gone (no renderer), too slow, or what it said."""
+        """A control call, its failures one true line: the viewer gone (no renderer), too slow, or
+        what it said; a stop requested meanwhile raises ``Stopped``."""
         try:
-            return method(*args, **kwargs)
+            result = method(*args, **kwargs)
+            check_requests()  # SIGTERM or Ctrl-C during the call: stop now (the viewer is closed on the way out)
+            return result
         except (RuntimeError, ConnectionError, OSError) as exc:
             if self._gone():
                 raise SlamvizError(NO_RENDERER) from None
@@ -251,3 +265,10 @@ class HeadlessViewer:
                     "slowly on a CPU renderer; one --view at a time paints less)"
                 ) from None
             raise SlamvizError(f"the Rerun viewer refused {method.__name__}: {text[:300]}") from None
+
+
+def _dies_with_parent() -> None:
+    """In the viewer's process before it runs: on Linux, ask for SIGTERM when slamviz dies, even by
+    SIGKILL (PR_SET_PDEATHSIG), so no headless viewer outlives its command."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
