@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,20 @@ def test_the_layout_shown_is_bounded_by_the_estimate_and_the_truth(recording, en
     assert (x0 < points[:, 0]).all() and (points[:, 0] < x1).all()
     assert (y0 < -points[:, 1]).all() and (-points[:, 1] < y1).all()  # the views are y-up: their y is -y
     assert len(rrd.blueprint_stores(recording)) == 2 and history != rrd.view_bounds(recording, 0)["History (all past steps)"]
+
+
+def test_the_grid_numbers_sit_inside_the_bounds_shown(recording):
+    """Both rows of numbers (x along the bottom, y along the left) lie inside the bounds the
+    layout shows: on the bounds' edge the viewer clips them."""
+    history = rrd.view_bounds(recording)["History (all past steps)"]
+    (x0, x1), (y0, y1) = history["x_range"], history["y_range"]
+    numbers = [row for step, row in rrd.rows(recording, "world/grid/numbers") if step is None][-1]
+    where = np.array(numbers["Points2D:positions"])
+    assert (x0 < where[:, 0]).all() and (where[:, 0] < x1).all()
+    assert (y0 < -where[:, 1]).all() and (-where[:, 1] < y1).all()  # y-up views
+    in_a_row, in_a_column = Counter(where[:, 1]).most_common(1)[0][1], Counter(where[:, 0]).most_common(1)[0][1]
+    assert in_a_row >= 3 and in_a_column >= 3 and in_a_row + in_a_column == len(where)
+    assert all(label.endswith(" m") for label in numbers["Points2D:labels"])
 
 
 def test_a_blueprint_is_stored(recording):

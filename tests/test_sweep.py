@@ -83,3 +83,15 @@ def test_every_filter_option_can_be_swept():
     assert configs[0].initial_pose_sigmas == (0.001, 0.001, 0.001)
     assert configs[2].init_cross_cov == "exact" and configs[3].sigmas.sigma_r == 0.5
     assert runs[0].path == "pose_sigmas_0.001-0.001-0.001"
+
+
+def test_each_run_of_the_variance_plot_carries_its_name_and_its_own_colour(study):
+    """The plot of every run's landmark variance: a legend that tells the runs apart (the series'
+    style is static; the last one logged, after the run's own recorder, is the one shown)."""
+    report, out = study
+    styles = []
+    for run in report["runs"]:
+        rows = [row for step, row in rrd.rows(out, f"runs/{run['name'].replace('=', '_')}/metrics/landmark_variance") if step is None]
+        styles.append((rows[-1]["SeriesLines:names"], tuple(rrd.rgba(rows[-1]["SeriesLines:colors"][0]))))
+    assert [names for names, _ in styles] == [[run["name"]] for run in report["runs"]]
+    assert len({colour for _, colour in styles[:6]}) == 6

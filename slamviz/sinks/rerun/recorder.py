@@ -177,7 +177,7 @@ class Recorder:
         stopped); the evaluation when the run ended with truth."""
         self._columns.flush()
         if (extent := self.extent()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
-            log_grid(self.log, union(self._bounds, with_margin(extent)))
+            log_grid(self.log, union(self._bounds, with_margin(extent)), with_margin(extent))  # the refit views' bounds
         if errors is not None:
             self.log_evaluation(evaluation(errors))
 

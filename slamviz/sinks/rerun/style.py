@@ -21,6 +21,8 @@ RAY = (120, 230, 230, 140)  # measurement rays, translucent
 
 BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
 SERIES = (90, 220, 230)  # the statistic itself
+#: one colour per run where a study's runs share a plot (cycled past six)
+RUNS = [(90, 220, 230), (255, 170, 60), (200, 120, 255), (120, 230, 120), (255, 110, 150), (240, 240, 240)]
 
 LINE = rr.Radius.ui_points(1.5)
 THIN = rr.Radius.ui_points(1.0)

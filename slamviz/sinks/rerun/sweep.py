@@ -10,6 +10,7 @@ from slamviz.core.models import models_for
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
 from slamviz.sinks import drive
+from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import history_view, panels, y_up_bounds
 from slamviz.sinks.rerun.recorder import Recorder
 from slamviz.studies.sweep import RunResult
@@ -42,10 +43,12 @@ def log_sweep(
     rec: rr.RecordingStream, results: list[RunResult], dataset: Dataset, config: FilterConfig, ellipse_sigma: float, table: str
 ) -> None:
     """Every run with play's entities under its prefix, then the comparison table."""
-    for result in results:
+    for i, result in enumerate(results):
         run_config = result.run.config(config)
         prefix = f"runs/{result.run.path}/"
-        rec.log(f"{prefix}metrics/landmark_variance", rr.SeriesLines(names=[result.run.name]), static=True)
         recorder = Recorder(rec, models_for(dataset, run_config.sigmas), run_config, ellipse_sigma=ellipse_sigma, prefix=prefix)
         drive(result.steps, dataset, [recorder])
+        # after the recorder's own series names (static: the last logged wins): the run's, in its colour
+        series = rr.SeriesLines(names=[result.run.name], colors=[style.RUNS[i % len(style.RUNS)]])
+        rec.log(f"{prefix}metrics/landmark_variance", series, static=True)
     rec.log("sweep/comparison", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)

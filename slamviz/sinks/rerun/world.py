@@ -18,6 +18,7 @@ GRID_LINES = 8  # about this many lines across the span
 MARK = 0.012  # a truth cross's half arm, as a share of the span
 NAME_OFFSET = 0.03  # a name's distance from its point (up and right), as a share of the span
 HEADING = 0.05  # the heading arrow's length, as a share of the span
+NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edges, as a share of the span
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
 OUTLINE = (0, 0, 0, 200)
@@ -53,15 +54,19 @@ def grid_spacing(width: float) -> float:
     return float(min((k * power for k in (1, 2, 5, 10)), key=lambda step: abs(step - raw)))
 
 
-def log_grid(log, bounds: Matrix) -> None:
-    """``world/grid``: lines every round number of metres over the bounds, each numbered at its end."""
+def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
+    """``world/grid``: lines every round number of metres over ``bounds``, numbered along the left
+    and bottom edges of ``view`` (default ``bounds``), the bounds the world views show."""
     step = grid_spacing(span(bounds))
     (x0, x1), (y0, y1) = bounds
     xs = np.arange(np.ceil(x0 / step) * step, x1, step)
     ys = np.arange(np.ceil(y0 / step) * step, y1, step)
     lines = [[[x, y0], [x, y1]] for x in xs] + [[[x0, y], [x1, y]] for y in ys]
     log("world/grid", rr.LineStrips2D(np.array(lines), colors=GRID, radii=rr.Radius.ui_points(0.5)), static=True)
-    where = np.vstack([np.c_[xs, np.full(len(xs), y0)], np.c_[np.full(len(ys), x0), ys]])
+    (vx0, vx1), (vy0, vy1) = bounds if view is None else view
+    xs, ys = xs[(vx0 <= xs) & (xs <= vx1)], ys[(vy0 <= ys) & (ys <= vy1)]
+    inside = NUMBER_INSET * span(bounds if view is None else view)  # on an edge the viewer clips them
+    where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
     text = [f"{0.0 if abs(v) < step * 1e-9 else v:g} m" for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
 
