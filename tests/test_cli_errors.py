@@ -97,8 +97,18 @@ def test_bad_option_value_is_a_usage_error(tmp_path):
     (tmp_path / "data.txt").write_text(GOOD_FIRST)
     result = slamviz("eval", "data.txt", "--sigma-x", "-1", cwd=tmp_path)
     assert result.returncode == 2
-    assert "--sigma-x: expected a positive number, found '-1'" in result.stderr
-    assert "Traceback" not in result.stderr
+    assert result.stderr == "slamviz eval: argument --sigma-x: expected a positive number, found '-1' (see slamviz eval --help)\n"
+
+
+@pytest.mark.parametrize("args, says", [
+    (["snapshot"], "slamviz snapshot: the following arguments are required: REC.rrd, -o/--output"),
+    (["nosuch"], "slamviz: argument COMMAND: invalid choice: 'nosuch'"),
+    (["snapshot", "x.rrd", "-o", "x.png", "--step", "soon"], "slamviz snapshot: argument --step: expected a whole number"),
+])
+def test_usage_errors_are_one_line_naming_the_help(tmp_path, args, says):
+    result = slamviz(*args, cwd=tmp_path)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.startswith(says) and result.stderr.count("\n") == 1 and "--help)" in result.stderr
 
 
 def test_an_output_that_cannot_be_written_is_one_line(tmp_path):

@@ -11,6 +11,7 @@ import errno
 import importlib
 import os
 import sys
+from typing import NoReturn
 
 from slamviz import __version__
 from slamviz.errors import SlamvizError
@@ -42,9 +43,17 @@ COMMANDS = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser (also each command's: subparsers take their parent's class), its usage
+    errors one line like every other error instead of the usage block and the message."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser, with the full options of the command ``argv`` names and a help line for the rest."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="slamviz",
         description="See how 2D landmark EKF-SLAM thinks: run the filter on a data file of "
         "controls and range-bearing measurements, evaluate it, record every step for Rerun.",
