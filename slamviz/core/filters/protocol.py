@@ -90,6 +90,12 @@ class FilterConfig:
     region: Region = Region()
     forgetting: Forgetting = Forgetting()
 
+    @property
+    def at_scale(self) -> bool:
+        """The compressed form or forgetting: a run whose recording shows the region, the global
+        updates and the landmarks forgotten."""
+        return self.form == "compressed" or self.forgetting.active
+
     def __post_init__(self) -> None:
         if self.update not in UPDATE_MODES:
             raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")

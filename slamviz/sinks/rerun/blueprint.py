@@ -65,10 +65,9 @@ def play_blueprint(
     difference from the reference."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
-    scaled = config.form == "compressed" or config.forgetting.active
     return default_blueprint(
         world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
-        scale=scaled,
+        scale=config.at_scale,
     )
 
 

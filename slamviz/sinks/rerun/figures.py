@@ -117,7 +117,7 @@ def figures(recording: Path, folder: Path) -> list[str]:
     if texts:
         lines = max(document_lines(recording, v.origin) for f in texts for v in f.views)
         window = (FIGURE_WINDOW[0], max(FIGURE_WINDOW[1], min(MAX_HEIGHT, int((TEXT_TOP + TEXT_ROW * lines) / (1 - SPACER_SHARE)))))
-        with HeadlessViewer(recording, window=window, zoom=FIGURE_ZOOM) as tall:
+        with HeadlessViewer(recording, window=window, zoom=FIGURE_ZOOM, read=True) as tall:
             made |= {f: shot(tall, f, timeline, first, last) for f in texts}
     made = [(f, *made[f]) for f in todo]
     make_folder(folder)

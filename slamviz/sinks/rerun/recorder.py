@@ -16,7 +16,7 @@ from slamviz.core.evaluation import LandmarkErrors, truth_pairs
 from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
-from slamviz.core.records import Dataset, Truth, measurement
+from slamviz.core.records import Dataset, Measurement, Truth, measurement
 from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.rerun import style
@@ -147,10 +147,9 @@ class Recorder:
         bounds = world_bounds(dataset, self.config)
         self._bounds, self._span = bounds, span(bounds)
         log_grid(self.log, bounds)
-        scaled = self.config.form == "compressed" or self.config.forgetting.active
         associated = COLORS if association_method(dataset, self.config) != "known" else None
         pose_truth = self.true_poses is not None
-        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, scaled))
+        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, self.config.at_scale))
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)
@@ -200,9 +199,7 @@ class Recorder:
         self._log_landmark_ellipses(state)
         self._corrected += [(inn.landmark, inn.z) for inn in innovations]
         ids, z = zip(*self._corrected)
-        points = self.models.points(pose.mean, measurement(ids, np.array(z), 0))
-        rays = np.stack([np.broadcast_to(pose.mean[:2], points.shape), points], axis=1)
-        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        self._log_rays(pose.mean, measurement(ids, np.array(z), 0))
         lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
         if len(state.x) <= NARRATION_MAX_STATE:
             self._log_covariance(state.P, state.landmark_ids, self._index)
@@ -282,14 +279,17 @@ class Recorder:
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""
-        origin = step.prior.mean
-        points = self.models.points(origin, step.record)
-        rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)  # (m, 2, 2)
         times = self._times
         if self.substeps and step.innovations:  # on the substep timeline each correction has its own rays
             self._times = {k: v for k, v in times.items() if k != "substep"}
-        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        self._log_rays(step.prior.mean, step.record)
         self._times = times
+
+    def _log_rays(self, origin: np.ndarray, record: Measurement) -> None:
+        """A ray from ``origin`` (a pose) to each point ``record`` measures from it: (m, 2, 2)."""
+        points = self.models.points(origin, record)
+        rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)
+        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
         """The estimates at every step, the ellipses at their cadence."""

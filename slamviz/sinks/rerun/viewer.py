@@ -117,13 +117,15 @@ class HeadlessViewer:
     """``with HeadlessViewer(recording) as viewer:`` a headless viewer (its own process, quiet)
     with ``recording`` loaded; ``shoot`` returns PNGs of views at a time."""
 
-    def __init__(self, recording: Path, window: tuple[int, int] = WINDOW, zoom: int = ZOOM_STEPS) -> None:
+    def __init__(self, recording: Path, window: tuple[int, int] = WINDOW, zoom: int = ZOOM_STEPS, read: bool = False) -> None:
+        """``read``: the recording was already read through by an earlier viewer of this command."""
         if not recording.is_file():
             raise SlamvizError(f"{recording}: expected a recording file, found {what_is(recording)}")
         with open(recording, "rb") as f:
             if f.read(4) != RRD_MAGIC:  # the viewer would exit on it, which reads like a missing renderer
                 raise SlamvizError(f"{recording}: not a Rerun recording (.rrd): it does not begin as one")
-        check_whole(recording)
+        if not read:
+            check_whole(recording)
         self.recording = recording
         self.window = window
         self.zoom = zoom

@@ -63,9 +63,10 @@ def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
     ys = np.arange(np.ceil(y0 / step) * step, y1, step)
     lines = [[[x, y0], [x, y1]] for x in xs] + [[[x0, y], [x1, y]] for y in ys]
     log("world/grid", rr.LineStrips2D(np.array(lines), colors=GRID, radii=rr.Radius.ui_points(0.5)), static=True)
-    (vx0, vx1), (vy0, vy1) = bounds if view is None else view
+    view = bounds if view is None else view
+    (vx0, vx1), (vy0, vy1) = view
     xs, ys = xs[(vx0 <= xs) & (xs <= vx1)], ys[(vy0 <= ys) & (ys <= vy1)]
-    inside = NUMBER_INSET * span(bounds if view is None else view)  # on an edge the viewer clips them
+    inside = NUMBER_INSET * span(view)  # on an edge the viewer clips them
     where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
     text = [f"{0.0 if abs(v) < step * 1e-9 else v:g} m" for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
