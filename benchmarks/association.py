@@ -9,7 +9,7 @@ drawn with several seeds (the world and the noise both change with the seed):
   rougher   (0.15 m, 0.08 m, 0.05 rad): 2.9 degrees per step; reported, no goal
   course    the course's (0.25 m, 0.1 m, 0.1 rad): 5.7 degrees per step, a gate at 10 m spans
             several landmarks; reported, no goal
-Per method (--confirm 2 against clutter): precision and recall of the pairings, the map's
+Per method (the default --confirm, 1, against clutter): precision and recall of the pairings, the map's
 confirmed landmarks against the true landmarks seen, the final mean landmark error (each true
 landmark against the first landmark started from it), the filter's time per step, and the share
 of returns with two or more landmarks inside their gate (how much the gates overlap).
@@ -20,22 +20,19 @@ id, or starting the first landmark of an id).
 Goals: jcbb precision >= 99.5%, recall >= 95%, map within 5% of the true landmarks seen, time per
 step within 3x of nn's (odometry world); Victoria Park agreement >= 95% (an aim).
 
-    python benchmarks/association.py [--steps 500] [--no-victoria-park] [--json]
+With ``--load N`` (default 2), the odometry world's first seed again beside N busy processes:
+each method's time per step there against idle. slamviz's default configuration throughout.
 
-BLAS runs on one thread (see benchmarks/recording.py).
+    python benchmarks/association.py [--steps 500] [--no-victoria-park] [--load 2] [--json]
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import argparse
 import json
 import time
 
 import numpy as np
+from busy import benchmark_parser, busy
 
 from slamviz.core.association import AssociationConfig
 from slamviz.core.evaluation import landmark_errors
@@ -116,17 +113,16 @@ def victoria_park() -> dict[str, object] | None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--steps", type=int, default=500)
     parser.add_argument("--no-victoria-park", action="store_true", help="skip Victoria Park (about a minute)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
-    result: dict[str, object] = {"blas_threads": os.environ["OPENBLAS_NUM_THREADS"], "goals": GOALS, "worlds": {}}
+    result: dict[str, object] = {"goals": GOALS, "worlds": {}}
     for name, (sigmas, seeds) in WORLDS.items():
         for seed in seeds:
             data = world(sigmas, args.steps, seed)
             result["worlds"][f"{name}, seed {seed}"] = {
-                method: measure(data, FilterConfig(sigmas=sigmas, association=AssociationConfig(method, confirm=2)))
+                method: measure(data, FilterConfig(sigmas=sigmas, association=AssociationConfig(method)))
                 for method in METHODS
             }
     goal_runs = [runs for name, runs in result["worlds"].items() if name.startswith("odometry")]
@@ -139,10 +135,20 @@ def main() -> None:
     }
     if not args.no_victoria_park:
         result["victoria_park"] = victoria_park()
+    if args.load:
+        sigmas, seeds = WORLDS["odometry"]
+        data = world(sigmas, args.steps, seeds[0])
+        with busy(args.load):
+            loaded = {method: measure(data, FilterConfig(sigmas=sigmas, association=AssociationConfig(method)))
+                      for method in METHODS}
+        idle = result["worlds"][f"odometry, seed {seeds[0]}"]
+        result[f"load {args.load}"] = {
+            method: {"ms_per_step": r["ms_per_step"], "over_idle": r["ms_per_step"] / idle[method]["ms_per_step"]}
+            for method, r in loaded.items()
+        }
     if args.json:
         print(json.dumps(result))
         return
-    print(f"BLAS threads: {result['blas_threads']}")
     print(f"200 landmarks 2-3 m apart, a 10 m / 180 deg sensor, clutter 2 per scan, detection 0.9, {args.steps} steps")
     for name, methods in result["worlds"].items():
         print(f"\n{name}")
@@ -156,6 +162,10 @@ def main() -> None:
     if result.get("victoria_park"):
         print("\nVictoria Park, the file's ids withheld (agreement: decisions that match the file's ids)")
         print(_table(result["victoria_park"], agreement=True))
+    if args.load:
+        loaded = result[f"load {args.load}"]
+        print(f"\nunder a load of {args.load}, odometry world, seed {WORLDS['odometry'][1][0]}: " + ", ".join(
+            f"{method} {r['ms_per_step']:.2f} ms/step ({r['over_idle']:.2f}x idle)" for method, r in loaded.items()))
 
 
 def _table(rows: dict[str, dict], agreement: bool = False) -> str:

@@ -1,41 +1,41 @@
 """Engine speed at scale: slamviz's in-place block EKF against the dense textbook one and the floor.
 
 For each map size, a random world with k landmarks, all in the state with full correlations;
-one step = one predict and one update observing 20 landmarks. Figures per step, medians:
+one step = one predict and one update observing 20 landmarks. Figures per step, means over at
+least half a second:
   slamviz  the engine (predict O(k) on the pose rows/columns; update: P H^T from the observed
            columns, Cholesky of S, in-place rank-2m syrk downdate)
   dense    the textbook formulas on full matrices: G P G^T with a full G, a full H, inv(S), (I - K H) P
   floor    the bare in-place rank-2m syrk on a P of that size, which any exact update must do
 The dense baseline is checked to give the same x and P as slamviz (1e-9 relative) before it is
 timed. Peak memory is what Python's tracemalloc sees during slamviz's steps (P included).
+Every figure is slamviz's default configuration (BLAS threads chosen by the work, core.threads),
+but "1 thread" (BLAS on one thread, as OPENBLAS_NUM_THREADS=1 gives it, idle) and "load N"
+(the default with N busy processes beside it); the floor's syrk runs on the threads slamviz
+would give it.
 
-    python benchmarks/engine.py [--sizes 10,100,500,1000,2000] [--observed 20] [--json]
+Goals: at 1000 landmarks slamviz within 1.5x of the floor (idle), and under a load of 2 within
+1.5x of its 1-thread idle figure.
 
-BLAS runs on one thread unless OPENBLAS_NUM_THREADS says otherwise: on a shared 2-core machine a
-threaded OpenBLAS stalls on every call while the other core is busy (a 1000-landmark step took
-up to 15x longer), and the goals are ratios of figures measured alike.
+    python benchmarks/engine.py [--sizes 10,100,500,1000,2000] [--observed 20] [--load 2] [--json]
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads BLAS (see above)
-
-import argparse
 import json
-import statistics
 import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from busy import benchmark_parser, busy, single_threaded
 from scipy.linalg.blas import dsyrk
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from dense_ekf import dense_predict, dense_update  # noqa: E402  (the tests' textbook EKF, one copy)
 
+from slamviz.core import threads
 from slamviz.core.filters import EkfSlam, FilterConfig
 from slamviz.core.models.course import measure
 from slamviz.core.records import Control, measurement
@@ -62,17 +62,20 @@ def dense_step(x, P, control: Control, m, R, Q, slots):
     return dense_update(x, P, slots, m.z, Q)
 
 
-def timed(fn, repeats: int) -> float:
+def timed(fn, repeats: int, at_least: float = 0.5) -> float:
+    """The mean seconds of ``fn`` over ``repeats`` calls, or more until ``at_least`` seconds have
+    passed: a mean over a long window is what a run takes on a shared machine (a median of short
+    calls hides the time slices the other processes take)."""
     fn()  # warm up: first calls pay for imports and allocations
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+    calls, start = 0, time.perf_counter()
+    while calls < repeats or time.perf_counter() - start < at_least:
         fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        calls += 1
+    return (time.perf_counter() - start) / calls
 
 
-def row(k: int, observed: int, mode: str, repeats: int) -> dict[str, float | int | str]:
+def row(k: int, observed: int, mode: str, repeats: int, load: int) -> dict[str, float | int | str]:
+    threads.settle("scipy")  # the floor's syrk on the threads slamviz gives its own
     rng = np.random.default_rng(k)
     engine, landmarks = world(k, mode)
     control = Control(1.0, 0.05, 2)
@@ -98,40 +101,51 @@ def row(k: int, observed: int, mode: str, repeats: int) -> dict[str, float | int
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     slamviz_s = timed(slamviz_step, repeats)
+    with single_threaded():
+        one_thread_s = timed(slamviz_step, repeats)
+    loaded_s = float("nan")
+    if load:
+        with busy(load):
+            loaded_s = timed(slamviz_step, repeats)
     dense_s = timed(lambda: dense_step(x0, P0, control, m, engine.config.sigmas.R, engine.config.sigmas.Q, slots),
-                    max(1, repeats // 10) if n > 1500 else max(2, repeats // 3)) if mode == "batch" else float("nan")
+                    max(1, repeats // 10) if n > 1500 else max(2, repeats // 3), at_least=0) if mode == "batch" else float("nan")
     P_floor = np.asfortranarray(P0)
     W = np.asfortranarray(np.random.default_rng(0).normal(size=(n, 2 * len(slots))) * 1e-3)
-    floor_s = timed(lambda: dsyrk(-1.0, W, beta=1.0, c=P_floor, overwrite_c=True, trans=0, lower=0), repeats)
+
+    def floor():
+        with threads.for_rows(n):
+            dsyrk(-1.0, W, beta=1.0, c=P_floor, overwrite_c=True, trans=0, lower=0)
+
+    floor_s = timed(floor, repeats)
     return {
         "landmarks": k, "observed": len(slots), "mode": mode,
-        "slamviz_ms": 1e3 * slamviz_s, "dense_ms": 1e3 * dense_s, "floor_ms": 1e3 * floor_s,
+        "slamviz_ms": 1e3 * slamviz_s, "one_thread_ms": 1e3 * one_thread_s, "load_ms": 1e3 * loaded_s,
+        "dense_ms": 1e3 * dense_s, "floor_ms": 1e3 * floor_s,
         "peak_mib": (peak + P0.nbytes) / 2**20, "p_mib": P0.nbytes / 2**20,
     }
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--sizes", default="10,100,500,1000,2000", help="landmark counts (comma separated)")
     parser.add_argument("--observed", type=int, default=20, help="landmarks observed per update (default 20)")
     parser.add_argument("--repeats", type=int, default=30, help="timed repetitions per figure (default 30)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object with 'rows'")
     args = parser.parse_args()
     rows = []
     for k in (int(s) for s in args.sizes.split(",")):
         for mode in ("batch", "sequential"):
-            rows.append(row(k, args.observed, mode, args.repeats))
-    threads = os.environ["OPENBLAS_NUM_THREADS"]
+            rows.append(row(k, args.observed, mode, args.repeats, args.load))
     if args.json:
-        print(json.dumps({"rows": rows, "blas_threads": threads}))
+        print(json.dumps({"rows": rows, "load": args.load, "parallel_from_rows": threads.PARALLEL_FROM}))
         return
-    print(f"BLAS threads: {threads}")
-    print(f"{'landmarks':>9} {'mode':>10} {'slamviz ms':>10} {'dense ms':>10} {'floor ms':>9} "
-          f"{'/floor':>7} {'dense/':>8} {'peak MiB':>9} {'P MiB':>7}")
+    print(f"BLAS: one thread below {threads.PARALLEL_FROM} rows of P, every core from there (core.threads)")
+    print(f"{'landmarks':>9} {'mode':>10} {'slamviz ms':>10} {'1 thread':>9} {f'load {args.load}':>8} "
+          f"{'/1 thread':>9} {'floor ms':>9} {'/floor':>7} {'dense ms':>10} {'dense/':>7} {'peak MiB':>9} {'P MiB':>7}")
     for r in rows:
-        print(f"{r['landmarks']:>9} {r['mode']:>10} {r['slamviz_ms']:>10.3f} {r['dense_ms']:>10.1f} "
-              f"{r['floor_ms']:>9.3f} {r['slamviz_ms'] / r['floor_ms']:>7.2f} "
-              f"{r['dense_ms'] / r['slamviz_ms']:>8.1f} {r['peak_mib']:>9.1f} {r['p_mib']:>7.1f}")
+        print(f"{r['landmarks']:>9} {r['mode']:>10} {r['slamviz_ms']:>10.3f} {r['one_thread_ms']:>9.3f} "
+              f"{r['load_ms']:>8.3f} {r['load_ms'] / r['one_thread_ms']:>9.2f} {r['floor_ms']:>9.3f} "
+              f"{r['slamviz_ms'] / r['floor_ms']:>7.2f} {r['dense_ms']:>10.1f} {r['dense_ms'] / r['slamviz_ms']:>7.1f} "
+              f"{r['peak_mib']:>9.1f} {r['p_mib']:>7.1f}")
 
 
 if __name__ == "__main__":

@@ -7,28 +7,21 @@ start; each later one keeps the 20 nearest (partial observations by id).
   recording_s    play's recording of the same run to a file (heatmaps at the default cadence),
                  including the final flush and the verification
   rrd_mib        the recording's size
-Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB.
+Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB (idle). Both figures again
+with ``--load N`` busy processes beside them; slamviz's default configuration throughout.
 
-    python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--json]
-
-BLAS runs on one thread unless OPENBLAS_NUM_THREADS says otherwise: on a shared 2-core machine a
-threaded OpenBLAS stalls on every call while the other core is busy (a 1000-landmark step took
-up to 15x longer), and the goals are ratios of figures measured alike.
+    python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--load 2] [--json]
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads BLAS (see above)
-
-import argparse
 import json
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from busy import benchmark_parser, busy
 
 from slamviz.core.filters import EkfSlam, FilterConfig
 from slamviz.core.records import Dataset, Measurement, measurement
@@ -53,14 +46,8 @@ def nearest(m: Measurement, count: int) -> Measurement:
     return measurement(tuple(m.landmark_ids[i] for i in keep), m.z[keep], m.line)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--landmarks", type=int, default=1000)
-    parser.add_argument("--controls", type=int, default=250)
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args()
-    data = scenario(args.landmarks, args.controls)
-    seen = [len(r.landmark_ids) for r in data.records if hasattr(r, "landmark_ids")]
+def measure(data: Dataset) -> dict[str, float]:
+    """The filter alone, then play's recording of the same run to a file."""
     config = FilterConfig()
     start = time.perf_counter()
     engine = run(EkfSlam(config), data)
@@ -73,21 +60,31 @@ def main() -> None:
             record_run(rec, data, config)
         recording = time.perf_counter() - start
         size = out.stat().st_size / 2**20
-    result = {
-        "landmarks_mapped": len(engine.landmark_ids), "steps": len(data.records) + 1,
-        "observed_per_update": float(np.mean(seen)), "filter_only_s": filter_only,
-        "recording_s": recording, "ratio": recording / filter_only, "rrd_mib": size,
-        "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
-    }
+    return {"landmarks_mapped": len(engine.landmark_ids), "filter_only_s": filter_only, "recording_s": recording,
+            "ratio": recording / filter_only, "rrd_mib": size}
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--landmarks", type=int, default=1000)
+    parser.add_argument("--controls", type=int, default=250)
+    args = parser.parse_args()
+    data = scenario(args.landmarks, args.controls)
+    seen = [len(r.landmark_ids) for r in data.records if hasattr(r, "landmark_ids")]
+    result = {"steps": len(data.records) + 1, "observed_per_update": float(np.mean(seen)), "idle": measure(data)}
+    if args.load:
+        with busy(args.load):
+            result[f"load {args.load}"] = measure(data)
     if args.json:
         print(json.dumps(result))
         return
-    print(f"BLAS threads: {result['blas_threads']}")
-    print(f"{result['landmarks_mapped']} landmarks mapped, {result['steps']} steps, "
+    print(f"{result['idle']['landmarks_mapped']} landmarks mapped, {result['steps']} steps, "
           f"{result['observed_per_update']:.1f} observed per update on average")
-    print(f"filter only   {filter_only:7.2f} s")
-    print(f"recording     {recording:7.2f} s   ratio {recording / filter_only:.2f} (goal: at most 1.3)")
-    print(f"rrd           {size:7.1f} MiB (goal: at most 200)")
+    for state in [key for key in result if key == "idle" or key.startswith("load")]:
+        r = result[state]
+        goal = " (goal: at most 1.3)" if state == "idle" else ""
+        print(f"{state:>7}: filter only {r['filter_only_s']:6.2f} s, recording {r['recording_s']:6.2f} s, "
+              f"ratio {r['ratio']:.2f}{goal}, rrd {r['rrd_mib']:.1f} MiB (goal: at most 200)")
 
 
 if __name__ == "__main__":

@@ -24,19 +24,15 @@ Goals: compressed equals full to 1e-9; its local steps within 1.5x from 500 to 5
 faster than full at 5000 trees (at a stated update rate); the bounded run under 2 minutes and
 500 MB, its time per step not growing; the recording within 1.5x the filter's time and 300 MB.
 
-    python benchmarks/scale.py [--sizes 500,1000,2000,5000] [--steps 400] [--step-length 0.1]
-                               [--rates 0.05,0.5] [--no-bounded] [--record-trees 5000] [--json]
+With ``--load N`` (default 2), part 1's largest size and part 4 again with N busy processes
+beside them. slamviz's default configuration throughout (BLAS threads by the work).
 
-BLAS runs on one thread (see benchmarks/recording.py).
+    python benchmarks/scale.py [--sizes 500,1000,2000,5000] [--steps 400] [--step-length 0.1]
+                               [--rates 0.05,0.5] [--bounded 20000] [--record-trees 5000] [--load 2] [--json]
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import argparse
 import json
 import multiprocessing
 import resource
@@ -45,6 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from busy import benchmark_parser, busy
 
 from slamviz.core.filters import FilterConfig, Forgetting, Region, filter_for
 from slamviz.core.models.course import Sigmas
@@ -112,9 +109,7 @@ def run_form(args: tuple) -> dict[str, object]:
         "first_quarter_ms": 1000 * float(np.mean(step_times[1:quarter])) if quarter > 1 else None,
         "last_quarter_ms": 1000 * float(np.mean(step_times[-quarter:])) if quarter > 1 else None,
     }
-    if form == "compressed" and forgetting is None:
-        out["state"] = (engine.landmark_ids, engine.x.copy(), engine.P.copy())
-    if form == "full":
+    if form in ("full", "compressed") and forgetting is None:  # compared by ``difference``, then dropped
         out["state"] = (engine.landmark_ids, engine.x.copy(), engine.P.copy())
     return out
 
@@ -169,18 +164,18 @@ def difference(full: dict, compressed: dict) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--sizes", default="500,1000,2000,5000")
     parser.add_argument("--steps", type=int, default=400, help="controls after the survey (default 400)")
     parser.add_argument(
         "--step-length", type=float, default=0.1, help="metres per control and update (default 0.1: 10 Hz at 1 m/s)"
     )
     parser.add_argument("--rates", default="0.05,0.5", help="step lengths for part 2 (empty: skip)")
-    parser.add_argument("--no-bounded", action="store_true", help="skip part 3")
+    parser.add_argument("--bounded", type=int, default=20000, metavar="N",
+                        help="part 3's trees and controls (default 20000; 0: skip)")
     parser.add_argument("--record-trees", type=int, default=5000, help="part 4's city (0: skip)")
-    parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    result: dict[str, object] = {"blas_threads": os.environ["OPENBLAS_NUM_THREADS"], "step_length": args.step_length}
+    result: dict[str, object] = {"step_length": args.step_length}
     sizes = [int(v) for v in args.sizes.split(",")]
     rows = []
     for trees in sizes:
@@ -206,11 +201,11 @@ def main() -> None:
             print(f"  {sizes[-1]} trees, {step_length:g} m per update: full {pair['full']['total_s']:.1f} s, "
                   f"compressed {pair['compressed']['total_s']:.1f} s, {speedup:.1f}x ({pair['compressed']['global_updates']} global updates)")
     result["rates"] = rates
-    if not args.no_bounded:
-        bounded = in_process((20000, 20000, 2.0, False, "full", Forgetting(most=300)))
+    if args.bounded:
+        bounded = in_process((args.bounded, args.bounded, 2.0, False, "full", Forgetting(most=300)))
         result["bounded"] = bounded
         if not args.json:
-            print(f"\nbounded: 20000 trees x 20000 controls, full, --max-landmarks 300: filter {bounded['total_s']:.1f} s "
+            print(f"\nbounded: {args.bounded} trees x {args.bounded} controls, full, --max-landmarks 300: filter {bounded['total_s']:.1f} s "
                   f"(simulation {bounded['simulation_s']:.1f} s) "
                   f"(goal < 120), peak {bounded['peak_mib']:.0f} MiB (goal < 500); per step {bounded['first_quarter_ms']:.2f} ms "
                   f"in the first quarter, {bounded['last_quarter_ms']:.2f} ms in the last; {bounded['landmarks_at_end']} landmarks kept")
@@ -221,6 +216,20 @@ def main() -> None:
             print(f"\nrecording: {recorded['trees']} trees, compressed, {recorded['steps']} steps: filter alone "
                   f"{recorded['filter_only_s']:.2f} s, recorded {recorded['recording_s']:.2f} s, ratio "
                   f"{recorded['ratio']:.2f} (goal at most 1.5), rrd {recorded['rrd_mib']:.1f} MiB (goal under 300)")
+    if args.load:
+        with busy(args.load):
+            pair = {form: in_process((sizes[-1], args.steps, args.step_length, True, form, None))
+                    for form in ("full", "compressed")}
+            difference(pair["full"], pair["compressed"])
+            loaded = {"trees": sizes[-1], "full_s": pair["full"]["total_s"], "compressed_s": pair["compressed"]["total_s"],
+                      "speedup": pair["full"]["total_s"] / pair["compressed"]["total_s"]}
+            if args.record_trees:
+                loaded["recording"] = in_process((args.record_trees, args.steps, args.step_length), record_form)
+        result[f"load {args.load}"] = loaded
+        if not args.json:
+            print(f"\nunder a load of {args.load}: {sizes[-1]} trees, full {loaded['full_s']:.1f} s, compressed "
+                  f"{loaded['compressed_s']:.1f} s, {loaded['speedup']:.1f}x" + (
+                      f"; recording ratio {loaded['recording']['ratio']:.2f}" if args.record_trees else ""))
     if args.json:
         print(json.dumps(result))
         return

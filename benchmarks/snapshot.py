@@ -2,7 +2,9 @@
 start, the load, the paused time, the capture once two in a row agree), on the course run and on
 Victoria Park at its last step.
 
-    python benchmarks/snapshot.py [--repeat 3] [--json]
+    python benchmarks/snapshot.py [--repeat 3] [--no-victoria-park] [--load 2] [--json]
+
+With ``--load N`` (default 2), the course's History shot again beside N busy processes.
 
 Goals: the course recording's shot in at most 2.5 s; Victoria Park's last step within 30 s
 (skipped without gtsam's datasets: pip install 'slamviz[datasets]').
@@ -10,7 +12,6 @@ Goals: the course recording's shot in at most 2.5 s; Victoria Park's last step w
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import subprocess
@@ -18,6 +19,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from busy import benchmark_parser, busy
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,14 +37,21 @@ def timed_shot(recording: Path, out: Path, *args: str) -> float | str:
     return seconds if result.returncode == 0 else f"failed after {seconds:.1f} s: {result.stderr.strip()}"
 
 
+def median_shot(recording: Path, out: Path, repeat: int, *args: str) -> float | str:
+    """The median of ``repeat`` shots, or the first failure."""
+    times = [timed_shot(recording, out, *args) for _ in range(repeat)]
+    done = [t for t in times if isinstance(t, float)]
+    return statistics.median(done) if len(done) == len(times) else next(t for t in times if isinstance(t, str))
+
+
 def shown(value: float | str) -> str:
     return f"{value:.2f} s" if isinstance(value, float) else value
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = benchmark_parser(__doc__)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--no-victoria-park", action="store_true", help="the course run alone")
     args = parser.parse_args()
     result: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as folder:
@@ -50,12 +60,17 @@ def main() -> None:
         data = ROOT / "data"
         slamviz("play", str(data / "data.txt"), "--truth", str(data / "truth.txt"), "--save", str(course))
         for name, view in (("course_history_s", ["--view", "History"]), ("course_layout_s", [])):
-            times = [timed_shot(course, folder / "shot.png", *view) for _ in range(args.repeat)]
-            done = [t for t in times if isinstance(t, float)]
-            result[name] = statistics.median(done) if len(done) == len(times) else next(t for t in times if isinstance(t, str))
+            result[name] = median_shot(course, folder / "shot.png", args.repeat, *view)
+        if args.load:
+            with busy(args.load):
+                result[f"load {args.load}"] = {
+                    "course_history_s": median_shot(course, folder / "shot.png", args.repeat, "--view", "History")
+                }
         park = folder / "vp.rrd"
-        made = slamviz("play", "victoria-park", "--save", str(park))
-        if made.returncode == 0:
+        made = slamviz("play", "victoria-park", "--save", str(park)) if not args.no_victoria_park else None
+        if made is None:
+            result["victoria_park"] = "not asked for (--no-victoria-park)"
+        elif made.returncode == 0:
             result["victoria_park_history_s"] = timed_shot(park, folder / "vp.png", "--view", "History")
             result["victoria_park_layout_s"] = timed_shot(park, folder / "vp-all.png")
         else:
@@ -65,6 +80,8 @@ def main() -> None:
         return
     print(f"course, History alone:    {shown(result['course_history_s'])} (median of {args.repeat}; goal at most 2.5)")
     print(f"course, the whole layout: {shown(result['course_layout_s'])}")
+    if args.load:
+        print(f"course, History alone, under a load of {args.load}: {shown(result[f'load {args.load}']['course_history_s'])}")
     if "victoria_park_history_s" in result:
         print(f"Victoria Park, last step, History alone: {shown(result['victoria_park_history_s'])} (goal within 30)")
         print(f"Victoria Park, last step, the whole layout: {shown(result['victoria_park_layout_s'])}")

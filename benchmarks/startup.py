@@ -3,14 +3,15 @@
 
 Goals: eval at most 2.5x the numpy import (eval does not import Rerun); play at most 2x the
 Rerun import (aim 1.3x). Each pair runs alternately, several times, in this one machine state;
-the figures are medians, and the ratios are what count on a shared, noisy machine.
+the figures are medians, and the ratios are what count on a shared, noisy machine. With
+``--load N`` (default 2) the same again beside N busy processes. The play command is the README's
+main job.
 
-    python benchmarks/startup.py [--runs N] [--json]
+    python benchmarks/startup.py [--runs N] [--load 2] [--json]
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import statistics
 import subprocess
@@ -18,6 +19,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from busy import benchmark_parser, busy
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data" / "data.txt"
@@ -41,15 +44,12 @@ def medians(commands: dict[str, list[str]], runs: int) -> dict[str, float]:
     return {name: statistics.median(t) for name, t in times.items()}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=int, default=9, help="runs of each command (default 9)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args()
+def figures(runs: int) -> dict[str, float]:
+    """The five commands' medians and the two ratios, in the machine's present state."""
     python = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
         out = str(Path(tmp) / "x.rrd")
-        figures = medians(
+        found = medians(
             {
                 "python_pass_s": [python, "-c", "pass"],
                 "import_numpy_s": [python, "-c", "import numpy"],
@@ -57,19 +57,33 @@ def main() -> None:
                 "import_rerun_s": [python, "-c", "import rerun"],
                 "play_s": [python, "-m", "slamviz", "play", str(DATA), "--truth", str(TRUTH), "--save", out],
             },
-            args.runs,
+            runs,
         )
-    figures["eval_ratio"] = figures["eval_s"] / figures["import_numpy_s"]
-    figures["play_ratio"] = figures["play_s"] / figures["import_rerun_s"]
-    figures["runs"] = args.runs
+    found["eval_ratio"] = found["eval_s"] / found["import_numpy_s"]
+    found["play_ratio"] = found["play_s"] / found["import_rerun_s"]
+    return found
+
+
+def main() -> None:
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--runs", type=int, default=9, help="runs of each command (default 9)")
+    args = parser.parse_args()
+    result = {"runs": args.runs, "idle": figures(args.runs)}
+    if args.load:
+        with busy(args.load):
+            result[f"load {args.load}"] = figures(args.runs)
     if args.json:
-        print(json.dumps(figures))
+        print(json.dumps(result))
         return
-    print(f"python -c pass               {figures['python_pass_s']:.3f} s (median of {args.runs})")
-    print(f"python -c 'import numpy'     {figures['import_numpy_s']:.3f} s")
-    print(f"slamviz eval data/data.txt   {figures['eval_s']:.3f} s   ratio {figures['eval_ratio']:.2f} (goal: at most 2.5)")
-    print(f"python -c 'import rerun'     {figures['import_rerun_s']:.3f} s")
-    print(f"slamviz play data/data.txt   {figures['play_s']:.3f} s   ratio {figures['play_ratio']:.2f} (goal: at most 2, aim 1.3)")
+    states = [key for key in result if key != "runs"]
+    print(f"{'median of ' + str(args.runs):28}" + "".join(f"{state:>10}" for state in states))
+    rows = [("python -c pass", "python_pass_s", ""), ("python -c 'import numpy'", "import_numpy_s", ""),
+            ("slamviz eval data/data.txt", "eval_s", ""), ("  / import numpy", "eval_ratio", "goal: at most 2.5"),
+            ("python -c 'import rerun'", "import_rerun_s", ""), ("slamviz play data/data.txt", "play_s", ""),
+            ("  / import rerun", "play_ratio", "goal: at most 2, aim 1.3")]
+    for name, key, goal in rows:
+        unit = "" if key.endswith("ratio") else " s"
+        print(f"{name:28}" + "".join(f"{result[state][key]:>8.3f}{unit or '  '}" for state in states) + f"  {goal}")
 
 
 if __name__ == "__main__":

@@ -23,6 +23,14 @@ def rows(path: Path, entity: str) -> list[tuple[int | None, dict]]:
     return sorted(out, key=lambda row: -1 if row[0] is None else row[0])
 
 
+def latest_at(path: Path, entity: str, step: int, component: str) -> object:
+    """What the viewer shows of ``component`` at ``entity`` at ``step``: the value of the last row
+    at or before it that has the component (static rows count as before every step)."""
+    found = [r[component] for s, r in rows(path, entity) if (s is None or s <= step) and component in r]
+    assert found, f"nothing of {component} at {entity} by step {step}"
+    return found[-1]
+
+
 def timeline_values(path: Path, entity: str, timelines: tuple[str, ...]) -> list[tuple]:
     """For every row of ``entity`` that has all of ``timelines`` (static rows have none), its value on each."""
     out = []

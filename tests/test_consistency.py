@@ -23,13 +23,17 @@ TIGHT_PRIOR = (0.001, 0.001, 0.001)  # see the consistency command's help: the c
 LOOP = Scenario("loop", steps=100, sigmas=MODERATE, seed=21, start_sigmas=TIGHT_PRIOR)
 
 
+HONEST_RUNS = 20  # the band is the 95% interval of a 20-run average: 95% of steps in it, if consistent
+TOLD_RUNS = 10  # a tenth of the noise puts the average 30x above the band: 10 runs show it plainly
+
+
 @pytest.fixture(scope="module")
 def honest():
-    return monte_carlo(LOOP, FilterConfig(sigmas=MODERATE, initial_pose_sigmas=TIGHT_PRIOR), runs=50)
+    return monte_carlo(LOOP, FilterConfig(sigmas=MODERATE, initial_pose_sigmas=TIGHT_PRIOR), runs=HONEST_RUNS)
 
 
 def test_matched_noise_keeps_the_average_nees_in_its_band(honest):
-    lo, hi = band(3, 50)
+    lo, hi = band(3, HONEST_RUNS)
     assert honest.nees.bands[0] == pytest.approx([lo, hi])
     assert honest.nees.fraction_in_band() >= 0.9
     assert honest.nis.fraction_in_band() >= 0.9
@@ -37,9 +41,9 @@ def test_matched_noise_keeps_the_average_nees_in_its_band(honest):
 
 def test_a_tenth_of_the_motion_noise_fails_clearly():
     told = dataclasses.replace(MODERATE, sigma_x=0.005, sigma_y=0.002, sigma_alpha=0.001)
-    result = monte_carlo(LOOP, FilterConfig(sigmas=told, initial_pose_sigmas=TIGHT_PRIOR), runs=50)
+    result = monte_carlo(LOOP, FilterConfig(sigmas=told, initial_pose_sigmas=TIGHT_PRIOR), runs=TOLD_RUNS)
     assert result.nees.fraction_in_band() < 0.2
-    assert np.nanmean(result.nees.mean) > 5 * band(3, 50)[1]
+    assert np.nanmean(result.nees.mean) > 5 * band(3, TOLD_RUNS)[1]
 
 
 def test_average_sums_dof_across_runs_that_saw_different_landmarks():

@@ -125,12 +125,23 @@ def test_the_drawn_P_is_its_entries_on_a_signed_log_scale_with_names_and_numbers
     expected = np.stack([np.interp(u, [-1, 0, 1], anchors[:, c]) for c in range(3)], axis=-1)
     cells = [r for step, r in rrd.rows(recording, "heatmaps/P/cells") if step == len(engine_states) - 1 and "Image:buffer" in r]
     np.testing.assert_allclose(image(cells[0]), expected, atol=1.0)  # rounding to uint8
-    (_, names), *_ = [r for r in rrd.rows(recording, "heatmaps/P/rows") if r[0] == len(engine_states) - 1]
-    assert names["Points2D:labels"] == ["x", "y", "θ", "L0", "L1", "L2", "L3", "L4", "L5"]
+    names = rrd.latest_at(recording, "heatmaps/P/rows", len(engine_states) - 1, "Points2D:labels")
+    assert names == ["x", "y", "θ", "L0", "L1", "L2", "L3", "L4", "L5"]
     (_, ticks), *_ = [r for r in rrd.rows(recording, "heatmaps/P/scale/ticks") if r[0] == len(engine_states) - 1]
     assert ticks["Points2D:labels"][0] == f"{m:.2g}" and ticks["Points2D:labels"][-1].startswith("P, step 58")
     (_, rho), *_ = [r for r in rrd.rows(recording, "heatmaps/correlation/cells") if r[0] == 58 and "Image:buffer" in r[1]]
     assert image(rho)[0, 0].tolist() == [255, 220, 0]  # rho_xx = 1: the top of a linear [-1, 1] scale
+
+
+def test_a_heatmaps_names_and_colour_bar_are_logged_when_they_change_not_at_every_step(recording, engine_states):
+    """The course maps all six landmarks at step 0: the names, block lines and colour bar are drawn
+    once, and the viewer's latest-at shows them at every later step; the cells and the numbers
+    (which follow P's largest entry) at every step."""
+    for part, once in (("rows", [0]), ("columns", [0]), ("blocks", [0]), ("scale/bar", [0, 0])):  # the bar: place, image
+        assert [s for s, _ in rrd.rows(recording, f"heatmaps/P/{part}")] == once, part
+    cells = [s for s, r in rrd.rows(recording, "heatmaps/P/cells") if "Image:buffer" in r]
+    ticks = [s for s, _ in rrd.rows(recording, "heatmaps/P/scale/ticks")]
+    assert cells == ticks == list(range(len(engine_states)))
 
 
 def test_pose_ellipses_are_logged_at_their_steps_in_their_colours(recording, engine_states):

@@ -117,8 +117,9 @@ def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
     for r in results:
         sigma = np.sqrt(np.diag(r.final.P)[:3])
         row = f"| {r.run.name} | {sigma[0]:.4f} | {sigma[1]:.4f} | {sigma[2]:.4f} |"
-        if truth:
-            row += f" {r.errors.mean_euclidean:.4f} | {r.errors.mean_mahalanobis:.4f} |"
+        if truth:  # a run whose map ends empty (every landmark dropped or forgotten) has no errors
+            errors = r.errors
+            row += " n/a | n/a |" if errors is None else f" {errors.mean_euclidean:.4f} | {errors.mean_mahalanobis:.4f} |"
         nis = r.mean_nis_per_dof
         row += f" {'n/a' if math.isnan(nis) else f'{nis:.3f}'} |"
         if poses:

@@ -50,7 +50,8 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
     rows, true_ids = truth_pairs(engine, truth)
     if not rows:
         return None
-    ids = tuple(engine.landmark_ids[i] for i in rows)
+    state_ids = engine.landmark_ids
+    ids = tuple(state_ids[i] for i in rows)
     estimates = engine.landmark_means()[rows]
     covariances = engine.landmark_covariances()[rows]
     true = truth.positions(true_ids)
@@ -75,12 +76,13 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
 def truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
     """(state rows, true ids) of the landmarks compared with the truth, in the order of the ids."""
     origins = getattr(engine, "origins", None)
+    ids = engine.landmark_ids
     pairs: dict[int, int] = {}  # true id -> state row
-    for i, j in enumerate(engine.landmark_ids):
+    for i, j in enumerate(ids):
         true = j if origins is None else origins.get(j)
         if true in truth.landmarks and true not in pairs:
             pairs[true] = i
-    order = sorted(pairs.items(), key=lambda item: engine.landmark_ids[item[1]])
+    order = sorted(pairs.items(), key=lambda item: ids[item[1]])
     return [i for _, i in order], [t for t, _ in order]
 
 

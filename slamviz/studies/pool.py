@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import TypeVar
 
+from slamviz.core import threads
 from slamviz.errors import SlamvizError
 
 T = TypeVar("T")
@@ -58,12 +59,20 @@ def parallel_map(
     """``[fn(*args) for args in zip(*iterables)]`` on ``executor``, in order. Locally in ``workers``
     processes (default: one per core), spawned, not forked, so none inherits the parent's threads
     (Rerun's among them); on a cluster as one task per item (``workers`` and ``chunksize`` are the
-    scheduler's business there)."""
+    scheduler's business there). Every worker's BLAS runs on one thread (``threads.pin``): the
+    workers themselves use the cores."""
     if executor.scheme != "local":
-        argsets = list(zip(*iterables))  # zip first: an iterable may be endless (itertools.repeat)
-        return (_on_dask if executor.scheme == "dask" else _on_ray)(fn, argsets, executor.address)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        argsets = [(fn, *args) for args in zip(*iterables)]  # zip first: an iterable may be endless
+        return (_on_dask if executor.scheme == "dask" else _on_ray)(_pinned_call, argsets, executor.address)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=threads.pin) as pool:
         return list(pool.map(fn, *iterables, chunksize=chunksize))
+
+
+def _pinned_call(fn: Callable[..., T], *args) -> T:
+    """``fn(*args)`` with the worker's BLAS on one thread (a cluster's workers get no initializer)."""
+    threads.pin()
+    return fn(*args)
 
 
 def _on_dask(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T]:

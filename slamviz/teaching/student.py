@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from slamviz.core import threads
 from slamviz.errors import SlamvizError
 from slamviz.teaching import worker
 
@@ -77,7 +78,7 @@ class StudentFilter:
             stdin=subprocess.DEVNULL,
             stdout=self._captured,
             stderr=subprocess.STDOUT,
-            env={**os.environ, "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
+            env={**os.environ, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
             start_new_session=True,  # Ctrl-C and terminal signals are slamviz's, not the student's
         )
         child.close()

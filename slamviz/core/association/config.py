@@ -12,6 +12,14 @@ METHODS: tuple[Method, ...] = ("auto", "known", "nn", "jcbb")
 #: Nodes JCBB may visit per scan before it stops and falls back to nearest neighbour.
 JCBB_BUDGET = 20_000
 
+#: Scans that must pair a new landmark before it is confirmed. Measured on 200-landmark grid
+#: worlds (clutter 2 per scan, detection 0.9, 300 steps, four seeds, jcbb): with 0 the map held
+#: 336 landmarks for 200 (clutter became landmarks); with 1, 198-200, precision and recall >=
+#: 0.997; with 2, 189-191, and two of the four runs lost track (a tentative landmark is dropped at
+#: its first miss, so landmarks glimpsed at the edge of view never settle). On the same world
+#: without clutter, 1 maps all 200 too (precision 1.0, against 0.994 with 0).
+CONFIRM = 1
+
 
 @dataclass(frozen=True)
 class AssociationConfig:
@@ -30,7 +38,8 @@ class AssociationConfig:
     confirm : int
         A new landmark is tentative until it has been paired in this many scans after the one that
         started it, and is dropped (marginalised out) at the first scan that does not pair it;
-        0 confirms every landmark at once.
+        0 confirms every landmark at once. The default, 1, keeps clutter out of the map
+        (``CONFIRM``).
     budget : int
         JCBB's node budget per scan; when it is spent the scan falls back to nearest neighbour.
     """
@@ -38,7 +47,7 @@ class AssociationConfig:
     method: Method = "auto"
     gate: float = 0.99
     new_landmark_gate: float = 0.9999
-    confirm: int = 0
+    confirm: int = CONFIRM
     budget: int = JCBB_BUDGET
 
     def __post_init__(self) -> None:

@@ -7,13 +7,18 @@ C_H's Cholesky factor L and w = L^-1 nu_H along its path; adding (i, j) with c =
 
     y = L^-1 c,  Sigma = C_ij - y^T y,  r = nu_ij - y^T w,  D^2 += r^T Sigma^-1 r
 
-(the incremental form: O(k^2) per node, no inverse). The best hypothesis has the most pairings,
+(the incremental form, no inverse). The factor grows in place: at depth k the search holds
+Y = L^-1 H_H P H_c^T for every candidate landmark c at once (2k rows, one block row more per
+pairing), and each candidate's running y^T y and y^T w, so testing a pair is O(1) (a 2x2
+Cholesky in closed form) and descending a level O(k c). No library call per node: on a busy
+machine each BLAS call cost more than the whole test. The best hypothesis has the most pairings,
 then the smallest D^2_H; a branch is cut when it cannot reach as many pairings as the best.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import sqrt
 
 import numpy as np
 
@@ -63,43 +68,49 @@ def jcbb(
     budget : int
         Nodes the search may visit.
     """
-    from scipy.linalg import solve_triangular  # here, not at import: play's start-up does not pay for it
-
-    m = len(D2)
-    where = {int(c): k for k, c in enumerate(columns)}
+    m, c = len(D2), len(columns)
+    where = {int(col): k for k, col in enumerate(columns)}
     candidates = [sorted(map(int, np.flatnonzero(D2[i] < threshold)), key=lambda j, i=i: D2[i, j]) for i in range(m)]
-    remaining = np.cumsum([bool(c) for c in candidates][::-1])[::-1].tolist() + [0]  # returns from i on that can pair
+    remaining = np.cumsum([bool(found) for found in candidates][::-1])[::-1].tolist() + [0]  # returns from i on that can pair
     tests = joint_gates(gate, m)
+    deepest = min(m, c)
+    Y = np.zeros((2 * deepest, 2 * c))  # rows 2k, 2k + 1: depth k's block row of L^-1 H_H P H_c^T
+    yty = np.zeros((deepest + 1, c, 2, 2))  # at depth k, each candidate's y^T y
+    ytw = np.zeros((deepest + 1, c, 2))  # and its y^T w
+    own = HPH.reshape(c, 2, c, 2)[np.arange(c), :, np.arange(c), :]  # (c, 2, 2): H_j P H_j^T
     best: list = [(), np.inf]  # pairs, joint D^2
     nodes = 0
 
-    def extend(pairs, L, w, d2, i, j):
-        """(L, w, D^2) of ``pairs`` + (i, j), or None if it is not jointly compatible."""
-        p = 2 * where[j]
-        C_ij = HPH[p : p + 2, p : p + 2] + Q[i]
-        r = nu[i, j]
-        if pairs:
-            rows = np.array([2 * where[l] + a for _, l in pairs for a in (0, 1)])
-            y = solve_triangular(L, HPH[rows, p : p + 2], lower=True, check_finite=False)
-            C_ij = C_ij - y.T @ y
-            r = r - y.T @ w
-        try:
-            L_s = np.linalg.cholesky(0.5 * (C_ij + C_ij.T))
-        except np.linalg.LinAlgError:
+    def test(k: int, i: int, b: int, d2: float) -> tuple[float, ...] | None:
+        """(l11, l21, l22, u1, u2, D^2) of the path at depth k plus (i, candidate b): Sigma's
+        Cholesky factor [[l11, 0], [l21, l22]], u = its inverse times r, and the new joint D^2;
+        None when Sigma is not positive definite or the joint test fails."""
+        (a, off), (off2, d) = (own[b] + Q[i] - yty[k, b]).tolist()
+        r1, r2 = (nu[i, columns[b]] - ytw[k, b]).tolist()
+        if not a > 0:
             return None
-        u = solve_triangular(L_s, r, lower=True, check_finite=False)
-        d2_new = d2 + float(u @ u)
-        if not d2_new < tests[len(pairs)]:
+        l11 = sqrt(a)
+        l21 = 0.5 * (off + off2) / l11
+        if not d - l21 * l21 > 0:
             return None
-        k = len(w)
-        L_new = np.zeros((k + 2, k + 2))
-        L_new[:k, :k] = L
-        if pairs:
-            L_new[k:, :k] = y.T
-        L_new[k:, k:] = L_s
-        return L_new, np.concatenate([w, u]), d2_new
+        l22 = sqrt(d - l21 * l21)
+        u1 = r1 / l11
+        u2 = (r2 - l21 * u1) / l22
+        d2_new = d2 + u1 * u1 + u2 * u2
+        return (l11, l21, l22, u1, u2, d2_new) if d2_new < tests[k] else None
 
-    def search(i, pairs, L, w, d2):
+    def descend(k: int, b: int, l11: float, l21: float, l22: float, u1: float, u2: float) -> None:
+        """Depth k + 1's block row of Y (L_s^-1 (H_b P H_c^T - y_b^T Y)) and running sums."""
+        p = 2 * b
+        R = HPH[p : p + 2] - Y[: 2 * k, p : p + 2].T @ Y[: 2 * k]
+        R[0] /= l11
+        R[1] = (R[1] - l21 * R[0]) / l22
+        Y[2 * k : 2 * k + 2] = R
+        blocks = R.reshape(2, c, 2)
+        np.add(yty[k], np.einsum("aci,acj->cij", blocks, blocks), out=yty[k + 1])
+        np.add(ytw[k], u1 * blocks[0] + u2 * blocks[1], out=ytw[k + 1])
+
+    def search(i: int, pairs: tuple, d2: float) -> None:
         nonlocal nodes
         nodes += 1
         if nodes > budget:
@@ -110,15 +121,16 @@ def jcbb(
             return
         if len(pairs) + remaining[i] < len(best[0]):
             return  # cannot even tie the best
-        used = {l for _, l in pairs}
+        k, used = len(pairs), {l for _, l in pairs}
         for j in candidates[i]:
-            if j not in used and (extended := extend(pairs, L, w, d2, i, j)) is not None:
-                search(i + 1, (*pairs, (i, j)), *extended)
+            if j not in used and (passed := test(k, i, where[j], d2)) is not None:
+                descend(k, where[j], *passed[:5])
+                search(i + 1, (*pairs, (i, j)), passed[5])
         if len(pairs) + remaining[i + 1] >= len(best[0]):
-            search(i + 1, pairs, L, w, d2)  # return i left unpaired
+            search(i + 1, pairs, d2)  # return i left unpaired
 
     try:
-        search(0, (), np.zeros((0, 0)), np.zeros(0), 0.0)
+        search(0, (), 0.0)
     except BudgetSpent:
         return Search(None, float("nan"), budget, True)
     pairing = np.full(m, UNPAIRED)

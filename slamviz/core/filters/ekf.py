@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.core import threads
 from slamviz.core.divergence import block_nis, innovation_factor
 from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.protocol import Correction, FilterConfig
@@ -31,6 +32,7 @@ class EkfSlam:
     config's sigmas). It follows the ``Filter`` protocol."""
 
     def __init__(self, config: FilterConfig = FilterConfig(), models: Models | None = None) -> None:
+        threads.settle()  # numpy's BLAS on one thread (core.threads), once per process
         self.config = config
         self.models = models or course_models(config.sigmas)
         self._x = np.array(config.initial_pose, dtype=np.float64)

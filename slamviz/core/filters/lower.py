@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.core import threads
 from slamviz.core.numerics import Matrix
 
 #: From this state size on, the downdate is BLAS syrk and the triangular solve BLAS trsm, both in
@@ -43,9 +44,8 @@ def solve_lower(L: Matrix, B: Matrix) -> Matrix:
     Below, numpy's solve."""
     if B.ndim == 1 or B.shape[1] < SCALE_FROM:
         return np.linalg.solve(L, B)
-    from scipy.linalg.blas import dtrsm
-
-    return dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1, overwrite_b=1).T  # (B^T L^-T)^T
+    with threads.for_rows(B.shape[1]):
+        return _blas().dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1, overwrite_b=1).T  # (B^T L^-T)^T
 
 
 def downdate_lower(P: Matrix, W_t: Matrix) -> None:
@@ -54,11 +54,18 @@ def downdate_lower(P: Matrix, W_t: Matrix) -> None:
     if len(P) < SCALE_FROM:
         P -= W_t.T @ W_t
         return
-    from scipy.linalg.blas import dsyrk
-
     # P's C-order lower triangle is the Fortran-order upper triangle of the same memory (P.T);
     # C-ordered W^T is W in Fortran order, so neither is copied.
-    dsyrk(-1.0, W_t.T, beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
+    with threads.for_rows(len(P)):
+        _blas().dsyrk(-1.0, W_t.T, beta=1.0, c=P.T, overwrite_c=True, trans=0, lower=0)
+
+
+def _blas():
+    """scipy's BLAS wrappers, imported on first use at scale (its OpenBLAS then on one thread)."""
+    from scipy.linalg import blas
+
+    threads.settle("scipy")
+    return blas
 
 
 def symmetric_take(lower: Matrix, rows: np.ndarray, cols: np.ndarray) -> Matrix:

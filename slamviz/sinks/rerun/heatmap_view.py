@@ -42,18 +42,42 @@ def colors(u: Matrix) -> np.ndarray:
     return out
 
 
-def log_heatmap(log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool) -> None:
+def log_heatmap(
+    log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool, drawn: dict[str, object]
+) -> None:
     """Draw ``M`` (pooled: each cell ``every`` states) at ``heatmaps/<path>/`` through ``log(path,
     archetype)``; ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
-    colour bar."""
+    colour bar. ``drawn`` remembers what each entity last showed (the caller keeps it from step to
+    step): the parts that change only with the state's names (the names, the block lines, the
+    cells' size) or never (the colour bar) are logged again only when they change, and the viewer's
+    latest-at shows them at the steps between."""
     M = np.asarray(M, dtype=np.float64)
     m = len(M)
     cell = SIDE / max(m, 1)
     largest = float(np.abs(M).max()) if M.size else 0.0
     u = symlog(M, largest) if log_scale else M
     base = f"heatmaps/{path}"
-    log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
+
+    def changed(part: str, key: object) -> bool:
+        """Whether ``part`` must be logged: what it shows (``key``) is not what it showed last."""
+        if drawn.get((base, part)) == key:
+            return False
+        drawn[(base, part)] = key
+        return True
+
+    layout = (m, every, tuple(names))
+    if changed("layout", layout):
+        log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
+        _log_names(log, base, names, every, cell)
     log(f"{base}/cells", rr.Image(colors(u)))
+    if changed("bar", True):
+        log(f"{base}/scale/bar", rr.Transform3D(translation=[BAR[0], 0.0, 0.0], scale=[BAR[1], SIDE / 256, 1.0]))
+        log(f"{base}/scale/bar", rr.Image(colors(np.linspace(1.0, -1.0, 256)[:, None])))
+    _log_scale(log, base, largest, title, log_scale)
+
+
+def _log_names(log, base: str, names: list[str], every: int, cell: float) -> None:
+    """The states' names on both axes and the lines between the pose's block and each landmark's."""
     rows, columns = _named(names, MAX_ROWS), _named(names, MAX_COLUMNS)
     for part, (starts, text) in (("rows", rows), ("columns", columns)):
         at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell  # a block's middle
@@ -63,7 +87,6 @@ def log_heatmap(log, path: str, M: Matrix, names: list[str], every: int, title: 
     edges = np.array([s / every for s in rows[0] if s >= 3]) * cell
     lines = [[[0.0, e], [SIDE, e]] for e in edges] + [[[e, 0.0], [e, SIDE]] for e in edges]
     log(f"{base}/blocks", rr.LineStrips2D(np.array(lines).reshape(-1, 2, 2), colors=LINE, radii=rr.Radius.ui_points(0.5)))
-    _log_scale(log, base, largest, title, log_scale)
 
 
 def _named(names: list[str], most: int) -> tuple[list[int], list[str]]:
@@ -78,11 +101,8 @@ def _named(names: list[str], most: int) -> tuple[list[int], list[str]]:
 
 
 def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:
-    """The colour bar, +1 at the top, with its numbers; the title under the cells."""
+    """The colour bar's numbers (the bar itself, +1 at the top, never changes); the title under the cells."""
     left, width = BAR
-    u = np.linspace(1.0, -1.0, 256)[:, None]
-    log(f"{base}/scale/bar", rr.Transform3D(translation=[left, 0.0, 0.0], scale=[width, SIDE / 256, 1.0]))
-    log(f"{base}/scale/bar", rr.Image(colors(u)))
     if log_scale:
         values = [largest * 10.0**-k for k in range(0, DECADES + 1, 2)]  # every other decade
         values = [*values, 0.0, *(-v for v in reversed(values))]

@@ -88,8 +88,7 @@ class Recorder:
         self.ellipse_sigma = ellipse_sigma
         self.truth: Truth | None = None  # the dataset's, known at ``start``
         self._last_xy: np.ndarray | None = None  # the trajectory's end so far
-        self._t = 0
-        self._substep = 0
+        self._t, self._substep = 0, 0
         self._index = 0  # the step being recorded
         self._updated: set[int] = set()
         self._corrected: list[tuple[int, np.ndarray]] = []  # (landmark, z) corrected so far in the update being logged
@@ -98,6 +97,7 @@ class Recorder:
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
         self.tally = Tally()  # the associations so far, when the filter decides them
         self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
+        self._drawn: dict = {}  # what the heatmaps' seldom-changing parts show (``log_heatmap``)
 
     def log(self, path: str, *args: object, **kwargs: object) -> None:
         """``rec.log`` under this run's prefix (what the helper modules log through)."""
@@ -327,7 +327,7 @@ class Recorder:
     def _log_landmark_ellipses(self, state: State, last: bool = False) -> None:
         """Every landmark's ellipse, red until its first update, green after (``covariance/current``);
         every ``landmark_history_every``-th set and the ``last`` for History too (``covariance/history``)."""
-        colors = [style.UPDATED_LANDMARK if j in self._updated else style.NEW_LANDMARK for j in state.landmark_ids]
+        colors = style.landmark_colors([j in self._updated for j in state.landmark_ids])
         means = state.landmark_means()
         samples = SAMPLES if len(means) <= MANY else SAMPLES_AT_SCALE
         points = ellipse_points(means, state.landmark_covariances(), self.ellipse_sigma, samples)
@@ -371,8 +371,8 @@ class Recorder:
         pooled_P, pooled_rho = heatmap(P), heatmap(correlation(P))
         self.log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
         self.log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
-        log_heatmap(self.log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", log_scale=True)
-        log_heatmap(self.log, "correlation", pooled_rho, names, every, f"correlation, step {index}", log_scale=False)
+        log_heatmap(self.log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", True, self._drawn)
+        log_heatmap(self.log, "correlation", pooled_rho, names, every, f"correlation, step {index}", False, self._drawn)
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import rerun as rr
 
 PREDICTED = (255, 90, 255)  # magenta: pose ellipse after predict
@@ -32,3 +33,9 @@ ARROW = rr.Radius.ui_points(2.5)  # the heading: thicker than the path it sits o
 DEAD_RECKONING = (150, 120, 255, 160)  # violet, translucent: the controls integrated alone
 BATCH = (255, 210, 40)  # gold, like truth: the batch optimum is the reference a filter is judged by
 DIFFERENCE = (255, 85, 85, 200)  # red: from a filter's landmark to the reference's
+
+
+def landmark_colors(updated: list[bool]) -> np.ndarray:
+    """Each landmark ellipse's colour, green where ``updated`` else red, as one (k, 3) array (Rerun
+    converts an array at once, a list of k tuples one by one)."""
+    return np.where(np.array(updated, dtype=bool).reshape(-1, 1), UPDATED_LANDMARK, NEW_LANDMARK).astype(np.uint8)

@@ -1,0 +1,65 @@
+"""Every benchmark's --json runs to the end on a tiny size and prints the figures its goals read.
+
+These check that the scripts work (a benchmark that dies after its parts, as scale.py's --json
+once did, reports nothing); the figures themselves are the benchmarks' business, not a test's.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+
+TINY = {
+    "engine.py": ["--sizes", "10,100", "--repeats", "2", "--load", "1"],
+    "recording.py": ["--landmarks", "30", "--controls", "10", "--load", "1"],
+    "scale.py": ["--sizes", "40,80", "--steps", "20", "--rates", "0.5", "--bounded", "300", "--record-trees", "40",
+                 "--load", "1"],
+    "association.py": ["--steps", "15", "--no-victoria-park", "--load", "1"],
+    "startup.py": ["--runs", "1", "--load", "1"],
+    "snapshot.py": ["--repeat", "1", "--no-victoria-park", "--load", "0"],
+    "threads.py": ["--sizes", "50,100", "--repeats", "2", "--load", "1"],
+    "load.py": ["--runs", "1", "--steps", "15", "--load", "1"],
+}
+
+
+def benchmark(name: str) -> dict:
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout)
+
+
+def test_every_benchmark_is_covered():
+    assert set(TINY) == {p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name != "busy.py"}
+
+
+@pytest.mark.parametrize("name", sorted(TINY))
+def test_the_json_of(name):
+    result = benchmark(name)
+    if name == "engine.py":
+        assert [r["landmarks"] for r in result["rows"]] == [10, 10, 100, 100]
+        assert all(r["slamviz_ms"] > 0 and r["one_thread_ms"] > 0 and r["load_ms"] > 0 for r in result["rows"])
+    elif name == "recording.py":
+        assert result["idle"]["landmarks_mapped"] == 30 and result["load 1"]["ratio"] > 0
+    elif name == "scale.py":
+        assert [r["full"]["trees"] for r in result["sizes"]] == [40, 80]
+        assert result["sizes"][0]["compressed"]["max_relative_difference"] < 1e-9
+        assert result["bounded"]["landmarks_at_end"] <= 300 and result["recording"]["rrd_mib"] > 0
+        assert result["load 1"]["speedup"] > 0
+    elif name == "association.py":
+        assert set(result["worlds"]["odometry, seed 16833"]) == {"nn", "jcbb"}
+        assert 0 <= result["goal_world"]["worst_precision"] <= 1 and result["load 1"]["jcbb"]["over_idle"] > 0
+    elif name == "startup.py":
+        assert result["idle"]["play_ratio"] > 1 and result["load 1"]["eval_ratio"] > 1
+    elif name == "snapshot.py":
+        assert set(result) >= {"course_history_s", "course_layout_s", "victoria_park"}
+    elif name == "threads.py":
+        assert [r["rows"] for r in result["states"]["idle"]] == [50, 100] and "load 1" in result["states"]
+    elif name == "load.py":
+        assert set(result["states"]) == {"1 thread", "default", "load 1"}
+        assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}
+        assert 0 < result["states"]["default"]["precision"] <= 1
