@@ -95,7 +95,6 @@ SEQUENTIAL = CORRECT[: CORRECT.index("def update(")] + SEQUENTIAL_UPDATE
 # (name, snippet of CORRECT, its replacement): each a single typical bug.
 BUGS = {
     "bearing_theta_sign": ("[[dy / q, -dx / q, -1.0], [-dx / sq", "[[dy / q, -dx / q, 1.0], [-dx / sq"),
-    "unwrapped_innovation": ("    nu[0::2] = warp2pi(nu[0::2])\n", ""),
     "noise_not_rotated": ("R_world = rot @ control_cov @ rot.T", "R_world = control_cov"),
     "predict_wrong_shape": ("    return X_pre, P_pre", "    return X_pre, P_pre[:, :-1]"),
     "update_raises": ("K = P_pre @ H.T @ np.linalg.inv(S)", "K = P_pre @ H.T @ np.linalg.inv(S[:, :-1])"),
@@ -141,6 +140,8 @@ HABITS = {
         "    while angle_rad < -np.pi:\n        angle_rad += 2 * np.pi\n    return angle_rad\n",
     ),
     "unwrapped_theta": ("warp2pi(theta + alpha)]", "theta + alpha]"),  # the course wraps bearings only
+    # The write-up wraps beta_hat, not the innovation: exact while no measured bearing nears +-pi.
+    "unwrapped_innovation": ("    nu[0::2] = warp2pi(nu[0::2])\n", ""),
     "prints": (
         "    n = 3 + 2 * k\n    x, y, theta",
         "    n = 3 + 2 * k\n    print('update with', k, 'landmarks')\n    x, y, theta",
@@ -150,7 +151,7 @@ HABIT_FIXES = {
     "one_angle_warp": (
         "    nu[0::2] = warp2pi(nu[0::2])\n",
         "    for i in range(k):\n        nu[2 * i, 0] = warp2pi(nu[2 * i, 0])\n",
-    )
+    ),
 }
 
 BUGS.update(
@@ -167,16 +168,72 @@ BUGS.update(
             "z_hat[2 * i:2 * i + 2, 0] = np.array([warp2pi(np.arctan2(dy, dx) - theta), sq]) + np.diag(measure_cov)",
         ),
         "numpy1_scalar": ("    theta = X[2, 0]\n", "    theta = float(X[2])\n"),  # fine in numpy 1, an error in numpy 2
+        "z_hat_from_measurement": (  # the innovation is then always zero
+            "z_hat[2 * i:2 * i + 2, 0] = [warp2pi(np.arctan2(dy, dx) - theta), sq]",
+            "z_hat[2 * i:2 * i + 2, 0] = measure[2 * i:2 * i + 2, 0]",
+        ),
+        "unwrapped_bearing": (  # neither beta_hat nor the innovation wrapped: 2 pi off once the heading nears pi
+            "    nu = measure - z_hat\n    nu[0::2] = warp2pi(nu[0::2])\n",
+            "    nu = measure - z_hat\n",
+        ),
     }
 )
+BUG_FIXES = {
+    "unwrapped_bearing": (
+        "[warp2pi(np.arctan2(dy, dx) - theta), sq]",
+        "[np.arctan2(dy, dx) - theta, sq]",
+    ),
+}
 
 
 def student_file(tmp_path, bug: str | None = None, source: str = CORRECT):
     """The student ``source`` with ``BUGS[bug]`` (or ``HABITS[bug]``) applied, written to tmp_path."""
     if bug is not None:
-        for old, new in [{**BUGS, **HABITS}[bug]] + ([HABIT_FIXES[bug]] if bug in HABIT_FIXES else []):
-            assert source.count(old) == 1, (bug, old)
-            source = source.replace(old, new)
+        source = _applied(source, bug)
     path = tmp_path / f"student_{bug or 'ok'}.py"
     path.write_text(source)
     return path
+
+
+# What each bug must be reported as first: (function, check), from what the bug is.
+CAUSES = {
+    "bearing_theta_sign": ("update", "measurement Jacobian H"),
+    "noise_not_rotated": ("predict", "motion noise"),
+    "predict_wrong_shape": ("predict", "call"),
+    "update_raises": ("update", "call"),
+    "asymmetric_predict": ("predict", "symmetric"),
+    "stale_sequential_innovation": ("update", "Kalman gain"),
+    "motion_jacobian_sign": ("predict", "motion Jacobian G"),
+    "sensor_jacobian_columns": ("init_landmarks", "Jacobian L_z"),
+    "scalar_only_warp": ("update", "call"),  # the update hands warp2pi an array of bearings
+    "h_at_measurement": ("update", "measurement Jacobian H"),
+    "z_hat_plus_variances": ("update", "predicted measurement"),
+    "numpy1_scalar": ("predict", "call"),  # with the numpy-2 hint naming the line
+    "z_hat_from_measurement": ("update", "predicted measurement"),
+    "unwrapped_bearing": ("update", "bearing wrapping"),
+}
+# The same correct filter under the other names students give warp2pi.
+RENAMED_WARP2PI = ("wrap2pi", "wrapToPi", "wrap_to_pi", "warp_to_pi")
+
+
+def corpus() -> list[tuple[str, str, tuple[str, str] | None]]:
+    """(name, source, the expected first failure or None for a correct filter) of every test student:
+    the correct ones (batch, sequential, each habit, warp2pi renamed) and each bug."""
+    students = [("correct", CORRECT, None), ("sequential", SEQUENTIAL, None)]
+    for habit in HABITS:
+        students.append((habit, _applied(CORRECT, habit), None))
+    for name in RENAMED_WARP2PI:
+        students.append((f"named_{name}", CORRECT.replace("warp2pi", name), None))
+    for bug in BUGS:
+        source = SEQUENTIAL if bug == "stale_sequential_innovation" else CORRECT
+        students.append((bug, _applied(source, bug), CAUSES[bug]))
+    return students
+
+
+def _applied(source: str, change: str) -> str:
+    """``source`` with the bug or habit ``change`` (and its fix elsewhere, if it has one) applied."""
+    fixes = {**HABIT_FIXES, **BUG_FIXES}
+    for old, new in [{**BUGS, **HABITS}[change]] + ([fixes[change]] if change in fixes else []):
+        assert source.count(old) == 1, (change, old)
+        source = source.replace(old, new)
+    return source

@@ -23,6 +23,7 @@ TINY = {
     "snapshot.py": ["--repeat", "1", "--no-victoria-park", "--load", "0"],
     "threads.py": ["--sizes", "50,100", "--repeats", "2", "--load", "1"],
     "load.py": ["--runs", "1", "--steps", "15", "--load", "1"],
+    "grading.py": ["--load", "0"],
 }
 
 
@@ -55,6 +56,11 @@ def test_the_json_of(name):
         assert 0 <= result["goal_world"]["worst_precision"] <= 1 and result["load 1"]["jcbb"]["over_idle"] > 0
     elif name == "startup.py":
         assert result["idle"]["play_ratio"] > 1 and result["load 1"]["eval_ratio"] > 1
+    elif name == "grading.py":  # the corpus whole: its verdicts are the goal (no false FAIL, every bug named first)
+        idle = result["idle"]
+        assert idle["false_fails"] == {} and idle["misnamed"] == {}
+        assert idle["table"]["correct"]["fail"] == 0 and idle["table"]["bug"]["pass"] == 0
+        assert idle["students"] >= 15
     elif name == "snapshot.py":
         assert set(result) >= {"course_history_s", "course_layout_s", "victoria_park"}
     elif name == "threads.py":

@@ -80,10 +80,12 @@ def test_wrong_sign_of_bearing_theta_derivative_is_named_and_nothing_else_fails(
     assert out.splitlines()[-1].endswith(": 21 of 22 checks passed, 1 failed")
 
 
-def test_unwrapped_bearing_innovation(tmp_path):
-    found = failures(student_file(tmp_path, "unwrapped_innovation"))
+def test_bearings_wrapped_nowhere_fail_at_a_heading_near_pi(tmp_path):
+    found = failures(student_file(tmp_path, "unwrapped_bearing"))
     assert list(found) == [("update", "bearing wrapping")]
-    assert "the bearing innovation is not wrapped" in found["update", "bearing wrapping"]
+    message = found["update", "bearing wrapping"]
+    assert message.startswith("at a heading of +3.00 rad, a measurement equal to the model's prediction moved")
+    assert "neither the predicted bearing nor the innovation is wrapped" in message
 
 
 def test_motion_noise_not_rotated(tmp_path):
@@ -126,7 +128,17 @@ def test_asymmetric_P_from_a_forgotten_transpose_block(tmp_path):
 def test_sequential_update_whose_innovations_ignore_the_earlier_corrections(tmp_path):
     found = failures(student_file(tmp_path, "stale_sequential_innovation", source=SEQUENTIAL))
     assert list(found) == [("update", "Kalman gain")]
-    assert found["update", "Kalman gain"].startswith("K[")
+    assert found["update", "Kalman gain"].startswith("each landmark's innovation is taken at X_pre")
+    assert "(stale estimates; K[" in found["update", "Kalman gain"]
+
+
+def test_a_z_hat_taken_from_the_measurement_is_named_first_as_z_hat(tmp_path):
+    findings = check_student(load_student(student_file(tmp_path, "z_hat_from_measurement")))
+    failed = [f for f in findings if not f.passed]
+    assert (failed[0].function, failed[0].check) == ("update", "predicted measurement")
+    assert "the innovation z - z_hat is always zero" in failed[0].message
+    h = next(f for f in failed if f.check == "measurement Jacobian H")
+    assert h.message.startswith("cannot be inferred") and "+0.000" not in h.message
 
 
 def test_wrong_sign_in_the_motion_jacobian(tmp_path):
@@ -153,10 +165,12 @@ def test_warp2pi_that_only_takes_floats_is_a_note_but_the_update_that_passes_it_
     assert "in warp2pi" in found["update", "call"].details and "in update" in found["update", "call"].details
 
 
-def test_json_is_one_object_with_every_finding(tmp_path, capsys):
+def test_json_is_one_object_with_every_finding_in_the_schema_of_a_class(tmp_path, capsys):
     code, out = run_check(capsys, str(student_file(tmp_path, "noise_not_rotated")), "--json")
     assert code == 1
-    report = json.loads(out)
+    whole = json.loads(out)
+    assert set(whole) == {"submissions", "verdicts", "passed"} and whole["verdicts"] == {"failed": 1}
+    [report] = whole["submissions"]
     assert report["passed"] is False and report["checks"] == 22 and report["failed"] == 1
     assert report["checks_passed"] == 21 and report["not_run"] == 0
     [bad] = [f for f in report["findings"] if not f["passed"]]
@@ -169,7 +183,7 @@ def test_student_prints_stay_off_the_report(tmp_path, capsys):
         tmp_path, source=CORRECT.replace("    n = 3 + 2 * k\n", "    n = 3 + 2 * k\n    print('debug')\n")
     )
     code, out = run_check(capsys, str(path), "--json")
-    assert code == 0 and json.loads(out)["passed"] is True
+    assert code == 0 and json.loads(out)["submissions"][0]["passed"] is True
 
 
 def test_a_file_without_the_functions_fails_and_a_missing_file_is_a_user_error(tmp_path, capsys):

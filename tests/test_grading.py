@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from conftest import slamviz
 from students import BUGS, CORRECT, HABITS, student_file
 
@@ -80,4 +81,86 @@ def test_gradescope_takes_one_submission(tmp_path):
     result = slamviz(
         "check", str(student_file(tmp_path)), str(student_file(tmp_path, "prints")), "--format", "gradescope"
     )
-    assert result.returncode == 2 and "grades one submission (found 2)" in result.stderr
+    assert result.returncode == 2 and "grades one submission, a file or the student's folder (given 2)" in result.stderr
+
+
+def broken_submissions(root):
+    """One student folder of each kind that must not stop a class: (name, what its grade must say)."""
+    kinds = {
+        "no_functions": ({"notes.txt": "todo\n", "helpers.py": "def predict_pose():\n    pass\n"},
+                         "found no Python file defining predict and update"),
+        "backup_copy": ({"ekf_slam.py": CORRECT, "ekf_slam_old.py": CORRECT}, None),
+        "two_unnamed": ({"mine.py": CORRECT, "copy.py": CORRECT}, "2 files define predict and update"),
+        "import_error": ({"ekf_slam.py": "import numpy as np\n1 / 0\n" + CORRECT}, "ZeroDivisionError"),
+        "endless_loop": ({"ekf_slam.py": LOOP}, "did not return within 2 s"),
+        "numpy1_only": ({"ekf_slam.py": student_file(root, "numpy1_scalar").read_text()}, "numpy 2 converts"),
+    }
+    for name, (files, _) in kinds.items():
+        (root / name).mkdir()
+        for file, text in files.items():
+            (root / name / file).write_text(text)
+    return {name: says for name, (_, says) in kinds.items()}
+
+
+GRADESCOPE_TEST = {"name", "score", "max_score", "status", "output", "visibility"}
+
+
+@pytest.mark.slow  # 40 workers: about 24 s on 2 cores
+def test_a_class_of_forty_with_six_broken_submissions_is_graded_in_one_run(tmp_path):
+    broken = broken_submissions(tmp_path)
+    for i in range(34):
+        (tmp_path / f"student_{i:02d}").mkdir()
+        (tmp_path / f"student_{i:02d}" / "ekf_slam.py").write_text(CORRECT)
+    folders = sorted(str(p) for p in tmp_path.iterdir() if p.is_dir())
+    result = slamviz("check", *folders, "--timeout", "2", "--json")
+    assert result.returncode == 1, result.stderr
+    rows = json.loads(result.stdout)["submissions"]
+    by_folder = {}
+    for row in rows:
+        by_folder.setdefault(row["student"][len(str(tmp_path)) + 1 :].split("/")[0], []).append(row)
+    assert len(by_folder) == 40  # every student has a row
+    assert {r["verdict"] for name in by_folder if name.startswith("student_") for r in by_folder[name]} == {"passed"}
+    assert by_folder["no_functions"][0]["verdict"] == "no course functions"
+    assert "helpers.py defines none" in by_folder["no_functions"][0]["findings"][0]["message"]
+    assert [r["verdict"] for r in by_folder["endless_loop"]] == ["timed out"]
+    for name in ("import_error", "numpy1_only"):
+        assert [r["verdict"] for r in by_folder[name]] == ["failed"], name
+
+
+def test_the_gradescope_recipe_writes_a_valid_results_json_for_every_broken_kind(tmp_path):
+    broken = broken_submissions(tmp_path)
+    for name, says in broken.items():
+        autograder = tmp_path / "autograder" / name
+        (autograder / "results").mkdir(parents=True)
+        results = autograder / "results" / "results.json"
+        slamviz("check", str(tmp_path / name), "--format", "gradescope", "--timeout", "2", "-o", str(results))
+        out = json.loads(results.read_text())
+        assert isinstance(out["score"], float) and isinstance(out["output"], str), name
+        assert [t["name"] for t in out["tests"]] == [f"{f}: {c}" for f, c in check_names()], name
+        for test in out["tests"]:
+            assert set(test) == GRADESCOPE_TEST and test["status"] in ("passed", "failed"), (name, test)
+            assert test["max_score"] == 1.0 and test["score"] in (0.0, 1.0)
+        assert out["score"] == sum(t["score"] for t in out["tests"])
+        if says is None:  # the backup copy: ekf_slam.py graded, and the student told so
+            assert out["score"] == 22.0 and "graded ekf_slam.py, one of 2 files" in out["output"]
+        else:
+            assert out["score"] < 22.0 and says in results.read_text(), name
+
+
+def test_o_writes_the_file_whole_or_not_at_all(tmp_path):
+    report = tmp_path / "report.txt"
+    report.write_text("the previous report\n")
+    missing = slamviz("check", str(tmp_path / "absent.py"), "-o", str(report))
+    assert missing.returncode == 2 and report.read_text() == "the previous report\n"
+    done = slamviz("check", str(student_file(tmp_path)), "-o", str(report))
+    assert done.returncode == 0 and done.stdout == ""
+    assert report.read_text().splitlines()[-1].endswith(": all 22 checks passed")
+
+
+def test_the_class_table_fits_long_names(tmp_path):
+    folder = tmp_path / ("a_rather_long_folder_name_for_one_student_" * 2)
+    folder.mkdir()
+    good, bad = student_file(folder), student_file(folder, "noise_not_rotated")
+    lines = slamviz("check", str(good), str(bad)).stdout.splitlines()
+    column = lines[0].index("verdict")
+    assert [line[column:].split()[0] for line in lines[1:3]] == ["passed", "failed"]

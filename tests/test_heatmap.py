@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from slamviz.sinks.rerun.heatmap import compact, pooled
+from slamviz.sinks.rerun.heatmap import compact, correlation, pooled
+from slamviz.sinks.rerun.heatmap_view import colors
 
 
 def test_pooling_keeps_the_max_abs_entry_of_each_block():
@@ -50,3 +52,12 @@ def test_what_is_logged_is_exact_when_small_and_pooled_when_large():
     large = np.random.default_rng(2).normal(size=(LIMIT + 1, LIMIT + 1))
     logged = heatmap(large)
     assert logged.shape == (257, 257) and logged.dtype == np.float16
+
+
+@pytest.mark.filterwarnings("error")  # a RuntimeWarning of slamviz's own would reach a student's stderr
+def test_a_state_without_variance_correlates_with_nothing_and_warns_nothing():
+    P = np.array([[4.0, 0.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 1.0]])  # a student's P: y never uncertain
+    rho = correlation(P)
+    assert np.array_equal(rho[1], np.zeros(3)) and np.array_equal(rho[:, 1], np.zeros(3))
+    assert rho[0, 2] == rho[2, 0] == 1.0 / (2.0 * 1.0) and rho[0, 0] == rho[2, 2] == 1.0
+    assert colors(rho).dtype == np.uint8

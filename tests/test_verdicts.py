@@ -25,6 +25,12 @@ def findings(path, timeout: float = 5.0):
         ("hardcoded_k6", "init_landmarks", "with k = 3 landmarks (the course's data has 6), it raised ValueError"),
         ("diagonal_combination", "init_landmarks", "uses only the diagonals of init_pose_cov and init_measure_cov"),
         ("one_angle_warp", "warp2pi", "warp2pi accepts one angle at a time only"),
+        (  # beta_hat wrapped, as the write-up does, the innovation not
+            "unwrapped_innovation",
+            "update",
+            "with measured bearings near +-pi (the course's data measures at most 2.89 rad), bearing wrapping: "
+            "stepping a measured bearing 0.04 rad across +-pi changed your result far more",
+        ),
     ],
 )
 def test_a_habit_right_for_the_course_passes_with_a_note_naming_what_differs(tmp_path, habit, function, says):
@@ -82,7 +88,9 @@ def test_prints_are_captured_apart_from_the_report(tmp_path, capsys):
     assert code == 0
     report, _, printed = out.partition("printed ")
     assert "update with" not in report
-    assert printed.startswith("144 lines while it was checked")  # 48 update calls x 3 settings
+    # update calls: k = 6: 1 + 24 (H) + 2 (heading) + 1 + 24 (K) = 52, in the course's setting and with
+    # correlated noise; k = 3: 28; bearings near pi: 52 - 2 + 6 (two landmarks stepped thrice) = 56
+    assert printed.startswith("188 lines while it was checked")
     assert "  | update with 6 landmarks" in printed
 
 

@@ -8,10 +8,12 @@ import json
 import sys
 from collections import Counter
 from dataclasses import asdict
+from pathlib import Path
 
-from slamviz.cli.options import add_executor_options
+from slamviz.cli.options import add_executor_options, add_python_option
 from slamviz.cli.values import positive_float
 from slamviz.errors import SlamvizError
+from slamviz.sinks.atomic import write_texts_atomic
 from slamviz.teaching.check import Finding
 from slamviz.teaching.gradescope import results
 from slamviz.teaching.grading import Report, grade_all, submissions
@@ -19,7 +21,8 @@ from slamviz.teaching.student import DEFAULT_TIMEOUT, IMPORT_CALLS
 
 INDENT = " " * 22
 SHOWN_OUTPUT = 5  # lines of the student's own output shown under a single report
-EXIT = {"passed": 0, "failed": 1, "timed out": 1, "error": 2}
+WIDTH = 40  # the class table's submission column, at least
+EXIT = {"passed": 0, "failed": 1, "timed out": 1, "no course functions": 1, "several files": 1, "error": 2}
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -30,17 +33,19 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "fixed cases and report, per function, shape errors, exceptions (with your traceback), "
         "asymmetric or non-PSD covariances, unwrapped bearings, and Jacobians (inferred from your "
         "outputs) that disagree with finite differences of the model, naming the entry. Functions are "
-        "probed in the course's own setting (k = 6 landmarks, diagonal noise, one angle at a time) for "
-        "the verdict; what fails only with another k, correlated covariances or arrays is a note, not a "
-        "FAIL. Exit code 0 when every check of every submission passes, 1 when one fails or times out, "
-        "2 when a submission cannot be graded here (a package it imports is missing).",
+        "probed in the course's own setting (k = 6 landmarks, diagonal noise, one angle at a time, "
+        "bearings as far from +-pi as the course's data) for the verdict; what fails only with another k, "
+        "correlated covariances, bearings near +-pi or arrays is a note, not a "
+        "FAIL. Exit code 0 when every check of every submission passes, 1 when one fails, times out or "
+        "holds no file to grade, 2 when a submission cannot be graded here (a package it imports is missing).",
     )
     parser.add_argument(
         "students",
         nargs="+",
         metavar="STUDENT.py",
         help="Python files defining the course's functions, or folders: every .py below a folder "
-        "that defines predict and update is a submission (its other files are its helpers)",
+        "that defines predict and update is a submission (its other files are its helpers); a folder "
+        "with none is one too, graded 0 with what it holds",
     )
     parser.add_argument(
         "--timeout",
@@ -51,49 +56,69 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         f"(default %(default)s; importing the file may take {IMPORT_CALLS} times as long)",
     )
     add_executor_options(parser, "submissions checked at once (default: one per core)")
+    add_python_option(parser)
     parser.add_argument(
         "--format",
         dest="output_format",
         choices=("text", "json", "gradescope"),
         default="text",
-        help="text (default); json: one object on stdout; gradescope: Gradescope's results.json on "
-        "stdout, one test per check (one submission)",
+        help="text (default); json: one object, {\"submissions\": [...], \"verdicts\": ..., \"passed\": ...}, "
+        "for one submission or many; gradescope: Gradescope's results.json for one submission (a file, or "
+        "the student's folder: its one file defining predict and update, or ekf_slam.py among several), "
+        "one test per check, written whatever happens (a missing function or file, an import error, a "
+        "timeout: every test 0, saying why)",
     )
     parser.add_argument(
         "--json", action="store_const", const="json", dest="output_format", help="the same as --format json"
+    )
+    parser.add_argument(
+        "-o", "--output", metavar="FILE",
+        help="write the report to FILE (atomically: a reader never sees half of it) instead of stdout, "
+        "e.g. /autograder/results/results.json",
     )
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    paths = submissions(args.students)
-    if args.output_format == "gradescope" and len(paths) != 1:
+    gradescope = args.output_format == "gradescope"
+    if gradescope and len(args.students) != 1:
         raise SlamvizError(
-            f"check: --format gradescope grades one submission (found {len(paths)}); Gradescope runs "
-            "the autograder once per student"
+            f"check: --format gradescope grades one submission, a file or the student's folder (given "
+            f"{len(args.students)}); Gradescope runs the autograder once per student"
         )
+    paths = [Path(args.students[0])] if gradescope else submissions(args.students)
+    if gradescope and not paths[0].exists():
+        raise SlamvizError(f"{paths[0]}: expected a Python file or a folder, found no such file")
+    table = len(paths) > 1 and args.output_format == "text"
+    width = max([WIDTH, *(len(str(p)) for p in paths)])
+    stream = table and args.output is None  # the class table's rows as they come, on stdout
+    if stream:
+        print(_header(width), flush=True)
     reports = []
-    if len(paths) > 1 and args.output_format == "text":
-        print(f"{'submission':<40} {'verdict':<10} failing functions", flush=True)
-    for report in grade_all(paths, args.timeout, args.workers, executor=args.executor):
+    for report in grade_all(paths, args.timeout, args.workers, executor=args.executor, python=args.python):
         reports.append(report)
-        if len(paths) > 1 and args.output_format == "text":
-            print(_row(report), flush=True)
-    if args.output_format == "gradescope":
-        sys.stdout.write(json.dumps(results(reports[0]), indent=1, allow_nan=False) + "\n")
-    elif args.output_format == "json":
-        out = (
-            _json(reports[0]) if len(reports) == 1 else {"submissions": [_json(r) for r in reports], **_counts(reports)}
-        )
-        sys.stdout.write(json.dumps(out, allow_nan=False) + "\n")
-    elif len(reports) == 1:
-        print(_single(reports[0]))
+        if stream:
+            print(_row(report, width), flush=True)
+    text = _text(args.output_format, reports, width, rows=table and not stream)
+    if args.output is None:
+        sys.stdout.write(text)
     else:
-        counts = _counts(reports)
-        print(
-            f"{len(reports)} submissions: " + ", ".join(f"{n} {verdict}" for verdict, n in counts["verdicts"].items())
-        )
+        write_texts_atomic({args.output: text})
     return max(EXIT[r.verdict] for r in reports)
+
+
+def _text(output_format: str, reports: list[Report], width: int, rows: bool) -> str:
+    """The whole report in ``output_format`` (the class table's ``rows`` too, when not streamed)."""
+    if output_format == "gradescope":
+        return json.dumps(results(reports[0]), indent=1, allow_nan=False) + "\n"
+    if output_format == "json":
+        return json.dumps({"submissions": [_json(r) for r in reports], **_counts(reports)}, allow_nan=False) + "\n"
+    if len(reports) == 1:
+        return _single(reports[0]) + "\n"
+    lines = [_header(width), *(_row(r, width) for r in reports)] if rows else []
+    counts = _counts(reports)["verdicts"]
+    lines.append(f"{len(reports)} submissions: " + ", ".join(f"{n} {verdict}" for verdict, n in counts.items()))
+    return "\n".join(lines) + "\n"
 
 
 def _single(report: Report) -> str:
@@ -128,10 +153,15 @@ def _line(finding: Finding) -> str:
     return "\n".join(lines)
 
 
-def _row(report: Report) -> str:
-    """One line of the class table: file, verdict, failing functions (or the error)."""
-    detail = report.error or ", ".join(report.failing_functions)
-    return f"{report.path:<40} {report.verdict:<10} {detail}"
+def _header(width: int) -> str:
+    return f"{'submission':<{width}} {'verdict':<19} failing functions"
+
+
+def _row(report: Report, width: int) -> str:
+    """One line of the class table: file, verdict, failing functions (or why it was not graded)."""
+    stop = next((f.message for f in report.failed if f.function == "files"), "")
+    detail = report.error or stop or ", ".join(report.failing_functions)
+    return f"{report.path:<{width}} {report.verdict:<19} {detail}"
 
 
 def _json(report: Report) -> dict:

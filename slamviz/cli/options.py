@@ -6,7 +6,15 @@ import argparse
 from dataclasses import fields
 from typing import TYPE_CHECKING
 
-from slamviz.cli.values import ip_address, open_probability, positive_float, positive_int, sigma_triple, whole_number
+from slamviz.cli.values import (
+    interpreter,
+    ip_address,
+    open_probability,
+    positive_float,
+    positive_int,
+    sigma_triple,
+    whole_number,
+)
 from slamviz.core.association import METHODS, AssociationConfig
 from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
 from slamviz.core.models import family_of
@@ -59,6 +67,16 @@ def add_study_outputs(parser: argparse.ArgumentParser) -> None:
     add_executor_options(parser, "processes (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     add_sink_flags(parser)
+
+
+def add_python_option(parser: argparse.ArgumentParser) -> None:
+    """--python: the interpreter a student's code runs under (a course's own environment)."""
+    parser.add_argument(
+        "--python", type=interpreter, metavar="PYTHON",
+        help="run the student's code under this Python (a path, or a name on PATH), e.g. a venv with "
+        "the course's pinned numpy 1.x: it needs numpy and what the students import, nothing of "
+        "slamviz's (default: slamviz's own Python)",
+    )
 
 
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str) -> None:

@@ -7,7 +7,14 @@ import sys
 from pathlib import Path
 
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
-from slamviz.cli.options import add_filter_options, add_sink_flags, config_from_args, load_inputs, target_from_args
+from slamviz.cli.options import (
+    add_filter_options,
+    add_python_option,
+    add_sink_flags,
+    config_from_args,
+    load_inputs,
+    target_from_args,
+)
 from slamviz.cli.values import positive_float, positive_int
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models.course import course_models
@@ -61,6 +68,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help="with --filter: seconds one call of your function may take before it is stopped and "
         "reported (default %(default)s)",
     )
+    add_python_option(parser)
     parser.add_argument(
         "--heatmap-every",
         type=positive_int,
@@ -134,7 +142,7 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
         raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
     out = sys.stderr if args.stdout else None
     name = f"slamviz: student filter {args.filter}"
-    with StudentFilter(load_student_path(args.filter), args.timeout) as student:
+    with StudentFilter(load_student_path(args.filter), args.timeout, args.python) as student:
         try:
             student.start()
         except StudentFailure as failure:

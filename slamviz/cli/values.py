@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import math
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -81,3 +82,11 @@ def path(text: str) -> Path:
     if not text:
         raise argparse.ArgumentTypeError("expected a path, found ''")
     return Path(text)
+
+
+def interpreter(text: str) -> str:
+    """A Python interpreter to run a student's code under: a path, or a name on PATH."""
+    found = shutil.which(text)
+    if found is None:
+        raise argparse.ArgumentTypeError(f"expected a Python interpreter (a path or a name on PATH), found {text!r}")
+    return found

@@ -9,26 +9,31 @@ maximum: a check skipped because its function's call failed scores 0 and says wh
 from __future__ import annotations
 
 from slamviz.teaching.check import Finding
-from slamviz.teaching.grading import Report, check_names
+from slamviz.teaching.grading import STOPS, Report, check_names
 from slamviz.teaching.student import explanation
 
 
 def results(report: Report) -> dict:
-    """The results.json object of ``report``."""
-    if report.error:
-        return {"score": 0.0, "output": f"could not be graded here: {report.error}", "tests": []}
+    """The results.json object of ``report``: every test of the grade, whatever happened (a file
+    that cannot be imported, a folder without one to grade, a package missing here: each test
+    not run, 0, saying why), so that Gradescope always has a grade to show."""
     by_check = {(f.function, f.check): f for f in report.findings if not f.note}
-    stopped = {f.function: f for f in report.findings if f.check in ("call", "timeout", "import")}
+    stopped = {f.function: f for f in report.failed if f.check in STOPS}
+    if report.error:  # not the student's doing: every test says so
+        everything = Finding("import", "error", False, f"could not be graded here: {report.error}")
+    else:
+        everything = stopped.get("import") or stopped.get("files")
     tests = []
     for function, check in check_names():
         finding = by_check.get((function, check))
         if finding is None:
-            cause = stopped.get(function) or stopped.get("import")
+            cause = stopped.get(function) or everything
             output = f"not run: {cause.message}" if cause else "not run: an earlier check of this function stopped it"
             tests.append(_test(function, check, False, output + _details(cause)))
         else:
             tests.append(_test(function, check, finding.passed, finding.message + _details(finding)))
-    notes = [f"note, {f.function}: {f.message}" for f in report.findings if f.note]
+    notes = [everything.message + (f" ({everything.hint})" if everything.hint else "")] if everything else []
+    notes += [f"note, {f.function}: {f.message}" for f in report.findings if f.note]
     printed = len(report.output.splitlines())
     if printed:
         notes.append(f"your code printed {printed} lines while it was checked (not shown)")

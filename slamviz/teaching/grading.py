@@ -1,7 +1,11 @@
 """Grading submissions: find them, check each with its own worker process, summarise a class.
 
 A submission is a Python file defining the course's ``predict`` and ``update`` (and the other
-two); a folder holds any number of them, beside helper modules, which are not submissions.
+two); a folder holds any number of them, beside helper modules, which are not submissions. A
+folder that holds none is a submission too, graded 0 with what it does hold, so that one empty
+or misnamed submission never stops a class. One student's folder (``grade`` of a folder: the
+autograder's) with several candidates is graded by ``ekf_slam.py``, the handout's name, if one
+of them has it.
 """
 
 from __future__ import annotations
@@ -10,7 +14,7 @@ import os
 import re
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import repeat
 from pathlib import Path
 
@@ -20,7 +24,14 @@ from slamviz.studies.pool import LOCAL, Executor, parallel_map
 from slamviz.teaching.check import SUITES, Finding, check_student
 from slamviz.teaching.student import StudentFailure, StudentFilter
 
-DEFINES = re.compile(r"^def (predict|update)\s*\(", re.MULTILINE)
+DEFINES = re.compile(r"^def (warp2pi|init_landmarks|predict|update)\s*\(", re.MULTILINE)
+HANDOUT_NAME = "ekf_slam.py"  # the file the course hands out and students fill in
+#: (function, check) of the findings that stop every check: a folder with no file to grade, or
+#: with several and none named HANDOUT_NAME.
+NO_FILE, SEVERAL_FILES = ("files", "course functions"), ("files", "which file")
+VERDICTS = {NO_FILE: "no course functions", SEVERAL_FILES: "several files"}
+#: The checks whose failure ends the other checks of their function (or, of "import" and "files", every check).
+STOPS = ("call", "timeout", "import", NO_FILE[1], SEVERAL_FILES[1])
 
 
 @dataclass(frozen=True)
@@ -38,9 +49,13 @@ class Report:
 
     @property
     def verdict(self) -> str:
-        """passed, failed, timed out (a call did not return in time) or error."""
+        """passed, failed, timed out (a call did not return in time), no course functions, several
+        files (a folder without one to grade) or error."""
         if self.error:
             return "error"
+        for finding in self.failed:
+            if (finding.function, finding.check) in VERDICTS:
+                return VERDICTS[finding.function, finding.check]
         if any(f.check == "timeout" for f in self.failed):
             return "timed out"
         return "failed" if self.failed else "passed"
@@ -60,15 +75,12 @@ class Report:
 
 
 def submissions(paths: list[str]) -> list[Path]:
-    """The files named, and the submissions in the folders named (sorted); a ``SlamvizError`` for
-    a path that is neither, or a folder without one."""
+    """The files named, and the submissions in the folders named (sorted; a folder holding none is
+    one, which ``grade`` reports); a ``SlamvizError`` for a path that does not exist."""
     found: list[Path] = []
     for given in map(Path, paths):
         if given.is_dir():
-            inside = sorted(p for p in given.rglob("*.py") if _defines_the_functions(p))
-            if not inside:
-                raise SlamvizError(f"{given}: found no Python file defining predict and update")
-            found += inside
+            found += candidates(given) or [given]
         elif given.is_file():
             found.append(given)
         else:
@@ -76,17 +88,62 @@ def submissions(paths: list[str]) -> list[Path]:
     return list(dict.fromkeys(found))
 
 
-def _defines_the_functions(path: Path) -> bool:
+def candidates(folder: Path) -> list[Path]:
+    """The Python files below ``folder`` that define ``predict`` and ``update``, sorted."""
+    return sorted(p for p in folder.rglob("*.py") if {"predict", "update"} <= _defined(p))
+
+
+def _defined(path: Path) -> set[str]:
+    """Which of the course's functions ``path`` defines at its top level."""
     try:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError:
-        return False
-    return {m.group(1) for m in DEFINES.finditer(text)} == {"predict", "update"}
+        return set()
+    return {m.group(1) for m in DEFINES.finditer(text)}
 
 
-def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas()) -> Report:
-    """``check_student`` of one file in its worker; an import that fails is one failed finding."""
-    with StudentFilter(path, timeout) as student:
+def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | None = None) -> Report:
+    """``check_student`` of one file in its worker (of a folder: of its one candidate, or of the
+    candidate named ``HANDOUT_NAME``); an import that fails is one failed finding, and so is a
+    folder without a file to grade."""
+    if not path.is_dir():
+        return _graded(path, timeout, sigmas, python)
+    found = candidates(path)
+    named = [p for p in found if p.name == HANDOUT_NAME]
+    if len(found) == 1 or len(named) == 1:
+        chosen = found[0] if len(found) == 1 else named[0]
+        report = _graded(chosen, timeout, sigmas, python)
+        if len(found) > 1:
+            others = ", ".join(str(p.relative_to(path)) for p in found if p != chosen)
+            message = (f"graded {chosen.relative_to(path)}, one of {len(found)} files defining predict and update "
+                       f"(also: {others})")
+            report = replace(report, findings=(Finding(*SEVERAL_FILES, True, message, note=True), *report.findings))
+        return report
+    if found:
+        listed = ", ".join(str(p.relative_to(path)) for p in found)
+        message = f"{len(found)} files define predict and update ({listed}) and none is named {HANDOUT_NAME}"
+        failed = Finding(*SEVERAL_FILES, False, message, f"keep one, or name the one to grade {HANDOUT_NAME}")
+    else:
+        message = f"found no Python file defining predict and update in {path} ({_contents(path)})"
+        hint = f"the course's functions are def warp2pi, init_landmarks, predict and update, in {HANDOUT_NAME}"
+        failed = Finding(*NO_FILE, False, message, hint)
+    return Report(str(path), (failed,))
+
+
+def _contents(folder: Path, shown: int = 5) -> str:
+    """What ``folder`` holds, for a student told it holds no submission: its Python files and the
+    course functions each defines."""
+    files = sorted(folder.rglob("*.py"))
+    if not files:
+        others = sorted(p.name for p in folder.rglob("*") if p.is_file())
+        return f"no .py file; {len(others)} other files" + (f": {', '.join(others[:shown])}" if others else "")
+    parts = [f"{p.relative_to(folder)} defines {', '.join(sorted(_defined(p))) or 'none'}" for p in files[:shown]]
+    return "; ".join(parts) + (f"; and {len(files) - shown} more .py files" if len(files) > shown else "")
+
+
+def _graded(path: Path, timeout: float, sigmas: Sigmas, python: str | None) -> Report:
+    """``check_student`` of the file ``path`` in its worker (under ``python``, else slamviz's own)."""
+    with StudentFilter(path, timeout, python) as student:
         try:
             student.start()
             findings = check_student(student, sigmas)
@@ -104,14 +161,16 @@ def grade_all(
     workers: int | None = None,
     sigmas: Sigmas = Sigmas(),
     executor: Executor = LOCAL,
+    python: str | None = None,
 ) -> Iterator[Report]:
     """``grade`` of every path, in the order given: locally ``workers`` at a time (each student's
-    code in its own process; these threads only wait on them), or as tasks on a cluster's ``executor``."""
+    code in its own process, under ``python``; these threads only wait on them), or as tasks on a
+    cluster's ``executor``."""
     if executor.scheme != "local":
-        yield from parallel_map(grade, paths, repeat(timeout), repeat(sigmas), executor=executor)
+        yield from parallel_map(grade, paths, repeat(timeout), repeat(sigmas), repeat(python), executor=executor)
         return
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        yield from pool.map(lambda p: grade(p, timeout, sigmas), paths)
+        yield from pool.map(lambda p: grade(p, timeout, sigmas, python), paths)
 
 
 def check_names() -> list[tuple[str, str]]:

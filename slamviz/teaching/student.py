@@ -55,11 +55,15 @@ class StudentFilter:
     work (``close`` ends the worker alone; the next ``call`` starts it again).
     """
 
-    def __init__(self, path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT, python: str | None = None
+    ) -> None:
         self.path, self.timeout = str(path), timeout
+        self.python = python or sys.executable  # the worker's interpreter: slamviz's, or a course's (numpy 1, say)
         self._captured = tempfile.TemporaryFile()
         self._process: subprocess.Popen[bytes] | None = None
         self._conn: Connection | None = None
+        self.renamed: dict[str, str] = {}  # course name -> the file's spelling of it (worker.WARP2PI), once started
 
     def __enter__(self) -> StudentFilter:
         return self
@@ -72,16 +76,21 @@ class StudentFilter:
         """Start the worker and import the file; a ``StudentFailure`` (function "import") if the
         import fails or a function is missing, a ``SlamvizError`` if a package is not installed."""
         parent, child = socket.socketpair()
-        self._process = subprocess.Popen(
-            [sys.executable, worker.__file__, str(child.fileno()), self.path],
-            pass_fds=(child.fileno(),),
-            stdin=subprocess.DEVNULL,
-            stdout=self._captured,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
-            start_new_session=True,  # Ctrl-C and terminal signals are slamviz's, not the student's
-        )
-        child.close()
+        try:
+            self._process = subprocess.Popen(
+                [self.python, worker.__file__, str(child.fileno()), self.path],
+                pass_fds=(child.fileno(),),
+                stdin=subprocess.DEVNULL,
+                stdout=self._captured,
+                stderr=subprocess.STDOUT,
+                env={**os.environ, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
+                start_new_session=True,  # Ctrl-C and terminal signals are slamviz's, not the student's
+            )
+        except OSError as exc:
+            parent.close()
+            raise SlamvizError(f"{self.python}: cannot run it as the student's Python ({exc.strerror})") from None
+        finally:
+            child.close()
         self._conn = Connection(parent.detach())
         kind, payload = self._reply("import", IMPORT_CALLS * self.timeout, "importing the file")
         if kind == "import failed":
@@ -89,15 +98,18 @@ class StudentFilter:
             if missing:
                 self.close()
                 package = PACKAGES.get(missing.split(".")[0], missing.split(".")[0])
+                where = "here" if self.python == sys.executable else f"in {self.python}"
                 raise SlamvizError(
-                    f"{self.path} imports {missing}, which is not installed here nor a file beside it: "
+                    f"{self.path} imports {missing}, which is not installed {where} nor a file beside it: "
                     f"pip install {package}"
                 )
             raise self._failed(StudentFailure("import", f"importing it raised {name}: {message}", details, hint))
-        if payload:
+        missing, self.renamed, near = payload
+        if missing:
+            named = [name + (f" (did you mean {' or '.join(near[name])}?)" if near[name] else "") for name in missing]
             raise self._failed(
                 StudentFailure(
-                    "import", f"it defines no {', '.join(payload)}: the course's functions are {', '.join(FUNCTIONS)}"
+                    "import", f"it defines no {', '.join(named)}: the course's functions are {', '.join(FUNCTIONS)}"
                 ),
             )
 
@@ -107,12 +119,13 @@ class StudentFilter:
         if self._process is None or self._process.poll() is not None:
             self.start()
         assert self._conn is not None
-        self._conn.send((function, args))
+        self._conn.send((function, worker.plain(args)))
         kind, payload = self._reply(function, self.timeout, "the call")
         if kind == "raised":
             name, message, details, _, hint = payload
             raise StudentFailure(function, f"raised {name}: {message}", details, hint)
-        return payload if shapes is None else _checked(function, payload, shapes)
+        out = worker.arrays(payload)
+        return out if shapes is None else _checked(function, out, shapes)
 
     def output(self) -> str:
         """Everything the student's code printed so far (stdout and stderr, in order)."""
@@ -168,9 +181,11 @@ def load_student_path(path: str | os.PathLike[str]) -> Path:
     return path
 
 
-def load_student(path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT) -> StudentFilter:
+def load_student(
+    path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT, python: str | None = None
+) -> StudentFilter:
     """A started ``StudentFilter`` of ``path`` (see ``load_student_path`` and ``StudentFilter.start``)."""
-    student = StudentFilter(load_student_path(path), timeout)
+    student = StudentFilter(load_student_path(path), timeout, python)
     try:
         student.start()
     except BaseException:

@@ -5,18 +5,25 @@ reference engine: not its modules (a monkeypatched numpy stays here), not its ou
 (the parent points this process's stdout and stderr at a capture file), not its exit (a
 ``sys.exit`` or a ``BaseException`` is a reply, an ``os._exit`` only ends this process).
 
-Over the connection on file descriptor FD, messages are plain tuples, so nothing of the
-student's needs unpickling in slamviz:
+It needs nothing but the standard library and numpy, so it may run under another interpreter
+(``check --python``: a course's own venv, numpy 1 say). Over the connection on file descriptor FD,
+messages are plain tuples, so nothing of the student's needs unpickling in slamviz, and arrays
+cross as ``{"shape": ..., "float64": bytes}`` (``plain``), which every numpy version reads:
 
-    -> ("loaded", missing functions) | ("import failed", Failure) after importing STUDENT.py
+    -> ("loaded", (missing, renamed, near)) | ("import failed", Failure) after importing STUDENT.py
     <- (function name, arguments)
     -> ("returned", portable result) | ("raised", Failure)
 
 A Failure is (exception type, message, the student's frames as text, missing module or "", hint).
+``missing`` lists the course functions the file does not define, ``renamed`` maps a course name to
+the student's spelling of it where that is one of its usual variants (``wrap2pi``, ``wrapToPi``,
+``wrap_to_pi``: called under it), ``near`` maps each missing name to the file's functions whose
+names are close to it.
 """
 
 from __future__ import annotations
 
+import difflib
 import importlib.util
 import numbers
 import os
@@ -28,6 +35,8 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 FUNCTIONS = ("warp2pi", "init_landmarks", "predict", "update")
+#: Spellings of warp2pi students use, as ``_spelling`` reduces them.
+WARP2PI = {"warp2pi", "warpangle", "anglewarp"}
 SCALAR_ERRORS = ("setting an array element with a sequence", "arrays can be converted to Python scalars")
 
 
@@ -42,18 +51,36 @@ def main() -> None:
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are the student's too
         conn.send(("import failed", _failure(exc, path)))
         return
-    conn.send(("loaded", [name for name in FUNCTIONS if not callable(getattr(module, name, None))]))
+    missing, renamed, near = _names(module)
+    conn.send(("loaded", (missing, renamed, near)))
     while True:
         try:
             function, args = conn.recv()
         except EOFError:  # slamviz closed the connection: we are done
             return
         try:
-            reply = ("returned", _portable(getattr(module, function)(*args)))
+            out = getattr(module, renamed.get(function, function))(*arrays(args))
+            reply = ("returned", plain(_portable(out)))
         except BaseException as exc:  # noqa: BLE001
             reply = ("raised", _failure(exc, path))
         sys.stdout.flush()
         conn.send(reply)
+
+
+def _names(module: object) -> tuple[list[str], dict[str, str], dict[str, list[str]]]:
+    """(missing, renamed, near) of the module's functions against the course's (see above)."""
+    own = [name for name, value in vars(module).items() if callable(value) and not name.startswith("__")]
+    renamed = {}
+    if not callable(getattr(module, "warp2pi", None)):
+        renamed.update({"warp2pi": name for name in own if _spelling(name) in WARP2PI})
+    missing = [name for name in FUNCTIONS if name not in renamed and not callable(getattr(module, name, None))]
+    near = {name: difflib.get_close_matches(name, own, n=3, cutoff=0.6) for name in missing}
+    return missing, renamed, near
+
+
+def _spelling(name: str) -> str:
+    """A function name reduced to compare spellings: lower case, no underscores, "to" as 2, wrap as warp."""
+    return name.lower().replace("_", "").replace("to", "2").replace("wrap", "warp")
 
 
 def _import(path: Path) -> object:
@@ -64,6 +91,29 @@ def _import(path: Path) -> object:
     sys.modules[path.stem] = module  # so the student's helpers can import it back
     spec.loader.exec_module(module)
     return module
+
+
+def plain(value: object) -> object:
+    """``value`` with every numpy array (in tuples, at any depth) as {"shape", "float64": bytes} and
+    every numpy scalar as a Python number: what unpickles under any numpy, or none."""
+    if isinstance(value, tuple):
+        return tuple(plain(v) for v in value)
+    if type(value).__module__ == "numpy":
+        if type(value).__name__ == "ndarray":
+            return {"shape": tuple(value.shape), "float64": value.astype("float64").tobytes()}
+        return value.item()
+    return value
+
+
+def arrays(value: object) -> object:
+    """``plain``'s inverse: each {"shape", "float64"} a numpy array again (floats; tuples kept)."""
+    if isinstance(value, tuple):
+        return tuple(arrays(v) for v in value)
+    if isinstance(value, dict) and "float64" in value:
+        import numpy as np
+
+        return np.frombuffer(value["float64"], dtype=np.float64).reshape(value["shape"]).copy()
+    return value
 
 
 def _portable(value: object) -> object:

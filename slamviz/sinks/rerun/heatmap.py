@@ -59,8 +59,13 @@ def max_abs(M: Matrix) -> float:
 
 
 def correlation(P: Matrix) -> Matrix:
-    """P normalised to correlations: P_ij / (sigma_i sigma_j), in one new array."""
-    sigma = np.sqrt(np.diagonal(P))
-    rho = P / sigma[:, None]
-    rho /= sigma
+    """P normalised to correlations: P_ij / (sigma_i sigma_j), in one new array; 0 in the rows and
+    columns of a state without a positive variance (a student's P may have one), which correlates
+    with nothing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sigma = np.sqrt(np.diagonal(P))
+        rho = P / sigma[:, None]
+        rho /= sigma
+    if not (sigma > 0).all():
+        rho[~np.isfinite(rho)] = 0.0
     return rho

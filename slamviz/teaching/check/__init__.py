@@ -17,10 +17,13 @@ of the model (``slamviz.models``):
   s^2 c c^T for the column c of L_p (L_z) (MODEL.md "Landmark initialisation"); probes with two
   variables at once fix the columns' relative signs (the overall sign shows in no covariance).
 
-Each function is probed in the course's own setting first (k = 6, diagonal noise, single angles):
-those findings are the verdict. A function that passes them is probed again with another k and
-with correlated covariances (and warp2pi with arrays); what fails only there is a *note* naming
-what differs, never a FAIL.
+Each function is probed in the course's own setting first (k = 6, diagonal noise, single angles,
+bearings as far from +-pi as the course's data has them): those findings are the verdict. A
+function that passes them is probed again in each setting beyond the course (``beyond``: another
+k, correlated covariances, measured bearings near +-pi; warp2pi with arrays); what fails only
+there is a *note* naming what differs, never a FAIL. A check that matters only beyond the course
+reads its case from the setting (the bearing wrapping: a heading near pi in the course, a
+bearing across +-pi beyond it), so every rule is this one.
 
 Cases are fixed (no randomness beyond a seeded covariance), so a report is reproducible.
 """
@@ -54,7 +57,21 @@ def check_student(student: StudentFilter, sigmas: Sigmas = Sigmas()) -> tuple[Fi
         findings += verdict
         if all(f.passed for f in verdict):
             findings += _notes(suite, student, course)
-    return tuple(findings)
+    renamed = [
+        Finding(name, "name", True, f"your file calls it {own}, the course {name}: checked as {own}", note=True)
+        for name, own in student.renamed.items()
+    ]
+    return (*renamed, *findings)
+
+
+def beyond(course: Setting) -> tuple[Setting, ...]:
+    """The settings beyond the course's a passing function is probed in, one difference each."""
+    sigmas, pose = course.sigmas, course.pose_sigmas
+    return (
+        Setting(sigmas, pose, k=OTHER_K),
+        Setting(sigmas, pose, correlated=True),
+        Setting(sigmas, pose, bearings_near_pi=True),
+    )
 
 
 def _findings(checks: Callable[[], Iterable[Finding]]) -> list[Finding]:
@@ -73,10 +90,7 @@ def _notes(suite, student: StudentFilter, course: Setting) -> list[Finding]:
     if suite is warp2pi:
         return list(warp2pi.notes(student))
     notes = []
-    for general in (
-        Setting(course.sigmas, course.pose_sigmas, k=OTHER_K),
-        Setting(course.sigmas, course.pose_sigmas, correlated=True),
-    ):
+    for general in beyond(course):
         try:
             failed = [f for f in suite.checks(student, general) if not f.passed]
         except CallFailed as stop:

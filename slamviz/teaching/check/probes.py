@@ -19,18 +19,21 @@ SEED = 16833
 COURSE_K = 6  # the course's data has six landmarks, and students' code often assumes it
 OTHER_K = 3
 CORRELATION = 0.4  # between every two variables of a correlated noise covariance
+COURSE_BEARING = 2.89  # rad: the largest |bearing| measured in the course's data files (2016-2019)
 
 
 @dataclass(frozen=True)
 class Setting:
     """What the student's functions are probed with: ``k`` landmarks, R and Q of ``sigmas`` and the
     initial pose covariance of ``pose_sigmas`` (default: the course's, MODEL.md "State"), diagonal
-    as in the course or, ``correlated``, with every correlation ``CORRELATION``."""
+    as in the course or, ``correlated``, with every correlation ``CORRELATION``; measured bearings
+    within ``COURSE_BEARING`` as in the course's data or, ``bearings_near_pi``, just inside +-pi."""
 
     sigmas: Sigmas = Sigmas()
     pose_sigmas: tuple[float, float, float] = POSE_SIGMAS
     k: int = COURSE_K
     correlated: bool = False
+    bearings_near_pi: bool = False
 
     @property
     def R(self) -> Matrix:
@@ -55,6 +58,8 @@ class Setting:
         """How this setting differs from the course's, for a note."""
         if self.correlated:
             return "with correlated noise covariances (the course's are diagonal)"
+        if self.bearings_near_pi:
+            return f"with measured bearings near +-pi (the course's data measures at most {COURSE_BEARING} rad)"
         return f"with k = {self.k} landmarks (the course's data has {COURSE_K})"
 
 

@@ -27,14 +27,17 @@ H_HINTS = {
 FUNCTION = "update"
 #: The checks in the course's setting, in order (a grade's tests).
 CHECKS = (
-    "measurement Jacobian H",
     "predicted measurement",
+    "measurement Jacobian H",
     "bearing wrapping",
     "Kalman gain",
     "covariance update",
     "symmetric",
     "positive semi-definite",
 )
+
+
+HEADING_NEAR_PI = 3.0  # rad: the course's robot turns through +-pi, where atan2(dy, dx) - theta leaves [-pi, pi]
 
 
 def _wrap_case(k: int) -> Vector:
@@ -77,10 +80,15 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     nu = probes.measurement_difference(z0, z_model)
     c0 = probes.state_difference(X0, x) / EPS  # = H^T Q^-1 nu at P_pre = EPS I
     H_measured = _at_measurement(x, z0, k)
-    if _near(c0, H_measured.T @ np.linalg.solve(Q_big, nu)) and not _near(c0, H_model.T @ np.linalg.solve(Q_big, nu)):
+    ignores_z = not np.abs(M).max() > 1e-9 * np.abs(H_model.T @ np.linalg.inv(Q_big)).max()
+    if ignores_z:  # no measurement moves the state: the innovation is zero whatever z is
+        H = H_model  # the gain and covariance checks then judge the student's formulas with the model's H
+        h_finding = Finding("update", "measurement Jacobian H", False, "cannot be inferred: your correction does not "
+                            "depend on the measurement (see predicted measurement)", "fix z_hat first")
+    elif _near(c0, H_measured.T @ np.linalg.solve(Q_big, nu)) and not _near(c0, H_model.T @ np.linalg.solve(Q_big, nu)):
         # At z0 the correction is H_measured^T Q^-1 nu; at zero innovation H_measured is the model's.
         M, H = H_measured.T @ np.linalg.inv(Q_big), H_model
-        yield finding(
+        h_finding = finding(
             "update",
             "measurement Jacobian H",
             [
@@ -91,9 +99,16 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
             'H = dh/dX at X_pre: dx = l_x - x, dy = l_y - y from X_pre, never from measure (MODEL.md "Update")',
         )
     else:
-        yield _jacobian_finding(H, H_model, names, z_names)
+        h_finding = _jacobian_finding(H, H_model, names, z_names)
 
-    if np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
+    if ignores_z:
+        z_hat = z_model
+        problems = [
+            f"your update leaves X_pre as it is for every measurement (dX/dz = 0 at P_pre = {EPS:g} I): the "
+            "innovation z - z_hat is always zero: is z_hat taken from the measurement instead of from X_pre?"
+        ]
+        hint = 'z_hat = h(X_pre), the landmark estimates seen from the pose (MODEL.md "Measurement")'
+    elif np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
         z_hat = z_model
         problems = ["cannot be inferred: your correction does not tell the 2k measurement components apart (see H)"]
         hint = "fix H first"
@@ -120,9 +135,10 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         f"predicted measurements z_hat (inferred from the correction at P_pre = {EPS:g} I) match the model",
         hint,
     )
+    yield h_finding  # after z_hat: a wrong z_hat is the cause a student fixes first
 
     P_full = probes.covariance(n)
-    yield _wrapping_finding(correct, P_full, k)
+    yield (_across_pi_finding if setting.bearings_near_pi else _heading_finding)(correct, P_full, k)
 
     case = "a full P_pre, measure = your own z_hat (zero innovation)"
     _, P_post = correct(case, x, P_full, z_hat)
@@ -141,6 +157,13 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     problems = probes.entry_problems(
         "K", gain, K, lambda i, m: f"d({names[i]})/d({z_names[m]})", 1e-5 * np.abs(K).max(), 1e-4
     )
+    if problems and ignores_z:
+        problems = ["dX/dz is zero because the innovation is (see predicted measurement)"]
+    elif problems and not np.abs(gain - _stale_gain(P_full, H, setting.Q, k)).max() > 1e-4 * np.abs(K).max():
+        problems = [
+            "each landmark's innovation is taken at X_pre: in a sequential update, landmark i's z_hat and "
+            f"innovation come from the state the corrections of landmarks 0..i-1 left (stale estimates; {problems[0]})"
+        ]
     yield finding(
         "update",
         "Kalman gain",
@@ -162,6 +185,20 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     yield from probes.covariance_findings(
         "update", "P", P_post, names, "P = its transpose: P_pre - K S K^T is symmetric by construction"
     )
+
+
+def _stale_gain(P: Matrix, H: Matrix, Q: Matrix, k: int) -> Matrix:
+    """dX/dz at zero innovation of a sequential update whose every innovation is z_i - h_i(X_pre):
+    landmark i's columns are its own gain K_i = P_(i-1) H_i^T S_i^-1, without the H_i dX/dz of the
+    corrections before it that re-taking z_hat at the current state brings (MODEL.md "Update")."""
+    gain, P = np.zeros((len(P), 2 * k)), P.copy()
+    for i in range(k):
+        H_i = H[2 * i : 2 * i + 2]
+        S = H_i @ P @ H_i.T + Q
+        K_i = P @ H_i.T @ np.linalg.inv(S)
+        gain[:, 2 * i : 2 * i + 2] = K_i
+        P = P - K_i @ S @ K_i.T
+    return gain
 
 
 def _measurement_jacobian(x: Vector, k: int) -> Matrix:
@@ -234,9 +271,42 @@ def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: li
     )
 
 
-def _wrapping_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
-    """Bearing innovations are wrapped (MODEL.md "Measurement"): stepping a measured bearing across
-    +-pi must change the correction as much as the same step away from it (the update is affine in z)."""
+def _heading_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
+    """The course's setting: at a heading near pi, atan2(dy, dx) - theta is 2 pi off for the
+    landmarks whose direction has wrapped; wrapping it, or the innovation, keeps the correction of
+    a measurement equal to the prediction (bearings in [-pi, pi], as the sensor gives them) as small
+    as the same measurement's seen at a heading where nothing wraps (MODEL.md "Measurement")."""
+    moves = []
+    for heading in (UPDATE_POSE[2], HEADING_NEAR_PI):
+        x = probes.state_of(np.array([*UPDATE_POSE[:2], heading]), k)
+        case = f"heading {heading:+.2f} rad, measure = the model's z_hat, a full P_pre"
+        X, _ = correct(case, x, P, probes.measure_all(x, k))
+        moves.append(np.linalg.norm(probes.state_difference(X, x)))
+    rays = probes.landmark_rays(k)[:, 0]
+    wrapped = [j for j in range(k) if abs(HEADING_NEAR_PI + rays[j]) > np.pi]
+    problems = []
+    if moves[1] > 10 * moves[0] + 1e-9:
+        problems = [
+            f"at a heading of {HEADING_NEAR_PI:+.2f} rad, a measurement equal to the model's prediction moved the "
+            f"state by {moves[1]:.3g} (at {UPDATE_POSE[2]:+.2f} rad: {moves[0]:.3g}); the directions of landmarks "
+            f"{', '.join(map(str, wrapped))} have wrapped there: neither the predicted bearing nor the innovation "
+            "is wrapped"
+        ]
+    return finding(
+        "update",
+        "bearing wrapping",
+        problems,
+        f"bearings are wrapped (at a heading of {HEADING_NEAR_PI:+.2f} rad, a measurement equal to the prediction "
+        "corrects nothing)",
+        'wrap the predicted bearing, beta_hat = warp2pi(atan2(dy, dx) - theta) (MODEL.md "Measurement"), '
+        "or the bearing innovations, nu[0::2] = warp2pi(nu[0::2])",
+    )
+
+
+def _across_pi_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
+    """Beyond the course (bearings near +-pi): bearing innovations are wrapped (MODEL.md "Update"):
+    stepping a measured bearing across +-pi must change the correction as much as the same step
+    away from it (the update is affine in z)."""
     x = _wrap_case(k)
     z_model = probes.measure_all(x, k)
     jumps = []
