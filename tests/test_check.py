@@ -208,3 +208,10 @@ def test_the_real_command(tmp_path):
     assert slamviz("check", str(student_file(tmp_path, "bearing_theta_sign"))).returncode == 1
     missing = slamviz("check", str(tmp_path / "absent.py"))
     assert missing.returncode == 2 and missing.stderr.startswith("slamviz: ")
+
+
+@pytest.mark.parametrize("value", ["1e26", "1e-320", "inf", "0"])
+def test_a_time_limit_beyond_its_bounds_is_one_line_naming_them(tmp_path, value):
+    result = slamviz("check", str(student_file(tmp_path)), "--timeout", value)
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
+    assert "expected seconds from 0.01 to 86400" in result.stderr and "Traceback" not in result.stderr

@@ -121,6 +121,7 @@ def ray_cluster(tmp_path_factory):
         subprocess.run([ray, "stop", "--force"], capture_output=True, timeout=120, env=token)
 
 
+@pytest.mark.slow  # a Ray cluster's start and first tasks: 18 to 95 s on 2 cores
 def test_a_consistency_study_on_ray_equals_the_local_one(ray_cluster):
     address, token = ray_cluster
     local = slamviz(*STUDY, "--workers", "2")

@@ -4,6 +4,7 @@ and Gradescope's results.json."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from conftest import slamviz
@@ -164,3 +165,18 @@ def test_the_class_table_fits_long_names(tmp_path):
     lines = slamviz("check", str(good), str(bad)).stdout.splitlines()
     column = lines[0].index("verdict")
     assert [line[column:].split()[0] for line in lines[1:3]] == ["passed", "failed"]
+
+
+def test_an_unreadable_submission_is_a_row_of_its_own_and_exit_2(tmp_path):
+    folder = tmp_path / "class"
+    folder.mkdir()
+    good = student_file(folder)
+    (folder / "lost.py").symlink_to(tmp_path / "nowhere.py")  # unreadable even by root
+    result = slamviz("check", str(folder), "--json")
+    assert result.returncode == 2
+    rows = {Path(s["student"]).name: s for s in json.loads(result.stdout)["submissions"]}
+    assert rows[good.name]["verdict"] == "passed"
+    lost = rows["lost.py"]
+    assert lost["verdict"] == "error" and "cannot read it (No such file or directory)" in lost["error"]
+    alone = slamviz("check", str(folder / "lost.py"))
+    assert alone.returncode == 2 and alone.stderr.count("\n") == 1 and "cannot read it" in alone.stderr

@@ -11,7 +11,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from slamviz.cli.options import add_executor_options, add_python_option
-from slamviz.cli.values import positive_float
+from slamviz.cli.values import timeout_seconds
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
 from slamviz.teaching.check import Finding
@@ -49,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     )
     parser.add_argument(
         "--timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=DEFAULT_TIMEOUT,
         metavar="S",
         help=f"seconds one call of a student function may take before it is stopped and reported "

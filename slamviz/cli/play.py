@@ -15,7 +15,7 @@ from slamviz.cli.options import (
     load_inputs,
     target_from_args,
 )
-from slamviz.cli.values import positive_float, positive_int
+from slamviz.cli.values import positive_float, positive_int, timeout_seconds
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
@@ -62,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     )
     parser.add_argument(
         "--timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=DEFAULT_TIMEOUT,
         metavar="S",
         help="with --filter: seconds one call of your function may take before it is stopped and "

@@ -27,6 +27,15 @@ def positive_float(text: str) -> float:
     return _parsed(text, float, lambda v: 0 < v < math.inf, "a positive number")
 
 
+TIMEOUT_S = (0.01, 86400.0)  # a call's time limit: from a hundredth of a second to a day
+
+
+def timeout_seconds(text: str) -> float:
+    """A time limit in seconds, within ``TIMEOUT_S``."""
+    low, high = TIMEOUT_S
+    return _parsed(text, float, lambda v: low <= v <= high, f"seconds from {low:g} to {high:g}")
+
+
 def nonnegative_float(text: str) -> float:
     """An argparse type: a finite number >= 0."""
     return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")

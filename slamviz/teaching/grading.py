@@ -81,7 +81,7 @@ def submissions(paths: list[str]) -> list[Path]:
     for given in map(Path, paths):
         if given.is_dir():
             found += candidates(given) or [given]
-        elif given.is_file():
+        elif given.is_file() or given.is_symlink():  # a dangling link: a submission that cannot be read
             found.append(given)
         else:
             raise SlamvizError(f"{given}: expected a Python file or a folder of them, found no such file")
@@ -89,8 +89,9 @@ def submissions(paths: list[str]) -> list[Path]:
 
 
 def candidates(folder: Path) -> list[Path]:
-    """The Python files below ``folder`` that define ``predict`` and ``update``, sorted."""
-    return sorted(p for p in folder.rglob("*.py") if {"predict", "update"} <= _defined(p))
+    """The Python files below ``folder`` that define ``predict`` and ``update``, and those that
+    cannot be read (each a submission ``grade`` reports as unreadable, never skipped), sorted."""
+    return sorted(p for p in folder.rglob("*.py") if _unreadable(p) or {"predict", "update"} <= _defined(p))
 
 
 def _defined(path: Path) -> set[str]:
@@ -102,11 +103,22 @@ def _defined(path: Path) -> set[str]:
     return {m.group(1) for m in DEFINES.finditer(text)}
 
 
+def _unreadable(path: Path) -> str:
+    """Why ``path`` cannot be read as a file ("" when it can)."""
+    try:
+        with path.open("rb"):
+            return ""
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+
+
 def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | None = None) -> Report:
     """``check_student`` of one file in its worker (of a folder: of its one candidate, or of the
     candidate named ``HANDOUT_NAME``); an import that fails is one failed finding, and so is a
     folder without a file to grade."""
     if not path.is_dir():
+        if why := _unreadable(path):  # bad input, not the student's code: a row saying so, exit 2
+            return Report(str(path), error=f"{path}: cannot read it ({why})")
         return _graded(path, timeout, sigmas, python)
     found = candidates(path)
     named = [p for p in found if p.name == HANDOUT_NAME]
@@ -149,7 +161,8 @@ def _graded(path: Path, timeout: float, sigmas: Sigmas, python: str | None) -> R
             findings = check_student(student, sigmas)
         except StudentFailure as failure:
             hint = failure.hint or ("the traceback below is from your file" if failure.details else "")
-            findings = (Finding("import", "import", False, failure.message, hint, failure.details),)
+            check = "timeout" if failure.timed_out else "import"
+            findings = (Finding("import", check, False, failure.message, hint, failure.details),)
         except SlamvizError as exc:
             return Report(str(path), output=student.output(), error=str(exc))
         return Report(str(path), findings, student.output())

@@ -22,7 +22,7 @@ import socket
 import subprocess
 import sys
 import tempfile
-from multiprocessing.connection import Connection
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,11 +30,14 @@ import numpy as np
 
 from slamviz.core import threads
 from slamviz.errors import SlamvizError
-from slamviz.teaching import worker
+from slamviz.teaching import channel, worker
 
 FUNCTIONS = worker.FUNCTIONS
 DEFAULT_TIMEOUT = 5.0  # seconds per call; importing may take IMPORT_CALLS times as long
 IMPORT_CALLS = 4
+START_KINDS, CALL_KINDS = ("loaded", "import failed"), ("returned", "raised")  # worker.py's replies
+KEPT_VARIABLES = ("PATH", "HOME", "LANG", "LC_ALL", "LC_CTYPE", "TMPDIR", "TZ")
+PR_SET_DUMPABLE = 4
 PACKAGES = {"cv2": "opencv-python", "sklearn": "scikit-learn", "yaml": "pyyaml", "PIL": "pillow"}
 
 
@@ -62,7 +65,7 @@ class StudentFilter:
         self.python = python or sys.executable  # the worker's interpreter: slamviz's, or a course's (numpy 1, say)
         self._captured = tempfile.TemporaryFile()
         self._process: subprocess.Popen[bytes] | None = None
-        self._conn: Connection | None = None
+        self._conn: socket.socket | None = None
         self.renamed: dict[str, str] = {}  # course name -> the file's spelling of it (worker.WARP2PI), once started
 
     def __enter__(self) -> StudentFilter:
@@ -76,23 +79,24 @@ class StudentFilter:
         """Start the worker and import the file; a ``StudentFailure`` (function "import") if the
         import fails or a function is missing, a ``SlamvizError`` if a package is not installed."""
         parent, child = socket.socketpair()
+        _undumpable()
         try:
             self._process = subprocess.Popen(
                 [self.python, worker.__file__, str(child.fileno()), self.path],
-                pass_fds=(child.fileno(),),
+                pass_fds=(child.fileno(),),  # and no other descriptor of slamviz's (close_fds)
                 stdin=subprocess.DEVNULL,
                 stdout=self._captured,
                 stderr=subprocess.STDOUT,
-                env={**os.environ, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"},
-                start_new_session=True,  # Ctrl-C and terminal signals are slamviz's, not the student's
+                env=_worker_environment(),
+                start_new_session=True,  # Ctrl-C and terminal signals are slamviz's; its group is killed at the end
             )
         except OSError as exc:
             parent.close()
             raise SlamvizError(f"{self.python}: cannot run it as the student's Python ({exc.strerror})") from None
         finally:
             child.close()
-        self._conn = Connection(parent.detach())
-        kind, payload = self._reply("import", IMPORT_CALLS * self.timeout, "importing the file")
+        self._conn = parent
+        kind, payload = self._reply("import", IMPORT_CALLS * self.timeout, "importing the file", START_KINDS)
         if kind == "import failed":
             name, message, details, missing, hint = payload
             if missing:
@@ -106,7 +110,8 @@ class StudentFilter:
             raise self._failed(StudentFailure("import", f"importing it raised {name}: {message}", details, hint))
         missing, self.renamed, near = payload
         if missing:
-            named = [name + (f" (did you mean {' or '.join(near[name])}?)" if near[name] else "") for name in missing]
+            named = [name + (f" (did you mean {' or '.join(near[name])}?)" if near.get(name) else "")
+                     for name in missing]
             raise self._failed(
                 StudentFailure(
                     "import", f"it defines no {', '.join(named)}: the course's functions are {', '.join(FUNCTIONS)}"
@@ -119,13 +124,15 @@ class StudentFilter:
         if self._process is None or self._process.poll() is not None:
             self.start()
         assert self._conn is not None
-        self._conn.send((function, worker.plain(args)))
-        kind, payload = self._reply(function, self.timeout, "the call")
+        try:
+            channel.send(self._conn, (function, args))
+        except OSError:  # the worker closed its end: its reply (or its end) says why
+            pass
+        kind, payload = self._reply(function, self.timeout, "the call", CALL_KINDS)
         if kind == "raised":
             name, message, details, _, hint = payload
             raise StudentFailure(function, f"raised {name}: {message}", details, hint)
-        out = worker.arrays(payload)
-        return out if shapes is None else _checked(function, out, shapes)
+        return payload if shapes is None else _checked(function, payload, shapes)
 
     def output(self) -> str:
         """Everything the student's code printed so far (stdout and stderr, in order)."""
@@ -133,37 +140,85 @@ class StudentFilter:
         return os.pread(self._captured.fileno(), size, 0).decode("utf-8", "replace")
 
     def close(self) -> None:
-        """End the worker (killing it if it is still busy)."""
+        """End the worker and every process it started (its process group), busy or not."""
         if self._conn is not None:
             self._conn.close()
             self._conn = None
         if self._process is not None:
-            try:
-                self._process.wait(timeout=1.0)
-            except subprocess.TimeoutExpired:
-                self._process.kill()
-                self._process.wait()
+            _kill_group(self._process)  # its output is flushed after every call (PYTHONUNBUFFERED)
 
-    def _reply(self, function: str, limit: float, what: str) -> tuple[str, Any]:
-        """The worker's answer within ``limit`` seconds, else the worker is ended and the failure raised."""
+    def _reply(self, function: str, limit: float, what: str, kinds: tuple[str, ...]) -> tuple[str, Any]:
+        """The worker's answer, one of ``kinds``, within ``limit`` seconds (a whole message: a
+        partial one does not hold slamviz), else the worker is ended and the failure raised."""
         assert self._conn is not None and self._process is not None
-        if not self._conn.poll(limit):
-            self._process.kill()
+        try:
+            kind, payload = channel.receive(self._conn, time.monotonic() + limit)
+        except TimeoutError:
+            _kill_group(self._process)
             raise self._failed(
                 StudentFailure(function, f"{what} did not return within {limit:g} s (stopped)", timed_out=True),
-            )
-        try:
-            return self._conn.recv()
-        except EOFError:
-            code = self._process.wait()
+            ) from None
+        except (EOFError, ConnectionError):
+            try:
+                code = self._process.wait(timeout=0.5)  # it ended: os._exit or a crash
+            except subprocess.TimeoutExpired:  # alive, with its channel closed: the student's code did that
+                _kill_group(self._process)
+                raise self._failed(StudentFailure(function, f"{what} closed the channel to slamviz (stopped)")) from None
+            _kill_group(self._process)  # what it started, if anything
             ended = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
             raise self._failed(
                 StudentFailure(function, f"{what} ended the student's process ({ended}: os._exit or a crash)")
             ) from None
+        except (channel.MalformedMessage, ValueError, TypeError) as exc:
+            kind, payload = "malformed", str(exc)
+        if kind not in kinds or not _well_formed(kind, payload):
+            _kill_group(self._process)
+            shown = payload if kind == "malformed" else f"a {kind!r} message of {type(payload).__name__}"
+            raise self._failed(StudentFailure(function, f"{what} sent what is not a reply ({shown:.200})"))
+        return kind, payload
 
     def _failed(self, failure: StudentFailure) -> StudentFailure:
         self.close()
         return failure
+
+
+def _well_formed(kind: object, payload: object) -> bool:
+    """Whether a worker's message is one ``worker.py`` sends (anything else is the student's doing)."""
+    strings = lambda items: isinstance(items, (list, tuple)) and all(isinstance(i, str) for i in items)  # noqa: E731
+    if kind in ("import failed", "raised"):
+        return strings(payload) and len(payload) == 5
+    if kind == "loaded":
+        if not (isinstance(payload, (list, tuple)) and len(payload) == 3):
+            return False
+        missing, renamed, near = payload
+        return (strings(missing) and isinstance(renamed, dict) and strings(list(renamed.values()))
+                and isinstance(near, dict) and all(strings(v) for v in near.values()))
+    return kind == "returned"  # its payload is judged by ``_checked``
+
+
+def _worker_environment() -> dict[str, str]:
+    """The worker's environment: what Python and locales need, nothing of the grader's secrets."""
+    kept = {name: os.environ[name] for name in KEPT_VARIABLES if name in os.environ}
+    return {**kept, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
+
+
+def _kill_group(process: subprocess.Popen) -> None:
+    """SIGKILL to the worker's process group (its children too, after the worker itself ended:
+    Linux keeps a group's id from reuse while it has members), then reap the worker."""
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):  # the group is gone already
+        pass
+    process.wait()
+
+
+def _undumpable() -> None:
+    """Make this process non-dumpable (Linux prctl PR_SET_DUMPABLE 0): then another process of the
+    same user cannot open /proc/<slamviz>/fd/... to write into slamviz's output, nor attach to it."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None).prctl(PR_SET_DUMPABLE, 0, 0, 0, 0)
 
 
 def explanation(hint: str, details: str) -> str:
@@ -202,8 +257,12 @@ def _checked(function: str, out: Any, shapes: tuple[tuple[int, ...], ...]) -> An
     checked = []
     for i, (value, shape) in enumerate(zip(results, shapes)):
         if isinstance(value, dict):
-            raise StudentFailure(function, f"return value {i + 1} is not numeric: {value['type']} ({value['error']})")
-        array = np.asarray(value, dtype=np.float64)
+            what = f"{value.get('type')} ({value.get('error')})"
+            raise StudentFailure(function, f"return value {i + 1} is not numeric: {what:.300}")
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise StudentFailure(function, f"return value {i + 1} is not numeric") from None
         if array.shape != shape:
             raise StudentFailure(function, f"return value {i + 1} has shape {array.shape}, expected {shape}")
         if not np.all(np.isfinite(array)):

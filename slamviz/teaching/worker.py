@@ -5,10 +5,17 @@ reference engine: not its modules (a monkeypatched numpy stays here), not its ou
 (the parent points this process's stdout and stderr at a capture file), not its exit (a
 ``sys.exit`` or a ``BaseException`` is a reply, an ``os._exit`` only ends this process).
 
+Before the student's file is imported the process contains itself (``contain``): resource limits
+(``LIMITS``: memory, CPU seconds, file size, processes), and, when it runs as root and the file
+is readable by every user, the identity of ``nobody``. The parent starts it in a session of its
+own with a clean environment and no file descriptor but its channel and the capture file, and
+kills its whole process group when done. This keeps a careless or curious student from harming
+the grader; a hostile class still needs a container (Gradescope's sandbox) around it.
+
 It needs nothing but the standard library and numpy, so it may run under another interpreter
-(``check --python``: a course's own venv, numpy 1 say). Over the connection on file descriptor FD,
-messages are plain tuples, so nothing of the student's needs unpickling in slamviz, and arrays
-cross as ``{"shape": ..., "float64": bytes}`` (``plain``), which every numpy version reads:
+(``check --python``: a course's own venv, numpy 1 say). Messages on the socket FD are JSON
+frames (``channel.py``, loaded by its path): nothing of the student's is ever unpickled in
+slamviz, and arrays cross as shape and float64 bytes, which every numpy version reads:
 
     -> ("loaded", (missing, renamed, near)) | ("import failed", Failure) after importing STUDENT.py
     <- (function name, arguments)
@@ -27,13 +34,28 @@ import difflib
 import importlib.util
 import numbers
 import os
+import socket
+import stat
 import sys
 import threading
 import time
 import traceback
-from multiprocessing.connection import Connection
 from pathlib import Path
 
+
+def _load_channel():
+    """``channel.py`` beside this file, under a name no student module can shadow."""
+    spec = importlib.util.spec_from_file_location("_slamviz_channel", Path(__file__).with_name("channel.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+channel = _load_channel()
+
+#: Resource limits of the student's process (soft = hard; never above what the parent has).
+LIMITS = {"RLIMIT_AS": 4 * 2**30, "RLIMIT_CPU": 600, "RLIMIT_FSIZE": 64 * 2**20, "RLIMIT_NPROC": 256,
+          "RLIMIT_CORE": 0}
 FUNCTIONS = ("warp2pi", "init_landmarks", "predict", "update")
 #: Spellings of warp2pi students use, as ``_spelling`` reduces them.
 WARP2PI = {"warp2pi", "warpangle", "anglewarp"}
@@ -44,27 +66,57 @@ def main() -> None:
     fd, path = int(sys.argv[1]), Path(sys.argv[2]).resolve()
     sys.path[0] = str(path.parent)  # the submission's folder, as if its file were run there
     sys.argv = [str(path)]
-    conn = Connection(fd)
+    sock = socket.socket(fileno=fd)
     _exit_with_parent()
+    contain(path)
     try:
         module = _import(path)
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are the student's too
-        conn.send(("import failed", _failure(exc, path)))
+        channel.send(sock, ("import failed", _failure(exc, path)))
         return
     missing, renamed, near = _names(module)
-    conn.send(("loaded", (missing, renamed, near)))
+    channel.send(sock, ("loaded", (missing, renamed, near)))
     while True:
         try:
-            function, args = conn.recv()
+            function, args = channel.receive(sock)
         except EOFError:  # slamviz closed the connection: we are done
             return
         try:
-            out = getattr(module, renamed.get(function, function))(*arrays(args))
-            reply = ("returned", plain(_portable(out)))
+            reply = ("returned", _portable(getattr(module, renamed.get(function, function))(*args)))
         except BaseException as exc:  # noqa: BLE001
             reply = ("raised", _failure(exc, path))
         sys.stdout.flush()
-        conn.send(reply)
+        channel.send(sock, reply)
+
+
+def contain(path: Path) -> None:
+    """``LIMITS`` on this process, then, as root, the identity of ``nobody`` if it can read ``path``,
+    its folder and the interpreter's packages (else root stays: the student could not be imported)."""
+    import resource
+
+    for name, value in LIMITS.items():
+        limit = getattr(resource, name, None)
+        if limit is not None:
+            _, hard = resource.getrlimit(limit)
+            value = value if hard == resource.RLIM_INFINITY else min(value, hard)
+            resource.setrlimit(limit, (value, value))
+    import numpy  # noqa: F401  (before the identity changes: the worker needs it whatever the student imports)
+
+    readable = [path, path.parent, *(Path(entry) for entry in sys.path[1:] if os.path.isdir(entry))]
+    if os.geteuid() == 0 and all(map(_readable_by_all, readable)):
+        import pwd
+
+        nobody = pwd.getpwnam("nobody")
+        os.setgroups([])
+        os.setgid(nobody.pw_gid)
+        os.setuid(nobody.pw_uid)
+
+
+def _readable_by_all(path: Path) -> bool:
+    """Whether every user may read ``path`` (list it, if a folder) and pass the folders down to it."""
+    folders_open = all(os.stat(p).st_mode & stat.S_IXOTH for p in path.parents)
+    mode = os.stat(path).st_mode
+    return folders_open and bool(mode & stat.S_IROTH) and (not stat.S_ISDIR(mode) or bool(mode & stat.S_IXOTH))
 
 
 def _names(module: object) -> tuple[list[str], dict[str, str], dict[str, list[str]]]:
@@ -93,35 +145,15 @@ def _import(path: Path) -> object:
     return module
 
 
-def plain(value: object) -> object:
-    """``value`` with every numpy array (in tuples, at any depth) as {"shape", "float64": bytes} and
-    every numpy scalar as a Python number: what unpickles under any numpy, or none."""
-    if isinstance(value, tuple):
-        return tuple(plain(v) for v in value)
-    if type(value).__module__ == "numpy":
-        if type(value).__name__ == "ndarray":
-            return {"shape": tuple(value.shape), "float64": value.astype("float64").tobytes()}
-        return value.item()
-    return value
-
-
-def arrays(value: object) -> object:
-    """``plain``'s inverse: each {"shape", "float64"} a numpy array again (floats; tuples kept)."""
-    if isinstance(value, tuple):
-        return tuple(arrays(v) for v in value)
-    if isinstance(value, dict) and "float64" in value:
-        import numpy as np
-
-        return np.frombuffer(value["float64"], dtype=np.float64).reshape(value["shape"]).copy()
-    return value
-
-
 def _portable(value: object) -> object:
     """The student's result as ints, float arrays and tuples of them (for anything else a dict
     naming its type), so that the parent can read it without the student's classes."""
     if isinstance(value, tuple):
         return tuple(_portable(v) for v in value)
     if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        if abs(int(value)) >= 2**63:  # raised here: the student's failure, reported as theirs
+            digits = str(abs(int(value)))
+            raise OverflowError(f"returned an integer of {len(digits)} digits ({digits[:12]}...): beyond 64 bits")
         return int(value)
     import numpy as np
 
