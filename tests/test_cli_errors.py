@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import shlex
+import subprocess
+import sys
+
 import pytest
-from conftest import slamviz
+from conftest import ROOT, slamviz
 
 GOOD_FIRST = "1.1\t6.7\t1.3\t12.4\n"
 
@@ -130,3 +134,18 @@ def test_json_and_stdout_are_refused_together(tmp_path):
 
     result = slamviz("sweep", str(BUNDLED_DATA), "--study", "sigmas", "--json", "--stdout", cwd=tmp_path)
     assert result.returncode == 2 and "--json and --stdout would share stdout" in result.stderr
+
+
+@pytest.mark.parametrize("command", [
+    ["eval", "data/data.txt", "--json"],
+    ["fetch-path", "course"],
+    ["simulate", "course", "-o", "{out}"],
+    ["play", "data/data.txt", "--save", "{out}"],
+])
+def test_a_closed_stdout_is_one_line_and_exit_2_with_nothing_written(tmp_path, command):
+    out = tmp_path / "out.file"
+    argv = " ".join(shlex.quote(a.format(out=out)) for a in command)
+    done = subprocess.run(["bash", "-c", f"{shlex.quote(sys.executable)} -m slamviz {argv} >&-"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert done.returncode == 2 and done.stderr == "slamviz: cannot write the output: standard output is closed\n"
+    assert not out.exists()

@@ -72,6 +72,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv``, run the command; user errors print one line and give a non-zero exit code."""
     os.environ.setdefault("RUST_LOG", RERUN_LOG)
+    if sys.stdout is None or sys.stderr is None:  # started with >&- (or 2>&-): nothing could say what happened
+        if sys.stderr is not None:
+            print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
+        return 2
     args = build_parser(argv).parse_args(argv)
     try:
         code = args.handler(args)
