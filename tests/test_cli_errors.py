@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 import subprocess
 import sys
@@ -148,4 +149,39 @@ def test_a_closed_stdout_is_one_line_and_exit_2_with_nothing_written(tmp_path, c
     done = subprocess.run(["bash", "-c", f"{shlex.quote(sys.executable)} -m slamviz {argv} >&-"],
                           capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert done.returncode == 2 and done.stderr == "slamviz: cannot write the output: standard output is closed\n"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("given, says", [
+    ("/dev/zero", "/dev/zero: expected a regular file, found a character device"),
+    ("/dev/urandom", "/dev/urandom: expected a regular file, found a character device"),
+    ("FIFO", "expected a regular file, found a fifo (a named pipe)"),
+    ("", "'': expected a file name, found an empty one"),
+])
+def test_an_input_that_would_block_or_never_end_is_refused_at_once(tmp_path, given, says):
+    if given == "FIFO":
+        given = str(tmp_path / "fifo")
+        os.mkfifo(given)  # no writer: reading it would wait for ever
+    done = slamviz("eval", given, timeout=30)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and says in done.stderr
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["simulate", "course", "-o", "{out}", "--steps", "100000000000000000000"],
+     "argument --steps: expected a whole number from 1 to 1,000,000"),
+    (["simulate", "loop", "-o", "{out}", "--landmarks", "10000000"],
+     "argument --landmarks: expected a whole number from 1 to 100,000"),
+    (["simulate", "city", "-o", "{out}", "--step-length", "1e26"],
+     "argument --step-length: expected a positive number at most 40"),
+    (["consistency", "loop", "--runs", "100000000000000000000"],
+     "argument --runs: expected a whole number from 1 to 10,000"),
+    (["consistency", "loop", "--runs", "1e26"], "argument --runs: expected a whole number"),
+    (["check", "examples/student_ekf.py", "--workers", "100000000000000000000"],
+     "argument --workers: expected a whole number from 1 to 1,024"),
+    (["simulate", "course", "-o", "{out}", "--truth-out", "{out}"], "-o and --truth-out name one file"),
+])
+def test_values_beyond_their_bounds_are_one_line_naming_the_bound(tmp_path, argv, says):
+    out = tmp_path / "out.txt"
+    done = slamviz(*(a.format(out=out) for a in argv), cwd=ROOT, timeout=60)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and says in done.stderr, done.stderr
     assert not out.exists()

@@ -16,13 +16,16 @@ from slamviz.cli.options import (
     target_from_args,
 )
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
-from slamviz.cli.values import positive_int
+from slamviz.cli.values import whole_number_to
 from slamviz.core.consistency import Averaged, dof_summary
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
 from slamviz.sinks.rerun.consistency import consistency_blueprint, log_consistency
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies.montecarlo import Consistency, monte_carlo
+
+
+MAX_RUNS = 10_000  # a study's runs: the bands need tens, the tests 10 to 20
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -40,7 +43,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     )
     add_scenario_options(parser)
     add_filter_settings(parser)
-    parser.add_argument("--runs", type=positive_int, default=50, metavar="N", help="runs (default 50)")
+    parser.add_argument("--runs", type=whole_number_to(MAX_RUNS), default=50, metavar="N",
+                        help=f"runs (default 50, at most {MAX_RUNS:,})")
     add_study_outputs(parser)
     parser.set_defaults(handler=main)
 

@@ -14,6 +14,7 @@ from slamviz.cli.values import (
     positive_int,
     sigma_triple,
     whole_number,
+    whole_number_to,
 )
 from slamviz.core.association import METHODS, AssociationConfig
 from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
@@ -69,6 +70,9 @@ def add_study_outputs(parser: argparse.ArgumentParser) -> None:
     add_sink_flags(parser)
 
 
+MAX_WORKERS = 1024  # processes or tasks at once: beyond, a machine runs out of processes first
+
+
 def add_python_option(parser: argparse.ArgumentParser) -> None:
     """--python: the interpreter a student's code runs under (a course's own environment)."""
     parser.add_argument(
@@ -81,7 +85,7 @@ def add_python_option(parser: argparse.ArgumentParser) -> None:
 
 def add_executor_options(parser: argparse.ArgumentParser, workers_help: str) -> None:
     """--workers and --executor (where the runs execute)."""
-    parser.add_argument("--workers", type=positive_int, metavar="W", help=workers_help)
+    parser.add_argument("--workers", type=whole_number_to(MAX_WORKERS), metavar="W", help=workers_help)
     parser.add_argument(
         "--executor",
         type=executor_arg,

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 
 from slamviz.cli.options import add_sigma_options, sigmas_from_args
-from slamviz.cli.values import nonnegative_float, positive_float, positive_int, probability, sigma_triple
+from slamviz.cli.values import nonnegative_float, number_to, positive_float, probability, sigma_triple, whole_number_to
 from slamviz.dataset import format_truth
 from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError
@@ -27,18 +28,25 @@ SCENARIO_HELP = (
 )
 
 
+#: Beyond these a simulation runs for minutes at gigabytes (the largest study here: 20,000 of each).
+MAX_LANDMARKS, MAX_STEPS = 100_000, 1_000_000
+MAX_STEP_LENGTH = 40.0  # metres per control: a city block's side
+
+
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     """The world, the sensor and the injected noise (shared with ``consistency``)."""
     parser.add_argument("scenario", choices=SCENARIOS, help=SCENARIO_HELP)
     group = parser.add_argument_group("simulated world")
-    group.add_argument("--landmarks", type=positive_int, metavar="N", help="landmark count (loop, random)")
-    group.add_argument("--steps", type=positive_int, metavar="N", help="controls to drive")
+    group.add_argument("--landmarks", type=whole_number_to(MAX_LANDMARKS), metavar="N",
+                       help=f"landmark count (loop, random; at most {MAX_LANDMARKS:,})")
+    group.add_argument("--steps", type=whole_number_to(MAX_STEPS), metavar="N",
+                       help=f"controls to drive (at most {MAX_STEPS:,})")
     group.add_argument(
         "--range", type=positive_float, metavar="R",
         help=f"the sensor sees landmarks up to R metres (default: any distance; city: {CITY_RANGE:g}, a street's trees)",
     )
     group.add_argument(
-        "--fov", type=positive_float, default=360.0, metavar="DEG",
+        "--fov", type=number_to(360.0), default=360.0, metavar="DEG",
         help="the sensor's field of view in degrees, centred on the heading (default 360)",
     )
     group.add_argument(
@@ -47,11 +55,11 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     group.add_argument(
-        "--step-length", type=positive_float, default=2.0, metavar="M",
-        help="city: metres driven per control (default %(default)s)",
+        "--step-length", type=number_to(MAX_STEP_LENGTH), default=2.0, metavar="M",
+        help=f"city: metres driven per control (default %(default)s; at most {MAX_STEP_LENGTH:g}: a block is 40 m)",
     )
     group.add_argument(
-        "--measure-every", type=positive_int, default=1, metavar="N",
+        "--measure-every", type=whole_number_to(MAX_STEPS), default=1, metavar="N",
         help="city: a measurement after every N-th control (default %(default)s: after each)",
     )
     add_sigma_options(group, prefix="sim-", what="injected ")
@@ -115,6 +123,10 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.truth_out and os.path.realpath(args.truth_out) == os.path.realpath(args.output):
+        raise SlamvizError(
+            f"simulate: -o and --truth-out name one file ({args.output}): the truth would replace the data"
+        )
     try:
         scenario = scenario_from_args(args, args.start_sigmas)
         sim = scenario.run()

@@ -36,6 +36,24 @@ def timeout_seconds(text: str) -> float:
     return _parsed(text, float, lambda v: low <= v <= high, f"seconds from {low:g} to {high:g}")
 
 
+def whole_number_to(high: int) -> Callable[[str], int]:
+    """The type of a count from 1 to ``high`` (beyond it a run would take hours or gigabytes)."""
+
+    def count(text: str) -> int:
+        return _parsed(text, int, lambda v: 1 <= v <= high, f"a whole number from 1 to {high:,}")
+
+    return count
+
+
+def number_to(high: float) -> Callable[[str], float]:
+    """The type of a positive number at most ``high``."""
+
+    def number(text: str) -> float:
+        return _parsed(text, float, lambda v: 0 < v <= high, f"a positive number at most {high:g}")
+
+    return number
+
+
 def nonnegative_float(text: str) -> float:
     """An argparse type: a finite number >= 0."""
     return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")
