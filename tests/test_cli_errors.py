@@ -179,6 +179,8 @@ def test_an_input_that_would_block_or_never_end_is_refused_at_once(tmp_path, giv
     (["check", "examples/student_ekf.py", "--workers", "100000000000000000000"],
      "argument --workers: expected a whole number from 1 to 1,024"),
     (["simulate", "course", "-o", "{out}", "--truth-out", "{out}"], "-o and --truth-out name one file"),
+    (["eval", "data/data.txt", "--tum-every-step"], "--tum-every-step says which poses --tum-out writes"),
+    (["play", "data/data.txt", "--tum-every-step", "--save", "{out}"], "give --tum-out DIR too"),
 ])
 def test_values_beyond_their_bounds_are_one_line_naming_the_bound(tmp_path, argv, says):
     out = tmp_path / "out.txt"

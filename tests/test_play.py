@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -375,3 +376,14 @@ def test_the_default_ellipse_cadence_keeps_big_runs_within_the_point_budget():
     # History's share: 476 sets of them x 151 x 25 = 1.8 M points, / 200 000 -> every 9th set
     assert default_landmark_history_every(dataset(151, 3331), 7) == 9
     assert default_landmark_history_every(dataset(6, 29), 1) == 1  # the course: 29 x 6 x 65 = 11 310 points
+
+
+@pytest.mark.parametrize("bound", [["--max-landmarks", "1"], ["--forget-beyond", "8"]])
+def test_play_records_a_run_whose_observed_landmarks_are_forgotten_in_the_same_update(tmp_path, bound):
+    out = tmp_path / "f.rrd"
+    done = slamviz("play", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), *bound,
+                   "--save", str(out))
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert "59 records processed" in done.stdout and out.stat().st_size > 0
+    kept = json.loads(slamviz("eval", str(BUNDLED_DATA), *bound, "--json").stdout)
+    assert len(kept["landmark_ids"]) >= 1  # a bound of 1 keeps one landmark, not int(0.9 * 1) = 0

@@ -10,6 +10,7 @@ from slamviz.cli.options import add_filter_options, config_from_args, load_input
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models import models_for
 from slamviz.core.records import Dataset
+from slamviz.errors import SlamvizError
 from slamviz.sinks import run_filter
 from slamviz.sinks.console import say
 from slamviz.sinks.stopping import StopRequests
@@ -37,6 +38,8 @@ def add_tum_options(parser: argparse.ArgumentParser) -> None:
 def tum_sinks(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) -> list[TumTrajectories]:
     """The sink ``--tum-out`` asks for (none without it); its folder checked before any work."""
     if args.tum_out is None:
+        if getattr(args, "tum_every_step", False):
+            raise SlamvizError("--tum-every-step says which poses --tum-out writes: give --tum-out DIR too")
         return []
     models = models_for(dataset, config.sigmas)
     return [TumTrajectories(check_folder(args.tum_out), models, config.initial_pose, args.tum_every_step)]

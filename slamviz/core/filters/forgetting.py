@@ -65,5 +65,6 @@ class Forgetful(Layer):
         if (most := self.forgetting.most) is not None and len(ids) - len(gone) > most:
             far = dict(zip(ids, distance))
             order = sorted((j for j in ids if j not in gone), key=lambda j: (self.last_seen.get(j, 0), -far[j]))
-            gone.update(order[: len(ids) - len(gone) - int(AFTER_BOUND * most)])
+            kept = max(1, int(AFTER_BOUND * most))  # a bound of 1 keeps 1, not int(0.9) = 0
+            gone.update(order[: len(ids) - len(gone) - kept])
         return [j for j in ids if j in gone]

@@ -84,16 +84,15 @@ class Recorder:
         self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
         self._updates = 0
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
-        self.substeps = substeps
-        self.ellipse_sigma = ellipse_sigma
+        self.substeps, self.ellipse_sigma = substeps, ellipse_sigma
         self.truth: Truth | None = None  # the dataset's, known at ``start``
         self._last_xy: np.ndarray | None = None  # the trajectory's end so far
-        self._t, self._substep = 0, 0
-        self._index = 0  # the step being recorded
+        self._t, self._substep, self._index = 0, 0, 0  # the step being recorded: self._index
         self._updated: set[int] = set()
         self._corrected: list[tuple[int, np.ndarray]] = []  # (landmark, z) corrected so far in the update being logged
         self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
-        self._previous_P: Matrix | None = None  # kept for narration while P is small
+        self._previous_P: Matrix | None = None  # kept for narration while P is small, with its landmarks
+        self._previous_ids: tuple[int, ...] = ()  # (correlations are compared only over the same ones)
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
         self.tally = Tally()  # the associations so far, when the filter decides them
         self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
@@ -346,10 +345,11 @@ class Recorder:
         small = len(state.x) <= NARRATION_MAX_STATE
         P = state.P if small else None
         created = []
-        if small and isinstance(step, UpdateStep) and step.innovations:
-            observed = {i for inn in step.innovations for i in (state.slot(inn.landmark), state.slot(inn.landmark) + 1)}
-            names = state_names(state.landmark_ids)
-            created = correlations_created(self._previous_P, P, names, observed | {0, 1, 2})
+        ids = state.landmark_ids
+        if small and isinstance(step, UpdateStep) and step.innovations and self._previous_ids == ids:
+            kept = {inn.landmark for inn in step.innovations} & set(ids)  # forgetting may have removed some
+            observed = {i for j in kept for i in (state.slot(j), state.slot(j) + 1)}
+            created = correlations_created(self._previous_P, P, state_names(ids), observed | {0, 1, 2})
         text = narrate(index, step, self.models, created)
         if (association := step.association) is not None:
             text += "\n" + narrate_association(association) + "\n"
@@ -357,7 +357,7 @@ class Recorder:
             text += "\n" + "\n\n".join(events) + "\n"
         self.gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
         self._last_pose = step.posterior
-        self._previous_P = P
+        self._previous_P, self._previous_ids = P, ids
 
     def _log_covariance(self, P: Matrix, landmark_ids: tuple[int, ...], index: int) -> None:
         """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
