@@ -187,3 +187,18 @@ def test_values_beyond_their_bounds_are_one_line_naming_the_bound(tmp_path, argv
     done = slamviz(*(a.format(out=out) for a in argv), cwd=ROOT, timeout=60)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and says in done.stderr, done.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["eval", "data/data.txt", "--json"],
+    ["check", "examples/student_ekf.py", "--format", "gradescope"],
+])
+def test_output_cut_short_by_a_file_size_limit_is_an_error_not_success(tmp_path, argv):
+    import resource
+
+    out = tmp_path / "out.json"
+    with out.open("w") as stdout:
+        done = subprocess.run([sys.executable, "-m", "slamviz", *argv], stdout=stdout, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT, timeout=120,
+                              preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (3000, 3000)))
+    assert done.returncode == 2 and done.stderr == "slamviz: cannot write the output: File too large\n"

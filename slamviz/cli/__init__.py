@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import io
 import os
+import stat
 import sys
 from typing import NoReturn
 
@@ -76,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         if sys.stderr is not None:
             print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
         return 2
+    _whole_writes_to_a_file()
     args = build_parser(argv).parse_args(argv)
     try:
         code = args.handler(args)
@@ -97,6 +100,39 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: cannot write there" if exc.filename else "cannot write the output"
         print(f"slamviz: {where}: {exc.strerror}", file=sys.stderr)
         return 2
+
+
+class _WholeWrites(io.RawIOBase):
+    """A file descriptor whose every write is whole or an ``OSError``: a short write (a file-size
+    limit reached) is retried, and the retry says why. Python's own stdout let it pass silently."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+
+    def writable(self) -> bool:
+        return True
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def write(self, data) -> int:
+        view, done = memoryview(data).cast("B"), 0
+        while done < len(view):
+            done += os.write(self.fd, view[done:])
+        return done
+
+
+def _whole_writes_to_a_file() -> None:
+    """When stdout is a regular file, route it through ``_WholeWrites`` (a full file is then an
+    error the caller reports, not output cut short with exit 0)."""
+    try:
+        regular = stat.S_ISREG(os.fstat(sys.stdout.fileno()).st_mode)
+    except (OSError, ValueError, AttributeError):  # not a real descriptor (a test's capture)
+        return
+    if regular:
+        sys.stdout.flush()
+        whole = io.BufferedWriter(_WholeWrites(sys.stdout.fileno()))
+        sys.stdout = io.TextIOWrapper(whole, encoding=sys.stdout.encoding, errors=sys.stdout.errors)
 
 
 def _drop_stdout() -> None:
