@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -391,3 +392,18 @@ def test_a_sweep_run_without_pairings_shows_n_a(tmp_path, capsys):
 def test_a_swept_gate_beyond_the_other_is_one_line(tmp_path, capsys):
     one_line_error(*run_cli(capsys, "sweep", BUNDLED_DATA, "--param", "gate=0.5,0.99999", "--save", tmp_path / "x.rrd"),
                    "gate=0.99999", "must be at least the pairing gate")
+
+
+def test_jcbb_pairs_a_scan_deeper_than_pythons_recursion_limit():
+    m = 400  # returns, each inside one landmark's gate only: the search is m levels deep
+    D2 = np.full((m, m), 1e6)
+    np.fill_diagonal(D2, 0.5)
+    nu = np.zeros((m, m, 2))
+    Q = np.tile(0.01 * np.eye(2), (m, 1, 1))
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(150)  # as a scan of thousands of returns meets the default 1000
+    try:
+        found = jcbb(D2, nu, Q, np.arange(m), 1e-4 * np.eye(2 * m), 0.99, chi2_gate(0.99, 2), budget=10 * m)
+    finally:
+        sys.setrecursionlimit(limit)
+    assert not found.budget_spent and found.pairing.tolist() == list(range(m)) and found.joint_d2 == 0.0

@@ -14,6 +14,7 @@ from slamviz.core.models.course import Sigmas, measure
 from slamviz.core.records import Control, Measurement
 from slamviz.core.run import run_steps
 from slamviz.dataset import parse_course
+from slamviz.errors import SlamvizError
 
 
 def measurement(z, ids=None, line=1) -> Measurement:
@@ -321,3 +322,11 @@ def test_the_symmetric_P_is_built_from_the_lower_triangle_alone_tile_by_tile():
     stored = lower + np.triu(np.full((n, n), np.nan), 1)  # the strict upper triangle is never read
     expected = lower + np.tril(lower, -1).T
     np.testing.assert_array_equal(from_lower(stored), expected)
+
+
+def test_a_map_beyond_this_machines_memory_is_refused_before_p_is_allocated():
+    k = 100_000  # P of 200003 rows: 298 GiB, 596 with the copy
+    engine = EkfSlam(FilterConfig())
+    with pytest.raises(SlamvizError, match=f"{k} new landmarks would make P 200003 x 200003, 596.1 GiB with the copy"):
+        engine.initialise(measurement(np.tile([0.1, 5.0], (k, 1)), ids=tuple(range(k))))
+    assert len(engine.landmark_ids) == 0

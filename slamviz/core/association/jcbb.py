@@ -17,6 +17,7 @@ then the smallest D^2_H; a branch is cut when it cannot reach as many pairings a
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from math import sqrt
 
@@ -110,7 +111,9 @@ def jcbb(
         np.add(yty[k], np.einsum("aci,acj->cij", blocks, blocks), out=yty[k + 1])
         np.add(ytw[k], u1 * blocks[0] + u2 * blocks[1], out=ytw[k + 1])
 
-    def search(i: int, pairs: tuple, d2: float) -> None:
+    def search(i: int, pairs: tuple, d2: float) -> Iterator[tuple[int, tuple, float]]:
+        """The node (i, pairs, d2): yields each child node to search, in order (``explore`` runs
+        them depth first, so depth k's rows of Y stay the path's while a child's subtree runs)."""
         nonlocal nodes
         nodes += 1
         if nodes > budget:
@@ -125,12 +128,23 @@ def jcbb(
         for j in candidates[i]:
             if j not in used and (passed := test(k, i, where[j], d2)) is not None:
                 descend(k, where[j], *passed[:5])
-                search(i + 1, (*pairs, (i, j)), passed[5])
+                yield i + 1, (*pairs, (i, j)), passed[5]
         if len(pairs) + remaining[i + 1] >= len(best[0]):
-            search(i + 1, pairs, d2)  # return i left unpaired
+            yield i + 1, pairs, d2  # return i left unpaired
+
+    def explore() -> None:
+        """The search depth first on a stack of its own: a scan of thousands of returns is as
+        deep, past Python's recursion limit."""
+        stack = [search(0, (), 0.0)]
+        while stack:
+            child = next(stack[-1], None)
+            if child is None:
+                stack.pop()
+            else:
+                stack.append(search(*child))
 
     try:
-        search(0, (), 0.0)
+        explore()
     except BudgetSpent:
         return Search(None, float("nan"), budget, True)
     pairing = np.full(m, UNPAIRED)

@@ -12,10 +12,13 @@ readers. Which state slots belong to which landmark is kept in one place (``_slo
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from slamviz.core import threads
 from slamviz.core.divergence import block_nis, innovation_factor
+from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
@@ -155,6 +158,7 @@ class EkfSlam:
         means = np.empty(2 * m)
         L_pose = np.empty((2 * m, 3))
         sensor_blocks = np.empty((m, 2, 2))
+        _check_room(n + 2 * m, m)
         for i, (_, z, Q) in enumerate(triples):
             block = slice(2 * i, 2 * i + 2)
             means[block], L_pose[block], L_z = self.models.measurement.initialise(pose, z)
@@ -279,3 +283,16 @@ class EkfSlam:
         )
 
 
+def _check_room(rows: int, new: int) -> None:
+    """A ``SlamvizError`` before P grows to ``rows`` x ``rows`` (the old P copied in beside it) past
+    this machine's memory: a first scan of 10^5 returns asked for 298 GiB and died in numpy."""
+    try:
+        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: numpy will say
+        return
+    needed = 2 * rows * rows * np.dtype(np.float64).itemsize
+    if needed > memory:
+        raise SlamvizError(
+            f"{new} new landmarks would make P {rows} x {rows}, {needed / 2**30:.1f} GiB with the copy, more than "
+            f"this machine's {memory / 2**30:.1f} GiB: bound the map (--max-landmarks N, --forget-beyond M)"
+        )
