@@ -9,6 +9,7 @@ import socket
 import stat
 import subprocess
 import sys
+import time
 import urllib.request
 from pathlib import Path
 from urllib.parse import quote
@@ -391,6 +392,22 @@ def test_serve_listens_where_it_says_and_stops_on_ctrl_c(free_ports, bind, host,
     assert proc.returncode == 0 and stderr == ""
     assert stdout == "slamviz: 59 records processed\n"
     assert not listeners(GRPC_PORT) and not listeners(WEB_PORT)
+
+
+def test_the_web_viewer_does_not_outlive_a_killed_serve(free_ports):
+    proc = subprocess.Popen([sys.executable, "-c", SERVING, "play", str(BUNDLED_DATA), "--serve"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=no_display())
+    try:
+        said = [proc.stderr.readline() for _ in range(3)]
+        assert said[2] == "test: waiting\n" and listeners(WEB_PORT) == {"127.0.0.1"}, said
+        proc.kill()  # SIGKILL: slamviz can clean nothing up itself
+        proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    deadline = time.monotonic() + 10
+    while listeners(WEB_PORT) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not listeners(WEB_PORT)  # the port is free for the next --serve
 
 
 def test_serve_on_a_taken_port_is_one_line(free_ports):

@@ -20,6 +20,7 @@ import rerun.blueprint as rrb
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
+from slamviz.sinks.rerun.lifetime import dies_with_parent
 from slamviz.sinks.stopping import StopRequests
 
 LOCAL = "127.0.0.1"
@@ -99,7 +100,7 @@ def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
     with tempfile.TemporaryFile("w+") as log:
         viewer = subprocess.Popen(
             [*rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(WEB_PORT), grpc_url],
-            stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+            stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=dies_with_parent,  # a SIGKILL too
         )
         deadline = time.monotonic() + START_S
         while not _listening(reach, WEB_PORT):

@@ -8,9 +8,7 @@ Needs a Vulkan driver; on Debian a CPU one is ``apt-get install libvulkan1 mesa-
 
 from __future__ import annotations
 
-import ctypes
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -22,6 +20,7 @@ from pathlib import Path
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import what_is
+from slamviz.sinks.rerun.lifetime import dies_with_parent
 from slamviz.sinks.rerun.output import rerun_binary
 from slamviz.sinks.stopping import check_requests
 
@@ -35,7 +34,6 @@ ZOOM_STEPS = 0  # the viewer's "Zoom in" steps by default: none, the viewer as a
 START_TIMEOUT_S = 20.0
 LOAD_TIMEOUT_S = 120.0
 GONE_S = 3.0
-PR_SET_PDEATHSIG = 1  # prctl(2)
 READ_ERRORS = (RuntimeError, ValueError, OSError)  # what Rerun's reader and Arrow raise on a damaged file
 CAPTURES = 12  # at most, waiting for two in a row to agree
 #: The viewer's one start-up notice ("Listening for gRPC connections ...") sits at the top right
@@ -161,7 +159,7 @@ class HeadlessViewer:
         env = dict(os.environ, RERUN_APP_ONLY="true", RUST_LOG="off")  # no log notices painted over the views
         try:
             self._process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                             stderr=subprocess.DEVNULL, preexec_fn=_dies_with_parent)
+                                             stderr=subprocess.DEVNULL, preexec_fn=dies_with_parent)
         except OSError as exc:
             raise SlamvizError(f"cannot start the Rerun viewer ({command[0]}): {exc.strerror}") from None
         self.started = time.monotonic()
@@ -268,9 +266,3 @@ class HeadlessViewer:
                 ) from None
             raise SlamvizError(f"the Rerun viewer refused {method.__name__}: {text[:300]}") from None
 
-
-def _dies_with_parent() -> None:
-    """In the viewer's process before it runs: on Linux, ask for SIGTERM when slamviz dies, even by
-    SIGKILL (PR_SET_PDEATHSIG), so no headless viewer outlives its command."""
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
