@@ -428,3 +428,15 @@ def test_bind_goes_with_serve_and_takes_an_address(tmp_path):
     result = slamviz("play", str(BUNDLED_DATA), "--serve", "--bind", "localhost")
     assert result.returncode == 2 and "--bind: expected an IP address such as 127.0.0.1 or 0.0.0.0, found 'localhost'" in result.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("url, says", [
+    ("notaurl", "--url notaurl: invalid endpoint"),
+    ("rerun+http://127.0.0.1:99999/proxy", "invalid port number"),
+    ("rerun://127.0.0.1:1", "--connect: nothing answers at rerun://127.0.0.1:1 (Connection refused)"),
+    (None, "--connect: nothing answers at rerun+http://127.0.0.1:9876/proxy (Connection refused)"),
+])
+def test_connect_to_a_bad_url_or_to_nothing_is_one_line(free_ports, url, says):
+    done = slamviz("play", str(BUNDLED_DATA), "--connect", *(["--url", url] if url else []), timeout=60)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and says in done.stderr, done.stderr
+    assert "records processed" not in done.stdout

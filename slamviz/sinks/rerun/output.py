@@ -8,10 +8,12 @@ import errno
 import os
 import re
 import signal
+import socket
 import stat
 import subprocess
 import sys
 import tempfile
+import urllib.parse
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +29,8 @@ from slamviz.sinks.stopping import StopRequests, check_requests
 
 APPLICATION_ID = "slamviz"
 POLL_S = 0.05  # how often the verifying child is looked at
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # where Rerun's --connect goes without --url
+CONNECT_S = 3.0  # seconds a viewer has to accept the connection
 OS_ERROR = re.compile(r"\(os error (\d+)\)")  # how Rerun's messages carry errno
 
 
@@ -101,6 +105,23 @@ def _exited(child: subprocess.Popen) -> bool:
     return True
 
 
+def _answering(url: str) -> None:
+    """A ``SlamvizError`` unless something accepts connections where ``url`` points (Rerun itself
+    would drop every message and exit 0); a URL Rerun cannot read is left for it to name."""
+    parts = urllib.parse.urlsplit(url)
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:  # a port out of range: Rerun names it
+        return
+    if not parts.scheme.startswith("rerun") or host is None or port is None:
+        return
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_S).close()
+    except OSError as exc:
+        raise SlamvizError(f"--connect: nothing answers at {url} ({exc.strerror or exc}): start a viewer there "
+                           "(rerun), or record to a file with --save") from None
+
+
 def rerun_binary() -> str | None:
     """The ``rerun`` executable that ships with rerun-sdk, if it is where rerun_cli keeps it."""
     folder = Path(rerun_cli.__file__).parent
@@ -168,7 +189,11 @@ def open_recording(
         elif target.serve:
             stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available()))
         elif target.connect:
-            rec.connect_grpc(target.url, default_blueprint=blueprint)
+            _answering(target.url or DEFAULT_URL)
+            try:
+                rec.connect_grpc(target.url, default_blueprint=blueprint)
+            except RuntimeError as exc:  # Rerun's word on a bad URL: one line, no traceback
+                raise SlamvizError(f"--url {target.url}: {exc}".replace("\n", " ")) from None
         else:
             rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_binary())
         stack.callback(rec.disconnect)
