@@ -197,8 +197,10 @@ def test_output_cut_short_by_a_file_size_limit_is_an_error_not_success(tmp_path,
     import resource
 
     out = tmp_path / "out.json"
+    # No bytecode written under the limit: Python's own .pyc writer would leave truncated caches behind.
+    quiet = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
     with out.open("w") as stdout:
         done = subprocess.run([sys.executable, "-m", "slamviz", *argv], stdout=stdout, stderr=subprocess.PIPE,
-                              text=True, cwd=ROOT, timeout=120,
+                              text=True, cwd=ROOT, timeout=120, env=quiet,
                               preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (3000, 3000)))
     assert done.returncode == 2 and done.stderr == "slamviz: cannot write the output: File too large\n"

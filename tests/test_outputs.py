@@ -50,6 +50,7 @@ os.execv(real, [real, *sys.argv[4:]])
 # it fail with EFBIG, as they fail with ENOSPC on a full disk, and no root is needed.
 FILE_SIZE_LIMITED = """
 import resource, signal, sys
+sys.dont_write_bytecode = True  # Python's .pyc writer would leave caches cut short by the limit
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 limit = int(sys.argv.pop(1))
 resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
