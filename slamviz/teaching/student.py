@@ -199,7 +199,10 @@ def _well_formed(kind: object, payload: object) -> bool:
 def _worker_environment() -> dict[str, str]:
     """The worker's environment: what Python and locales need, nothing of the grader's secrets."""
     kept = {name: os.environ[name] for name in KEPT_VARIABLES if name in os.environ}
-    return {**kept, **threads.worker_environment(), "PYTHONUNBUFFERED": "1", "MPLBACKEND": "Agg"}
+    # No bytecode written: not into the student's folder, nor (under a file-size limit, cut short)
+    # into slamviz's own, where channel.py's cache would break every later run.
+    quiet = {"PYTHONUNBUFFERED": "1", "PYTHONDONTWRITEBYTECODE": "1", "MPLBACKEND": "Agg"}
+    return {**kept, **threads.worker_environment(), **quiet}
 
 
 def _kill_group(process: subprocess.Popen) -> None:
