@@ -11,6 +11,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -58,6 +59,18 @@ def test_an_unreachable_dask_scheduler_is_one_line():
     result = slamviz(*STUDY, "--executor", f"dask://127.0.0.1:{free_port()}")
     assert result.returncode == 2 and "no Dask scheduler answers there" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadline():
+    pytest.importorskip("distributed")
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()  # the kernel accepts connections; nothing ever answers them
+        start = time.monotonic()
+        result = slamviz(*STUDY, "--executor", f"dask://127.0.0.1:{silent.getsockname()[1]}", timeout=120)
+    assert time.monotonic() - start < 60
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "something accepts connections there, but no Dask scheduler answered within 15 s" in result.stderr
 
 
 @pytest.fixture(scope="module")

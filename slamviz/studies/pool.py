@@ -10,6 +10,7 @@ so a study gives the same numbers wherever it runs.
 from __future__ import annotations
 
 import multiprocessing
+import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -22,6 +23,7 @@ from slamviz.errors import SlamvizError
 T = TypeVar("T")
 SCHEMES = ("dask", "ray")
 INSTALL = "pip install 'slamviz[cluster]'"
+CONNECT_S, HANDSHAKE_S = 10.0, 5.0  # a Dask scheduler's connection, then its first answer
 
 
 @dataclass(frozen=True)
@@ -81,14 +83,34 @@ def _on_dask(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T
         from distributed import Client
     except ImportError:
         raise SlamvizError(f"--executor dask://{address} needs dask's distributed scheduler: {INSTALL}") from None
-    try:
-        client = Client(f"tcp://{address}", timeout=10, set_as_default=False)
-    except OSError as exc:
-        raise SlamvizError(
-            f"--executor dask://{address}: no Dask scheduler answers there ({type(exc).__name__})"
-        ) from None
-    with client:
+    with _dask_client(Client, address) as client:
         return client.gather(client.map(fn, *[list(column) for column in zip(*argsets)], pure=False))
+
+
+def _dask_client(Client, address: str):
+    """A client of the scheduler at ``address``, connected within ``CONNECT_S`` (plus the
+    handshake's grace); a ``SlamvizError`` otherwise, also when something accepts the connection
+    but never answers (Dask's own timeout then waits for ever). The attempt runs in a daemon
+    thread, so a scheduler that never answers cannot hold slamviz's exit."""
+    outcome: dict[str, object] = {}
+
+    def connect() -> None:
+        try:
+            outcome["client"] = Client(f"tcp://{address}", timeout=CONNECT_S, set_as_default=False)
+        except Exception as exc:  # noqa: BLE001 - said below, in one line
+            outcome["error"] = exc
+
+    attempt = threading.Thread(target=connect, daemon=True)
+    attempt.start()
+    attempt.join(CONNECT_S + HANDSHAKE_S)
+    if attempt.is_alive():
+        raise SlamvizError(f"--executor dask://{address}: something accepts connections there, but no Dask "
+                           f"scheduler answered within {CONNECT_S + HANDSHAKE_S:g} s")
+    if "error" in outcome:
+        raise SlamvizError(
+            f"--executor dask://{address}: no Dask scheduler answers there ({type(outcome['error']).__name__})"
+        ) from None
+    return outcome["client"]
 
 
 def _on_ray(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T]:
