@@ -155,7 +155,7 @@ def test_a_closed_stdout_is_one_line_and_exit_2_with_nothing_written(tmp_path, c
 @pytest.mark.parametrize("given, says", [
     ("/dev/zero", "/dev/zero: expected a regular file, found a character device"),
     ("/dev/urandom", "/dev/urandom: expected a regular file, found a character device"),
-    ("FIFO", "expected a regular file, found a fifo (a named pipe)"),
+    ("FIFO", "expected a regular file, found a pipe"),
     ("", "'': expected a file name, found an empty one"),
 ])
 def test_an_input_that_would_block_or_never_end_is_refused_at_once(tmp_path, given, says):

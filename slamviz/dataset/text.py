@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 import os
 import re
-import stat
 from pathlib import Path
 
+from slamviz.core.files import kind_of
 from slamviz.errors import DataError
 
 #: A decimal number; the alternatives cannot both match a prefix, so a long token is one pass.
@@ -37,15 +37,6 @@ def shown(token: str) -> str:
 MAX_BYTES = 2 * 2**30  # a data file beyond this is not one slamviz can hold in memory as records
 
 
-def _kind(mode: int) -> str:
-    """What a file that is not a regular one is ("" for a regular file)."""
-    for test, kind in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISFIFO, "a fifo (a named pipe)"), (stat.S_ISSOCK, "a socket")):
-        if test(mode):
-            return kind
-    return ""
-
-
 def read_lines(path: str | os.PathLike[str]) -> list[str]:
     """The lines of a text file, CR/LF endings removed; a ``DataError`` for anything unreadable."""
     name = str(path)
@@ -55,12 +46,12 @@ def read_lines(path: str | os.PathLike[str]) -> list[str]:
     if p.is_dir():
         raise DataError(name, None, "expected a text file, found a directory")
     try:
-        kind = _kind(p.stat().st_mode)
-        if kind:  # a device, a fifo or a socket: reading could block or never end
+        info = p.stat()
+        if kind := kind_of(info.st_mode):  # a device, a pipe or a socket: a read could block or never end
             raise DataError(name, None, f"expected a regular file, found {kind}")
-        if p.stat().st_size > MAX_BYTES:
+        if info.st_size > MAX_BYTES:
             raise DataError(name, None, f"expected a data file of at most {MAX_BYTES // 2**30} GiB, found "
-                            f"{p.stat().st_size / 2**30:.1f} GiB")
+                            f"{info.st_size / 2**30:.1f} GiB")
         raw = p.read_bytes()
     except FileNotFoundError:
         raise DataError(name, None, "expected a readable file, found no such file") from None

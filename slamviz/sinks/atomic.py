@@ -16,6 +16,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
+from slamviz.core.files import what_is
 from slamviz.errors import SlamvizError
 from slamviz.sinks.stopping import commit
 
@@ -82,17 +83,6 @@ def remove_stale(target: Path) -> None:
         match = pattern.fullmatch(entry.name)
         if match and not _alive(int(match[1])):
             Path(entry.path).unlink(missing_ok=True)
-
-
-def what_is(path: Path) -> str:
-    """What is at ``path`` that is not a regular file, in words: "no such file", "a directory", ..."""
-    try:
-        mode = path.stat().st_mode
-    except OSError as exc:
-        return "no such file" if isinstance(exc, FileNotFoundError) else (exc.strerror or str(exc)).lower()
-    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe"), (stat.S_ISCHR, "a device"), (stat.S_ISBLK, "a device"),
-             (stat.S_ISSOCK, "a socket"))
-    return next((words for test, words in kinds if test(mode)), "something that is not a file")
 
 
 def _through_link(target: Path) -> Path:
