@@ -97,7 +97,7 @@ def _dask_client(Client, address: str):
     def connect() -> None:
         try:
             outcome["client"] = Client(f"tcp://{address}", timeout=CONNECT_S, set_as_default=False)
-        except Exception as exc:  # noqa: BLE001 - said below, in one line
+        except Exception as exc:  # noqa: BLE001 - raised below, in the caller's thread
             outcome["error"] = exc
 
     attempt = threading.Thread(target=connect, daemon=True)
@@ -106,10 +106,11 @@ def _dask_client(Client, address: str):
     if attempt.is_alive():
         raise SlamvizError(f"--executor dask://{address}: something accepts connections there, but no Dask "
                            f"scheduler answered within {CONNECT_S + HANDSHAKE_S:g} s")
-    if "error" in outcome:
-        raise SlamvizError(
-            f"--executor dask://{address}: no Dask scheduler answers there ({type(outcome['error']).__name__})"
-        ) from None
+    error = outcome.get("error")
+    if isinstance(error, OSError):
+        raise SlamvizError(f"--executor dask://{address}: no Dask scheduler answers there ({type(error).__name__})")
+    if error is not None:
+        raise error  # not a connection's failure: as Client itself raised it
     return outcome["client"]
 
 

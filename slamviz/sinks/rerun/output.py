@@ -8,7 +8,6 @@ import errno
 import os
 import re
 import signal
-import socket
 import stat
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import rerun_cli
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, cannot_write, unwritable
-from slamviz.sinks.rerun.serve import LOCAL, serving, until_stopped
+from slamviz.sinks.rerun.serve import LOCAL, refusal, serving, until_stopped
 from slamviz.sinks.stopping import StopRequests, check_requests
 
 APPLICATION_ID = "slamviz"
@@ -115,11 +114,9 @@ def _answering(url: str) -> None:
         return
     if not parts.scheme.startswith("rerun") or host is None or port is None:
         return
-    try:
-        socket.create_connection((host, port), timeout=CONNECT_S).close()
-    except OSError as exc:
-        raise SlamvizError(f"--connect: nothing answers at {url} ({exc.strerror or exc}): start a viewer there "
-                           "(rerun), or record to a file with --save") from None
+    if why := refusal(host, port, CONNECT_S):
+        raise SlamvizError(f"--connect: nothing answers at {url} ({why}): start a viewer there (rerun), or "
+                           "record to a file with --save")
 
 
 def rerun_binary() -> str | None:

@@ -103,7 +103,7 @@ def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
             stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=dies_with_parent,  # a SIGKILL too
         )
         deadline = time.monotonic() + START_S
-        while not _listening(reach, WEB_PORT):
+        while refusal(reach, WEB_PORT):
             if viewer.poll() is not None or time.monotonic() > deadline:
                 viewer.kill()
                 viewer.wait()
@@ -114,9 +114,10 @@ def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
     return viewer
 
 
-def _listening(host: str, port: int) -> bool:
+def refusal(host: str, port: int, timeout: float = POLL_S) -> str:
+    """Why nothing accepted a connection to ``host`` ``port`` within ``timeout`` ("" when something did)."""
     try:
-        socket.create_connection((host, port), timeout=POLL_S).close()
-    except OSError:
-        return False
-    return True
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        return exc.strerror or str(exc) or type(exc).__name__
+    return ""
