@@ -150,6 +150,27 @@ def test_a_stop_during_a_stream_does_not_claim_nothing_was_written(tmp_path):
     assert one_line(stderr.decode()) == "slamviz: stopped by SIGTERM; the stream was cut short"
 
 
+def test_a_stream_whose_reader_stops_reading_still_ends_on_sigterm(tmp_path):
+    """``play --stdout | sleeping-reader``: the writes block, and SIGTERM still ends the run."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "slamviz", "play", str(long_data(tmp_path)), "--stdout"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+    try:
+        assert len(proc.stdout.read(1 << 16)) == 1 << 16  # then nothing more is read
+        time.sleep(2)  # the pipe fills and the writes block
+        proc.send_signal(signal.SIGTERM)
+        stderr = b""
+        deadline = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.returncode == 143, "SIGTERM did not end a run whose reader stopped reading"
+        stderr = proc.stderr.read()
+    finally:
+        proc.kill()
+    assert one_line(stderr.decode()) == "slamviz: stopped by SIGTERM; the stream was cut short"
+
+
 # -- temporary files ---------------------------------------------------------------------------
 
 def test_a_pipe_or_device_is_refused_not_replaced(tmp_path):
@@ -257,21 +278,29 @@ def limited(limit: int, *args: str, **kwargs) -> subprocess.CompletedProcess[str
     )
 
 
-@pytest.mark.parametrize("limit", [0, 100_000], ids=["full from the start", "fills mid-run"])
+@pytest.mark.parametrize("limit", [0, 500, 100_000], ids=["full from the start", "no room for the blueprint",
+                                                       "fills mid-run"])
 def test_a_recording_that_does_not_fit_is_one_line_and_keeps_the_old_file(tmp_path, limit):
     out = tmp_path / "out.rrd"
     out.write_bytes(b"an earlier recording")
-    result = limited(limit, "play", str(BUNDLED_DATA), "--save", str(out))
+    result = limited(limit, "play", str(BUNDLED_DATA), "--save", str(out), timeout=120)
     assert result.returncode == 2
     assert one_line(result.stderr) == f"slamviz: {out}: cannot write there: File too large; nothing written"
     assert out.read_bytes() == b"an earlier recording"
     assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
 
 
-def test_a_study_recording_that_does_not_fit_is_one_line(tmp_path):
-    out = tmp_path / "sweep.rrd"
-    result = limited(100_000, "sweep", str(BUNDLED_DATA), "--param", "sigma_x=0.1,0.2", "--workers", "1",
-                     "--save", str(out))
+STUDIES = {
+    "sweep": ["sweep", str(BUNDLED_DATA), "--param", "sigma_x=0.1,0.2", "--workers", "1"],
+    "consistency": ["consistency", "course", "--runs", "2", "--workers", "1"],
+}
+
+
+@pytest.mark.parametrize("limit", [500, 20_000], ids=["no room for the blueprint", "fills mid-run"])
+@pytest.mark.parametrize("study", STUDIES)
+def test_a_study_recording_that_does_not_fit_is_one_line(tmp_path, study, limit):
+    out = tmp_path / f"{study}.rrd"
+    result = limited(limit, *STUDIES[study], "--save", str(out), timeout=120)
     assert result.returncode == 2
     assert one_line(result.stderr) == f"slamviz: {out}: cannot write there: File too large; nothing written"
     assert list(tmp_path.iterdir()) == []
@@ -285,7 +314,7 @@ def test_simulate_on_a_full_disk_is_one_line(tmp_path):
 
 
 def test_a_stream_to_a_file_at_its_size_limit_is_one_line_before_anything(tmp_path):
-    """No room for a first byte: said before Rerun's stdout writer starts (it can hang there)."""
+    """No room for a first byte: the first step says so (Rerun's own writer would hang there)."""
     with open(tmp_path / "stream.rrd", "w") as stream:
         result = limited(0, "play", str(BUNDLED_DATA), "--stdout", stdout=stream, timeout=120)
     assert result.returncode == 2
@@ -298,6 +327,16 @@ def test_a_stream_to_a_file_that_does_not_fit_is_one_line(tmp_path):
     assert result.returncode == 2
     line = one_line(result.stderr)
     assert line.startswith("slamviz: stdout: cannot write there: ") and line.endswith("; the stream was cut short")
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full here")
+def test_a_stream_to_a_full_device_is_one_line():
+    """Rerun's own writer, given /dev/full, blocked every later logging call, and SIGTERM with them."""
+    with open("/dev/full", "w") as full:
+        result = subprocess.run([sys.executable, "-m", "slamviz", "play", str(BUNDLED_DATA), "--stdout"],
+                                check=False, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    assert result.returncode == 2
+    assert one_line(result.stderr) == "slamviz: stdout: cannot write there: No space left on device; nothing written"
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full here")

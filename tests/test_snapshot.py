@@ -228,11 +228,14 @@ def test_history_paints_the_past_landmark_ellipses_and_current_only_the_present(
 
 
 @needs_vulkan
-def test_sigterm_closes_the_viewer_and_writes_nothing(recording, tmp_path):
-    """SIGTERM as Ctrl-C: one line, exit 143, and no headless viewer left behind."""
+@pytest.mark.parametrize("to_group", [False, True], ids=["to slamviz", "to its process group"])
+def test_sigterm_closes_the_viewer_and_writes_nothing(recording, tmp_path, to_group):
+    """SIGTERM as Ctrl-C: one line, exit 143, and no headless viewer left behind. Sent to the
+    whole group (a terminal's Ctrl-C, a CI's timeout), it once ended the viewer first and read as
+    "no renderer available"."""
     folder = tmp_path / "figures"
     proc = subprocess.Popen([sys.executable, "-m", "slamviz", "figures", str(recording), "-o", str(folder)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     viewers = []
     for _ in range(200):  # the viewer: a child of the command
         viewers = [pid for pid in os.listdir("/proc") if pid.isdigit() and parent_of(pid) == proc.pid]
@@ -241,7 +244,10 @@ def test_sigterm_closes_the_viewer_and_writes_nothing(recording, tmp_path):
         time.sleep(0.05)
     assert viewers, "the viewer never started"
     time.sleep(1.0)
-    proc.send_signal(signal.SIGTERM)
+    if to_group:
+        os.killpg(proc.pid, signal.SIGTERM)
+    else:
+        proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143 and err == "slamviz: stopped by SIGTERM; no output written\n"
     for _ in range(100):

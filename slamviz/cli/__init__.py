@@ -27,6 +27,8 @@ RERUN_LOG = (
 )
 #: errors of a write that found no room: the command says so on one line, exit 2
 NO_ROOM = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+#: errors of a path the user may not read or enter (chmod 000): one line naming it, exit 2
+NOT_ALLOWED = (errno.EACCES, errno.EPERM)
 
 #: command -> (its module in slamviz.cli, its one-line help)
 COMMANDS = {
@@ -94,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
         _drop_stdout()
         return 141
     except OSError as exc:
+        if exc.errno in NOT_ALLOWED and exc.filename:  # a file, or a folder on its way, the user may not enter
+            print(f"slamviz: {exc.filename}: {exc.strerror}", file=sys.stderr)
+            return 2
         if exc.errno not in NO_ROOM:
             raise
         _drop_stdout()

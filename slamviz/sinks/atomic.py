@@ -36,11 +36,15 @@ def atomic_paths(paths: Sequence[str | os.PathLike[str]]) -> Iterator[list[Path]
     """Yield a temporary path beside each of ``paths``; rename them onto ``paths`` only if the
     block succeeds. On any exception (including KeyboardInterrupt and ``Stopped``) the temporary
     files are removed and existing files at ``paths`` are left untouched."""
-    targets = [_through_link(Path(p)) for p in paths]
+    targets: list[Path] = []
     temporaries: list[Path] = []
     try:
-        for target in targets:
-            temporaries.append(_temporary(target))
+        for path in paths:
+            try:  # a folder on the way that the user may not enter (chmod 000) stops either step
+                targets.append(_through_link(Path(path)))
+                temporaries.append(_temporary(targets[-1]))
+            except OSError as exc:
+                raise cannot_write(path, exc) from None
         yield temporaries
         commit(lambda: _put_in_place(temporaries, targets))
     finally:
@@ -94,13 +98,10 @@ def _through_link(target: Path) -> Path:
 def _temporary(target: Path) -> Path:
     if target.exists() and not target.is_file():  # a device or pipe would be replaced, not written to
         raise SlamvizError(f"{target}: expected a file to write, found {what_is(target)}")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale(target)
-        # The temporary name keeps the target's suffix: tools infer the format from it.
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=PART + target.suffix, dir=target.parent)
-    except OSError as exc:
-        raise cannot_write(target, exc) from None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale(target)
+    # The temporary name keeps the target's suffix: tools infer the format from it.
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=PART + target.suffix, dir=target.parent)
     os.close(fd)
     return Path(tmp)
 

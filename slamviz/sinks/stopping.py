@@ -40,6 +40,7 @@ class StopRequests:
         self.signum: int | None = None
         self.committed = False
         self.streamed = False  # the output is a stream (viewer, stdout), not a file
+        self.failure: SlamvizError | None = None  # an output's writer failed (``fail``)
 
     @classmethod
     def current(cls) -> StopRequests | None:
@@ -50,8 +51,15 @@ class StopRequests:
         return self.signum is not None and not self.committed
 
     def check(self) -> None:
+        if self.failure is not None and not self.committed:
+            raise self.failure
         if self.requested():
             raise Stopped(self.signum, self.streamed)
+
+    def fail(self, failure: SlamvizError) -> None:
+        """Stop at the next check with ``failure``: an output's writer, in its own thread, failed."""
+        if self.failure is None:
+            self.failure = failure
 
     def wait(self) -> None:
         """Block until SIGTERM or Ctrl-C; the request is answered by returning (it ends a serve)."""

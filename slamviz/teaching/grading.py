@@ -91,7 +91,19 @@ def submissions(paths: list[str]) -> list[Path]:
 def candidates(folder: Path) -> list[Path]:
     """The Python files below ``folder`` that define ``predict`` and ``update``, and those that
     cannot be read (each a submission ``grade`` reports as unreadable, never skipped), sorted."""
-    return sorted(p for p in folder.rglob("*.py") if _unreadable(p) or {"predict", "update"} <= _defined(p))
+    files, closed = _walk(folder)
+    python = [p for p in files if p.suffix == ".py"]
+    return sorted([*closed, *(p for p in python if _unreadable(p) or {"predict", "update"} <= _defined(p))])
+
+
+def _walk(folder: Path) -> tuple[list[Path], list[Path]]:
+    """The files below ``folder``, and the folders below it that cannot be entered (``rglob``
+    skips those silently: a submission would vanish from the class)."""
+    files: list[Path] = []
+    closed: list[Path] = []
+    for root, _, names in os.walk(folder, onerror=lambda exc: closed.append(Path(exc.filename))):
+        files += [Path(root) / name for name in names]
+    return files, [p for p in closed if p != folder]
 
 
 def _defined(path: Path) -> set[str]:
@@ -104,9 +116,9 @@ def _defined(path: Path) -> set[str]:
 
 
 def _unreadable(path: Path) -> str:
-    """Why ``path`` cannot be read as a file ("" when it can)."""
+    """Why ``path`` cannot be read as a file, or listed as a folder ("" when it can)."""
     try:
-        with path.open("rb"):
+        with os.scandir(path) if path.is_dir() else path.open("rb"):
             return ""
     except OSError as exc:
         return exc.strerror or type(exc).__name__
@@ -116,9 +128,9 @@ def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | N
     """``check_student`` of one file in its worker (of a folder: of its one candidate, or of the
     candidate named ``HANDOUT_NAME``); an import that fails is one failed finding, and so is a
     folder without a file to grade."""
+    if why := _unreadable(path):  # bad input, not the student's code: a row saying so, exit 2
+        return Report(str(path), error=f"{path}: cannot read it ({why})")
     if not path.is_dir():
-        if why := _unreadable(path):  # bad input, not the student's code: a row saying so, exit 2
-            return Report(str(path), error=f"{path}: cannot read it ({why})")
         return _graded(path, timeout, sigmas, python)
     found = candidates(path)
     named = [p for p in found if p.name == HANDOUT_NAME]
@@ -145,9 +157,10 @@ def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | N
 def _contents(folder: Path, shown: int = 5) -> str:
     """What ``folder`` holds, for a student told it holds no submission: its Python files and the
     course functions each defines."""
-    files = sorted(folder.rglob("*.py"))
+    everything = _walk(folder)[0]
+    files = sorted(p for p in everything if p.suffix == ".py")
     if not files:
-        others = sorted(p.name for p in folder.rglob("*") if p.is_file())
+        others = sorted(p.name for p in everything if p.is_file())
         return f"no .py file; {len(others)} other files" + (f": {', '.join(others[:shown])}" if others else "")
     parts = [f"{p.relative_to(folder)} defines {', '.join(sorted(_defined(p))) or 'none'}" for p in files[:shown]]
     return "; ".join(parts) + (f"; and {len(files) - shown} more .py files" if len(files) > shown else "")

@@ -4,11 +4,8 @@
 from __future__ import annotations
 
 import contextlib
-import errno
 import os
-import re
 import signal
-import stat
 import subprocess
 import sys
 import tempfile
@@ -23,6 +20,7 @@ import rerun_cli
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, cannot_write, unwritable
+from slamviz.sinks.rerun.pump import Pump, pumped
 from slamviz.sinks.rerun.serve import LOCAL, refusal, serving, until_stopped
 from slamviz.sinks.stopping import StopRequests, check_requests
 
@@ -30,7 +28,6 @@ APPLICATION_ID = "slamviz"
 POLL_S = 0.05  # how often the verifying child is looked at
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # where Rerun's --connect goes without --url
 CONNECT_S = 3.0  # seconds a viewer has to accept the connection
-OS_ERROR = re.compile(r"\(os error (\d+)\)")  # how Rerun's messages carry errno
 
 
 def new_stream() -> rr.RecordingStream:
@@ -44,30 +41,18 @@ def new_stream() -> rr.RecordingStream:
 def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> Iterator[rr.RecordingStream]:
     """Record into a temporary file beside ``path``; put it in place only when the block finished,
     every byte and the footer are written and ``rerun rrd verify`` passes. Otherwise an existing
-    file at ``path`` is left untouched; a write that fails (a full disk) is a ``SlamvizError``."""
+    file at ``path`` is left untouched; a write that fails (a full disk, a file-size limit) is a
+    ``SlamvizError`` at the next step."""
     with atomic_path(path) as tmp:
         rec = new_stream()
+        output = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
         try:
-            rec.save(tmp)  # the blueprint goes as a message (as for stdout): given to save() and too big for
-            rec.send_blueprint(blueprint)  # the room left, Rerun's writer can hang instead of failing
-        except RuntimeError as exc:
-            raise cannot_write(path, _write_failure(exc, tmp)) from None
-        try:
-            yield rec
-            try:
-                rec.flush()
-            except RuntimeError as exc:  # Rerun's file writer stopped; only its log says why
-                raise cannot_write(path, _write_failure(exc, tmp)) from None
+            with pumped(rec, output, lambda pump: cannot_write(path, pump.error)):
+                rec.send_blueprint(blueprint)
+                yield rec
         finally:
-            rec.disconnect()  # closes the file and writes its footer
+            os.close(output)
         verify(tmp, shown_as=str(path))
-
-
-def _write_failure(exc: RuntimeError, tmp: Path) -> str:
-    """Why Rerun could not write ``tmp``: the errno in its message, else what a write now meets."""
-    if match := OS_ERROR.search(str(exc)):
-        return os.strerror(int(match[1]))
-    return unwritable(tmp) or f"Rerun: {exc}"
 
 
 def verify(path: Path, shown_as: str) -> None:
@@ -178,10 +163,8 @@ def open_recording(
     rec = new_stream()
     with contextlib.ExitStack() as stack:
         if target.stdout:
-            if full := _stdout_full():  # Rerun's rec.stdout can hang when its first write fails
-                raise SlamvizError(f"stdout: cannot write there: {os.strerror(full)}; nothing written")
             stack.enter_context(_dying_on_a_closed_pipe())
-            rec.stdout()  # the blueprint goes as a message: given to stdout() and too big for the room left, it hangs
+            stack.enter_context(pumped(rec, sys.stdout.fileno(), _stdout_failure))
             rec.send_blueprint(blueprint)
         elif target.serve:
             stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available()))
@@ -193,10 +176,9 @@ def open_recording(
                 raise SlamvizError(f"--url {target.url}: {exc}".replace("\n", " ")) from None
         else:
             rr.spawn(recording=rec, default_blueprint=blueprint, executable_path=rerun_binary())
-        stack.callback(rec.disconnect)
+        if not target.stdout:  # the pump closes its stream itself
+            stack.callback(rec.disconnect)
         yield rec, None
-        if target.stdout:
-            _flush_stdout(rec)
         if target.serve:
             until_stopped()
 
@@ -216,29 +198,10 @@ def _dying_on_a_closed_pipe() -> Iterator[None]:
         signal.signal(signal.SIGPIPE, previous)
 
 
-def _flush_stdout(rec: rr.RecordingStream) -> None:
-    """Flush the stream to stdout; if Rerun's writer stopped, say so, and why when it can be told."""
-    try:
-        rec.flush()
-    except RuntimeError as exc:
-        reason = os.strerror(errno.ENOSPC) if _stdout_full() else f"Rerun's writer stopped ({exc})"
-        raise SlamvizError(f"stdout: cannot write there: {reason}; the stream was cut short") from None
-
-
-def _stdout_full() -> int | None:
-    """Why stdout, a regular file, has no room for a first byte (ENOSPC: no block left on its file
-    system; EFBIG: at this process's file-size limit), or None."""
-    if not hasattr(os, "fstatvfs") or not stat.S_ISREG(os.fstat(1).st_mode):
-        return None
-    fs = os.fstatvfs(1)
-    if (fs.f_bfree if os.geteuid() == 0 else fs.f_bavail) == 0:
-        return errno.ENOSPC
-    import resource  # with fstatvfs: a POSIX system
-
-    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
-    if limit != resource.RLIM_INFINITY and os.lseek(1, 0, os.SEEK_CUR) >= limit:
-        return errno.EFBIG
-    return None
+def _stdout_failure(pump: Pump) -> SlamvizError:
+    """The one line for a stream to stdout whose writes failed (a full device, a file-size limit)."""
+    outcome = "the stream was cut short" if pump.written else "nothing written"
+    return SlamvizError(f"stdout: cannot write there: {pump.error.strerror}; {outcome}")
 
 
 def write_recording(

@@ -158,14 +158,18 @@ class HeadlessViewer:
                    "--window-size", "x".join(map(str, self.window))]
         env = dict(os.environ, RERUN_APP_ONLY="true", RUST_LOG="off")  # no log notices painted over the views
         try:
+            # Its own session: a signal to our process group (Ctrl-C, a CI's timeout) stops us, and we
+            # close it; had it died first, that would read as a missing renderer.
             self._process = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                             stderr=subprocess.DEVNULL, preexec_fn=dies_with_parent)
+                                             stderr=subprocess.DEVNULL, preexec_fn=dies_with_parent,
+                                             start_new_session=True)
         except OSError as exc:
             raise SlamvizError(f"cannot start the Rerun viewer ({command[0]}): {exc.strerror}") from None
         self.started = time.monotonic()
         deadline = self.started + START_TIMEOUT_S
         while True:
             if self._process.poll() is not None:
+                check_requests()  # ended by a stop sent to it as well: the stop is the answer
                 raise SlamvizError(NO_RENDERER)  # the viewer exits at once without a graphics adapter
             try:
                 socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
@@ -257,6 +261,7 @@ class HeadlessViewer:
             return result
         except (RuntimeError, ConnectionError, OSError) as exc:
             if self._gone():
+                check_requests()
                 raise SlamvizError(NO_RENDERER) from None
             text = " ".join(str(exc).split())
             if "Deadline" in text:
