@@ -61,16 +61,38 @@ def test_an_unreachable_dask_scheduler_is_one_line():
     assert len(result.stderr.strip().splitlines()) == 1
 
 
-def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadline():
-    pytest.importorskip("distributed")
+CLIENTS = {"dask": ("distributed", "Dask scheduler"), "ray": ("ray", "Ray client server")}
+# Ray's client refuses to start without a token before it connects anywhere; with one, it connects.
+A_TOKEN = {**os.environ, "RAY_AUTH_TOKEN": "0" * 32}
+
+
+@pytest.mark.parametrize("scheme", CLIENTS)
+def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadline(scheme):
+    """Dask's own timeout waited for ever there, Ray's 30 s and then warned in two more lines."""
+    module, server = CLIENTS[scheme]
+    pytest.importorskip(module)
     with socket.socket() as silent:
         silent.bind(("127.0.0.1", 0))
         silent.listen()  # the kernel accepts connections; nothing ever answers them
         start = time.monotonic()
-        result = slamviz(*STUDY, "--executor", f"dask://127.0.0.1:{silent.getsockname()[1]}", timeout=120)
+        result = slamviz(*STUDY, "--executor", f"{scheme}://127.0.0.1:{silent.getsockname()[1]}", timeout=120,
+                         env=A_TOKEN)
     assert time.monotonic() - start < 60
-    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
-    assert "something accepts connections there, but no Dask scheduler answered within 15 s" in result.stderr
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert f"something accepts connections there, but no {server} answered within 15 s" in result.stderr
+
+
+@pytest.mark.parametrize("scheme", CLIENTS)
+def test_nothing_listening_is_said_at_once_whatever_else_the_client_would_say(scheme):
+    """Ray's client once answered a closed port with a paragraph about tokens (#26 item 21)."""
+    module, server = CLIENTS[scheme]
+    pytest.importorskip(module)
+    port = free_port()
+    result = slamviz(*STUDY, "--executor", f"{scheme}://127.0.0.1:{port}", timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
+        f"slamviz: --executor {scheme}://127.0.0.1:{port}: no {server} answers there (Connection refused)"
+    ]
 
 
 @pytest.fixture(scope="module")

@@ -12,18 +12,20 @@ from __future__ import annotations
 import multiprocessing
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import TypeVar
 
 from slamviz.core import threads
+from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
 
 T = TypeVar("T")
 SCHEMES = ("dask", "ray")
 INSTALL = "pip install 'slamviz[cluster]'"
-CONNECT_S, HANDSHAKE_S = 10.0, 5.0  # a Dask scheduler's connection, then its first answer
+CONNECT_S, HANDSHAKE_S = 10.0, 5.0  # a cluster client's connection, then its first answer
 
 
 @dataclass(frozen=True)
@@ -88,29 +90,40 @@ def _on_dask(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T
 
 
 def _dask_client(Client, address: str):
-    """A client of the scheduler at ``address``, connected within ``CONNECT_S`` (plus the
-    handshake's grace); a ``SlamvizError`` otherwise, also when something accepts the connection
-    but never answers (Dask's own timeout then waits for ever). The attempt runs in a daemon
-    thread, so a scheduler that never answers cannot hold slamviz's exit."""
+    """A client of the scheduler at ``address``, connected within the deadline (``_answered``)."""
+    where = f"--executor dask://{address}"
+    try:
+        return _answered(lambda: Client(f"tcp://{address}", timeout=CONNECT_S, set_as_default=False),
+                         address, where, "Dask scheduler")
+    except OSError as exc:
+        raise SlamvizError(f"{where}: no Dask scheduler answers there ({type(exc).__name__})") from None
+
+
+def _answered(connect: Callable[[], T], address: str, where: str, server: str) -> T:
+    """``connect()``, the connection of a cluster's client, bounded: nothing listening at
+    ``address`` is one line at once; something that accepts the connection but never answers
+    (the clients' own timeouts then wait 30 s or for ever) is one line after ``CONNECT_S +
+    HANDSHAKE_S``. The attempt runs in a daemon thread, so it cannot hold slamviz's exit. Other
+    errors are raised as ``connect`` raised them."""
+    host, _, port = address.rpartition(":")
+    if why := refusal(host.strip("[]"), int(port), CONNECT_S):
+        raise SlamvizError(f"{where}: no {server} answers there ({why})")
     outcome: dict[str, object] = {}
 
-    def connect() -> None:
+    def attempt() -> None:
         try:
-            outcome["client"] = Client(f"tcp://{address}", timeout=CONNECT_S, set_as_default=False)
-        except Exception as exc:  # noqa: BLE001 - raised below, in the caller's thread
+            outcome["client"] = connect()
+        except BaseException as exc:  # noqa: BLE001 - raised below, in the caller's thread
             outcome["error"] = exc
 
-    attempt = threading.Thread(target=connect, daemon=True)
-    attempt.start()
-    attempt.join(CONNECT_S + HANDSHAKE_S)
-    if attempt.is_alive():
-        raise SlamvizError(f"--executor dask://{address}: something accepts connections there, but no Dask "
-                           f"scheduler answered within {CONNECT_S + HANDSHAKE_S:g} s")
-    error = outcome.get("error")
-    if isinstance(error, OSError):
-        raise SlamvizError(f"--executor dask://{address}: no Dask scheduler answers there ({type(error).__name__})")
-    if error is not None:
-        raise error  # not a connection's failure: as Client itself raised it
+    thread = threading.Thread(target=attempt, daemon=True)
+    thread.start()
+    thread.join(CONNECT_S + HANDSHAKE_S)
+    if thread.is_alive():
+        raise SlamvizError(f"{where}: something accepts connections there, but no {server} answered "
+                           f"within {CONNECT_S + HANDSHAKE_S:g} s")
+    if "error" in outcome:
+        raise outcome["error"]
     return outcome["client"]
 
 
@@ -131,16 +144,19 @@ def _on_ray(fn: Callable[..., T], argsets: list[tuple], address: str) -> list[T]
 
 
 def _connect_ray(ray, address: str, attempts: int = 4) -> None:
-    """``ray.init`` through the client server, retried: a busy head's client server sometimes fails
-    to start a client's session ("Initialization failure from server") and succeeds a moment later."""
+    """``ray.init`` through the client server, bounded (``_answered``) and retried: a busy head's
+    client server sometimes fails to start a client's session ("Initialization failure from
+    server") and succeeds a moment later."""
+    warnings.filterwarnings("ignore", module=r"ray\.")  # its own words for what is said below in one line
     for attempt in range(attempts):
         try:
-            ray.init(address=f"ray://{address}", logging_level="ERROR", log_to_driver=False)
+            _answered(lambda: ray.init(address=f"ray://{address}", logging_level="ERROR", log_to_driver=False),
+                      address, f"--executor ray://{address}", "Ray client server")
             return
         except (ConnectionError, RuntimeError) as exc:
             text = str(exc).strip()
             if attempt + 1 < attempts and "Initialization failure" in text:
                 time.sleep(2.0 * (attempt + 1))
                 continue
-            first = text.splitlines()[0] if text else type(exc).__name__
-            raise SlamvizError(f"--executor ray://{address}: no Ray client server answers there ({first})") from None
+            first = text.splitlines()[0] if text else type(exc).__name__  # its reason: a timeout, a token
+            raise SlamvizError(f"--executor ray://{address}: Ray's client did not connect: {first}") from None

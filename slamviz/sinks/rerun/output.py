@@ -18,10 +18,11 @@ import rerun as rr
 import rerun.blueprint as rrb
 import rerun_cli
 
+from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, cannot_write, unwritable
 from slamviz.sinks.rerun.pump import Pump, pumped
-from slamviz.sinks.rerun.serve import LOCAL, refusal, serving, until_stopped
+from slamviz.sinks.rerun.serve import LOCAL, serving, until_stopped
 from slamviz.sinks.stopping import StopRequests, check_requests
 
 APPLICATION_ID = "slamviz"

@@ -18,6 +18,7 @@ from urllib.parse import quote
 import rerun as rr
 import rerun.blueprint as rrb
 
+from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
 from slamviz.sinks.rerun.lifetime import dies_with_parent
@@ -103,7 +104,7 @@ def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
             stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=dies_with_parent,  # a SIGKILL too
         )
         deadline = time.monotonic() + START_S
-        while refusal(reach, WEB_PORT):
+        while refusal(reach, WEB_PORT, POLL_S):
             if viewer.poll() is not None or time.monotonic() > deadline:
                 viewer.kill()
                 viewer.wait()
@@ -112,12 +113,3 @@ def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
                 raise SlamvizError(f"--serve: the web viewer did not start ({last})")
             time.sleep(POLL_S)
     return viewer
-
-
-def refusal(host: str, port: int, timeout: float = POLL_S) -> str:
-    """Why nothing accepted a connection to ``host`` ``port`` within ``timeout`` ("" when something did)."""
-    try:
-        socket.create_connection((host, port), timeout=timeout).close()
-    except OSError as exc:
-        return exc.strerror or str(exc) or type(exc).__name__
-    return ""
