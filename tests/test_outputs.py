@@ -461,6 +461,50 @@ def test_serve_on_a_taken_port_is_one_line(free_ports):
     assert not listeners(GRPC_PORT)
 
 
+def consecutive_free_ports(count: int) -> int:
+    """The first of ``count`` consecutive ports nothing listens on, from 20000 up."""
+    for first in range(20000, 60000, count):
+        if not any(listeners(port) for port in range(first, first + count)):
+            return first
+    pytest.skip("no consecutive free ports here")
+
+
+def test_a_second_serve_beside_the_first_on_its_own_port():
+    """--port N: the page on N, gRPC on N+1; a serve already holding other ports is no obstacle."""
+    if not Path("/proc/net/tcp").exists():
+        pytest.skip("no /proc/net/tcp to read listening sockets from")
+    first = consecutive_free_ports(4)
+    serves = []
+    try:
+        for web in (first, first + 2):
+            serves.append(subprocess.Popen(
+                [sys.executable, "-c", SERVING, "play", str(BUNDLED_DATA), "--serve", "--port", str(web)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=no_display(),
+            ))
+            said = [serves[-1].stderr.readline() for _ in range(3)]
+            assert said[2] == "test: waiting\n", said
+            assert said[0].startswith(f"slamviz: serving the web viewer (port {web}) and the recording "
+                                      f"(gRPC, port {web + 1}) on 127.0.0.1")
+        assert all(listeners(port) == {"127.0.0.1"} for port in range(first, first + 4))
+        for proc in serves:
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=60) == 0
+    finally:
+        for proc in serves:
+            proc.kill()
+    assert not any(listeners(port) for port in range(first, first + 4))
+
+
+def test_port_goes_with_serve_and_is_bounded(tmp_path):
+    result = slamviz("play", str(BUNDLED_DATA), "--port", "20000", "--save", str(tmp_path / "o.rrd"))
+    assert result.returncode == 2
+    assert one_line(result.stderr) == "slamviz: --port N says where --serve listens; add --serve or drop --port"
+    for beyond in ("80", "65535", "9e9"):
+        result = slamviz("play", str(BUNDLED_DATA), "--serve", "--port", beyond)
+        assert result.returncode == 2 and "--port: expected" in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_bind_goes_with_serve_and_takes_an_address(tmp_path):
     result = slamviz("play", str(BUNDLED_DATA), "--bind", "0.0.0.0", "--save", str(tmp_path / "o.rrd"))
     assert result.returncode == 2

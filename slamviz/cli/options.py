@@ -11,6 +11,7 @@ from slamviz.cli.values import (
     ip_address,
     open_probability,
     positive_float,
+    port_number,
     positive_int,
     sigma_triple,
     whole_number,
@@ -51,6 +52,13 @@ def add_sink_flags(parser: argparse.ArgumentParser) -> None:
         help="with --serve: the address to serve on (default 127.0.0.1, this machine only; "
         "0.0.0.0 opens the recording to the whole network)",
     )
+    parser.add_argument(
+        "--port",
+        type=port_number,
+        metavar="N",
+        help="with --serve: the web viewer's port N, and the recording's gRPC server on N+1 "
+        "(default: Rerun's 9090 and 9876); another N serves beside a run that holds those",
+    )
 
 
 def target_from_args(args: argparse.Namespace) -> Target:
@@ -58,9 +66,11 @@ def target_from_args(args: argparse.Namespace) -> Target:
     from slamviz.sinks.rerun.output import Target
     from slamviz.sinks.rerun.serve import LOCAL
 
-    if args.bind and not args.serve:
-        raise SlamvizError("--bind ADDR says where --serve listens; add --serve or drop --bind")
-    return Target(args.save, args.connect, args.url, args.serve, args.stdout, args.headless, args.bind or LOCAL)
+    for flag, given in (("--bind ADDR", args.bind), ("--port N", args.port)):
+        if given and not args.serve:
+            raise SlamvizError(f"{flag} says where --serve listens; add --serve or drop {flag.split()[0]}")
+    return Target(args.save, args.connect, args.url, args.serve, args.stdout, args.headless, args.bind or LOCAL,
+                  args.port)
 
 
 def add_study_outputs(parser: argparse.ArgumentParser) -> None:

@@ -85,6 +85,11 @@ def open_probability(text: str) -> float:
     return value
 
 
+def port_number(text: str) -> int:
+    """A TCP port for a server and the one after it: 1024 (below needs root) to 65534."""
+    return _parsed(text, int, lambda v: 1024 <= v <= 65534, "a port from 1024 to 65534")
+
+
 def ip_address(text: str) -> str:
     """An argparse type: an IPv4 or IPv6 address."""
     try:

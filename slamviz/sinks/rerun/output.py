@@ -123,7 +123,7 @@ def rerun_command() -> list[str]:
 
 @dataclass(frozen=True)
 class Target:
-    """Where a recording goes: Rerun's sink flags (``rr.script_add_args``) and ``--bind``, as the
+    """Where a recording goes: Rerun's sink flags (``rr.script_add_args``), ``--bind`` and ``--port``, as the
     CLI read them."""
 
     save: str | None = None
@@ -133,6 +133,7 @@ class Target:
     stdout: bool = False
     headless: bool = False
     bind: str = LOCAL
+    port: int | None = None  # --port, with --serve
 
     def chosen(self) -> list[str]:
         """The sink flags given."""
@@ -168,7 +169,7 @@ def open_recording(
             stack.enter_context(pumped(rec, sys.stdout.fileno(), _stdout_failure))
             rec.send_blueprint(blueprint)
         elif target.serve:
-            stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available()))
+            stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available(), target.port))
         elif target.connect:
             _answering(target.url or DEFAULT_URL)
             try:

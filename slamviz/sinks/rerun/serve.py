@@ -25,7 +25,7 @@ from slamviz.sinks.rerun.lifetime import dies_with_parent
 from slamviz.sinks.stopping import StopRequests
 
 LOCAL = "127.0.0.1"
-GRPC_PORT, WEB_PORT = 9876, 9090  # Rerun's defaults
+GRPC_PORT, WEB_PORT = 9876, 9090  # Rerun's defaults; with --port N: N and N + 1
 POLL_S = 0.05  # how often the starting web viewer is looked at
 START_S = 20.0  # how long it may take to listen
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
@@ -33,27 +33,30 @@ ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 @contextlib.contextmanager
 def serving(
-    rec: rr.RecordingStream, blueprint: rrb.Blueprint, bind: str, rerun: list[str], browser: bool
+    rec: rr.RecordingStream, blueprint: rrb.Blueprint, bind: str, rerun: list[str], browser: bool,
+    port: int | None = None,
 ) -> Iterator[None]:
     """Serve ``rec`` on address ``bind`` only, and say where and to whom: the gRPC server in this
     process (``rr.GrpcServerSink``), Rerun's web viewer from the command line tool (``rerun``, its
     argv) with its ``--bind``, since ``rr.serve_web_viewer`` listens on every interface whatever
-    is asked. ``browser``: also open the page."""
+    is asked. ``port``: the page's, and the gRPC server takes the next (Rerun's defaults without).
+    ``browser``: also open the page."""
     address = ipaddress.ip_address(bind)
-    for port in (GRPC_PORT, WEB_PORT):
-        _check_free(bind, port)
+    web_port, grpc_port = (WEB_PORT, GRPC_PORT) if port is None else (port, port + 1)
+    for taken in (grpc_port, web_port):
+        _check_free(bind, taken)
     host = socket.gethostname() if address.is_unspecified else str(address)
     host = f"[{host}]" if ":" in host else host
-    grpc_url = f"rerun+http://{host}:{GRPC_PORT}/proxy"
+    grpc_url = f"rerun+http://{host}:{grpc_port}/proxy"
     # The page reads the gRPC server from the browser: allow its origin (Rerun allows localhost's
     # and 127.0.0.1's); on every interface the page is reached by whatever name the machine has.
-    origins = [f"http://{'*' if address.is_unspecified else host}:{WEB_PORT}"]
+    origins = [f"http://{'*' if address.is_unspecified else host}:{web_port}"]
     grpc_bind = f"[{bind}]" if address.version == 6 else bind  # it is written before ":port"
-    rec.set_sinks(rr.GrpcServerSink(bind_ip=grpc_bind, port=GRPC_PORT, cors_allow_origin=origins), default_blueprint=blueprint)
-    viewer = _web_viewer(rerun, bind, grpc_url)
+    rec.set_sinks(rr.GrpcServerSink(bind_ip=grpc_bind, port=grpc_port, cors_allow_origin=origins), default_blueprint=blueprint)
+    viewer = _web_viewer(rerun, bind, web_port, grpc_url)
     try:
-        url = f"http://{host}:{WEB_PORT}/?url={quote(grpc_url, safe='')}"
-        say(f"slamviz: serving the web viewer (port {WEB_PORT}) and the recording (gRPC, port {GRPC_PORT}) "
+        url = f"http://{host}:{web_port}/?url={quote(grpc_url, safe='')}"
+        say(f"slamviz: serving the web viewer (port {web_port}) and the recording (gRPC, port {grpc_port}) "
             f"on {bind}, {_reach(address)}; Ctrl-C stops\nslamviz: open {url}", sys.stderr)
         if browser:
             webbrowser.open(url)
@@ -94,17 +97,17 @@ def _check_free(bind: str, port: int) -> None:
             raise SlamvizError(f"--serve: cannot listen on {bind} port {port}: {exc.strerror}") from None
 
 
-def _web_viewer(rerun: list[str], bind: str, grpc_url: str) -> subprocess.Popen:
-    """``rerun --serve-web`` on ``bind``, showing ``grpc_url``, once it listens."""
+def _web_viewer(rerun: list[str], bind: str, port: int, grpc_url: str) -> subprocess.Popen:
+    """``rerun --serve-web`` on ``bind`` ``port``, showing ``grpc_url``, once it listens."""
     address = ipaddress.ip_address(bind)
     reach = ("::1" if address.version == 6 else LOCAL) if address.is_unspecified else bind
     with tempfile.TemporaryFile("w+") as log:
         viewer = subprocess.Popen(
-            [*rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(WEB_PORT), grpc_url],
+            [*rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(port), grpc_url],
             stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=dies_with_parent,  # a SIGKILL too
         )
         deadline = time.monotonic() + START_S
-        while refusal(reach, WEB_PORT, POLL_S):
+        while refusal(reach, port, POLL_S):
             if viewer.poll() is not None or time.monotonic() > deadline:
                 viewer.kill()
                 viewer.wait()
