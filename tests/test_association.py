@@ -17,7 +17,7 @@ from scipy.stats import chi2
 from slamviz.cli import main
 from slamviz.core.association import AssociationConfig
 from slamviz.core.association.decisions import judge
-from slamviz.core.association.gating import chi2_gate, distances, predict_all
+from slamviz.core.association.gating import chi2_gate, distances, predict_all, within_reach
 from slamviz.core.association.jcbb import jcbb, joint_gates
 from slamviz.core.association.nn import UNPAIRED, nearest_neighbour
 from slamviz.core.filters import EkfSlam, FilterConfig, filter_for
@@ -128,6 +128,50 @@ def test_the_gate_wraps_the_bearing_of_a_landmark_behind_the_robot():
     D2, _ = distances(model, z, np.broadcast_to(model.Q, (1, 2, 2)), prediction)
     assert D2[0, 0] < 1.0
     assert nearest_neighbour(D2, chi2_gate(0.99, 2))[0] == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_index_keeps_every_landmark_a_gate_passes(seed):
+    """within_reach against the dense D^2 of every pair: no landmark within the gate of some return
+    is left out, landmarks straight behind the robot (bearings either side of +-pi) included, and
+    of a 2000-landmark map only about those in the sensor's 10 m are kept."""
+    rng = np.random.default_rng(seed)
+    model = RangeBearing(np.diag([0.02, 0.1]) ** 2)
+    n = 2000
+    landmarks = rng.uniform(-100, 100, size=(n, 2))
+    landmarks[:6] = np.c_[rng.uniform(-9, -3, 6), rng.normal(0, 0.05, 6)]  # straight behind
+    P = np.diag(np.r_[0.05, 0.05, 0.01, rng.uniform(0.001, 0.3, 2 * n)])
+    blocks = np.stack([P[3 + 2 * j : 5 + 2 * j, 3 + 2 * j : 5 + 2 * j] for j in range(n)])
+    prediction = predict_all(model, np.zeros(3), landmarks, P[:3], blocks)
+    seen = np.flatnonzero(prediction.z_hat[:, 1] < 10.0)
+    z = prediction.z_hat[seen] + rng.normal(size=(len(seen), 2)) * [0.05, 0.3]
+    z = np.vstack([z, rng.uniform([-np.pi, 0.5], [np.pi, 10.0], size=(5, 2))])  # clutter
+    Q = np.broadcast_to(model.Q, (len(z), 2, 2)).copy()
+    threshold = chi2_gate(0.999, 2)
+    D2, _ = distances(model, z, Q, prediction)
+    passing = set(np.flatnonzero((D2 <= threshold).any(axis=0)).tolist())
+    kept = set(within_reach(model, z, Q, prediction, threshold).tolist())
+    assert passing <= kept
+    assert set(range(6)) <= kept
+    assert len(kept) <= 2 * len(seen) + 20  # of 2000
+
+
+def test_a_cluttered_run_decides_the_same_with_and_without_the_index(monkeypatch):
+    sigmas = Sigmas(0.1, 0.05, 0.03)
+    scenario = Scenario("grid", landmarks=60, steps=60, sensor=Sensor(8.0, np.pi, 0.9, 2.0), sigmas=sigmas, hide_ids=True)
+    data = scenario.run().dataset()
+    results = []
+    for indexed in (True, False):
+        if not indexed:
+            monkeypatch.setattr("slamviz.core.filters.associating.within_reach",
+                                lambda model, z, Q, prediction, threshold: np.arange(len(prediction.z_hat)))
+        f = run(filter_for(data, FilterConfig(sigmas=sigmas, association=AssociationConfig("jcbb"))), data)
+        results.append((f.x.copy(), f.P.copy(), dict(f.tally.verdicts), f.tally.nodes))
+    (x1, P1, v1, n1), (x2, P2, v2, n2) = results
+    assert v1 == v2
+    assert n1 <= n2  # no search is counted for returns with no landmark in reach
+    np.testing.assert_allclose(x1, x2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(P1, P2, rtol=0, atol=1e-9)
 
 
 def test_nearest_neighbour_uses_each_landmark_once_nearest_first():

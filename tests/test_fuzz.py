@@ -153,3 +153,45 @@ def test_mutants_end_in_strict_json_or_one_line(tmp_path, capsys, fmt):
             assert (folder / "out.rrd").read_bytes() == b"an older recording", f"{what}: play replaced the file"
             assert sorted(folder.iterdir()) == before, f"{what}: play left files behind"
     assert endings[0] >= 10 and endings[2] >= 10 and broke >= 3, (endings, broke)  # every end is reached
+
+
+def scan_log(sizes: list[int], rng: random.Random) -> str:
+    """A log of scans of ``sizes`` returns (random bearings and ranges), a control between each."""
+    lines = ["slamviz-log 1"]
+    for size in sizes:
+        values = [f"{rng.uniform(-3.14159, 3.14159):.6g} {rng.uniform(0.5, 60.0):.6g}" for _ in range(size)]
+        lines += [" ".join(["scan", *values]), "control 1 0.05"]
+    return "\n".join(lines[:-1]) + "\n"
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("size", [1, 10, 100, 1000, 2001, 10_000])
+def test_scans_of_up_to_ten_thousand_returns_end_cleanly(tmp_path, capsys, size):
+    """Every size ends in strict JSON or one line; a scan beyond what association takes is
+    refused before any work, at its line (once: a first scan of 10^5 returns asked for 298 GiB,
+    and one of 1,100 ended in RecursionError)."""
+    rng = random.Random(f"{SEED}-scan-{size}")
+    data = tmp_path / "d.log"
+    data.write_text(scan_log([min(size, 50), size, 3], rng))
+    code, out, err = run_cli(capsys, "eval", data, "--json")
+    if size > 2000:
+        assert one_line_error(code, out, err) == (
+            f"slamviz: {data}:4: a scan of {size:,} returns; association (nn, jcbb) takes at most 2,000 per scan"
+        )
+    else:
+        assert code == 0, err
+        assert_clean_end(code, out, err, f"a scan of {size}")
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_a_mutated_token_in_a_long_scan_line_is_one_line(tmp_path, capsys, n):
+    rng = random.Random(f"{SEED}-long-scan-{n}")
+    text = scan_log([5, 10_000], rng)
+    lines = text.split("\n")
+    words = lines[3].split()
+    words[rng.randrange(1, len(words))] = rng.choice(JUNK[:12])
+    lines[3] = " ".join(words if n % 2 else words[:-1])  # odd ones also lose their last value
+    (tmp_path / "d.log").write_text("\n".join(lines))
+    code, out, err = run_cli(capsys, "eval", tmp_path / "d.log", "--json")
+    line = one_line_error(code, out, err)
+    assert line.startswith(f"slamviz: {tmp_path / 'd.log'}:4: "), line

@@ -3,7 +3,9 @@ landmark, and the chi-square gates they are tested against.
 
 For return i and landmark j: nu_ij = z_i - h_j(x) (angles wrapped by the model), C_ij = H_j P H_j^T
 + Q_i, D^2_ij = nu_ij^T C_ij^-1 nu_ij. H_j touches only the pose and landmark j, so H_j P H_j^T is
-formed from P_rr, P_rj and P_jj alone: O(1) per landmark, all landmarks at once.
+formed from P_rr, P_rj and P_jj alone: O(1) per landmark, all landmarks at once. ``within_reach``
+keeps the pairs formed to the landmarks some return could pass a gate of (a k-d tree), so a scan
+costs what its gates allow, not returns x map.
 """
 
 from __future__ import annotations
@@ -33,6 +35,10 @@ class Prediction:
     H_pose: Matrix
     H_landmark: Matrix
     HPH: Matrix
+
+    def take(self, columns: Matrix) -> Prediction:
+        """The prediction of the landmarks ``columns`` only."""
+        return Prediction(self.z_hat[columns], self.H_pose[columns], self.H_landmark[columns], self.HPH[columns])
 
 
 def predict_all(model: MeasurementModel, pose: Vector, landmarks: Matrix, pose_rows: Matrix, blocks: Matrix) -> Prediction:
@@ -65,3 +71,33 @@ def distances(model: MeasurementModel, z: Matrix, Q: Matrix, prediction: Predict
         D2 = (d * nu[..., 0] ** 2 - 2 * b * nu[..., 0] * nu[..., 1] + a * nu[..., 1] ** 2) / det
     D2 = np.where((det > 0) & (a > 0) & np.isfinite(D2), D2, np.inf)
     return D2, nu
+
+
+def within_reach(model: MeasurementModel, z: Matrix, Q: Matrix, prediction: Prediction, threshold: float) -> Matrix:
+    """The landmarks (indices into ``prediction``) that some return may be within ``threshold`` of.
+
+    For C symmetric positive definite, nu^T C^-1 nu >= nu_k^2 / C_kk for every entry k, so return i
+    cannot pass landmark j's gate when |nu_ijk| > w_jk = sqrt(threshold (HPH_j,kk + max_i Q_i,kk))
+    for some k. A k-d tree of the returns, each entry scaled by s_k (angles on their circle: a
+    periodic box), answers each landmark's box, inside Chebyshev radius max_k w_jk / s_k, in
+    O((m + n) log m + pairs) instead of m n."""
+    n = len(prediction.z_hat)
+    if n == 0 or len(z) == 0:
+        return np.zeros(0, dtype=np.intp)
+    Q_kk = np.diagonal(Q, axis1=1, axis2=2).max(axis=0)
+    w = np.sqrt(threshold * (np.diagonal(prediction.HPH, axis1=1, axis2=2) + Q_kk))  # (n, k)
+    returns, predicted = np.asarray(z, dtype=np.float64), prediction.z_hat
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(returns)) and np.all(np.isfinite(predicted))):
+        return np.arange(n)  # nothing to bound by: every landmark is judged
+    scale = np.maximum(np.median(w, axis=0), 1e-12)
+    angle = np.array([is_angle for _, is_angle in model.components])
+    box = np.where(angle, 2 * np.pi / scale, 0.0)  # 0: not periodic
+    returns, predicted = returns / scale, predicted / scale
+    for points in (returns, predicted):  # onto [0, box): a tiny negative's remainder can round to box itself
+        points[:, angle] %= box[angle]
+        points[:, angle] = np.where(points[:, angle] >= box[angle], 0.0, points[:, angle])
+    radius = (w / scale).max(axis=1)
+    from scipy.spatial import cKDTree  # here: association needs it, play's start-up does not (0.2 s)
+
+    counts = cKDTree(returns, boxsize=box).query_ball_point(predicted, r=radius, p=np.inf, return_length=True)
+    return np.flatnonzero(counts)

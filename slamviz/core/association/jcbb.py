@@ -23,7 +23,6 @@ from math import sqrt
 
 import numpy as np
 
-from slamviz.core.association.gating import chi2_gate
 from slamviz.core.association.nn import UNPAIRED
 from slamviz.core.numerics import Matrix
 
@@ -44,8 +43,12 @@ class Search:
 
 
 def joint_gates(gate: float, m: int) -> np.ndarray:
-    """chi2_2k(gate) for k = 1..m: entry k - 1 tests a hypothesis of k pairings."""
-    return np.array([chi2_gate(gate, 2 * k) for k in range(1, m + 1)])
+    """chi2_2k(gate) for k = 1..m: entry k - 1 tests a hypothesis of k pairings. scipy's inverse
+    upper tail, all at once (``core.stats``' bisection is O(dof) a step: 27 s at 1,100 returns);
+    imported here, as JCBB needs it, not at start-up."""
+    from scipy.special import chdtri
+
+    return chdtri(2.0 * np.arange(1, m + 1), 1.0 - gate)
 
 
 def jcbb(

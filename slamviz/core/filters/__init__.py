@@ -18,7 +18,7 @@ from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.protocol import CROSS_COV_MODES, FORMS, UPDATE_MODES, Filter, FilterConfig, Forgetting, Region
 from slamviz.core.models import models_for
-from slamviz.core.records import Dataset
+from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
     "CROSS_COV_MODES", "FILTERS", "FORMS", "UPDATE_MODES", "Associating", "CompressedEkf", "EkfSlam", "Filter",
@@ -26,6 +26,7 @@ __all__ = [
 ]
 
 FILTERS = {"full": EkfSlam, "compressed": CompressedEkf}
+MAX_SCAN_RETURNS = 2000  # a scan's returns that association takes (a lidar's landmarks per scan: tens)
 
 
 def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filter:
@@ -47,10 +48,22 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
         )
     engine = FILTERS[config.form](config, models_for(dataset, config.sigmas))
     if method != "known":
+        _check_scan_sizes(dataset)
         engine = Associating(engine, dataclasses.replace(config.association, method=method))
     if config.forgetting.active:
         engine = Forgetful(engine, config.forgetting)
     return engine
+
+
+def _check_scan_sizes(dataset: Dataset) -> None:
+    """``FILE:LINE`` of the first scan beyond ``MAX_SCAN_RETURNS``, before any work: associating one
+    costs returns x landmarks in reach, and an update with its pairs grows with their square."""
+    for record in (dataset.first, *dataset.records):
+        if isinstance(record, Measurement) and len(record.z) > MAX_SCAN_RETURNS:
+            raise SlamvizError(
+                f"{dataset.path}:{record.line}: a scan of {len(record.z):,} returns; association (nn, jcbb) "
+                f"takes at most {MAX_SCAN_RETURNS:,} per scan"
+            )
 
 
 def association_method(dataset: Dataset, config: FilterConfig) -> str:

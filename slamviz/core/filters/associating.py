@@ -18,7 +18,7 @@ import numpy as np
 
 from slamviz.core.association.config import AssociationConfig
 from slamviz.core.association.decisions import Association, Return, Tally, judge
-from slamviz.core.association.gating import Prediction, chi2_gate, distances, predict_all
+from slamviz.core.association.gating import Prediction, chi2_gate, distances, predict_all, within_reach
 from slamviz.core.association.jcbb import Search, jcbb
 from slamviz.core.association.nn import UNPAIRED, nearest_neighbour
 from slamviz.core.filters.layer import Layer
@@ -178,6 +178,10 @@ class _Scan:
         pose_rows = engine.pose_rows()
         cross = pose_rows[:, 3:].reshape(3, -1, 2)[:, columns].reshape(3, -1)
         prediction = predict_all(f.models.measurement, engine.x[:3], means, np.hstack([pose_rows[:, :3], cross]), blocks)
+        reach = within_reach(f.models.measurement, self.z[rows], self.Q[rows], prediction, max(f.threshold, f.new_threshold))
+        if len(reach) == 0:  # no landmark within any gate of these returns
+            return []
+        ids, means, prediction = [ids[j] for j in reach], means[reach], prediction.take(reach)
         D2, nu = distances(f.models.measurement, self.z[rows], self.Q[rows], prediction)
         if not self.gates[0]:
             self.gates = gate_regions(D2, prediction, means, self.Q[rows], ids, f.new_threshold)
