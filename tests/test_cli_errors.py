@@ -189,6 +189,25 @@ def test_values_beyond_their_bounds_are_one_line_naming_the_bound(tmp_path, argv
     assert not out.exists()
 
 
+NOT_ASCII_DECIMALS = ["1_000", "\u0661\u0660", "\uff11\uff10", " 10", "10 ", "10\u00a0"]
+NUMBER_OPTIONS = [["simulate", "course", "-o", "{out}", "--steps"], ["eval", "data/data.txt", "--gate"],
+                  ["sweep", "data/data.txt", "--param"]]
+
+
+@pytest.mark.parametrize("option, value", [
+    (option, value) for option in NUMBER_OPTIONS for value in NOT_ASCII_DECIMALS
+    if option[-1] != "--param" or value == value.strip()  # --param's lists take spaces around their commas
+])
+def test_option_numbers_are_ascii_decimals_as_in_the_data(tmp_path, option, value):
+    """Python's int and float read these; the data formats do not, and neither do the options."""
+    out = tmp_path / "out.txt"
+    argv = [a.format(out=out) for a in option] + [f"sigma_x={value},0.2" if option[-1] == "--param" else value]
+    done = slamviz(*argv, cwd=ROOT, timeout=60)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "expected" in done.stderr or "takes numbers" in done.stderr, done.stderr
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("argv", [
     ["eval", "data/data.txt", "--json"],
     ["check", "examples/student_ekf.py", "--format", "gradescope"],

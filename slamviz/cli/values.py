@@ -12,8 +12,12 @@ from pathlib import Path
 
 
 def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
-    """``text`` read as ``kind`` (int or float), an argparse error unless ``ok`` holds for it."""
+    """``text`` read as ``kind`` (int or float), an argparse error unless ``ok`` holds for it. As in
+    the data formats, ASCII digits only: Python's int and float also take ``1_000``, ``' 1'`` and
+    Arabic-Indic or fullwidth digits."""
     try:
+        if not text.isascii() or "_" in text or text != text.strip():
+            raise ValueError(text)
         value = kind(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected {'a whole number' if kind is int else 'a number'}, found {text!r}") from None

@@ -70,6 +70,8 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
             raise ValueError(f"pose_sigmas takes triples SX:SY:STHETA, found {values!r}")
         items = [v for t in triples for v in t]
     try:
+        if not all(v.isascii() and "_" not in v for v in items):  # as the data formats: no 1_000, no other digits
+            raise ValueError(values)
         numbers = [float(v) for v in items]
     except ValueError:
         raise ValueError(f"{name} takes numbers, found {values!r}") from None
