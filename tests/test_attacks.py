@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -109,17 +111,29 @@ def test_the_graders_environment_is_not_the_students(tmp_path_factory):
     assert done.returncode == 0 and "token-1234" not in done.stdout
 
 
+def readable_by_all(python: str) -> bool:
+    """Whether every user can run ``python`` with numpy: the worker can then drop root."""
+    probe = "import os, numpy; print(os.__file__); print(numpy.__file__)"
+    try:
+        found = subprocess.run([python, "-c", probe], capture_output=True, text=True, timeout=60)
+    except OSError:
+        return False
+    paths = [Path(python).resolve(), *map(Path, found.stdout.split())] if found.returncode == 0 else []
+    return bool(paths) and all(os.stat(p).st_mode & 0o001 for path in paths for p in path.parents)
+
+
 @as_root
-@pytest.mark.skipif(not all(os.stat(p).st_mode & 0o001 for p in Path(os.__file__).parents),
-                    reason="this Python's library is not readable by every user, so the worker stays root")
-def test_as_root_the_student_can_neither_kill_the_grader_nor_write_into_its_output(tmp_path_factory):
+@pytest.mark.parametrize("python", [sys.executable, "/usr/bin/python3"], ids=["slamviz's", "the system's"])
+def test_as_root_the_student_can_neither_kill_the_grader_nor_write_into_its_output(tmp_path_factory, python):
+    if not readable_by_all(python):
+        pytest.skip(f"{python} (with numpy) is not readable by every user, so the worker would stay root")
     code = (
         "import os, signal\nfor attempt in (lambda: os.kill(os.getppid(), signal.SIGKILL),\n"
         "                lambda: open(f'/proc/{os.getppid()}/fd/1', 'w').write('{\"garbage\": 1}\\n')):\n"
         "    try:\n        attempt()\n    except OSError:\n        pass\n"
         "if os.geteuid() == 0:\n    raise RuntimeError('still root')\n"
     )
-    done, report = checked(attack(tmp_path_factory, "escape", code))
+    done, report = checked(attack(tmp_path_factory, "escape", code), "--python", python)
     assert done.returncode == 0 and report["verdict"] == "passed"  # alive, and its stdout is one JSON object
 
 
