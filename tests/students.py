@@ -178,6 +178,14 @@ BUGS.update(
         ),
     }
 )
+BLOCK = "            L_p @ init_pose_cov @ L_p.T + L_z @ init_measure_cov @ L_z.T)"
+BUGS.update(
+    {
+        "landmark_cov_without_pose": (BLOCK, "            L_z @ init_measure_cov @ L_z.T)"),  # L_p never formed
+        "constant_landmark_cov": (BLOCK, "            np.eye(2))"),  # neither Jacobian formed
+        "landmark_cov_plus_constant": (BLOCK, BLOCK[:-1] + " + 0.01 * np.eye(2))"),
+    }
+)
 BUG_FIXES = {
     "unwrapped_bearing": (
         "[warp2pi(np.arctan2(dy, dx) - theta), sq]",
@@ -211,6 +219,9 @@ CAUSES = {
     "numpy1_scalar": ("predict", "call"),  # with the numpy-2 hint naming the line
     "z_hat_from_measurement": ("update", "predicted measurement"),
     "unwrapped_bearing": ("update", "bearing wrapping"),
+    "landmark_cov_without_pose": ("init_landmarks", "Jacobian L_p"),
+    "constant_landmark_cov": ("init_landmarks", "Jacobian L_p"),
+    "landmark_cov_plus_constant": ("init_landmarks", "landmark covariance"),
 }
 # The same correct filter under the other names students give warp2pi.
 RENAMED_WARP2PI = ("wrap2pi", "wrapToPi", "wrap_to_pi", "warp_to_pi")

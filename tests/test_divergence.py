@@ -29,6 +29,8 @@ ORDINARY = (
     "ODOMETRY 1 2 1.0 0.2 -0.05 0.0001 0 0 4e-06 0 4e-06\nLANDMARK 2 7 4.1 0.9 0.4 0 0.4\n"
 )
 #: sensor noise 1e-6 against motion noise 1e3: variances 1e-12 beside 1e6, beyond double precision.
+#: Which step first loses positive definiteness then depends on rounding (numpy 2.4 moved it from
+#: step 6 to step 4), so these runs are checked for the cause, not the step.
 TIGHT = ("--sigma-x", "1e3", "--sigma-beta", "1e-6", "--sigma-r", "1e-6")
 
 BREAKDOWNS = [
@@ -51,10 +53,10 @@ BREAKDOWNS = [
     ("a range of 1e-170 measured again", "1.1\t1e-170\t1.3\t12.4\n1.1 3 1.3 12.0\n", (),
      ["the measurement Jacobian is not finite at step 1 (line 2): landmark 0 is predicted at z = (1.1, 1e-170)"]),
     ("tight sigmas, sequential", None, TIGHT,
-     ["the covariance lost positive definiteness at step 6 (line 7): S of landmark 2 has no Cholesky factor",
+     ["the covariance lost positive definiteness at step ", "has no Cholesky factor",
       "beyond what double precision resolves"]),
     ("tight sigmas, batch", None, TIGHT + ("--update", "batch"),
-     ["the covariance lost positive definiteness at step 4 (line 5): S of landmarks [0, 1, 2, 3, 4, 5]",
+     ["the covariance lost positive definiteness at step ", "S of landmarks [0, 1, 2, 3, 4, 5]",
       "beyond what double precision resolves"]),
     ("a truth beyond double precision", FIRST + "3 0\n1.1 5 1.3 11\n", ("--truth=-1.7e308,0;3,12",),
      ["the Mahalanobis distance of landmark 0 from its truth is beyond double precision: estimate ("]),
@@ -118,7 +120,7 @@ def test_play_writes_nothing_and_leaves_an_existing_file_when_the_filter_breaks(
     existing = tmp_path / "run.rrd"
     existing.write_bytes(b"the previous recording")
     code, out, err = run_cli(capsys, "play", BUNDLED_DATA, *TIGHT, "--save", existing)
-    one_line_error(code, out, err, "lost positive definiteness at step 6 (line 7)")
+    one_line_error(code, out, err, "lost positive definiteness at step ", "beyond what double precision resolves")
     assert existing.read_bytes() == b"the previous recording"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]
 
@@ -126,8 +128,8 @@ def test_play_writes_nothing_and_leaves_an_existing_file_when_the_filter_breaks(
 def test_a_sweep_run_that_breaks_is_named_and_its_error_crosses_the_process_boundary(capsys):
     code, out, err = run_cli(capsys, "sweep", BUNDLED_DATA, *TIGHT, "--param", "sigma_x=0.25,1e3", "--json",
                              "--workers", "1")
-    line = one_line_error(code, out, err, "sweep run sigma_x=1000: ", "at step 6 (line 7)")
-    assert "S of landmark 2 has no Cholesky factor" in line
+    line = one_line_error(code, out, err, "sweep run sigma_x=1000: ", "lost positive definiteness at step ")
+    assert "has no Cholesky factor" in line and "beyond what double precision resolves" in line
 
 
 def test_consistency_json_is_strict_when_no_landmark_is_ever_seen(capsys):

@@ -150,13 +150,27 @@ def test_an_import_that_never_finishes_is_stopped(tmp_path):
         load_student(path, timeout=0.25)
 
 
-def test_an_init_without_the_pose_term_fails_its_jacobian_only(tmp_path):
-    source = CORRECT.replace(
-        "            L_p @ init_pose_cov @ L_p.T + L_z @ init_measure_cov @ L_z.T)", "            L_z @ init_measure_cov @ L_z.T)"
-    )
-    failed = [f for f in findings(student_file(tmp_path, source=source)) if not f.passed]
+def test_an_init_without_the_pose_term_fails_its_jacobian_only_and_says_it_was_never_formed(tmp_path):
+    """No inferred-Jacobian entries ("L_p[0, 0] is +0.000") for an L_p the student never wrote."""
+    failed = [f for f in findings(student_file(tmp_path, "landmark_cov_without_pose")) if not f.passed]
     assert [(f.function, f.check) for f in failed] == [("init_landmarks", "Jacobian L_p")]
-    assert "L_p[0, 0] = d(L0.x)/d(x) is +0.000, expected +1.000" in failed[0].message
+    assert failed[0].message == "landmark_cov does not change with init_pose_cov: it holds no L_p P_pose L_p^T term"
+
+
+def test_a_constant_landmark_covariance_is_named_not_read_as_jacobians(tmp_path):
+    """np.eye(2) per landmark once read as "L_p[1, 0] = d(L0.y)/d(x) is +10.000"."""
+    failed = [f for f in findings(student_file(tmp_path, "constant_landmark_cov")) if not f.passed]
+    assert [f.check for f in failed if f.function == "init_landmarks"] == [
+        "Jacobian L_p", "Jacobian L_z", "landmark covariance"]
+    assert all("[1, 0]" not in f.message and "+10.000" not in f.message for f in failed)
+    assert failed[0].message.endswith("(with no pose or sensor noise landmark 0's block is still [[1.0, 0.0], [0.0, 1.0]])")
+
+
+def test_a_constant_added_to_the_right_covariance_is_the_one_finding(tmp_path):
+    failed = [f for f in findings(student_file(tmp_path, "landmark_cov_plus_constant")) if not f.passed]
+    assert [(f.function, f.check) for f in failed] == [("init_landmarks", "landmark covariance")]
+    assert failed[0].message.startswith("adds a constant to each landmark's block")
+    assert "[[0.01, 0.0], [0.0, 0.01]]" in failed[0].message
 
 
 def test_a_warp2pi_that_subtracts_2pi_once_is_a_note_for_far_angles(tmp_path):

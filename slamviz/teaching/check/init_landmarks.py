@@ -73,26 +73,38 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     def blocks(cov_of: Callable[[Matrix], Matrix]) -> Callable[[Matrix], list[Matrix]]:
         return lambda S: [cov_of(S)[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] for j in range(k)]
 
-    pose_probe = blocks(lambda S: initialise("one pose variance at a time, no sensor noise", np.zeros((2, 2)), S)[2])
-    sensor_probe = blocks(lambda S: initialise("one sensor variance at a time, a certain pose", S, np.zeros((3, 3)))[2])
+    # What the covariance holds with no noise at all (the course: nothing), taken from each probe,
+    # so that a constant part is named as such and not read as a Jacobian.
+    constant = blocks(lambda _: initialise("no pose or sensor noise", np.zeros((2, 2)), np.zeros((3, 3)))[2])(None)
+
+    def response(cov_of: Callable[[Matrix], Matrix]) -> Callable[[Matrix], list[Matrix]]:
+        return lambda S: [b - c for b, c in zip(blocks(cov_of)(S), constant)]
+
+    pose_probe = response(lambda S: initialise("one pose variance at a time, no sensor noise", np.zeros((2, 2)), S)[2])
+    sensor_probe = response(lambda S: initialise("one sensor variance at a time, a certain pose", S, np.zeros((3, 3)))[2])
     yours = {}
-    for label, expected_factors, probe, inputs, text in (
-        ("L_p", L_p, pose_probe, ("x", "y", "theta"), L_P_TEXT),
-        ("L_z", L_z, sensor_probe, ("beta", "r"), L_Z_TEXT),
+    for label, expected_factors, probe, inputs, text, argument in (
+        ("L_p", L_p, pose_probe, ("x", "y", "theta"), L_P_TEXT, "init_pose_cov"),
+        ("L_z", L_z, sensor_probe, ("beta", "r"), L_Z_TEXT, "init_measure_cov"),
     ):
         inferred = yours[label] = _infer_factors(probe, expected_factors)
-        problems = [
-            p
-            for j in range(k)
-            for p in probes.entry_problems(
-                label,
-                inferred[j],
-                expected_factors[j],
-                lambda i, m, j=j: f"d(L{j}.{'xy'[i]})/d({inputs[m]})",
-                1e-6,
-                1e-6,
-            )
-        ]
+        if all(np.abs(factor).max() <= 1e-12 for factor in inferred):  # never formed: no entries to compare
+            term = "L_p P_pose L_p^T" if label == "L_p" else "L_z Q L_z^T"
+            problems = [f"landmark_cov does not change with {argument}: it holds no {term} term"
+                        + _constant_text(constant)]
+        else:
+            problems = [
+                p
+                for j in range(k)
+                for p in probes.entry_problems(
+                    label,
+                    inferred[j],
+                    expected_factors[j],
+                    lambda i, m, j=j: f"d(L{j}.{'xy'[i]})/d({inputs[m]})",
+                    1e-6,
+                    1e-6,
+                )
+            ]
         yield finding(
             "init_landmarks",
             f"Jacobian {label}",
@@ -124,7 +136,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         + (chosen[kinds.pop()] if kinds in ({"zero"}, {"exact"}) else "each zero or exact"),
         'between landmarks i and j: zero (the course) or L_p,i P_pose L_p,j^T (MODEL.md "Landmark initialisation")',
     )
-    yield _block_finding(cov, yours["L_p"], yours["L_z"], setting)
+    yield _block_finding(cov, yours["L_p"], yours["L_z"], constant, setting)
     yield from probes.covariance_findings(
         "init_landmarks",
         "landmark_cov",
@@ -155,11 +167,21 @@ def _rank_one_factor(B: Matrix) -> Vector:
     return np.sqrt(max(w[-1], 0.0)) * V[:, -1]
 
 
-def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], setting: probes.Setting) -> Finding:
+def _constant_text(constant: list[Matrix]) -> str:
+    """What the student's covariance holds with no noise, when it holds something ("" if nothing)."""
+    scale = max(np.abs(c).max() for c in constant)
+    if scale <= 1e-12:
+        return ""
+    return f" (with no pose or sensor noise landmark 0's block is still {np.round(constant[0], 6).tolist()})"
+
+
+def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], constant: list[Matrix],
+                   setting: probes.Setting) -> Finding:
     """Each landmark's block is L_p P_pose L_p^T + L_z Q L_z^T (MODEL.md "Landmark initialisation")
     with the student's own L_p and L_z (inferred, each column up to its sign), so that a wrong
     Jacobian fails its own check only; with correlated P_pose or Q, a block that uses only their
-    diagonals, or a Jacobian column of the wrong sign (which diagonal noise cannot show), is named."""
+    diagonals, or a Jacobian column of the wrong sign (which diagonal noise cannot show), is named,
+    and so is a ``constant`` part (the blocks with no noise at all)."""
     P_pose, Q = setting.pose_cov, setting.Q
 
     def blocks(P: Matrix, R: Matrix, flip_p: Vector, flip_z: Vector) -> list[Matrix]:
@@ -174,6 +196,10 @@ def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], setting: p
     problems: list[str] = []
     if matches(blocks(P_pose, Q, ones_p, ones_z)):
         pass
+    elif (text := _constant_text(constant)) and matches(
+        [b + c for b, c in zip(blocks(P_pose, Q, ones_p, ones_z), constant)]
+    ):
+        problems = ["adds a constant to each landmark's block, which L_p P_pose L_p^T + L_z Q L_z^T does not" + text]
     elif matches(blocks(np.diag(np.diag(P_pose)), np.diag(np.diag(Q)), ones_p, ones_z)):
         problems = ["uses only the diagonals of init_pose_cov and init_measure_cov"]
     else:
