@@ -237,8 +237,9 @@ def test_final_P_and_trajectory_equal_the_engine(recording, engine_states):
     )
     _, names = rrd.rows(recording, "world/landmarks/names")[-1]
     assert names["Points2D:labels"] == [f"L{j}" for j in range(6)]
-    offset = np.array(names["Points2D:positions"]) - estimates["Points2D:positions"]
-    assert (offset > 0).all() and np.allclose(offset, offset[0])  # beside each point, not on it
+    offset = np.abs(np.array(names["Points2D:positions"]) - estimates["Points2D:positions"])
+    sides = 3.0 * np.sqrt(np.diag(P)[3:].reshape(-1, 2))  # each 3-sigma ellipse's bounding box, half sides
+    assert ((offset[:, 0] > sides[:, 0]) | (offset[:, 1] > sides[:, 1])).all()  # beside each ellipse, not on it
 
 
 def test_truth_is_static_and_equals_the_truth_file(recording):

@@ -13,6 +13,7 @@ import sys
 import time
 import zlib
 
+import numpy as np
 import pytest
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 
@@ -154,6 +155,13 @@ def test_the_output_cannot_be_the_recording(recording, tmp_path):
 def test_empty_paths_and_timelines_are_refused(recording, tmp_path):
     result = slamviz("figures", str(recording), "-o", "", cwd=tmp_path, timeout=60)
     assert result.returncode == 2 and "expected a path, found ''" in result.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_the_history_title_names_the_truth_only_when_the_recording_holds_it():
+    views = [ViewInfo("h", "History (all past steps)", "2D", "/world")]
+    for truth in (False, True):
+        (figure,) = plan([(None, views)], lambda view: True, truth)
+        assert ("gold crosses the truth" in figure.title) == truth
 
 
 def test_views_that_show_the_same_data_get_files_by_their_names():
@@ -302,3 +310,31 @@ def test_figures_of_the_bundled_run_are_titled_distinct_pngs(recording, tmp_path
     for name in files:
         width, height, distinct = png_pixels(folder / name)
         assert width > 300 and height > 150 and distinct > 10
+        left, right = blank_sides(folder / name)
+        assert max(left, right) < 0.05 * width, f"{name}: blank margins of {left} and {right} of {width} pixels"
+    for view in ("history-all-past-steps.png", "current-step.png"):  # the truth's six crosses, each seen
+        assert gold_marks(folder / view) == 6, view
+
+
+def pixels(path):
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+
+
+def blank_sides(path) -> tuple[int, int]:
+    """The columns of background at the left and at the right of a figure, below its title."""
+    image = pixels(path)[80:]
+    content = np.flatnonzero((np.abs(image - image[0, 0]).sum(axis=2) > 12).sum(axis=0) >= 3)
+    return int(content[0]), int(image.shape[1] - 1 - content[-1])
+
+
+def gold_marks(path) -> int:
+    """How many separate marks of the truth's gold the picture shows: blobs of 40 pixels or more,
+    once the pieces a line drawn across a mark leaves are joined (a 4-pixel dilation)."""
+    from scipy import ndimage
+
+    gold = (np.abs(pixels(path) - np.array(style.TRUTH[:3])).sum(axis=2) < 60)
+    labels, count = ndimage.label(ndimage.binary_dilation(gold, iterations=4))
+    sizes = ndimage.sum(gold, labels, index=np.arange(1, count + 1))  # the gold pixels in each joined mark
+    return int((sizes >= 40).sum())

@@ -20,15 +20,18 @@ NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's 
 #: What each of play's views shows, for its title (the course write-up's words).
 CAPTIONS = {
     "History (all past steps)": "The run: the trajectory and the past steps' covariance ellipses (magenta predicted, "
-    "blue updated pose; red new, green updated landmarks; gold crosses the truth)",
+    "blue updated pose; red new, green updated landmarks)",
     "Current step": "The current step: the pose, its rays to the measured points and the landmark estimates",
     "P": "The covariance P",
     "Correlation": "The correlations of P",
     "Legend": "What the colours of the world views mean",
     "Evaluation": "The landmarks against the truth",
 }
+#: Said of the world views only when the recording holds the truth (``TRUTH_ENTITY``).
+TRUTH_CLAUSE, TRUTH_ENTITY = "; gold crosses the truth", "/world/landmarks/truth"
 BACKGROUND, INK = (13, 13, 13), (235, 235, 235)
 COLUMNS = 3
+SPECK = 3  # pixels a row or column needs to count as content when a panel is trimmed
 FIGURE_WINDOW, FIGURE_ZOOM = (1400, 900), 6  # a view of about 1400 x 750 with the viewer's text at 1.7x
 MARGIN = 16  # pixels of background kept round a panel's content
 TEXT_TOP, TEXT_ROW, MAX_HEIGHT = 220, 40, 6000  # a document's height: its heading, a line (zoomed), at most
@@ -72,8 +75,9 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
     return out
 
 
-def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data) -> list[Figure]:
-    """The figures: each group with data, a heatmap at the first time and the last."""
+def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool = False) -> list[Figure]:
+    """The figures: each group with data, a heatmap at the first time and the last; ``truth``:
+    the recording holds the true landmarks, which the History title then names."""
     figures = []
     for name, views in groups:
         views = [v for v in views if v.kind not in NOT_FIGURES and v.name not in NOT_FIGURE_NAMES and has_data(v)]
@@ -84,6 +88,8 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data) -> list[Figu
             continue
         view = views[0]
         title = CAPTIONS.get(view.name, view.name)
+        if truth and view.name.startswith("History"):
+            title = title[:-1] + TRUTH_CLAUSE + ")"
         stem = stem_of(view)
         if view.origin.startswith("/heatmaps/"):
             figures.append(Figure(f"{stem}-initial", f"{title}, initial", (view,), "first"))
@@ -107,7 +113,8 @@ def figures(recording: Path, folder: Path) -> list[str]:
             origin = view.origin.rstrip("/") + "/"
             return any((e + "/").startswith(origin) for e in entities)
 
-        todo = plan(layout(viewer.blueprint, viewer.views), has_data)
+        truth = any(e == TRUTH_ENTITY or e.startswith(TRUTH_ENTITY + "/") for e in entities)
+        todo = plan(layout(viewer.blueprint, viewer.views), has_data, truth)
         if not todo:
             raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
         timeline = viewer.main_timeline
@@ -180,16 +187,18 @@ def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
 
 
 def _trimmed(image):
-    """``image`` cropped to its content (what differs from the background at its corner) and a margin."""
-    from PIL import Image, ImageChops
+    """``image`` cropped to its content and a margin. Content: the rows and columns with at least
+    ``SPECK`` pixels that differ from the background at its corner, so that a stray pixel of the
+    viewer's (one sits at the bottom left) does not keep a blank third of the panel."""
+    import numpy as np
 
-    background = Image.new(image.mode, image.size, image.getpixel((0, 0)))
-    box = ImageChops.difference(image, background).convert("L").point(lambda v: 255 if v > 12 else 0).getbbox()
-    if box is None:
+    pixels = np.asarray(image, dtype=np.int16)
+    differs = np.abs(pixels - pixels[0, 0]).sum(axis=2) > 12
+    columns, rows = np.flatnonzero(differs.sum(axis=0) >= SPECK), np.flatnonzero(differs.sum(axis=1) >= SPECK)
+    if len(columns) == 0 or len(rows) == 0:
         return image
-    left, top, right, bottom = box
-    return image.crop((max(0, left - MARGIN), max(0, top - MARGIN), min(image.width, right + MARGIN),
-                       min(image.height, bottom + MARGIN)))
+    return image.crop((max(0, columns[0] - MARGIN), max(0, rows[0] - MARGIN), min(image.width, columns[-1] + 1 + MARGIN),
+                       min(image.height, rows[-1] + 1 + MARGIN)))
 
 
 def _wrapped(text: str, font, width: int) -> list[str]:

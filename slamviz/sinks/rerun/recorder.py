@@ -29,16 +29,8 @@ from slamviz.sinks.rerun.legend import legend_entries, log_legend
 from slamviz.sinks.rerun.metrics import AXES, log_series_names
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
-from slamviz.sinks.rerun.world import (
-    HEADING,
-    beside,
-    error_lines,
-    log_grid,
-    log_truth_landmarks,
-    span,
-    union,
-    with_margin,
-)
+from slamviz.sinks.rerun.names import extents, place
+from slamviz.sinks.rerun.world import HEADING, error_lines, log_grid, log_truth_landmarks, span, union, with_margin
 
 NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
@@ -155,7 +147,8 @@ class Recorder:
         positions = self.truth.positions(ids)
         self._widen(positions)
         named = pose_truth and len(ids) <= MANY  # a simulation's truth: its own names (a course truth file is in id order)
-        log_truth_landmarks(self.log, positions, [f"L{j}" for j in ids] if named else None, bounds)
+        letter = "T" if associated else "L"  # without ids the map's L<n> are other landmarks than the truth's
+        log_truth_landmarks(self.log, positions, [f"{letter}{j}" for j in ids] if named else None, bounds)
         if pose_truth:
             self.log(
                 "world/robot/truth/trajectory",
@@ -303,19 +296,18 @@ class Recorder:
         self._log_landmark_ellipses(state, last)
 
     def _log_estimates(self, state: State, observed: tuple[int, ...] = ()) -> None:
-        """The landmark means and their names beside them (past NAMED landmarks, only the
-        ``observed`` ones'; the compressed form's region alone: B's are drawn at each global
-        update, ``ScaleView``)."""
+        """The landmark means and their names beside their ellipses where they fit (``names.place``;
+        past NAMED landmarks, only the ``observed`` ones'; the compressed form's region alone: B's
+        are drawn at each global update, ``ScaleView``)."""
         ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
         self.log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
         labels = self._landmark_labels(ids)
+        half = np.zeros_like(means) if _scaled(state) else extents(state.landmark_covariances(), self.ellipse_sigma)
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
-            seen = {*observed}
-            keep = [i for i, j in enumerate(ids) if j in seen]
-            means, labels = means[keep], [labels[i] for i in keep]
-        self.log("world/landmarks/names", rr.Points2D(
-            beside(means, self._span), labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True,
-        ))
+            keep = [i for i, j in enumerate(ids) if j in {*observed}]
+            means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
+        where, labels = place(means, half, labels, self._span)
+        self.log("world/landmarks/names", rr.Points2D(where, labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True))
 
     def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:
         """"L<id>" for each of ``ids``, made again only when the landmarks change."""

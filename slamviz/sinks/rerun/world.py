@@ -1,6 +1,6 @@
-"""The world views' context: a metric grid with its numbers, the truth drawn as crosses that leave
-the smallest ellipse visible (with their names where the truth names them), names set beside
-their points, and the error line from each estimate to its truth.
+"""The world views' context: a metric grid with its numbers, the truth drawn as crosses above the
+estimates that leave the smallest ellipse visible (with their names, where the truth names them
+and they fit: ``names.place``), and the error line from each estimate to its truth.
 
 Sizes in metres follow the world's span (the views' bounds), so that they read alike on the
 course's 20 m and Victoria Park's 300 m.
@@ -13,15 +13,18 @@ import rerun as rr
 
 from slamviz.core.numerics import Matrix
 from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.names import BELOW_FIRST, place
 
 GRID_LINES = 8  # about this many lines across the span
 MARK = 0.012  # a truth cross's half arm, as a share of the span
-NAME_OFFSET = 0.03  # a name's distance from its point (up and right), as a share of the span
 HEADING = 0.05  # the heading arrow's length, as a share of the span
 NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edges, as a share of the span
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
 OUTLINE = (0, 0, 0, 200)
+#: The truth is drawn above the estimates (Rerun's 2D defaults: lines 20, points 30), so that the
+#: estimate-against-truth picture is never hidden under the mean dots.
+TRUTH_ORDER = 40.0
 
 
 def span(bounds: Matrix) -> float:
@@ -81,22 +84,20 @@ def crosses(points: Matrix, arm: float) -> np.ndarray:
 
 def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> None:
     """The true landmarks as gold crosses on a dark outline (the smallest ellipse shows through),
-    their points (``world/landmarks/truth``, tiny) and, when known, their names beside them."""
+    above the estimates, their points (``world/landmarks/truth``, tiny) and, when known, their
+    names beside them."""
     size = span(bounds)
     marks = crosses(positions, MARK * size)
-    log("world/landmarks/truth/outline", rr.LineStrips2D(marks, colors=OUTLINE, radii=rr.Radius.ui_points(3.0)), static=True)
-    log("world/landmarks/truth/cross", rr.LineStrips2D(marks, colors=style.TRUTH, radii=rr.Radius.ui_points(1.2)), static=True)
-    log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0)), static=True)
-    if names:
-        log("world/landmarks/truth/names", rr.Points2D(
-            beside(positions, size, below=True), labels=names, radii=0.0, colors=style.TRUTH, show_labels=True
-        ), static=True)
-
-
-def beside(points: Matrix, size: float, below: bool = False) -> Matrix:
-    """Where the names of ``points`` go: up and right of each (down and right with ``below``)."""
-    offset = NAME_OFFSET * size
-    return np.asarray(points, dtype=np.float64).reshape(-1, 2) + [offset, -offset if below else offset]
+    log("world/landmarks/truth/outline", rr.LineStrips2D(marks, colors=OUTLINE, radii=rr.Radius.ui_points(3.0),
+                                                         draw_order=TRUTH_ORDER), static=True)
+    log("world/landmarks/truth/cross", rr.LineStrips2D(marks, colors=style.TRUTH, radii=rr.Radius.ui_points(1.2),
+                                                       draw_order=TRUTH_ORDER + 1), static=True)
+    log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0),
+                                             draw_order=TRUTH_ORDER + 2), static=True)
+    if names:  # below each cross where they fit (``names.place``): a dense world shows some, not a carpet
+        where, shown = place(positions, np.full((len(positions), 2), MARK * size), names, size, sides=BELOW_FIRST)
+        log("world/landmarks/truth/names", rr.Points2D(where, labels=shown, radii=0.0, colors=style.TRUTH,
+                                                       show_labels=True), static=True)
 
 
 def error_lines(estimates: Matrix, truth: Matrix) -> np.ndarray:

@@ -1,0 +1,69 @@
+"""Where landmark names go in a world view: beside each landmark's ellipse, never on it, and only
+where a name fits without covering another.
+
+Rerun centres a label on its point, and the point is placed in world units, so a name's box is
+estimated in world units from the view's span: ``CHARACTER`` of it per letter and ``HEIGHT`` tall
+(the viewer's text at the figures' zoom on a view about 700 pixels across). Each name tries the
+four sides of its ellipse's bounding box (right, left, above, below) and takes the first whose
+box meets no name already placed and holds no other landmark's mean; a name with no free side is
+left out, so a crowded map shows fewer names, never a carpet of them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slamviz.core.numerics import Matrix
+
+CHARACTER, HEIGHT, PAD = 0.016, 0.032, 0.008  # a letter's width, a name's height, its box's margin: shares of the span
+GAP = 0.01  # between an ellipse's extent and its name, a share of the span
+DROP = 0.027  # Rerun draws a label below its point, centred: the point sits this far above the name's centre
+
+
+def extents(covariances: Matrix, sigma: float) -> Matrix:
+    """The half sides (n, 2) of each ``sigma`` ellipse's bounding box: sigma sqrt(P_xx), sigma sqrt(P_yy)."""
+    variances = np.diagonal(np.asarray(covariances, dtype=np.float64), axis1=1, axis2=2)
+    return sigma * np.sqrt(np.clip(variances, 0.0, None))
+
+
+def name_box(label: str, span: float) -> np.ndarray:
+    """A name's half width and half height in world units."""
+    return np.array([(CHARACTER * len(label) + 2 * PAD) * span / 2, (HEIGHT + 2 * PAD) * span / 2])
+
+
+SIDES = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)  # right, left, above, below
+BELOW_FIRST = SIDES[[3, 0, 1, 2]]  # the truth's names: below their crosses, the estimates' beside theirs
+
+
+def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sides: Matrix = SIDES) -> tuple[Matrix, list[str]]:
+    """(points, labels) of the names that fit: each beside its ellipse (``half_sides`` of its
+    bounding box), its box clear of the names placed before it and of the other landmarks' means;
+    a name's point is ``DROP`` above its box's centre, where Rerun then draws it."""
+    means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
+    half_sides = np.asarray(half_sides, dtype=np.float64).reshape(-1, 2)
+    placed = np.empty((0, 4))
+    centres, kept = [], []
+    for j, label in enumerate(labels):
+        half = name_box(label, span)
+        candidates = means[j] + sides * (half_sides[j] + GAP * span + half)  # (4, 2)
+        boxes = np.hstack([candidates - half, candidates + half])  # (4, 4): x0, y0, x1, y1
+        others = np.delete(means, j, axis=0)
+        free = ~(_overlaps(boxes, placed).any(axis=1) | _holds(boxes, others).any(axis=1))
+        if free.any():
+            k = int(np.argmax(free))
+            placed = np.vstack([placed, boxes[k]])
+            centres.append(candidates[k])
+            kept.append(label)
+    return np.array(centres).reshape(-1, 2) + [0.0, DROP * span], kept
+
+
+def _overlaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)): whether box a_i (x0, y0, x1, y1) overlaps box b_k."""
+    return ((a[:, None, 0] < b[None, :, 2]) & (b[None, :, 0] < a[:, None, 2])
+            & (a[:, None, 1] < b[None, :, 3]) & (b[None, :, 1] < a[:, None, 3]))
+
+
+def _holds(boxes: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(len(boxes), len(points)): whether each box holds each point."""
+    return ((boxes[:, None, 0] <= points[None, :, 0]) & (points[None, :, 0] <= boxes[:, None, 2])
+            & (boxes[:, None, 1] <= points[None, :, 1]) & (points[None, :, 1] <= boxes[:, None, 3]))

@@ -1,0 +1,55 @@
+"""Landmark names in the world views (``sinks.rerun.names``): beside their ellipses, never on one,
+never on each other, and fewer of them where the map is crowded."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from slamviz.sinks.rerun.names import DROP, extents, name_box, place
+
+
+def boxes(points, labels, span):
+    """The name boxes of placed names: their points less Rerun's drop, with their half sides."""
+    centres = np.asarray(points) - [0.0, DROP * span]
+    halves = np.array([name_box(label, span) for label in labels])
+    return np.hstack([centres - halves, centres + halves])
+
+
+def overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def test_extents_are_the_ellipses_bounding_boxes():
+    P = np.array([[[4.0, 1.0], [1.0, 9.0]]])
+    np.testing.assert_allclose(extents(P, 3.0), [[6.0, 9.0]])  # 3 sigma: 3 * 2, 3 * 3
+
+
+def test_names_sit_beside_their_ellipses_and_apart():
+    rng = np.random.default_rng(0)
+    means = rng.uniform(0, 30, size=(40, 2))
+    half = rng.uniform(0.1, 1.0, size=(40, 2))
+    labels = [f"L{j}" for j in range(40)]
+    points, kept = place(means, half, labels, span=30.0)
+    assert 0 < len(kept) <= 40
+    placed = boxes(points, kept, 30.0)
+    for a in range(len(kept)):
+        for b in range(a + 1, len(kept)):
+            assert not overlap(placed[a], placed[b]), (kept[a], kept[b])
+        j = labels.index(kept[a])
+        own = np.r_[means[j] - half[j], means[j] + half[j]]
+        assert not overlap(placed[a], own), kept[a]  # never on its own ellipse
+
+
+def test_a_crowded_map_shows_fewer_names_not_a_carpet():
+    means = np.c_[np.linspace(0, 3, 60), np.zeros(60)]  # 60 landmarks along 3 m of a 30 m world
+    points, kept = place(means, np.full((60, 2), 0.05), [f"L{j}" for j in range(60)], span=30.0)
+    assert len(kept) < 20
+    placed = boxes(points, kept, 30.0)
+    assert not any(overlap(placed[a], placed[b]) for a in range(len(kept)) for b in range(a + 1, len(kept)))
+
+
+def test_a_lone_landmark_is_named_to_its_right():
+    points, kept = place([[5.0, 5.0]], [[1.0, 0.5]], ["L0"], span=20.0)
+    assert kept == ["L0"]
+    (x, y), = points
+    assert x > 5.0 + 1.0 and abs(y - DROP * 20.0 - 5.0) < 1e-12
