@@ -86,6 +86,22 @@ def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
     return {names[v]: b for v, b in bounds.items() if v in names}
 
 
+def plot_ranges(path: Path) -> dict[str, list[float]]:
+    """{plot display name: [low, high]} of the time series views with a set y range, from the
+    blueprint the recording shows."""
+    reader = RrdReader(str(path))
+    names, ranges = {}, {}
+    for chunk in reader.stream(store=reader.blueprints()[-1]):
+        batch = chunk.to_record_batch()
+        view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            name = batch.column("ViewBlueprint:display_name")[0].as_py()
+            names[view] = name[0] if isinstance(name, list) else name
+        if "ScalarAxis:range" in batch.schema.names:
+            ranges[view] = batch.column("ScalarAxis:range")[0].as_py()[0]
+    return {names[v]: r for v, r in ranges.items() if v in names}
+
+
 def rgba(packed: int) -> tuple[int, int, int, int]:
     """Rerun's packed 0xRRGGBBAA colour as a tuple."""
     return (packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255, packed & 255

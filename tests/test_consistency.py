@@ -75,3 +75,23 @@ def test_command_json_and_recording(tmp_path):
     bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "consistency/nees/band") if s is not None]
     np.testing.assert_allclose(bands[0], np.array(nees["band"]) / 3)
     assert "consistency of loop: 6 runs" in rrd.rows(out, "consistency/summary")[0][1]["TextDocument:text"][0]
+
+
+@pytest.mark.parametrize("tuned", ["matched", "a tenth of the motion noise"])
+def test_the_plots_hold_every_averaged_value_and_the_band(tmp_path, tuned):
+    """A badly tuned filter's NEES per dof (tens) was drawn on a fixed [0, 4]: only the band showed."""
+    out = tmp_path / "c.rrd"
+    tenth = ["--sigma-x", "0.025", "--sigma-y", "0.01", "--sigma-alpha", "0.01"] if tuned != "matched" else []
+    done = slamviz("consistency", "course", "--runs", "4", "--workers", "1", *tenth, "--save", str(out), timeout=300)
+    assert done.returncode == 0, done.stderr
+    ranges = rrd.plot_ranges(out)
+    for name, entity in (("Average pose NEES per dof, 95% band grey", "consistency/nees"),
+                         ("Average NIS per dof, 95% band grey", "consistency/nis")):
+        low, high = ranges[name]
+        values = [v for _, row in rrd.rows(out, f"{entity}/mean") for v in row.get("Scalars:scalars") or []]
+        bands = [v for _, row in rrd.rows(out, f"{entity}/band") for v in row.get("Scalars:scalars") or []]
+        assert values and bands
+        assert low == 0.0 and max(values + bands) <= high
+        assert high == 4.0 or high <= 1.2 * max(values + bands)  # stretched only as far as the data needs
+    if tuned != "matched":
+        assert ranges["Average pose NEES per dof, 95% band grey"][1] > 10

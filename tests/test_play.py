@@ -388,3 +388,14 @@ def test_play_records_a_run_whose_observed_landmarks_are_forgotten_in_the_same_u
     assert "59 records processed" in done.stdout and out.stat().st_size > 0
     kept = json.loads(slamviz("eval", str(BUNDLED_DATA), *bound, "--json").stdout)
     assert len(kept["landmark_ids"]) >= 1  # a bound of 1 keeps one landmark, not int(0.9 * 1) = 0
+
+
+def test_nis_beyond_the_axis_is_marked_at_each_step_it_happens(tmp_path):
+    """NIS per dof is drawn on [0, 4]; a step above it gets a mark at the top edge, no other step does."""
+    out = tmp_path / "tight.rrd"
+    assert slamviz("play", str(BUNDLED_DATA), "--sigma-beta", "0.003", "--save", str(out)).returncode == 0
+    nis = {step: row["Scalars:scalars"][0] for step, row in rrd.rows(out, "metrics/nis") if step is not None}
+    marks = {step for step, row in rrd.rows(out, "metrics/nis/beyond") if step is not None}
+    beyond = {step for step, value in nis.items() if value > 4.0}
+    assert beyond and marks == beyond
+    assert all(row["Scalars:scalars"][0] < 4.0 for step, row in rrd.rows(out, "metrics/nis/beyond") if step is not None)

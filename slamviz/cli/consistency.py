@@ -60,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
     result = monte_carlo(scenario, config, args.runs, args.workers, args.executor)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
-        target_from_args(args), consistency_blueprint(), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
+        target_from_args(args), consistency_blueprint(result), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
     )
     if args.json:
         sys.stdout.write(json.dumps(_as_json(result), allow_nan=False) + "\n")

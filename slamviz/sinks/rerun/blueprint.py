@@ -12,6 +12,7 @@ from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks.rerun.association import NOW
 from slamviz.sinks.rerun.heatmap_view import SIDE
+from slamviz.sinks.rerun.metrics import CONSISTENCY_TOP
 from slamviz.sinks.rerun.world import bounds_of
 
 
@@ -151,9 +152,9 @@ def default_blueprint(
 
 
 STEP_ZERO_TO_CURSOR = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=0), end=rrb.TimeRangeBoundary.cursor_relative(seq=0))
-#: NIS and NEES per degree of freedom: their 95% bands sit in [0, 4] from a few dof on (the
-#: axis can be zoomed out; the numbers are in the log and the narration).
-CONSISTENCY_RANGE = (0.0, 4.0)
+#: NIS and NEES per degree of freedom: their 95% bands sit in [0, 4] from a few dof on; a value
+#: above is marked at the top edge (``metrics.beyond``; the numbers are in the log and the narration).
+CONSISTENCY_RANGE = (0.0, CONSISTENCY_TOP)
 
 
 def plot(name: str, origin: str, y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:

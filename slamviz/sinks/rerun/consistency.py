@@ -13,17 +13,29 @@ from slamviz.sinks.rerun.metrics import band_style
 from slamviz.studies.montecarlo import Consistency
 
 
-def consistency_blueprint() -> rrb.Blueprint:
-    """The averaged NEES and NIS per degree of freedom, their bands in view, and the summary."""
+def consistency_blueprint(result: Consistency) -> rrb.Blueprint:
+    """The averaged NEES and NIS per degree of freedom, their bands and every value in view, and
+    the summary."""
     return rrb.Blueprint(
         rrb.Vertical(
-            plot("Average pose NEES per dof, 95% band grey", "/consistency/nees", CONSISTENCY_RANGE),
-            plot("Average NIS per dof, 95% band grey", "/consistency/nis", CONSISTENCY_RANGE),
+            plot("Average pose NEES per dof, 95% band grey", "/consistency/nees", value_range(result.nees)),
+            plot("Average NIS per dof, 95% band grey", "/consistency/nis", value_range(result.nis)),
             rrb.TextDocumentView(name="Summary", origin="/consistency/summary"),
             row_shares=[2, 2, 1],
         ),
         *panels(),
     )
+
+
+def value_range(averaged: Averaged) -> tuple[float, float]:
+    """The plot's range: ``CONSISTENCY_RANGE``, stretched to hold every averaged value per dof (a
+    badly tuned filter's NEES per dof of 40-70 was only a grey band on [0, 4])."""
+    dof = np.asarray(averaged.dof, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_dof = np.concatenate([averaged.mean / dof, (averaged.bands / dof[:, None]).ravel()])
+    finite = per_dof[np.isfinite(per_dof)]
+    top = max(CONSISTENCY_RANGE[1], 1.1 * float(finite.max())) if finite.size else CONSISTENCY_RANGE[1]
+    return CONSISTENCY_RANGE[0], top
 
 
 def log_consistency(rec: rr.RecordingStream, result: Consistency, summary: str) -> None:

@@ -26,7 +26,7 @@ from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, pooling
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import legend_entries, log_legend
-from slamviz.sinks.rerun.metrics import AXES, log_series_names
+from slamviz.sinks.rerun.metrics import AXES, beyond, log_series_names
 from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 from slamviz.sinks.rerun.names import extents, place
@@ -375,6 +375,8 @@ class Recorder:
         if isinstance(step, UpdateStep) and step.dof:
             self.scalar("metrics/nis", step.nis / step.dof)
             self.scalar("metrics/nis/band", np.array(band(step.dof)) / step.dof)
+            if (mark := beyond(step.nis / step.dof)) is not None:
+                self.scalar("metrics/nis/beyond", mark)
         if (association := step.association) is not None:
             self.tally.add(association)
             log_association_metrics(self, association, self.tally)
@@ -383,8 +385,11 @@ class Recorder:
         """Pose NEES per dof with its 3-dof band, and each axis's error with its +-n sigma bounds
         (theta's in degrees)."""
         belief = step.posterior
-        self.scalar("metrics/nees", pose_nees(belief, true_pose) / POSE_DOF)
+        nees = pose_nees(belief, true_pose) / POSE_DOF
+        self.scalar("metrics/nees", nees)
         self.scalar("metrics/nees/band", np.array(band(POSE_DOF)) / POSE_DOF)
+        if (mark := beyond(nees)) is not None:
+            self.scalar("metrics/nees/beyond", mark)
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
         self.gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUE_POSE], radii=[style.POINT])
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):

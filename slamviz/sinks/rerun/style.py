@@ -22,6 +22,7 @@ RAY = (120, 230, 230, 140)  # measurement rays, translucent
 
 BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
 SERIES = (90, 220, 230)  # the statistic itself
+BEYOND = (255, 120, 60)  # a statistic's marks where it is off its plot's axis
 #: one colour per run where a study's runs share a plot (cycled past six)
 RUNS = [(90, 220, 230), (255, 170, 60), (200, 120, 255), (120, 230, 120), (255, 110, 150), (240, 240, 240)]
 
