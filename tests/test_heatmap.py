@@ -61,3 +61,52 @@ def test_a_state_without_variance_correlates_with_nothing_and_warns_nothing():
     assert np.array_equal(rho[1], np.zeros(3)) and np.array_equal(rho[:, 1], np.zeros(3))
     assert rho[0, 2] == rho[2, 0] == 1.0 / (2.0 * 1.0) and rho[0, 0] == rho[2, 2] == 1.0
     assert colors(rho).dtype == np.uint8
+
+
+def logged_heatmap(M, names, log_scale):
+    """What ``log_heatmap`` logs: {entity: archetype}."""
+    from slamviz.sinks.rerun.heatmap_view import log_heatmap
+
+    logged = {}
+    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", M, names, 1, "P (signed log scale)",
+                log_scale, {})
+    return logged
+
+
+def label_centres(points) -> np.ndarray:
+    """Where Rerun draws the labels of ``points``: LABEL_DROP below each point (y grows downwards)."""
+    from slamviz.sinks.rerun.heatmap_view import LABEL_DROP
+
+    return np.asarray(points.positions.as_arrow_array().to_pylist()) + [0.0, LABEL_DROP]
+
+
+NAMES = ["x", "y", "theta", *(f"L{j}.{a}" for j in range(6) for a in "xy")]
+
+
+def test_heatmap_names_sit_on_their_rows_and_above_the_top_row():
+    """Row names were half a row low (theta on L0.x's row); column names covered the top row."""
+    from slamviz.sinks.rerun.heatmap_view import SIDE
+
+    logged = logged_heatmap(np.eye(15), NAMES, False)
+    cell = SIDE / 15
+    rows = label_centres(logged["heatmaps/P/rows"])
+    middles = np.array([0.5, 1.5, 2.5, *(3 + 2 * j + 1 for j in range(6))]) * cell  # x, y, theta, each landmark's block
+    np.testing.assert_allclose(rows[:, 1], middles)
+    assert (rows[:, 0] < 0).all()  # left of the cells
+    columns = label_centres(logged["heatmaps/P/columns"])
+    np.testing.assert_allclose(columns[:, 0], middles)
+    assert (columns[:, 1] < -2.0).all()  # above the top row, clear of it
+
+
+@pytest.mark.parametrize("log_scale", [True, False])
+def test_colour_bar_numbers_never_overlap_and_stay_in_the_view(log_scale):
+    """The numbers near 0 of the signed log scale (1.6e-05, 0, -1.6e-05) were drawn on each other,
+    the bottom one cut, and the "(signed log scale)" caption below the view's bounds."""
+    from slamviz.sinks.rerun.heatmap_view import SIDE, TICK_SPACING
+
+    M = np.diag(np.r_[1e-3, 2e-3, 1e-4, np.full(12, 4.0)]) if log_scale else np.eye(15)
+    centres = label_centres(logged_heatmap(M, NAMES, log_scale)["heatmaps/P/scale/ticks"])
+    ticks, title = centres[:-1], centres[-1]  # the last label: the bar's title under the cells
+    assert len(ticks) >= 3 and (np.diff(np.sort(ticks[:, 1])) >= TICK_SPACING - 1e-9).all()
+    assert ticks[:, 1].min() >= 0.0 and ticks[:, 1].max() <= SIDE  # each beside the bar, the ends included
+    assert SIDE < title[1] <= 1.07 * SIDE  # inside the view's bounds (to 1.1 SIDE), a label's half height to spare

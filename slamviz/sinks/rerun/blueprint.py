@@ -173,7 +173,7 @@ def heatmap_view(name: str, origin: str) -> rrb.Spatial2DView:
     side = SIDE
     return rrb.Spatial2DView(
         name=name, origin=origin,
-        visual_bounds=rrb.VisualBounds2D(x_range=[-0.12 * side, 1.32 * side], y_range=[-0.1 * side, 1.06 * side]),
+        visual_bounds=rrb.VisualBounds2D(x_range=[-0.12 * side, 1.32 * side], y_range=[-0.14 * side, 1.1 * side]),
     )
 
 

@@ -25,6 +25,10 @@ LINE = (120, 120, 120, 160)
 BAR = (104.0, 5.0)  # the colour bar's left edge and width
 LABEL_COLOR = (220, 220, 220)
 LABEL_GAP = 4.0  # view units between the cells and their names
+#: Rerun draws a label below its point, centred: at the heatmap view's bounds a label's centre
+#: lies this many view units below the point, so every label's point is set this much above.
+LABEL_DROP = 3.5
+TICK_SPACING = 7.0  # the least distance between two colour-bar numbers, in view units
 
 
 def symlog(M: Matrix, largest: float) -> Matrix:
@@ -82,7 +86,8 @@ def _log_names(log, base: str, names: list[str], every: int, cell: float) -> Non
     for part, (starts, text) in (("rows", rows), ("columns", columns)):
         at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell  # a block's middle
         gap = np.full(len(at), -LABEL_GAP)
-        where = np.c_[gap, at] if part == "rows" else np.c_[at, gap]
+        where = np.c_[gap, at] if part == "rows" else np.c_[at, gap - LABEL_GAP]  # names above the top row
+        where[:, 1] -= LABEL_DROP
         log(f"{base}/{part}", rr.Points2D(where, labels=text, radii=0.01, colors=LABEL_COLOR))
     edges = np.array([s / every for s in rows[0] if s >= 3]) * cell
     lines = [[[0.0, e], [SIDE, e]] for e in edges] + [[[e, 0.0], [e, SIDE]] for e in edges]
@@ -111,7 +116,20 @@ def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> N
         values = [1.0, 0.5, 0.0, -0.5, -1.0]
         where = np.array(values)
     y = (1.0 - where) / 2.0 * SIDE
-    labels = [f"{v:.2g}" for v in values]
-    points = np.c_[np.full(len(y), left + width + 1.0), y]
-    log(f"{base}/scale/ticks", rr.Points2D(np.vstack([points, [SIDE / 2, SIDE + 1.5 * LABEL_GAP]]), labels=[*labels, title],
-                                           radii=0.01, colors=LABEL_COLOR))
+    keep = _spaced(y)
+    labels = [f"{values[i]:.2g}" for i in keep]
+    points = np.c_[np.full(len(keep), left + width + 1.0), y[keep]]
+    points = np.vstack([points, [SIDE / 2, SIDE + 1.5 * LABEL_GAP]])
+    points[:, 1] -= LABEL_DROP
+    log(f"{base}/scale/ticks", rr.Points2D(points, labels=[*labels, title], radii=0.01, colors=LABEL_COLOR))
+
+
+def _spaced(y: np.ndarray) -> list[int]:
+    """The ticks (indices into ``y``, top first) kept so that no two numbers are nearer than
+    TICK_SPACING: the ends and 0 first, then the others where they fit."""
+    middle = len(y) // 2
+    kept: list[int] = []
+    for i in [0, len(y) - 1, middle, *range(1, len(y) - 1)]:
+        if i not in kept and all(abs(y[i] - y[k]) >= TICK_SPACING for k in kept):
+            kept.append(i)
+    return sorted(kept)
