@@ -99,6 +99,14 @@ def test_the_grid_numbers_sit_inside_the_bounds_shown(recording):
     in_a_row, in_a_column = Counter(where[:, 1]).most_common(1)[0][1], Counter(where[:, 0]).most_common(1)[0][1]
     assert in_a_row >= 3 and in_a_column >= 3 and in_a_row + in_a_column == len(where)
     assert all(label.endswith(" m") for label in numbers["Points2D:labels"])
+    # No number in the corner where the rows meet: the x numbers start right of the y numbers'
+    # column, the y numbers above the x numbers' row (an x "-5 m" once sat on a y "-5 m").
+    bottom, left = Counter(where[:, 1]).most_common(1)[0][0], Counter(where[:, 0]).most_common(1)[0][0]
+    x_numbers, y_numbers = where[where[:, 1] == bottom][:, 0], where[where[:, 0] == left][:, 1]
+    first = rrd.view_bounds(recording, 0)["History (all past steps)"]  # the bounds the numbers were set in
+    view_x0, view_y0 = first["x_range"][0], -first["y_range"][1]  # y-up: the view's y range is -y's
+    inset_x, inset_y = left - view_x0, bottom - view_y0
+    assert x_numbers.min() >= view_x0 + 2 * inset_x - 1e-9 and y_numbers.min() >= view_y0 + 2 * inset_y - 1e-9
 
 
 def test_a_blueprint_is_stored(recording):
@@ -399,3 +407,11 @@ def test_nis_beyond_the_axis_is_marked_at_each_step_it_happens(tmp_path):
     beyond = {step for step, value in nis.items() if value > 4.0}
     assert beyond and marks == beyond
     assert all(row["Scalars:scalars"][0] < 4.0 for step, row in rrd.rows(out, "metrics/nis/beyond") if step is not None)
+
+
+def test_updated_pose_ellipses_are_drawn_over_the_predicted_ones(recording):
+    """With a small motion noise the two coincide: magenta drawn last hid every blue ellipse."""
+    order = {kind: {tuple(row.get("LineStrips2D:draw_order") or []) for _, row in
+                    rrd.rows(recording, f"world/robot/covariance/{kind}")} for kind in ("predicted", "updated")}
+    (predicted,), (updated,) = order["predicted"], order["updated"]
+    assert predicted and updated and updated[0] > predicted[0]

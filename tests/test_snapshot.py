@@ -83,6 +83,19 @@ def stored_blueprint():
     }
 
 
+def test_a_container_with_one_child_is_followed():
+    """The viewer gives a one-element contents list as the element itself: a sweep of one --param
+    (a Tabs container holding one Grid) once made no figure of its runs."""
+    blueprint = {
+        "/viewport": {"ViewportBlueprint": {"root_container": "root"}},
+        "/container/root": {"ContainerBlueprint": {"container_kind": "Tabs", "contents": "/container/grid"}},
+        "/container/grid": {"ContainerBlueprint": {"container_kind": "Grid", "display_name": "Pose errors",
+                                                   "contents": ["/view/5", "/view/6"]}},
+    }
+    assert [(name, [v.name for v in views]) for name, views in layout(blueprint, VIEWS)] == [
+        ("Pose errors", ["error x", "error y"])]
+
+
 def test_a_view_alone_keeps_its_settings_and_nothing_else():
     out = alone(stored_blueprint(), ["0", "2"], columns=2)
     assert out["/view/0/TensorScalarMapping"] == {"TensorScalarMapping": {"colormap": "CyanToYellow"}}

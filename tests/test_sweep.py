@@ -95,3 +95,20 @@ def test_each_run_of_the_variance_plot_carries_its_name_and_its_own_colour(study
         styles.append((rows[-1]["SeriesLines:names"], tuple(rrd.rgba(rows[-1]["SeriesLines:colors"][0]))))
     assert [names for names, _ in styles] == [[run["name"]] for run in report["runs"]]
     assert len({colour for _, colour in styles[:6]}) == 6
+
+
+def test_the_panels_share_bounds_that_hold_every_runs_ellipses(tmp_path):
+    """At sigma_x = 2.5 the pose ellipses ran off the panels, whose bounds came from the data alone."""
+    out = tmp_path / "s.rrd"
+    done = slamviz("sweep", str(BUNDLED_DATA), "--param", "sigma_x=0.025,0.25,2.5", "--workers", "1", "--save", str(out))
+    assert done.returncode == 0, done.stderr
+    bounds = rrd.view_bounds(out)
+    panels = [bounds[name] for name in ("sigma_x=0.025", "sigma_x=0.25", "sigma_x=2.5")]
+    assert all(b == panels[0] for b in panels)  # one frame for every run
+    (x0, x1), (y0, y1) = panels[0]["x_range"], panels[0]["y_range"]
+    for entity in ("world/robot/covariance/predicted", "world/robot/covariance/updated",
+                   "world/landmarks/covariance/history"):
+        for path in (f"runs/sigma_x_{v}/{entity}" for v in ("0.025", "0.25", "2.5")):
+            points = np.vstack([s for _, row in rrd.rows(out, path) for s in rrd.strips(row)])
+            assert (x0 <= points[:, 0]).all() and (points[:, 0] <= x1).all(), path
+            assert (y0 <= -points[:, 1]).all() and (-points[:, 1] <= y1).all(), path  # y-up views

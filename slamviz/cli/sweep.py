@@ -71,7 +71,7 @@ def main(args: argparse.Namespace) -> int:
         )
     results = run_all(dataset, config, runs, args.workers, args.executor)
     table = comparison_table(results, dataset.truth)
-    blueprint = sweep_blueprint(results, world_bounds(dataset, config))
+    blueprint = sweep_blueprint(results, world_bounds(dataset, config), args.ellipse_sigma)
     default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
     written = write_recording(
         options.target_from_args(args), blueprint, default_path,

@@ -62,6 +62,7 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
             return
         container = blueprint.get(path, {}).get("ContainerBlueprint", {})
         contents = container.get("contents", [])
+        contents = [contents] if isinstance(contents, str) else contents  # the viewer gives one child as itself
         name = container.get("display_name")
         views = [c.lstrip("/")[5:] for c in contents if c.lstrip("/").startswith("view/")]
         if name and contents and len(views) == len(contents):
@@ -163,7 +164,7 @@ def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
     """The panels (PNGs) in rows of up to COLUMNS, each under its caption, all under ``title``."""
     from PIL import Image, ImageDraw, ImageFont
 
-    images = [_trimmed(Image.open(io.BytesIO(p)).convert("RGB")) for p in panels]
+    images = _trimmed([Image.open(io.BytesIO(p)).convert("RGB") for p in panels])
     width, height = max(i.width for i in images), max(i.height for i in images)
     columns = min(COLUMNS, len(images))
     rows = -(-len(images) // columns)
@@ -186,19 +187,31 @@ def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:
     return out.getvalue()
 
 
-def _trimmed(image):
-    """``image`` cropped to its content and a margin. Content: the rows and columns with at least
-    ``SPECK`` pixels that differ from the background at its corner, so that a stray pixel of the
-    viewer's (one sits at the bottom left) does not keep a blank third of the panel."""
+def _trimmed(images: list) -> list:
+    """The panels cropped to their content and a margin: all by one box, the union of their
+    content boxes, so that panels of one figure keep a common frame (a sweep's grids line up).
+    Content: the rows and columns with at least ``SPECK`` pixels that differ from the background at
+    the corner, so that a stray pixel of the viewer's (one sits at the bottom left) does not keep a
+    blank third of the panel."""
+    boxes = [box for box in map(_content_box, images) if box is not None]
+    if not boxes:
+        return images
+    left, top = min(b[0] for b in boxes), min(b[1] for b in boxes)
+    right, bottom = max(b[2] for b in boxes), max(b[3] for b in boxes)
+    return [image.crop((max(0, left - MARGIN), max(0, top - MARGIN), min(image.width, right + MARGIN),
+                        min(image.height, bottom + MARGIN))) for image in images]
+
+
+def _content_box(image) -> tuple[int, int, int, int] | None:
+    """(left, top, right, bottom) of ``image``'s content (``_trimmed``), None for a blank one."""
     import numpy as np
 
     pixels = np.asarray(image, dtype=np.int16)
     differs = np.abs(pixels - pixels[0, 0]).sum(axis=2) > 12
     columns, rows = np.flatnonzero(differs.sum(axis=0) >= SPECK), np.flatnonzero(differs.sum(axis=1) >= SPECK)
     if len(columns) == 0 or len(rows) == 0:
-        return image
-    return image.crop((max(0, columns[0] - MARGIN), max(0, rows[0] - MARGIN), min(image.width, columns[-1] + 1 + MARGIN),
-                       min(image.height, rows[-1] + 1 + MARGIN)))
+        return None
+    return int(columns[0]), int(rows[0]), int(columns[-1]) + 1, int(rows[-1]) + 1
 
 
 def _wrapped(text: str, font, width: int) -> list[str]:

@@ -263,11 +263,11 @@ class Recorder:
         as the current one (``covariance/current``) and, at History's cadence, as History's."""
         xy = pose.mean[:2]
         self.gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
-        color = style.PREDICTED if kind == "predicted" else style.UPDATED
+        color, order = (style.PREDICTED, 20.0) if kind == "predicted" else (style.UPDATED, 21.0)  # blue over magenta
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
         paths = ["world/robot/covariance/current", *([f"world/robot/covariance/{kind}"] if history else [])]
         for path in paths:
-            self.gather(path, rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE])
+            self.gather(path, rr.LineStrips2D, strips=ellipse[None], colors=[color], radii=[style.LINE], draw_order=[order])
 
     def _log_measurements(self, step: UpdateStep) -> None:
         """Rays from the predicted pose to each measured point: their gap to a landmark is its innovation."""

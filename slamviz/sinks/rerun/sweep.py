@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -13,13 +14,18 @@ from slamviz.sinks import drive
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import history_view, panels, y_up_bounds
 from slamviz.sinks.rerun.recorder import Recorder
+from slamviz.sinks.rerun.world import union
 from slamviz.studies.sweep import RunResult
 
 
-def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
-    """One tab per parameter: its runs' history views in a grid with the same bounds; the
-    landmark variance of every run in one plot; the comparison table."""
-    visual_bounds = y_up_bounds(bounds)
+PAD = 0.05  # beyond the ellipses' extent, a share of its larger side
+
+
+def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
+    """One tab per parameter: its runs' history views in a grid with the same bounds, ``bounds``
+    widened to hold every run's ellipses; the landmark variance of every run in one plot; the
+    comparison table."""
+    visual_bounds = y_up_bounds(union(bounds, ellipses_extent(results, ellipse_sigma)))
     by_parameter: dict[str, list[RunResult]] = {}
     for result in results:
         by_parameter.setdefault(result.run.parameter, []).append(result)
@@ -37,6 +43,21 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix) -> rrb.Blueprint:
         rrb.Vertical(rrb.Tabs(*tabs), rrb.Horizontal(variance, table, column_shares=[1, 1]), row_shares=[3, 2]),
         *panels(),
     )
+
+
+def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] of every pose and landmark ``sigma`` ellipse of every run
+    at every step: each mean +- sigma sqrt of its variances (the ellipse's bounding box)."""
+    low, high = np.full(2, np.inf), np.full(2, -np.inf)
+    for result in results:
+        for _, state in result.steps:
+            means = state.x[: 3 + 2 * len(state.landmark_ids)].copy()
+            means = np.vstack([means[:2], means[3:].reshape(-1, 2)])
+            variances = np.diagonal(state.P)
+            half = sigma * np.sqrt(np.clip(np.vstack([variances[:2], variances[3:].reshape(-1, 2)]), 0.0, None))
+            low, high = np.minimum(low, (means - half).min(axis=0)), np.maximum(high, (means + half).max(axis=0))
+    pad = PAD * (high - low).max()  # the lines' width, and room for the grid's numbers
+    return np.stack([low - pad, high + pad], axis=1)
 
 
 def log_sweep(

@@ -68,8 +68,9 @@ def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
     log("world/grid", rr.LineStrips2D(np.array(lines), colors=GRID, radii=rr.Radius.ui_points(0.5)), static=True)
     view = bounds if view is None else view
     (vx0, vx1), (vy0, vy1) = view
-    xs, ys = xs[(vx0 <= xs) & (xs <= vx1)], ys[(vy0 <= ys) & (ys <= vy1)]
     inside = NUMBER_INSET * span(view)  # on an edge the viewer clips them
+    # Clear of the corner where the two rows of numbers meet ("-5 m" on "-5 m"; "-10 m" cut to "10 m").
+    xs, ys = xs[(vx0 + 2 * inside <= xs) & (xs <= vx1)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
     where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
     text = [f"{0.0 if abs(v) < step * 1e-9 else v:g} m" for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
