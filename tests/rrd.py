@@ -86,12 +86,12 @@ def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
     return {names[v]: b for v, b in bounds.items() if v in names}
 
 
-def plot_ranges(path: Path) -> dict[str, list[float]]:
+def plot_ranges(path: Path, store: int = -1) -> dict[str, list[float]]:
     """{plot display name: [low, high]} of the time series views with a set y range, from the
-    blueprint the recording shows."""
+    recording's ``store``-th blueprint (the reader's order, which need not be the order sent)."""
     reader = RrdReader(str(path))
     names, ranges = {}, {}
-    for chunk in reader.stream(store=reader.blueprints()[-1]):
+    for chunk in reader.stream(store=reader.blueprints()[store]):
         batch = chunk.to_record_batch()
         view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
         if "ViewBlueprint:display_name" in batch.schema.names:

@@ -415,3 +415,13 @@ def test_updated_pose_ellipses_are_drawn_over_the_predicted_ones(recording):
                     rrd.rows(recording, f"world/robot/covariance/{kind}")} for kind in ("predicted", "updated")}
     (predicted,), (updated,) = order["predicted"], order["updated"]
     assert predicted and updated and updated[0] > predicted[0]
+
+
+def test_the_sigma_plots_run_from_zero_in_the_layout_sent_at_the_end(recording):
+    """Autoscaled from its smallest value (1.7 deg), a steady heading sigma looked wild."""
+    stores = [rrd.plot_ranges(recording, i) for i in range(len(rrd.blueprint_stores(recording)))]
+    refit = next(r for r in stores if "Heading sigma (deg)" in r)  # the start's layout cannot know the values
+    for name, entity in (("Heading sigma (deg)", "metrics/pose_sigma_theta"), ("Pose sigma (m): x red, y blue", "metrics/pose_sigma")):
+        top = max(v for _, row in rrd.rows(recording, entity) for v in row.get("Scalars:scalars") or [])
+        low, high = refit[name]
+        assert low == 0.0 and top <= high <= 1.1 * top

@@ -118,7 +118,7 @@ def main(args: argparse.Namespace) -> int:
             errors = record_run(
                 rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
                 heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, filter=engine,
-                sinks=[Progress(), *tum, stop], refit=lambda bounds: play_blueprint(dataset, config, bounds=bounds),
+                sinks=[Progress(), *tum, stop], refit=lambda bounds, tops: play_blueprint(dataset, config, bounds=bounds, tops=tops),
             )
             stop.check()
         stop.check()  # a signal during the final flush or verification

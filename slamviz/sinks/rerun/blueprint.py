@@ -59,21 +59,24 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
 
 
 def play_blueprint(
-    dataset: Dataset, config: FilterConfig, comparison: bool = False, bounds: Matrix | None = None
+    dataset: Dataset, config: FilterConfig, comparison: bool = False, bounds: Matrix | None = None,
+    tops: dict[str, float] | None = None,
 ) -> rrb.Blueprint:
     """``play``'s layout for ``dataset``: bounded by ``bounds`` (default ``world_bounds``), with the
     NEES and pose-error plots where true poses are known, or (``comparison``) a student's
-    difference from the reference."""
+    difference from the reference; ``tops``: each metric's largest value, known at the end of a
+    run, from which the sigma plots' axes run (from 0)."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
     return default_blueprint(
         world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
-        scale=config.at_scale,
+        scale=config.at_scale, tops=tops,
     )
 
 
 def default_blueprint(
-    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False
+    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False,
+    tops: dict[str, float] | None = None,
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
@@ -112,8 +115,8 @@ def default_blueprint(
         ))
     heatmaps = rrb.Tabs(*tensors)
     series = [
-        plot("Pose sigma (m): x red, y blue", "/metrics/pose_sigma"),
-        plot("Heading sigma (deg)", "/metrics/pose_sigma_theta"),
+        plot("Pose sigma (m): x red, y blue", "/metrics/pose_sigma", from_zero(tops, "metrics/pose_sigma")),
+        plot("Heading sigma (deg)", "/metrics/pose_sigma_theta", from_zero(tops, "metrics/pose_sigma_theta")),
         plot("NIS per dof, 95% band grey", "/metrics/nis", CONSISTENCY_RANGE),
         plot("log10 total landmark variance (m^2)", "/metrics/landmark_variance"),
     ]
@@ -155,6 +158,13 @@ STEP_ZERO_TO_CURSOR = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=0),
 #: NIS and NEES per degree of freedom: their 95% bands sit in [0, 4] from a few dof on; a value
 #: above is marked at the top edge (``metrics.beyond``; the numbers are in the log and the narration).
 CONSISTENCY_RANGE = (0.0, CONSISTENCY_TOP)
+
+
+def from_zero(tops: dict[str, float] | None, path: str) -> tuple[float, float] | None:
+    """A sigma's axis: from 0 (a sigma is never below it, and autoscaling from its smallest value
+    makes a steady sigma look wild) to a little above its largest value; None until that is known."""
+    top = (tops or {}).get(path)
+    return (0.0, 1.08 * top) if top is not None and 0 < top < float("inf") else None
 
 
 def plot(name: str, origin: str, y_range: tuple[float, float] | None = None) -> rrb.TimeSeriesView:

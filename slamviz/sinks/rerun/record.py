@@ -82,13 +82,14 @@ def record_run(
     ellipses_every: int | None = None,
     filter: Filter | None = None,
     sinks: Sequence[Sink] = (),
-    refit: Callable[[Matrix], rrb.Blueprint] | None = None,
+    refit: Callable[[Matrix, dict[str, float]], rrb.Blueprint] | None = None,
 ) -> LandmarkErrors | None:
     """Run ``filter`` (default: the EKF for ``dataset`` and ``config``) over ``dataset`` and log
     every step to ``rec``, the evaluation too when the dataset has truth; ``sinks`` run after the
     recorder at every step (a progress bar, a stop check). With ``refit``, the layout it makes for
-    the bounds of the estimate and the truth is sent at the end (the stored one could only know
-    the dead-reckoned path, which can leave the map). Returns the landmark errors."""
+    the bounds of the estimate and the truth, and each metric's largest value (``Recorder.tops``),
+    is sent at the end (the stored one could only know the dead-reckoned path, which can leave the
+    map). Returns the landmark errors."""
     filter = filter or filter_for(dataset, config)
     ellipses_every = ellipses_every or default_ellipses_every(dataset)
     recorder = Recorder(
@@ -100,5 +101,5 @@ def record_run(
     )
     errors = run_filter(filter, dataset, [recorder, *sinks])
     if refit is not None and (extent := recorder.extent()) is not None:
-        rec.send_blueprint(refit(with_margin(extent)))
+        rec.send_blueprint(refit(with_margin(extent), recorder.tops))
     return errors

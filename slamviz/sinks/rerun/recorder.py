@@ -72,6 +72,7 @@ class Recorder:
         self.landmark_history_every = landmark_history_every  # History's landmark ellipses: every N-th set (and the last)
         self._ellipse_sets = 0  # sets of landmark ellipses logged so far
         self._span = 1.0  # the world's larger side (m), known at ``start``: marks and names scale with it
+        self.tops: dict[str, float] = {}  # each metric's largest value so far (the refit layout's ranges)
         self._bounds = np.array([[-1.0, 1.0], [-1.0, 1.0]])  # the world's bounds at ``start``
         self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
         self._updates = 0
@@ -100,7 +101,9 @@ class Recorder:
 
     def scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
         """A metric's row at the step being logged."""
-        self.gather(path, rr.Scalars, scalars=np.atleast_1d(np.asarray(values, dtype=np.float64)))
+        values = np.atleast_1d(np.asarray(values, dtype=np.float64))
+        self.tops[path] = max([self.tops.get(path, -np.inf), *values[np.isfinite(values)]])
+        self.gather(path, rr.Scalars, scalars=values)
 
     def extent(self) -> Matrix | None:
         """[[x_min, x_max], [y_min, y_max]] of the estimate (poses, landmarks) and the truth so far."""
