@@ -54,7 +54,7 @@ def blueprint_views(path: Path) -> dict[str, str]:
     """{view display name: view class} from the blueprint the recording shows (the last sent)."""
     reader = RrdReader(str(path))
     views = {}
-    for chunk in reader.stream(store=reader.blueprints()[-1]):
+    for chunk in reader.stream(store=sent(reader)[-1]):
         batch = chunk.to_record_batch()
         if "ViewBlueprint:class_identifier" in batch.schema.names:
             for i in range(chunk.num_rows):
@@ -65,7 +65,17 @@ def blueprint_views(path: Path) -> dict[str, str]:
 
 
 def blueprint_stores(path: Path) -> list:
-    return RrdReader(str(path)).blueprints()
+    return sent(RrdReader(str(path)))
+
+
+def sent(reader: RrdReader) -> list:
+    """The recording's blueprints in the order they were sent (the viewer shows the last): by the
+    log time of their first row; the reader's own order is not that."""
+    def first(store) -> object:
+        batches = [chunk.to_record_batch() for chunk in reader.stream(store=store)]
+        return min(t for b in batches if "log_time" in b.schema.names for t in b.column("log_time").to_pylist() if t is not None)
+
+    return sorted(reader.blueprints(), key=first)
 
 
 def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
@@ -73,7 +83,7 @@ def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
     recording's ``store``-th blueprint (default: the last sent, the one shown)."""
     reader = RrdReader(str(path))
     names, bounds = {}, {}
-    for chunk in reader.stream(store=reader.blueprints()[store]):
+    for chunk in reader.stream(store=sent(reader)[store]):
         batch = chunk.to_record_batch()
         view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
         if "ViewBlueprint:display_name" in batch.schema.names:
@@ -88,10 +98,10 @@ def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
 
 def plot_ranges(path: Path, store: int = -1) -> dict[str, list[float]]:
     """{plot display name: [low, high]} of the time series views with a set y range, from the
-    recording's ``store``-th blueprint (the reader's order, which need not be the order sent)."""
+    recording's ``store``-th blueprint in the order sent (default: the last, the one shown)."""
     reader = RrdReader(str(path))
     names, ranges = {}, {}
-    for chunk in reader.stream(store=reader.blueprints()[store]):
+    for chunk in reader.stream(store=sent(reader)[store]):
         batch = chunk.to_record_batch()
         view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
         if "ViewBlueprint:display_name" in batch.schema.names:

@@ -15,6 +15,7 @@ from slamviz.core.run import run, run_steps
 from slamviz.dataset import load
 from slamviz.dataset.simulate import Scenario, Sensor
 from slamviz.errors import SlamvizError
+from slamviz.sinks.rerun import style
 
 SMALL = Sigmas(0.05, 0.02, 0.01)
 
@@ -172,5 +173,16 @@ def test_the_recording_shows_the_region_global_updates_and_forgetting(tmp_path, 
     forgotten = sum(len(row["Points2D:positions"]) for _, row in rrd.rows(out, "/world/landmarks/forgotten"))
     said = sum(int(line.split("): ")[1].split(" landmarks")[0]) for line in logs if "Forgotten" in line)
     assert forgotten == said > 0
+    # Section 3.3 in the picture: the region in a colour of its own (it was nearly the truth's gold),
+    # each forgotten landmark a hollow ring (a dark hole drawn above a grey disc) named with its step.
+    region = {rrd.rgba(c)[:3] for _, row in rrd.rows(out, "/world/region") for c in row.get("LineStrips2D:colors") or []}
+    assert region and all(sum(abs(a - b) for a, b in zip(c, style.TRUTH)) > 150 for c in region)
+    rings = [row for step, row in rrd.rows(out, "/world/landmarks/forgotten") if step is not None]
+    holes = [row for step, row in rrd.rows(out, "/world/landmarks/forgotten/hole") if step is not None]
+    assert [r["Points2D:positions"] for r in rings] == [h["Points2D:positions"] for h in holes]
+    assert all(h["Points2D:draw_order"][0] > 30.0 for h in holes)  # above the ring (points draw at 30)
+    steps = [step for step, _ in rrd.rows(out, "/world/landmarks/forgotten") if step is not None]
+    assert all(label.endswith(f"forgotten at step {step}") for step, row in zip(steps, rings)
+               for label in row["Points2D:labels"])
     code, stdout, _ = run_cli(capsys, "eval", data, "--json", *options)
     assert len(json.loads(stdout)["landmark_ids"]) <= 60 + 20

@@ -103,8 +103,7 @@ def test_the_grid_numbers_sit_inside_the_bounds_shown(recording):
     # column, the y numbers above the x numbers' row (an x "-5 m" once sat on a y "-5 m").
     bottom, left = Counter(where[:, 1]).most_common(1)[0][0], Counter(where[:, 0]).most_common(1)[0][0]
     x_numbers, y_numbers = where[where[:, 1] == bottom][:, 0], where[where[:, 0] == left][:, 1]
-    first = rrd.view_bounds(recording, 0)["History (all past steps)"]  # the bounds the numbers were set in
-    view_x0, view_y0 = first["x_range"][0], -first["y_range"][1]  # y-up: the view's y range is -y's
+    view_x0, view_y0 = x0, -y1  # the bounds shown, which the numbers were set in (y-up: the view's y range is -y's)
     inset_x, inset_y = left - view_x0, bottom - view_y0
     assert x_numbers.min() >= view_x0 + 2 * inset_x - 1e-9 and y_numbers.min() >= view_y0 + 2 * inset_y - 1e-9
 
@@ -419,8 +418,8 @@ def test_updated_pose_ellipses_are_drawn_over_the_predicted_ones(recording):
 
 def test_the_sigma_plots_run_from_zero_in_the_layout_sent_at_the_end(recording):
     """Autoscaled from its smallest value (1.7 deg), a steady heading sigma looked wild."""
-    stores = [rrd.plot_ranges(recording, i) for i in range(len(rrd.blueprint_stores(recording)))]
-    refit = next(r for r in stores if "Heading sigma (deg)" in r)  # the start's layout cannot know the values
+    assert "Heading sigma (deg)" not in rrd.plot_ranges(recording, 0)  # the start's layout cannot know the values
+    refit = rrd.plot_ranges(recording)  # the one sent at the end, which the viewer shows
     for name, entity in (("Heading sigma (deg)", "metrics/pose_sigma_theta"), ("Pose sigma (m): x red, y blue", "metrics/pose_sigma")):
         top = max(v for _, row in rrd.rows(recording, entity) for v in row.get("Scalars:scalars") or [])
         low, high = refit[name]

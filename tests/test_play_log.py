@@ -73,3 +73,20 @@ def test_nis_band_follows_the_landmarks_seen(run):
     assert bands.keys() == dofs.keys() and len(set(dofs.values())) > 1
     for step, dof in dofs.items():
         np.testing.assert_allclose(bands[step], np.array(band(dof)) / dof)  # per degree of freedom, as the NIS
+
+
+def test_truth_crosses_stay_apart_in_a_dense_world(tmp_path):
+    """2000 trees 5 m apart got 4 m arms (1.2% of a 350 m span): one gold lattice over the map."""
+    import rrd
+    from conftest import slamviz
+
+    data, out = tmp_path / "city.log", tmp_path / "city.rrd"
+    assert slamviz("simulate", "city", "--landmarks", "400", "--steps", "20", "--format", "log", "-o", str(data)).returncode == 0
+    assert slamviz("play", str(data), "--save", str(out)).returncode == 0
+    (_, row), = [r for r in rrd.rows(out, "/world/landmarks/truth/cross")]
+    strokes = np.array(rrd.strips(row))
+    arms = np.linalg.norm(strokes[:, 1] - strokes[:, 0], axis=1) / 2
+    (_, truth), = rrd.rows(out, "/world/landmarks/truth")
+    points = np.array(truth["Points2D:positions"])
+    nearest = np.sort(np.linalg.norm(points[:, None] - points[None], axis=2), axis=1)[:, 1]
+    assert arms.max() <= 0.3 * np.median(nearest) * (1 + 1e-5)  # (the recording holds float32)

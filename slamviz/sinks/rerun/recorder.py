@@ -229,7 +229,7 @@ class Recorder:
         if step.association is not None and step.association.budget_spent:
             text = f"step {index}: JCBB ran out of its node budget (--jcbb-budget); this scan fell back to nearest neighbour"
             self.gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
-        events = self._scale.log(self, step, state) if _scaled(state) else []
+        events = self._scale.log(self, index, step, state) if _scaled(state) else []
         for event in events:
             self.gather("log", rr.TextLog, text=[f"step {index}: {event}"], level=[rr.TextLogLevel.INFO])
         self._log_narration(index, step, state, [e for e in events if not e.startswith("Global update (read)")])

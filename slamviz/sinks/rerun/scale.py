@@ -4,7 +4,7 @@ landmarks forgotten, and what a step costs.
 Entities (under the recorder's prefix): ``world/region`` (the region's circle, at each global
 update), ``world/landmarks/outside_region`` (B's landmarks, dim, as of that update; the compressed form's
 ``world/landmarks/estimates`` holds A's alone),
-``world/landmarks/forgotten`` (where each forgotten landmark was, grey), ``metrics/scale/state_size``
+``world/landmarks/forgotten`` (where each forgotten landmark was: a hollow grey ring, its name and step on hover), ``metrics/scale/state_size``
 (entries of x), ``metrics/scale/step_ms`` (the filter's time for the step) and
 ``metrics/scale/global_update_s`` (each global update's cost).
 """
@@ -29,8 +29,8 @@ class ScaleView:
         self._updates = 0  # global updates logged so far
         self._last = time.perf_counter()
 
-    def log(self, recorder, step: Step, state: State) -> list[str]:
-        """This step's entities; returns the sentences that say what happened at it."""
+    def log(self, recorder, index: int, step: Step, state: State) -> list[str]:
+        """Step ``index``'s entities; returns the sentences that say what happened at it."""
         events = []
         step_ms = 1000 * (time.perf_counter() - self._last)
         recorder.scalar("metrics/scale/state_size", len(state.x))
@@ -47,7 +47,11 @@ class ScaleView:
             self._log_region(recorder, state)
         if gone := getattr(step, "forgotten", ()):
             where = np.array([state.forgotten[j] for j in gone])
-            recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.THIN))
+            labels = [f"L{j}, forgotten at step {index}" for j in gone]  # shown on hover, not a carpet
+            recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.POINT,
+                                                                   labels=labels, show_labels=False))
+            recorder.log("world/landmarks/forgotten/hole", rr.Points2D(where, colors=style.BACKGROUND, radii=style.HOLE,
+                                                                        draw_order=31.0))  # above the ring: hollow
             events.append(
                 f"Forgotten (marginalised out, their rows and columns of P deleted): {len(gone)} landmarks, "
                 f"{', '.join(f'L{j}' for j in gone[:8])}{' ...' if len(gone) > 8 else ''}; seen again, each is a new one."

@@ -11,12 +11,13 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from slamviz.core.numerics import Matrix
+from slamviz.core.numerics import MANY, Matrix
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.names import BELOW_FIRST, place
 
 GRID_LINES = 8  # about this many lines across the span
 MARK = 0.012  # a truth cross's half arm, as a share of the span
+NEIGHBOUR_SHARE = 0.3  # ... and at most this share of the true landmarks' typical spacing
 HEADING = 0.05  # the heading arrow's length, as a share of the span
 NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edges, as a share of the span
 GRID = (80, 80, 80, 110)
@@ -83,16 +84,33 @@ def crosses(points: Matrix, arm: float) -> np.ndarray:
     return np.concatenate([np.stack([points - dx, points + dx], axis=1), np.stack([points - dy, points + dy], axis=1)])
 
 
+def neighbour_distance(points: Matrix) -> float:
+    """The median distance from each point to its nearest other one (inf for fewer than two)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) < 2:
+        return float("inf")
+    if len(points) <= MANY:  # every pair at once: no k-d tree to import at a course's start-up
+        d = np.linalg.norm(points[:, None] - points[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        return float(np.median(d.min(axis=1)))
+    from scipy.spatial import cKDTree
+
+    return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
+
+
 def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> None:
     """The true landmarks as gold crosses on a dark outline (the smallest ellipse shows through),
     above the estimates, their points (``world/landmarks/truth``, tiny) and, when known, their
     names beside them."""
     size = span(bounds)
-    marks = crosses(positions, MARK * size)
-    log("world/landmarks/truth/outline", rr.LineStrips2D(marks, colors=OUTLINE, radii=rr.Radius.ui_points(3.0),
-                                                         draw_order=TRUTH_ORDER), static=True)
-    log("world/landmarks/truth/cross", rr.LineStrips2D(marks, colors=style.TRUTH, radii=rr.Radius.ui_points(1.2),
-                                                       draw_order=TRUTH_ORDER + 1), static=True)
+    arm = min(MARK * size, NEIGHBOUR_SHARE * neighbour_distance(positions))  # a dense city: crosses apart, not a lattice
+    marks = crosses(positions, arm)
+    many = len(positions) > MANY
+    outline, line = (rr.Radius.ui_points(1.6), rr.Radius.ui_points(0.7)) if many else (rr.Radius.ui_points(3.0), rr.Radius.ui_points(1.2))
+    log("world/landmarks/truth/outline", rr.LineStrips2D(marks, colors=OUTLINE, radii=outline, draw_order=TRUTH_ORDER),
+        static=True)
+    log("world/landmarks/truth/cross", rr.LineStrips2D(marks, colors=style.TRUTH, radii=line, draw_order=TRUTH_ORDER + 1),
+        static=True)
     log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0),
                                              draw_order=TRUTH_ORDER + 2), static=True)
     if names:  # below each cross where they fit (``names.place``): a dense world shows some, not a carpet
