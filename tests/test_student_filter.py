@@ -70,11 +70,13 @@ def test_the_correct_example_follows_the_reference(tmp_path):
     result = play(CORRECT, out)
     assert result.returncode == 0, result.stderr
     assert "follows the reference in batch update mode: no departure" in result.stdout
-    errors = [r["Scalars:scalars"][0] for _, r in rrd.rows(out, "compare/state_error")]
-    assert len(errors) == 59 and max(errors) < 1e-9
+    for entity in ("compare/position_error", "compare/heading_error"):
+        errors = [r["Scalars:scalars"][0] for _, r in rrd.rows(out, entity)]
+        assert len(errors) == 59 and max(errors) < 1e-9
     last = rrd.tensor(rrd.rows(out, "compare/P_difference")[-1][1])
     assert np.abs(last).max() < 1e-9
-    assert "P - reference P" in rrd.blueprint_views(out)
+    views = rrd.blueprint_views(out)
+    assert views["P - reference P"] == "2D" and views["P - reference P (values)"] == "Tensor"  # drawn, and its numbers
 
 
 def test_a_sequential_student_is_matched_in_sequential_mode(tmp_path):
@@ -93,8 +95,26 @@ def test_the_buggy_example_is_caught_at_its_first_update(tmp_path):
     assert "update first departs at step 2 (line 3): theta:" in line
     assert result.stdout.splitlines()[-1] == f"slamviz: the student's run of 59 steps departs in update; wrote {out}"
     assert rrd.verify(out).returncode == 0  # saved either way
-    errors = [r["Scalars:scalars"][0] for _, r in rrd.rows(out, "compare/state_error")]
+    errors = [r["Scalars:scalars"][0] for _, r in rrd.rows(out, "compare/position_error")]
     assert max(errors[:2]) < 1e-9 and errors[2] > 1e-3
+    heading = [r["Scalars:scalars"][0] for _, r in rrd.rows(out, "compare/heading_error")]
+    assert max(heading[:2]) < 1e-9 and heading[2] > 1e-3  # the bug is theta's: radians on their own axis
+
+
+def test_the_frame_holds_both_runs_and_the_reference_path_is_drawn(tmp_path):
+    """The frame was fitted to the reference: the buggy student's landmarks and half of its path
+    fell outside, and no reference path was drawn beside the student's."""
+    out = tmp_path / "b.rrd"
+    assert play(BUGGY, out).returncode == 1
+    bounds = rrd.view_bounds(out)["History (all past steps)"]  # the layout sent at the end
+    (x0, x1), (y0, y1) = bounds["x_range"], bounds["y_range"]
+    reference = np.vstack([rrd.strips(row)[0] for _, row in rrd.rows(out, "world/reference/trajectory")])
+    student = np.vstack([rrd.strips(row)[0] for _, row in rrd.rows(out, "world/robot/trajectory")])
+    (_, estimates), = rrd.rows(out, "world/landmarks/estimates")[-1:]
+    points = np.vstack([reference, student, estimates["Points2D:positions"]])
+    assert (x0 < points[:, 0]).all() and (points[:, 0] < x1).all()
+    assert (y0 < -points[:, 1]).all() and (-points[:, 1] < y1).all()  # y-up views
+    assert len(reference) == 2 * 58  # a segment per step after the first
 
 
 def test_a_student_exception_is_reported_and_the_recording_kept(tmp_path):

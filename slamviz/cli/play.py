@@ -27,6 +27,7 @@ from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
 from slamviz.sinks.rerun.recorder import Recorder
+from slamviz.sinks.rerun.world import union, with_margin
 from slamviz.sinks.stopping import StopRequests
 from slamviz.teaching.replay import TOLERANCE, judge, run_student
 from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, explanation, load_student_path
@@ -154,7 +155,11 @@ def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConf
     blueprint = play_blueprint(dataset, config, comparison=True)
     with StopRequests() as stop, open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
         recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma)
-        errors = drive(run.steps, dataset, [recorder, ReferenceDifference(rec, verdict.reference), stop])
+        difference = ReferenceDifference(rec, verdict.reference)
+        errors = drive(run.steps, dataset, [recorder, difference, stop])
+        if (extent := recorder.extent()) is not None:  # both runs in the frame: the student's may leave the reference's
+            bounds = with_margin(union(extent, difference.extent()))
+            rec.send_blueprint(play_blueprint(dataset, config, comparison=True, bounds=bounds, tops=recorder.tops))
     stop.check()
     if printed:
         say(f"{name} printed {printed} lines (not shown)", out)

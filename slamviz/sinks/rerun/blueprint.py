@@ -96,6 +96,7 @@ def default_blueprint(
         overrides={
             "/world/measurements": NOW_ONLY,
             "/world/robot/trajectory": PATH_SO_FAR,
+            "/world/reference/trajectory": PATH_SO_FAR,
             **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
         },
     )
@@ -107,8 +108,9 @@ def default_blueprint(
         view_fit="FillKeepAspectRatio",
     ))
     if comparison:
-        tensors.insert(0, rrb.TensorView(
-            name="P - reference P",
+        tensors.insert(0, heatmap_view("P - reference P", "/heatmaps/P_difference"))
+        tensors.append(rrb.TensorView(
+            name="P - reference P (values)",
             origin="/compare/P_difference",
             scalar_mapping=rrb.TensorScalarMapping(colormap=DIVERGING),
             view_fit="FillKeepAspectRatio",
@@ -128,7 +130,10 @@ def default_blueprint(
             rrb.Horizontal(*errors, name="Pose errors"),
         ]
     if comparison:
-        series.insert(0, rrb.TimeSeriesView(name="State error vs reference", origin="/compare/state_error"))
+        series[0:0] = [
+            rrb.TimeSeriesView(name="State error vs reference, positions (m)", origin="/compare/position_error"),
+            rrb.TimeSeriesView(name="State error vs reference, heading (rad)", origin="/compare/heading_error"),
+        ]
     if scale:
         parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
         views = [plot(name, f"/metrics/scale/{path}") for path, name in parts.items()]

@@ -1,4 +1,5 @@
-"""A sink beside a student's recorded run: its difference from the reference engine's at each step."""
+"""A sink beside a student's recorded run: its difference from the reference engine's at each
+step, and the reference's own path beside the student's."""
 
 from __future__ import annotations
 
@@ -6,17 +7,23 @@ import numpy as np
 import rerun as rr
 
 from slamviz.core.evaluation import LandmarkErrors
-from slamviz.core.numerics import Matrix, Vector
+from slamviz.core.numerics import Matrix, Vector, wrap
 from slamviz.core.records import Dataset
-from slamviz.core.steps import Innovation, State, Step
+from slamviz.core.steps import Innovation, State, Step, state_names
+from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.heatmap_view import log_heatmap
 
 
 class ReferenceDifference:
-    """Logs ``compare/state_error`` (the largest |x - x_ref|) and ``compare/P_difference``
-    (P - P_ref) at every step, given the reference's (x, P) after each step."""
+    """At every step: ``compare/position_error`` (the largest |x - x_ref| over the positions,
+    the pose's and the landmarks') and ``compare/heading_error`` (|theta - theta_ref|,
+    wrapped), P - P_ref as a tensor (``compare/P_difference``, to hover its numbers) and drawn
+    (``heatmaps/P_difference``, named and with its colour bar), and the reference's path
+    (``world/reference/trajectory``), given the reference's (x, P) after each step."""
 
     def __init__(self, rec: rr.RecordingStream, reference: list[tuple[Vector, Matrix]]) -> None:
         self.rec, self.reference = rec, reference
+        self._drawn: dict[str, object] = {}
 
     def start(self, dataset: Dataset) -> None:
         pass
@@ -24,12 +31,25 @@ class ReferenceDifference:
     def step(self, index: int, step: Step, state: State, last: bool) -> None:
         x_ref, P_ref = self.reference[index]
         dP = state.P - P_ref
-        self.rec.log("compare/state_error", rr.Scalars(float(np.abs(state.x - x_ref).max())))
+        dx = state.x - x_ref
+        self.rec.log("compare/position_error", rr.Scalars(float(np.abs(np.r_[dx[:2], dx[3:]]).max())))
+        self.rec.log("compare/heading_error", rr.Scalars(abs(float(wrap(dx[2])))))
         scale = max(float(np.abs(dP).max()), 1e-12)
         self.rec.log("compare/P_difference", rr.Tensor(dP, value_range=(-scale, scale)))
+        log_heatmap(self.rec.log, "P_difference", dP, state_names(state.landmark_ids), 1,
+                    f"P - reference P, step {index} (signed log scale)", True, self._drawn)
+        if index > 0:
+            segment = np.array([self.reference[index - 1][0][:2], x_ref[:2]])
+            self.rec.log("world/reference/trajectory", rr.LineStrips2D(segment[None], colors=style.REFERENCE,
+                                                                       radii=style.THIN))
 
     def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
         pass
 
     def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
         pass
+
+    def extent(self) -> Matrix:
+        """[[x_min, x_max], [y_min, y_max]] of the reference's poses and landmarks at every step."""
+        points = np.vstack([np.r_[x[:2], x[3:]].reshape(-1, 2) for x, _ in self.reference])
+        return np.stack([points.min(axis=0), points.max(axis=0)], axis=1)

@@ -36,6 +36,7 @@ ARROW = rr.Radius.ui_points(2.5)  # the heading: thicker than the path it sits o
 DEAD_RECKONING = (150, 120, 255, 160)  # violet, translucent: the controls integrated alone
 BATCH = (255, 210, 40)  # gold, like truth: the batch optimum is the reference a filter is judged by
 DIFFERENCE = (255, 85, 85, 200)  # red: from a filter's landmark to the reference's
+REFERENCE = (90, 220, 230, 220)  # cyan: the reference engine's path beside a student's (no other path is cyan)
 
 
 def landmark_colors(updated: list[bool]) -> np.ndarray:
