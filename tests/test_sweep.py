@@ -9,6 +9,8 @@ import pytest
 import rrd
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 
+from slamviz.sinks.rerun import style
+
 FLAG = {"sigma_x": "--sigma-x", "sigma_y": "--sigma-y", "sigma_alpha": "--sigma-alpha",
         "sigma_beta": "--sigma-beta", "sigma_r": "--sigma-r"}
 
@@ -85,16 +87,24 @@ def test_every_filter_option_can_be_swept():
     assert runs[0].path == "pose_sigmas_0.001-0.001-0.001"
 
 
-def test_each_run_of_the_variance_plot_carries_its_name_and_its_own_colour(study):
-    """The plot of every run's landmark variance: a legend that tells the runs apart (the series'
-    style is static; the last one logged, after the run's own recorder, is the one shown)."""
+def test_each_parameters_runs_share_a_plot_coloured_by_value_and_named_so(study):
+    """The 15 runs once shared one plot whose legend covered steps 0-10 and cut two entries, its
+    six colours repeating. Now each parameter has its plot, its runs blue to orange by value, and
+    the plot's name says which colour is which (the series' style is static: the last logged wins)."""
     report, out = study
-    styles = []
-    for run in report["runs"]:
-        rows = [row for step, row in rrd.rows(out, f"runs/{run['name'].replace('=', '_')}/metrics/landmark_variance") if step is None]
-        styles.append((rows[-1]["SeriesLines:names"], tuple(rrd.rgba(rows[-1]["SeriesLines:colors"][0]))))
-    assert [names for names, _ in styles] == [[run["name"]] for run in report["runs"]]
-    assert len({colour for _, colour in styles[:6]}) == 6
+    views = rrd.blueprint_views(out)
+    for parameter in ("sigma_x", "sigma_y", "sigma_alpha", "sigma_beta", "sigma_r"):
+        runs = sorted((r for r in report["runs"] if r["name"].startswith(parameter + "=")),
+                      key=lambda r: float(r["name"].split("=")[1]))
+        colours = []
+        for run in runs:
+            rows = [row for step, row in rrd.rows(out, f"runs/{run['name'].replace('=', '_')}/metrics/landmark_variance")
+                    if step is None]
+            assert rows[-1]["SeriesLines:names"] == [run["name"]]
+            colours.append(tuple(rrd.rgba(rows[-1]["SeriesLines:colors"][0]))[:3])
+        assert colours == [tuple(c) for c in style.run_colors(3)]  # smallest blue, white, largest orange
+        low, mid, high = (r["name"].split("=")[1] for r in runs)
+        assert views[f"{parameter}: {low} blue, {mid} white, {high} orange"] == "TimeSeries"
 
 
 def test_the_panels_share_bounds_that_hold_every_runs_ellipses(tmp_path):

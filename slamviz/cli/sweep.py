@@ -102,7 +102,7 @@ def comparison_table(results: list[RunResult], truth_data: Truth | None) -> str:
     (with true poses) the mean NEES."""
     truth = any(r.errors is not None for r in results)
     poses = truth_data is not None and truth_data.poses is not None
-    head = "| run | sigma x (m) | sigma y (m) | sigma theta (rad) |"
+    head = "| run | final pose sd x (m) | final pose sd y (m) | final pose sd theta (rad) |"  # not the swept sigma_x
     rule = "|---|---:|---:|---:|"
     if truth:
         head += " mean Euclidean (m) | mean Mahalanobis |"

@@ -24,8 +24,17 @@ RAY = (120, 230, 230, 140)  # measurement rays, translucent
 BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
 SERIES = (90, 220, 230)  # the statistic itself
 BEYOND = (255, 120, 60)  # a statistic's marks where it is off its plot's axis
-#: one colour per run where a study's runs share a plot (cycled past six)
-RUNS = [(90, 220, 230), (255, 170, 60), (200, 120, 255), (120, 230, 120), (255, 110, 150), (240, 240, 240)]
+#: A study's runs of one parameter share a plot, coloured by their value's rank: from blue (the
+#: smallest) through white to orange (the largest), so the order reads at a glance.
+RUN_SCALE = np.array([(90, 170, 255), (235, 235, 235), (255, 140, 50)], dtype=np.float64)
+
+
+def run_colors(n: int) -> list[tuple[int, int, int]]:
+    """``n`` colours along RUN_SCALE, smallest value first (one run: the middle, white)."""
+    if n == 1:
+        return [tuple(int(c) for c in RUN_SCALE[1])]
+    at = np.linspace(0.0, 2.0, n)
+    return [tuple(int(round(np.interp(t, [0, 1, 2], RUN_SCALE[:, c]))) for c in range(3)) for t in at]
 
 LINE = rr.Radius.ui_points(1.5)
 THIN = rr.Radius.ui_points(1.0)

@@ -33,16 +33,49 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: flo
     for parameter, group in by_parameter.items():
         views = [history_view(r.run.name, f"/runs/{r.run.path}", visual_bounds) for r in group]
         tabs.append(rrb.Grid(*views, name=parameter, grid_columns=min(3, len(views))))
-    variance = rrb.TimeSeriesView(
-        name="log10 total landmark variance (m^2), every run",
-        origin="/runs",
-        contents=[f"+ /runs/{r.run.path}/metrics/landmark_variance" for r in results],
+    variance = rrb.Grid(  # a Grid: a Horizontal inside the Horizontal below would be merged into it, name and all
+        *(rrb.TimeSeriesView(
+            name=plot_name(parameter, group),
+            origin="/runs", contents=[f"+ /runs/{r.run.path}/metrics/landmark_variance" for r in group],
+            plot_legend=rrb.PlotLegend(visible=False),  # the name says which colour is which: nothing over the data
+        ) for parameter, group in by_parameter.items()),
+        name="log10 total landmark variance (m^2), every run", grid_columns=min(3, len(by_parameter)),
     )
     table = rrb.TextDocumentView(name="Comparison", origin="/sweep/comparison")
     return rrb.Blueprint(
         rrb.Vertical(rrb.Tabs(*tabs), rrb.Horizontal(variance, table, column_shares=[1, 1]), row_shares=[3, 2]),
         *panels(),
     )
+
+
+HUES = {1: ["white"], 2: ["blue", "orange"], 3: ["blue", "white", "orange"]}  # ``style.run_colors``'s, named
+
+
+def plot_name(parameter: str, group: list[RunResult]) -> str:
+    """A parameter's variance plot's name, which says which colour is which run (no legend)."""
+    values = [r.run.name.split("=", 1)[1] for r in ranked(group)]
+    if len(values) in HUES:
+        return f"{parameter}: " + ", ".join(f"{v} {hue}" for v, hue in zip(values, HUES[len(values)]))
+    return f"{parameter}: {values[0]} blue, through white, to {values[-1]} orange"
+
+
+def ranked(group: list[RunResult]) -> list[RunResult]:
+    """A parameter's runs by value, smallest first (values that are not numbers keep their order)."""
+    try:
+        return sorted(group, key=lambda r: float(r.run.value) if not isinstance(r.run.value, tuple) else r.run.value)
+    except (TypeError, ValueError):
+        return list(group)
+
+
+def run_colors(results: list[RunResult]) -> dict[str, tuple[int, int, int]]:
+    """Each run's colour in its parameter's plot: by the rank of its value (``style.run_colors``)."""
+    by_parameter: dict[str, list[RunResult]] = {}
+    for result in results:
+        by_parameter.setdefault(result.run.parameter, []).append(result)
+    colors = {}
+    for group in by_parameter.values():
+        colors |= {r.run.name: c for r, c in zip(ranked(group), style.run_colors(len(group)))}
+    return colors
 
 
 def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
@@ -64,12 +97,13 @@ def log_sweep(
     rec: rr.RecordingStream, results: list[RunResult], dataset: Dataset, config: FilterConfig, ellipse_sigma: float, table: str
 ) -> None:
     """Every run with play's entities under its prefix, then the comparison table."""
-    for i, result in enumerate(results):
+    colors = run_colors(results)
+    for result in results:
         run_config = result.run.config(config)
         prefix = f"runs/{result.run.path}/"
         recorder = Recorder(rec, models_for(dataset, run_config.sigmas), run_config, ellipse_sigma=ellipse_sigma, prefix=prefix)
         drive(result.steps, dataset, [recorder])
         # after the recorder's own series names (static: the last logged wins): the run's, in its colour
-        series = rr.SeriesLines(names=[result.run.name], colors=[style.RUNS[i % len(style.RUNS)]])
+        series = rr.SeriesLines(names=[result.run.name], colors=[colors[result.run.name]])
         rec.log(f"{prefix}metrics/landmark_variance", series, static=True)
     rec.log("sweep/comparison", rr.TextDocument(table, media_type=rr.MediaType.MARKDOWN), static=True)
