@@ -109,6 +109,11 @@ def test_compare_command_reports_and_records_both_maps(tmp_path, world):
     dx, dy, dtheta = report["final_pose_difference"]
     np.testing.assert_allclose(series[-1][1], [np.hypot(dx, dy), dtheta], rtol=1e-9)
     assert series[0][1][0] < 1e-6 < max(value[0] for _, value in series)  # the prior pins pose 0 only
+    # The map reads as play's do: a metric grid with its numbers, and the table names the file only.
+    (_, numbers), = rows(out, "world/grid/numbers")
+    assert numbers["Points2D:labels"] and all(label.endswith(" m") for label in numbers["Points2D:labels"])
+    (_, table), = rows(out, "comparison")
+    assert f"\nsmall.txt: 13 poses" in table["TextDocument:text"][0] and str(tmp_path) not in table["TextDocument:text"][0]
 
 
 def test_victoria_park_end_to_end(tmp_path):

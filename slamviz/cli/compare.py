@@ -60,7 +60,10 @@ def main(args: argparse.Namespace) -> int:
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
         options.target_from_args(args), compare_blueprint(comparison, dead_reckoning, args.ellipse_sigma), default_path,
-        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(text), args.ellipse_sigma),
+        # the recording's table names the file, not the path it had here (a fetched dataset's is long and private)
+        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(summary(dataset, config.update, comparison,
+                                                                                      Path(dataset.path).name)),
+                                   args.ellipse_sigma),
     )
     if args.json:
         sys.stdout.write(json.dumps(as_json(dataset, comparison), allow_nan=False))
@@ -73,14 +76,14 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def summary(dataset: Dataset, update: str, c: Comparison) -> str:
-    """The figures, one per line."""
+def summary(dataset: Dataset, update: str, c: Comparison, shown: str | None = None) -> str:
+    """The figures, one per line, under the data's path (or ``shown``)."""
     observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
     e = c.errors
     worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
     return "\n".join([
-        f"{dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
+        f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
         f"{'EKF (' + update + ' update)':28s}{c.ekf_seconds:.2f} s",
         f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
         f"final error {c.batch.error:.6g})",

@@ -10,24 +10,28 @@ import rerun.blueprint as rrb
 from slamviz.core.numerics import Matrix, ellipse_points
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import y_up_bounds
-from slamviz.sinks.rerun.world import bounds_of
+from slamviz.sinks.rerun.world import bounds_of, log_grid
 from slamviz.studies.compare import Comparison
 
 POSE_DIFFERENCE_NAMES = ["|position| (m)", "heading (rad)"]
 
 
-def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
-    """The maps (both trajectories, both maps' landmarks and the dead reckoning in view, with room
-    for the ellipses), the pose difference, the table."""
+def map_bounds(comparison: Comparison, dead_reckoning: Matrix, ellipse_sigma: float) -> Matrix:
+    """Both trajectories, both maps' landmarks and the dead reckoning, with room for the ellipses."""
     errors = comparison.errors
     reach = ellipse_sigma * np.sqrt(np.diagonal(errors.covariances, axis1=1, axis2=2))  # each ellipse's half extent
-    bounds = bounds_of(np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2],
-                                  errors.estimates - reach, errors.estimates + reach, errors.truth]))
+    return bounds_of(np.vstack([comparison.ekf_poses[:, :2], comparison.batch.poses[:, :2], dead_reckoning[:, :2],
+                                errors.estimates - reach, errors.estimates + reach, errors.truth]))
+
+
+def compare_blueprint(comparison: Comparison, dead_reckoning: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
+    """The maps (``map_bounds``), the pose difference, the table."""
+    bounds = map_bounds(comparison, dead_reckoning, ellipse_sigma)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="EKF (white), batch optimum (gold), dead reckoning (violet)", origin="/", contents=["+ /world/**"],
-                                  visual_bounds=y_up_bounds(bounds)),
+                rrb.Spatial2DView(name="EKF (white, thick), batch optimum (gold), dead reckoning (violet)", origin="/",
+                                  contents=["+ /world/**"], visual_bounds=y_up_bounds(bounds)),
                 rrb.TimeSeriesView(name="EKF pose - batch pose", origin="/metrics/pose_difference"),
                 row_shares=[3, 1],
             ),
@@ -46,6 +50,7 @@ def log_comparison(
     """Both maps and trajectories, the EKF's ellipses and a red line from each EKF landmark to
     the batch's; the pose difference at every pose in one column send."""
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    log_grid(rec.log, map_bounds(comparison, dead_reckoning, ellipse_sigma))  # metres, as play's views
     errors = comparison.errors
     labels = [f"L{j}" for j in errors.ids]
     ekf, batch = errors.estimates, errors.truth
@@ -54,7 +59,7 @@ def log_comparison(
         "world/ekf/covariance": rr.LineStrips2D(
             ellipse_points(ekf, errors.covariances, ellipse_sigma), colors=style.UPDATED_LANDMARK, radii=style.LINE
         ),
-        "world/ekf/trajectory": rr.LineStrips2D([comparison.ekf_poses[:, :2]], colors=style.TRAJECTORY, radii=style.THIN),
+        "world/ekf/trajectory": rr.LineStrips2D([comparison.ekf_poses[:, :2]], colors=style.ESTIMATE, radii=style.LINE),
         "world/batch/landmarks": rr.Points2D(batch, colors=style.BATCH, radii=style.TRUTH_POINT),
         "world/batch/trajectory": rr.LineStrips2D([comparison.batch.poses[:, :2]], colors=style.BATCH, radii=style.THIN),
         "world/difference": rr.LineStrips2D(np.stack([ekf, batch], axis=1), colors=style.DIFFERENCE, radii=style.THIN),
