@@ -131,8 +131,8 @@ def default_blueprint(
         ]
     if comparison:
         series[0:0] = [
-            rrb.TimeSeriesView(name="State error vs reference, positions (m)", origin="/compare/position_error"),
-            rrb.TimeSeriesView(name="State error vs reference, heading (rad)", origin="/compare/heading_error"),
+            plot("State error vs reference, positions (m)", "/compare/position_error"),
+            plot("State error vs reference, heading (rad)", "/compare/heading_error"),
         ]
     if scale:
         parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
