@@ -13,6 +13,7 @@ it), else that study is left out of the page.
 
 from __future__ import annotations
 
+import shlex
 import shutil
 import subprocess
 import sys
@@ -89,6 +90,15 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
 }
 
 
+def shown(commands: list[list[str]], study: str) -> str:
+    """The study's commands as a user types them, from the project's folder."""
+    def word(arg: str) -> str:
+        arg = arg.replace(str(ROOT) + "/", "").replace(str(ROOT.parent) + "/", "../")
+        return arg.replace("REC", f"{study}.rrd").replace("TMP/", "")
+
+    return " && ".join(shlex.join(["slamviz", *map(word, command)]) for command in commands)
+
+
 def slamviz(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "slamviz", *args], capture_output=True, text=True, cwd=ROOT)
 
@@ -111,7 +121,7 @@ def main() -> int:
             if drawn.returncode != 0:
                 print(f"{study}: figures: {drawn.stderr.strip()}", file=sys.stderr)
                 return 2
-            lines += [f"## {study}", "", f"`slamviz {' '.join(commands[-1]).replace(str(ROOT) + '/', '')}`", ""]
+            lines += [f"## {study}", "", f"`{shown(commands, study)}`", ""]
             for stem, words in figures.items():
                 target = OUT / f"{study}-{stem}.png"
                 shutil.copy(Path(tmp) / "figures" / f"{stem}.png", target)
