@@ -20,8 +20,8 @@ def overlap(a, b) -> bool:
 
 
 def test_extents_are_the_ellipses_bounding_boxes():
-    P = np.array([[[4.0, 1.0], [1.0, 9.0]]])
-    np.testing.assert_allclose(extents(P, 3.0), [[6.0, 9.0]])  # 3 sigma: 3 * 2, 3 * 3
+    """From each landmark's (P_xx, P_yy), as P's diagonal holds them: 3 sigma: 3 * 2, 3 * 3."""
+    np.testing.assert_allclose(extents(np.array([4.0, 9.0, 1.0, 0.25]), 3.0), [[6.0, 9.0], [3.0, 1.5]])
 
 
 def test_names_sit_beside_their_ellipses_and_apart():

@@ -20,10 +20,10 @@ GAP = 0.01  # between an ellipse's extent and its name, a share of the span
 DROP = 0.027  # Rerun draws a label below its point, centred: the point sits this far above the name's centre
 
 
-def extents(covariances: Matrix, sigma: float) -> Matrix:
-    """The half sides (n, 2) of each ``sigma`` ellipse's bounding box: sigma sqrt(P_xx), sigma sqrt(P_yy)."""
-    variances = np.diagonal(np.asarray(covariances, dtype=np.float64), axis1=1, axis2=2)
-    return sigma * np.sqrt(np.clip(variances, 0.0, None))
+def extents(variances: Matrix, sigma: float) -> Matrix:
+    """The half sides (n, 2) of each ``sigma`` ellipse's bounding box, from each landmark's
+    (P_xx, P_yy): sigma sqrt(P_xx), sigma sqrt(P_yy)."""
+    return sigma * np.sqrt(np.clip(np.asarray(variances, dtype=np.float64).reshape(-1, 2), 0.0, None))
 
 
 def name_box(label: str, span: float) -> np.ndarray:

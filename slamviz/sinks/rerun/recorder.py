@@ -305,9 +305,9 @@ class Recorder:
         ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
         self.log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
         labels = self._landmark_labels(ids)
-        half = np.zeros_like(means) if _scaled(state) else extents(state.landmark_covariances(), self.ellipse_sigma)
+        half = np.zeros_like(means) if _scaled(state) else extents(state.variances()[3:], self.ellipse_sigma)
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
-            keep = [i for i, j in enumerate(ids) if j in {*observed}]
+            keep = np.flatnonzero(np.isin(np.asarray(ids), np.asarray(observed, dtype=np.int64)))
             means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
         where, labels = place(means, half, labels, self._span)
         self.log("world/landmarks/names", rr.Points2D(where, labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True))

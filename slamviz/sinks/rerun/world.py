@@ -84,18 +84,21 @@ def crosses(points: Matrix, arm: float) -> np.ndarray:
     return np.concatenate([np.stack([points - dx, points + dx], axis=1), np.stack([points - dy, points + dy], axis=1)])
 
 
-def neighbour_distance(points: Matrix) -> float:
-    """The median distance from each point to its nearest other one (inf for fewer than two)."""
+def neighbour_distance(points: Matrix, sample: int = 256, block: int = 64) -> float:
+    """The median distance from a point to its nearest other one (inf for fewer than two): over
+    up to ``sample`` points spread through the list, each against every point, ``block`` at a
+    time (no k-d tree to import at start-up: scipy.spatial costs play 0.2-0.4 s)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(points) < 2:
         return float("inf")
-    if len(points) <= MANY:  # every pair at once: no k-d tree to import at a course's start-up
-        d = np.linalg.norm(points[:, None] - points[None], axis=2)
-        np.fill_diagonal(d, np.inf)
-        return float(np.median(d.min(axis=1)))
-    from scipy.spatial import cKDTree
-
-    return float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
+    chosen = np.unique(np.linspace(0, len(points) - 1, min(len(points), sample)).astype(int))
+    nearest = []
+    for start in range(0, len(chosen), block):
+        rows = chosen[start : start + block]
+        d = np.linalg.norm(points[rows, None] - points[None], axis=2)
+        d[np.arange(len(rows)), rows] = np.inf  # not itself
+        nearest.append(d.min(axis=1))
+    return float(np.median(np.concatenate(nearest)))
 
 
 def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> None:
