@@ -80,9 +80,21 @@ def sent(reader: RrdReader) -> list:
 
 def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
     """{view display name: {"x_range": [...], "y_range": [...]}} of the 2D views with bounds in the
-    recording's ``store``-th blueprint (default: the last sent, the one shown)."""
+    recording's ``store``-th blueprint in the order sent (default: the last, the one shown)."""
+    return _view_values(path, store, "VisualBounds2D:")
+
+
+def plot_ranges(path: Path, store: int = -1) -> dict[str, list[float]]:
+    """{plot display name: [low, high]} of the time series views with a set y range, from the
+    recording's ``store``-th blueprint in the order sent (default: the last, the one shown)."""
+    return _view_values(path, store, "ScalarAxis:range")
+
+
+def _view_values(path: Path, store: int, component: str) -> dict[str, object]:
+    """{view display name: the value of its blueprint component whose column starts with
+    ``component``}, for the views that set one, in the ``store``-th blueprint sent."""
     reader = RrdReader(str(path))
-    names, bounds = {}, {}
+    names, values = {}, {}
     for chunk in reader.stream(store=sent(reader)[store]):
         batch = chunk.to_record_batch()
         view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
@@ -90,26 +102,10 @@ def view_bounds(path: Path, store: int = -1) -> dict[str, dict]:
             name = batch.column("ViewBlueprint:display_name")[0].as_py()
             names[view] = name[0] if isinstance(name, list) else name
         for column in batch.schema.names:
-            if column.startswith("VisualBounds2D:"):
+            if column.startswith(component):
                 value = batch.column(column)[0].as_py()
-                bounds[view] = value[0] if isinstance(value, list) else value
-    return {names[v]: b for v, b in bounds.items() if v in names}
-
-
-def plot_ranges(path: Path, store: int = -1) -> dict[str, list[float]]:
-    """{plot display name: [low, high]} of the time series views with a set y range, from the
-    recording's ``store``-th blueprint in the order sent (default: the last, the one shown)."""
-    reader = RrdReader(str(path))
-    names, ranges = {}, {}
-    for chunk in reader.stream(store=sent(reader)[store]):
-        batch = chunk.to_record_batch()
-        view = chunk.entity_path.split("/")[2] if chunk.entity_path.startswith("/view/") else None
-        if "ViewBlueprint:display_name" in batch.schema.names:
-            name = batch.column("ViewBlueprint:display_name")[0].as_py()
-            names[view] = name[0] if isinstance(name, list) else name
-        if "ScalarAxis:range" in batch.schema.names:
-            ranges[view] = batch.column("ScalarAxis:range")[0].as_py()[0]
-    return {names[v]: r for v, r in ranges.items() if v in names}
+                values[view] = value[0] if isinstance(value, list) else value
+    return {names[v]: value for v, value in values.items() if v in names}
 
 
 def rgba(packed: int) -> tuple[int, int, int, int]:

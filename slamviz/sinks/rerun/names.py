@@ -1,8 +1,8 @@
 """Where landmark names go in a world view: beside each landmark's ellipse, never on it, and only
 where a name fits without covering another.
 
-Rerun centres a label on its point, and the point is placed in world units, so a name's box is
-estimated in world units from the view's span: ``CHARACTER`` of it per letter and ``HEIGHT`` tall
+Rerun draws a label centred below its point (``DROP``), and the point is placed in world units, so
+a name's box is estimated in world units from the view's span: ``CHARACTER`` of it per letter and ``HEIGHT`` tall
 (the viewer's text at the figures' zoom on a view about 700 pixels across). Each name tries the
 four sides of its ellipse's bounding box (right, left, above, below) and takes the first whose
 box meets no name already placed and holds no other landmark's mean; a name with no free side is

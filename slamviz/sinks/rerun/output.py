@@ -188,8 +188,8 @@ def open_recording(
 @contextlib.contextmanager
 def _dying_on_a_closed_pipe() -> Iterator[None]:
     """SIGPIPE's default action while streaming to stdout: when the reader goes (``| head``) the
-    process ends at once, as other Unix tools do, instead of Rerun's writer failing with EPIPE
-    (``rec.stdout`` then hangs). Nothing is left half-written: a stream has no temporary file."""
+    process ends at once at the pump's next write, as other Unix tools do, instead of an EPIPE
+    error. Nothing is left half-written: a stream has no temporary file."""
     if not hasattr(signal, "SIGPIPE"):  # Windows
         yield
         return

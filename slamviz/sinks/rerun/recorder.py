@@ -262,11 +262,11 @@ class Recorder:
                              state, self.models)
 
     def _log_pose(self, pose: PoseBelief, kind: str, history: bool = True) -> None:
-        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue otherwise:
+        """The pose mean and its ellipse, magenta after a predict ("predicted"), blue (drawn over it) otherwise:
         as the current one (``covariance/current``) and, at History's cadence, as History's."""
         xy = pose.mean[:2]
         self.gather("world/robot/pose", rr.Points2D, positions=xy[None], colors=[style.ESTIMATE], radii=[style.POINT])
-        color, order = (style.PREDICTED, 20.0) if kind == "predicted" else (style.UPDATED, 21.0)  # blue over magenta
+        color, order = (style.PREDICTED, style.LINE_ORDER) if kind == "predicted" else (style.UPDATED, style.LINE_ORDER + 1)
         ellipse = ellipse_points(xy, pose.cov[:2, :2], self.ellipse_sigma)
         paths = ["world/robot/covariance/current", *([f"world/robot/covariance/{kind}"] if history else [])]
         for path in paths:

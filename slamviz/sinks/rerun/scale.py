@@ -51,7 +51,7 @@ class ScaleView:
             recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.POINT,
                                                                    labels=labels, show_labels=False))
             recorder.log("world/landmarks/forgotten/hole", rr.Points2D(where, colors=style.BACKGROUND, radii=style.HOLE,
-                                                                        draw_order=31.0))  # above the ring: hollow
+                                                                        draw_order=style.POINT_ORDER + 1))  # above the ring: hollow
             events.append(
                 f"Forgotten (marginalised out, their rows and columns of P deleted): {len(gone)} landmarks, "
                 f"{', '.join(f'L{j}' for j in gone[:8])}{' ...' if len(gone) > 8 else ''}; seen again, each is a new one."

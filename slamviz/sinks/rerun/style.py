@@ -36,6 +36,9 @@ def run_colors(n: int) -> list[tuple[int, int, int]]:
     at = np.linspace(0.0, 2.0, n)
     return [tuple(int(round(np.interp(t, [0, 1, 2], RUN_SCALE[:, c]))) for c in range(3)) for t in at]
 
+#: Rerun's 2D draw orders by default (higher on top): line strips, points.
+LINE_ORDER, POINT_ORDER = 20.0, 30.0
+
 LINE = rr.Radius.ui_points(1.5)
 THIN = rr.Radius.ui_points(1.0)
 POINT = rr.Radius.ui_points(4.0)

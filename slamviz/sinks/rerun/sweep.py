@@ -13,6 +13,7 @@ from slamviz.core.records import Dataset
 from slamviz.sinks import drive
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.blueprint import history_view, panels, y_up_bounds
+from slamviz.sinks.rerun.names import extents
 from slamviz.sinks.rerun.recorder import Recorder
 from slamviz.sinks.rerun.world import union
 from slamviz.studies.sweep import RunResult
@@ -26,11 +27,9 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: flo
     widened to hold every run's ellipses; the landmark variance of every run in one plot; the
     comparison table."""
     visual_bounds = y_up_bounds(union(bounds, ellipses_extent(results, ellipse_sigma)))
-    by_parameter: dict[str, list[RunResult]] = {}
-    for result in results:
-        by_parameter.setdefault(result.run.parameter, []).append(result)
+    groups = by_parameter(results)
     tabs = []
-    for parameter, group in by_parameter.items():
+    for parameter, group in groups.items():
         views = [history_view(r.run.name, f"/runs/{r.run.path}", visual_bounds) for r in group]
         tabs.append(rrb.Grid(*views, name=parameter, grid_columns=min(3, len(views))))
     variance = rrb.Grid(  # a Grid: a Horizontal inside the Horizontal below would be merged into it, name and all
@@ -38,8 +37,8 @@ def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: flo
             name=plot_name(parameter, group),
             origin="/runs", contents=[f"+ /runs/{r.run.path}/metrics/landmark_variance" for r in group],
             plot_legend=rrb.PlotLegend(visible=False),  # the name says which colour is which: nothing over the data
-        ) for parameter, group in by_parameter.items()),
-        name="log10 total landmark variance (m^2), every run", grid_columns=min(3, len(by_parameter)),
+        ) for parameter, group in groups.items()),
+        name="log10 total landmark variance (m^2), every run", grid_columns=min(3, len(groups)),
     )
     table = rrb.TextDocumentView(name="Comparison", origin="/sweep/comparison")
     return rrb.Blueprint(
@@ -67,13 +66,18 @@ def ranked(group: list[RunResult]) -> list[RunResult]:
         return list(group)
 
 
+def by_parameter(results: list[RunResult]) -> dict[str, list[RunResult]]:
+    """The runs of each parameter, in the study's order."""
+    groups: dict[str, list[RunResult]] = {}
+    for result in results:
+        groups.setdefault(result.run.parameter, []).append(result)
+    return groups
+
+
 def run_colors(results: list[RunResult]) -> dict[str, tuple[int, int, int]]:
     """Each run's colour in its parameter's plot: by the rank of its value (``style.run_colors``)."""
-    by_parameter: dict[str, list[RunResult]] = {}
-    for result in results:
-        by_parameter.setdefault(result.run.parameter, []).append(result)
     colors = {}
-    for group in by_parameter.values():
+    for group in by_parameter(results).values():
         colors |= {r.run.name: c for r, c in zip(ranked(group), style.run_colors(len(group)))}
     return colors
 
@@ -84,10 +88,9 @@ def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
     low, high = np.full(2, np.inf), np.full(2, -np.inf)
     for result in results:
         for _, state in result.steps:
-            means = state.x[: 3 + 2 * len(state.landmark_ids)].copy()
-            means = np.vstack([means[:2], means[3:].reshape(-1, 2)])
+            means = np.r_[state.x[:2], state.x[3:]].reshape(-1, 2)  # the pose's position, then each landmark's
             variances = np.diagonal(state.P)
-            half = sigma * np.sqrt(np.clip(np.vstack([variances[:2], variances[3:].reshape(-1, 2)]), 0.0, None))
+            half = extents(np.r_[variances[:2], variances[3:]], sigma)
             low, high = np.minimum(low, (means - half).min(axis=0)), np.maximum(high, (means + half).max(axis=0))
     pad = PAD * (high - low).max()  # the lines' width, and room for the grid's numbers
     return np.stack([low - pad, high + pad], axis=1)

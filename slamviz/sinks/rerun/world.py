@@ -23,9 +23,9 @@ NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edg
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
 OUTLINE = (0, 0, 0, 200)
-#: The truth is drawn above the estimates (Rerun's 2D defaults: lines 20, points 30), so that the
+#: The truth is drawn above the estimates (their lines and points), so that the
 #: estimate-against-truth picture is never hidden under the mean dots.
-TRUTH_ORDER = 40.0
+TRUTH_ORDER = style.POINT_ORDER + 10
 
 
 def span(bounds: Matrix) -> float:
@@ -117,7 +117,7 @@ def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds:
     log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0),
                                              draw_order=TRUTH_ORDER + 2), static=True)
     if names:  # below each cross where they fit (``names.place``): a dense world shows some, not a carpet
-        where, shown = place(positions, np.full((len(positions), 2), MARK * size), names, size, sides=BELOW_FIRST)
+        where, shown = place(positions, np.full((len(positions), 2), arm), names, size, sides=BELOW_FIRST)
         log("world/landmarks/truth/names", rr.Points2D(where, labels=shown, radii=0.0, colors=style.TRUTH,
                                                        show_labels=True), static=True)
 
