@@ -66,10 +66,17 @@ CLIENTS = {"dask": ("distributed", "Dask scheduler"), "ray": ("ray", "Ray client
 A_TOKEN = {**os.environ, "RAY_AUTH_TOKEN": "0" * 32}
 
 
+SILENT = {  # what each says of an endpoint that never answers: ours after 15 s, Ray's own after its 30 s
+    "dask": "something accepts connections there, but no Dask scheduler answered within 15 s",
+    "ray": "Ray's client did not connect: ray client connection timeout",
+}
+
+
 @pytest.mark.parametrize("scheme", CLIENTS)
 def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadline(scheme):
-    """Dask's own timeout waited for ever there, Ray's 30 s and then warned in two more lines."""
-    module, server = CLIENTS[scheme]
+    """Dask's own timeout waited for ever there; Ray's gave up after 30 s and warned in two more
+    lines (a real Ray head can take past 15 s to start a session, so its deadline is Ray's own)."""
+    module, _ = CLIENTS[scheme]
     pytest.importorskip(module)
     with socket.socket() as silent:
         silent.bind(("127.0.0.1", 0))
@@ -79,7 +86,7 @@ def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadl
                          env=A_TOKEN)
     assert time.monotonic() - start < 60
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
-    assert f"something accepts connections there, but no {server} answered within 15 s" in result.stderr
+    assert SILENT[scheme] in result.stderr
 
 
 @pytest.mark.parametrize("scheme", CLIENTS)

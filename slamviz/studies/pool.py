@@ -25,7 +25,10 @@ from slamviz.errors import SlamvizError
 T = TypeVar("T")
 SCHEMES = ("dask", "ray")
 INSTALL = "pip install 'slamviz[cluster]'"
-CONNECT_S, HANDSHAKE_S = 10.0, 5.0  # a cluster client's connection, then its first answer
+CONNECT_S, HANDSHAKE_S = 10.0, 5.0  # a Dask scheduler's connection, then its first answer
+#: A Ray client's session: a busy head's client server can take past 15 s to start one (seen in CI
+#: beside a second busy process), and Ray's own timeout for an endpoint that never answers is 30 s.
+RAY_SESSION_S = 45.0
 
 
 @dataclass(frozen=True)
@@ -94,17 +97,17 @@ def _dask_client(Client, address: str):
     where = f"--executor dask://{address}"
     try:
         return _answered(lambda: Client(f"tcp://{address}", timeout=CONNECT_S, set_as_default=False),
-                         address, where, "Dask scheduler")
+                         address, where, "Dask scheduler", CONNECT_S + HANDSHAKE_S)
     except OSError as exc:
         raise SlamvizError(f"{where}: no Dask scheduler answers there ({type(exc).__name__})") from None
 
 
-def _answered(connect: Callable[[], T], address: str, where: str, server: str) -> T:
+def _answered(connect: Callable[[], T], address: str, where: str, server: str, deadline: float) -> T:
     """``connect()``, the connection of a cluster's client, bounded: nothing listening at
     ``address`` is one line at once; something that accepts the connection but never answers
-    (the clients' own timeouts then wait 30 s or for ever) is one line after ``CONNECT_S +
-    HANDSHAKE_S``. The attempt runs in a daemon thread, so it cannot hold slamviz's exit. Other
-    errors are raised as ``connect`` raised them."""
+    (Dask's own timeout then waits for ever) is one line after ``deadline`` seconds. The attempt
+    runs in a daemon thread, so it cannot hold slamviz's exit. Other errors are raised as
+    ``connect`` raised them."""
     host, _, port = address.rpartition(":")
     if why := refusal(host.strip("[]"), int(port), CONNECT_S):
         raise SlamvizError(f"{where}: no {server} answers there ({why})")
@@ -118,10 +121,10 @@ def _answered(connect: Callable[[], T], address: str, where: str, server: str) -
 
     thread = threading.Thread(target=attempt, daemon=True)
     thread.start()
-    thread.join(CONNECT_S + HANDSHAKE_S)
+    thread.join(deadline)
     if thread.is_alive():
         raise SlamvizError(f"{where}: something accepts connections there, but no {server} answered "
-                           f"within {CONNECT_S + HANDSHAKE_S:g} s")
+                           f"within {deadline:g} s")
     if "error" in outcome:
         raise outcome["error"]
     return outcome["client"]
@@ -151,7 +154,7 @@ def _connect_ray(ray, address: str, attempts: int = 4) -> None:
     for attempt in range(attempts):
         try:
             _answered(lambda: ray.init(address=f"ray://{address}", logging_level="ERROR", log_to_driver=False),
-                      address, f"--executor ray://{address}", "Ray client server")
+                      address, f"--executor ray://{address}", "Ray client server", RAY_SESSION_S)
             return
         except (ConnectionError, RuntimeError) as exc:
             text = str(exc).strip()
