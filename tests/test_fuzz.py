@@ -195,3 +195,14 @@ def test_a_mutated_token_in_a_long_scan_line_is_one_line(tmp_path, capsys, n):
     code, out, err = run_cli(capsys, "eval", tmp_path / "d.log", "--json")
     line = one_line_error(code, out, err)
     assert line.startswith(f"slamviz: {tmp_path / 'd.log'}:4: "), line
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("bearing", ["1.7e308", "-1e308", "1e300"])
+def test_a_huge_but_finite_bearing_in_a_scan_ends_cleanly(tmp_path, capsys, bearing):
+    """Scaled for the gating's k-d tree, 1.7e308 overflowed and cKDTree raised a traceback."""
+    data = tmp_path / "d.log"
+    data.write_text(f"slamviz-log 1\nscan {bearing} 5.0 0.3 4.0\ncontrol 1 0.05\nscan {bearing} 5.0 0.3 4.0\n")
+    for method in ("jcbb", "nn"):
+        code, out, err = run_cli(capsys, "eval", data, "--json", "--association", method)
+        assert_clean_end(code, out, err, f"bearing {bearing}, {method}")

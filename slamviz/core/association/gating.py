@@ -86,13 +86,13 @@ def within_reach(model: MeasurementModel, z: Matrix, Q: Matrix, prediction: Pred
         return np.zeros(0, dtype=np.intp)
     Q_kk = np.diagonal(Q, axis1=1, axis2=2).max(axis=0)
     w = np.sqrt(threshold * (np.diagonal(prediction.HPH, axis1=1, axis2=2) + Q_kk))  # (n, k)
-    returns, predicted = np.asarray(z, dtype=np.float64), prediction.z_hat
+    scale = np.maximum(np.median(w, axis=0), 1e-12)
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge but finite entry (1.7e308) overflows here
+        returns, predicted = np.asarray(z, dtype=np.float64) / scale, prediction.z_hat / scale
     if not (np.all(np.isfinite(w)) and np.all(np.isfinite(returns)) and np.all(np.isfinite(predicted))):
         return np.arange(n)  # nothing to bound by: every landmark is judged
-    scale = np.maximum(np.median(w, axis=0), 1e-12)
     angle = np.array([is_angle for _, is_angle in model.components])
     box = np.where(angle, 2 * np.pi / scale, 0.0)  # 0: not periodic
-    returns, predicted = returns / scale, predicted / scale
     for points in (returns, predicted):  # onto [0, box): a tiny negative's remainder can round to box itself
         points[:, angle] %= box[angle]
         points[:, angle] = np.where(points[:, angle] >= box[angle], 0.0, points[:, angle])
