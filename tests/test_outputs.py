@@ -171,6 +171,25 @@ def test_a_stream_whose_reader_stops_reading_still_ends_on_sigterm(tmp_path):
     assert one_line(stderr.decode()) == "slamviz: stopped by SIGTERM; the stream was cut short"
 
 
+@pytest.mark.parametrize("signum, code, said", [
+    (signal.SIGTERM, 143, "slamviz: stopped by SIGTERM; no output written"),
+    (signal.SIGINT, 130, "slamviz: interrupted"),
+])
+def test_a_signal_to_eval_mid_run_is_one_line(tmp_path, signum, code, said):
+    """eval runs no StopRequests: SIGTERM ended it silently (exit 143, no line). (Sent during the
+    CLI's own imports, which take a second, a signal was a traceback or silent too; that window is
+    answered now from main() on, but a test cannot aim inside it reliably on a busy machine.)"""
+    proc = subprocess.Popen([sys.executable, "-m", "slamviz", "eval", str(long_data(tmp_path)), "--json"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(5.0)
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == code and err.splitlines() == [said] and out == "", err[-2000:]
+
+
 # -- temporary files ---------------------------------------------------------------------------
 
 def test_a_pipe_or_device_is_refused_not_replaced(tmp_path):

@@ -11,12 +11,14 @@ import errno
 import importlib
 import io
 import os
+import signal
 import stat
 import sys
 from typing import NoReturn
 
 from slamviz import __version__
 from slamviz.errors import SlamvizError
+from slamviz.sinks.stopping import Stopped
 
 #: Rerun's log filter unless RUST_LOG is set: its own warnings, but not the ANSI-coloured lines
 #: of its file writer, which fails on a full disk, nor of the stream's flush and buffer after
@@ -81,8 +83,9 @@ def main(argv: list[str] | None = None) -> int:
             print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
         return 2
     _whole_writes_to_a_file()
-    args = build_parser(argv).parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _stopped)  # a run's StopRequests take over while they are in place
     try:
+        args = build_parser(argv).parse_args(argv)  # inside: Ctrl-C while the commands import is one line too
         code = args.handler(args)
         sys.stdout.flush()  # a full disk behind stdout shows here, not at exit
         return code
@@ -105,6 +108,14 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: cannot write there" if exc.filename else "cannot write the output"
         print(f"slamviz: {where}: {exc.strerror}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _stopped(signum: int, frame: object) -> NoReturn:
+    """SIGTERM where no run handles it (the imports at start-up, ``eval``): ``Stopped``, as Ctrl-C
+    is KeyboardInterrupt, so it ends in one line, exit 143, and the outputs' temporary files go."""
+    raise Stopped(signum)
 
 
 class _WholeWrites(io.RawIOBase):
