@@ -35,7 +35,18 @@ def benchmark(name: str) -> dict:
 
 
 def test_every_benchmark_is_covered():
-    assert set(TINY) == {p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name != "busy.py"}
+    assert set(TINY) == {p.name for p in (ROOT / "benchmarks").glob("*.py") if p.name not in ("busy.py", "fingerprint.py")}
+
+
+def test_fingerprints_tell_runs_apart_and_agree_where_the_math_does():
+    """On the course data the compressed form's region holds every landmark, so it does exactly the
+    full EKF's arithmetic: equal fingerprints; batch updates are other numbers."""
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "fingerprint.py"), str(ROOT / "data" / "data.txt")],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    hashes = {line.split()[1]: line.split()[2] for line in done.stdout.splitlines()}
+    assert hashes["full/sequential"] == hashes["compressed/sequential"] != hashes["full/batch"]
+    assert all(len(h) == 64 for h in hashes.values())
 
 
 @pytest.mark.parametrize("name", sorted(TINY))

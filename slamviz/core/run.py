@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from slamviz.core.divergence import check_blocks, check_factorisable, check_numbers, check_pose
 from slamviz.core.errors import DivergenceError
 from slamviz.core.filters import Filter
-from slamviz.core.filters.protocol import Correction
+from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.records import Dataset, Measurement, Record
 from slamviz.core.steps import Innovation, PredictStep, Step
 
+#: What the run loop hands each correction's innovations to (a sink's ``substep``).
+Innovations = Callable[[tuple[Innovation, ...]], None]
 
-def run_steps(filter: Filter, dataset: Dataset, on_correction: Correction | None = None) -> Iterator[Step]:
+
+def run_steps(filter: Filter, dataset: Dataset, on_correction: Innovations | None = None) -> Iterator[Step]:
     """Initialise from the first line, then predict or update for each later record, in order
     (``on_correction``: see ``Filter.update``).
 
@@ -43,7 +46,7 @@ def run_steps(filter: Filter, dataset: Dataset, on_correction: Correction | None
         yield step
 
 
-def _apply(filter: Filter, record: Record, first: bool, on_correction: Correction | None, outside: dict) -> Step:
+def _apply(filter: Filter, record: Record, first: bool, on_correction: Innovations | None, outside: dict) -> Step:
     """The filter's operation for ``record``; each correction's numbers checked before the next
     correction and before ``on_correction`` sees it (under the caller's floating-point settings,
     ``outside``)."""
@@ -52,11 +55,11 @@ def _apply(filter: Filter, record: Record, first: bool, on_correction: Correctio
     if not isinstance(record, Measurement):
         return filter.predict(record)
 
-    def checked(innovations: tuple[Innovation, ...]) -> None:
-        check_numbers(_scope(filter), innovations)
+    def checked(correction: Linearisation) -> None:
+        check_numbers(_scope(filter), correction.innovations)
         if on_correction is not None:
             with np.errstate(**outside):
-                on_correction(innovations)
+                on_correction(correction.innovations)
 
     return filter.update(record, checked)
 

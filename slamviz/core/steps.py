@@ -32,6 +32,17 @@ class PoseBelief:
 
 
 @dataclass(frozen=True, eq=False)
+class Placement:
+    """A landmark entering the state (MODEL.md "Landmark initialisation"), from the current pose
+    p: mean l, P_ll = L_p P_pp L_p^T + ``noise`` and cross-covariances L_p P[pose, :]."""
+
+    landmark: int
+    mean: Point2D
+    L_pose: Matrix  # (2, 3)
+    noise: Matrix  # (2, 2): what the sensor adds beyond the pose's uncertainty
+
+
+@dataclass(frozen=True, eq=False)
 class Innovation:
     """One landmark's correction: z, z_hat, nu = z - z_hat (bearing wrapped), S and NIS = nu^T S^-1 nu,
     with the pose and this landmark's 2x2 covariance right after the correction it was part of,
@@ -95,10 +106,15 @@ class UpdateStep:
     innovations: tuple[Innovation, ...]
     nis: float
     dof: int
-    initialised: tuple[int, ...] = ()
+    placements: tuple[Placement, ...] = ()  # the landmarks added after the correction
     kind: str = field(default="update", init=False)
     association: Association | None = None  # when the filter associated the returns itself
     forgotten: tuple[int, ...] = ()  # landmarks removed from the state after it (marginalised)
+
+    @property
+    def initialised(self) -> tuple[int, ...]:
+        """The landmarks added after the correction."""
+        return tuple(p.landmark for p in self.placements)
 
 
 Step = InitStep | PredictStep | UpdateStep

@@ -263,5 +263,5 @@ def _merged(first: UpdateStep, second: UpdateStep, record: Measurement) -> Updat
     """Two engine updates of one scan as one step: from the first's prior to the second's posterior."""
     return UpdateStep(
         record, first.prior, second.posterior, first.innovations + second.innovations,
-        first.nis + second.nis, first.dof + second.dof, second.initialised,
+        first.nis + second.nis, first.dof + second.dof, second.placements,
     )

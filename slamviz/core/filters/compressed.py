@@ -31,12 +31,13 @@ import numpy as np
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
+from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
+from slamviz.core.steps import InitStep, Placement, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 
 @dataclass(frozen=True)
@@ -144,7 +145,7 @@ class CompressedEkf:
         self.b_ids = [b_ids[i] for i in np.flatnonzero(~near_b)] + [a_ids[i] for i in np.flatnonzero(~near_a)]
         local_ids = tuple(a_ids[i] for i in np.flatnonzero(near_a)) + tuple(moved_in)
         x_local = np.concatenate([x_A[keep], x_B[come]])
-        self.local = EkfSlam.holding(StateSnapshot(x_local, new_a, local_ids), self.config, self.models)
+        self.local = EkfSlam.holding(StateSnapshot(x_local, new_a, local_ids), self.config, self.models, self.local.initialiser)
         self.x_B = np.concatenate([x_B[stay], x_A[out]])
         self.P_BB, self.P_AB0 = new_b, np.ascontiguousarray(new_ab)
         self.centre = pose[:2].copy()
@@ -291,60 +292,36 @@ class CompressedEkf:
         return step
 
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
-        """The local update, each correction accumulated into Phi, Psi, theta; a B landmark
-        observed brings a global update and a new region first."""
+        """The local update, each correction's linearisation accumulated into Phi, Psi, theta; a B
+        landmark observed brings a global update and a new region first."""
         if seen := set(measurement.landmark_ids or ()) & set(self.b_ids):
             self._repartition("a landmark of B was observed", seen)
-        noise = dict(zip(measurement.landmark_ids, self.models.measurement.noise(measurement)))
-        self._before = self._local_state()
 
-        def accumulate(innovations: tuple[Innovation, ...]) -> None:
-            self._accumulate(innovations, noise)
-            self._before = self._local_state()
+        def accumulate(correction: Linearisation) -> None:
+            self._accumulate(correction)
             if on_correction is not None:
-                on_correction(innovations)
+                on_correction(correction)
 
         step = self.local.update(measurement, accumulate)
-        if step.initialised:
-            self._new_rows(measurement, step)
+        if step.placements:
+            self._new_rows(step.placements)
             self._added += step.initialised
             self._changed()
         return step
 
     # -- the accumulation ----------------------------------------------------------------
-    def _local_state(self) -> tuple[Vector, Matrix]:
-        return self.local.x.copy(), self.local.P
-
-    def _accumulate(self, innovations: tuple[Innovation, ...], noise: dict[int, Matrix]) -> None:
-        """One correction of A (its innovations, at the state before it): with S = L L^T,
-        M = H_A Phi, M~ = L^-1 M, w = L^-1 nu: Psi += M~^T M~ (M~ kept as Psi's factor's rows),
-        theta += M~^T w, Phi -= (P H^T L^-T) M~ (= W_A M)."""
-        x, P = self._before
-        m, n = len(innovations), len(x)
-        starts = np.array([self.local.slot(inn.landmark) for inn in innovations])
-        idx = (starts[:, None] + np.arange(2)).ravel()
-        _, H_pose, H_landmark = self.models.measurement.predict(x[:3], x[idx].reshape(m, 2))
-        H = np.zeros((2 * m, n))
-        H[:, :3] = np.reshape(H_pose, (2 * m, 3))
-        for i, s in enumerate(starts):
-            H[2 * i : 2 * i + 2, s : s + 2] = H_landmark[i]
-        HP = H @ P  # (P H^T)^T
-        S = HP @ H.T
-        for i, inn in enumerate(innovations):
-            S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += noise[inn.landmark]
-        L = np.linalg.cholesky(0.5 * (S + S.T))
-        M = solve_lower(L, H @ self.Phi)  # L^-1 H_A Phi
-        w = solve_lower(L, np.concatenate([inn.nu for inn in innovations]))
+    def _accumulate(self, correction: Linearisation) -> None:
+        """One correction of A, from the engine's own linearisation (its H, L = chol(S) and
+        W^T = L^-1 H P): with M~ = L^-1 H_A Phi and w = L^-1 nu, Psi += M~^T M~ (M~ kept as
+        Psi's factor's rows), theta += M~^T w, Phi -= W M~ (= W_A M)."""
+        M = solve_lower(correction.L, correction.H_times(self.Phi))
         self._Psi_rows.append(M)
-        self.theta += M.T @ w
-        self.Phi -= solve_lower(L, HP).T @ M
+        self.theta += M.T @ correction.white
+        self.Phi -= correction.W_t.T @ M
         self._pending = True
 
-    def _new_rows(self, measurement: Measurement, step: UpdateStep) -> None:
+    def _new_rows(self, placements: tuple[Placement, ...]) -> None:
         """Phi's rows for the landmarks the update added: L_pose Phi[pose], L_pose at the pose
         they were placed from (the corrected one)."""
-        z = dict(zip(measurement.landmark_ids, measurement.z))
-        pose = step.posterior.mean
-        rows = [self.models.measurement.initialise(pose, z[j])[1] @ self.Phi[:3] for j in step.initialised]
-        self.Phi = np.vstack([self.Phi, *rows])
+        self.Phi = np.vstack([self.Phi, *(p.L_pose @ self.Phi[:3] for p in placements)])
         self._pending = True

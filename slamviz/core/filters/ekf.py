@@ -20,12 +20,13 @@ from slamviz.core import threads
 from slamviz.core.divergence import block_nis, innovation_factor
 from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
+from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.protocol import Correction, FilterConfig
-from slamviz.core.models import Models
+from slamviz.core.models import Initialiser, Models
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block, landmark_blocks, symmetric, wrap
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
+from slamviz.core.steps import InitStep, Innovation, Placement, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 POSE = slice(0, 3)
 
@@ -34,13 +35,17 @@ class EkfSlam:
     ``models`` of the data (``core.models.models_for``; default: the course's, with the
     config's sigmas). It follows the ``Filter`` protocol."""
 
-    def __init__(self, config: FilterConfig = FilterConfig(), models: Models | None = None) -> None:
+    def __init__(
+        self, config: FilterConfig = FilterConfig(), models: Models | None = None, initialiser: Initialiser | None = None
+    ) -> None:
         threads.settle()  # numpy's BLAS on one thread (core.threads), once per process
         self.config = config
         self.models = models or course_models(config.sigmas)
         self._x = np.array(config.initial_pose, dtype=np.float64)
         self._P = np.diag(np.square(config.initial_pose_sigmas)).astype(np.float64)
         self._slot: dict[int, int] = {}
+        self._dim = len(self.models.measurement.components)  # d, each measurement's components
+        self.initialiser = initialiser or self.models.measurement.initialiser()
 
     # -- read-only views for sinks -------------------------------------------------------
     @property
@@ -86,9 +91,13 @@ class EkfSlam:
         return StateSnapshot(frozen(self._x), self.P, self.landmark_ids)
 
     @classmethod
-    def holding(cls, state: StateSnapshot, config: FilterConfig = FilterConfig(), models: Models | None = None) -> EkfSlam:
-        """An engine whose state is a copy of ``state`` (P symmetrised), to take one step from it."""
-        engine = cls(config, models)
+    def holding(
+        cls, state: StateSnapshot, config: FilterConfig = FilterConfig(), models: Models | None = None,
+        initialiser: Initialiser | None = None,
+    ) -> EkfSlam:
+        """An engine whose state is a copy of ``state`` (P symmetrised), to take one step from it
+        (``initialiser``: the landmarks waiting to be placed, carried on)."""
+        engine = cls(config, models, initialiser)
         engine._x = np.array(state.x, dtype=np.float64)
         engine._P = symmetric(np.array(state.P, dtype=np.float64))
         engine._slot = {j: 3 + 2 * i for i, j in enumerate(state.landmark_ids)}
@@ -136,33 +145,38 @@ class EkfSlam:
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
-        """Add the measured landmarks to the state (MODEL.md "Landmark initialisation").
+        """Add the measured landmarks to the state (MODEL.md "Landmark initialisation"), those the
+        model's initialiser places now (all of them for a model a single observation inverts).
 
-        Each new landmark l_i = inverse_measure(pose, z_i) gets the block
-        L_p,i P_pose L_p,i^T + L_z,i Q_i L_z,i^T; with ``init_cross_cov="exact"`` also the cross
+        Each placed landmark l_i gets the block L_p,i P_pose L_p,i^T + N_i (N_i its placement's
+        noise, L_z,i Q_i L_z,i^T when inverted); with ``init_cross_cov="exact"`` also the cross
         terms L_p,i P[pose, :] (pose and existing landmarks) and L_p,i P_pose L_p,j^T (between
         new ones); with ``"zero"`` (the course run) those cross terms start at zero.
         """
         ids = measurement.landmark_ids
         if known := [i for i in ids if i in self._slot]:
             raise ValueError(f"landmarks {known} are already in the state")
-        Q = self.models.measurement.noise(measurement)
-        self._augment(list(zip(ids, measurement.z, Q)), exact=self.config.init_cross_cov == "exact")
-        return InitStep(measurement, ids, self.pose_belief())
+        placements = self._place(ids, measurement.z, self.models.measurement.noise(measurement))
+        self._augment(placements, exact=self.config.init_cross_cov == "exact")
+        return InitStep(measurement, tuple(p.landmark for p in placements), self.pose_belief())
 
-    def _augment(self, triples: list[tuple[int, Vector, Matrix]], exact: bool) -> None:
-        """Append landmarks initialised from (id, z, Q) ``triples`` at the current pose; ``exact``
-        chooses the first-order cross terms over zeros (see ``initialise``)."""
-        pose, n, m = self._x[POSE].copy(), len(self._x), len(triples)
+    def _place(self, ids, z, Q) -> tuple[Placement, ...]:
+        """The initialiser's placements of landmarks ``ids`` (not in the state) from the pose now."""
+        if not len(ids):
+            return ()
+        return self.initialiser.place(self.pose_belief(), tuple(ids), np.asarray(z, dtype=np.float64), Q)
+
+    def _augment(self, placements: tuple[Placement, ...], exact: bool) -> None:
+        """Append the landmarks ``placements`` put at the current pose; ``exact`` chooses the
+        first-order cross terms over zeros (see ``initialise``)."""
+        n, m = len(self._x), len(placements)
+        if not m:
+            return
         P_pose = self._block(POSE)
-        means = np.empty(2 * m)
-        L_pose = np.empty((2 * m, 3))
-        sensor_blocks = np.empty((m, 2, 2))
         _check_room(n + 2 * m, m)
-        for i, (_, z, Q) in enumerate(triples):
-            block = slice(2 * i, 2 * i + 2)
-            means[block], L_pose[block], L_z = self.models.measurement.initialise(pose, z)
-            sensor_blocks[i] = L_z @ Q @ L_z.T
+        means = np.concatenate([p.mean for p in placements])
+        L_pose = np.concatenate([p.L_pose for p in placements])  # (2m, 3)
+        sensor_blocks = np.stack([p.noise for p in placements])
         P = np.zeros((n + 2 * m, n + 2 * m))
         P[:n, :n] = self._P
         if exact:
@@ -179,8 +193,8 @@ class EkfSlam:
             cols = n + 2 * np.arange(m)[:, None, None] + np.arange(2)[None, None, :]
             P[rows, cols] = blocks
         self._x, self._P = np.concatenate([self._x, means]), P
-        for i, (landmark, _, _) in enumerate(triples):
-            self._slot[landmark] = n + 2 * i
+        for i, placement in enumerate(placements):
+            self._slot[placement.landmark] = n + 2 * i
 
     def predict(self, control: Motion) -> PredictStep:
         """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
@@ -197,89 +211,93 @@ class EkfSlam:
         P[3:, POSE] = P[3:, POSE] @ G.T  # the map-pose block, (G P_pose,map)^T, in the lower triangle
         return PredictStep(control, prior, self.pose_belief())
 
-    def update(
-        self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
+    def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
         """Correct with every known landmark the measurement observes (MODEL.md "Update"), then
-        add the ones seen for the first time, with exact cross-covariances, from the corrected pose.
+        add the ones the initialiser places, with exact cross-covariances, from the corrected pose.
 
         ``sequential``: one landmark after the other in file order, re-linearising in between;
         ``batch``: one stacked update of all of them. ``on_correction`` is called after each
-        correction (each landmark in sequential mode) with its innovations, while the engine
-        holds the state that correction produced.
+        correction (each landmark in sequential mode) with its ``Linearisation``, while the
+        engine holds the state that correction produced.
         """
         prior = self.pose_belief()
-        observed = list(zip(measurement.landmark_ids, measurement.z, self.models.measurement.noise(measurement)))
+        Q = self.models.measurement.noise(measurement)
+        observed = list(zip(measurement.landmark_ids, measurement.z, Q))
         known = [obs for obs in observed if obs[0] in self._slot]
-        new = [obs for obs in observed if obs[0] not in self._slot]
+        new = [i for i, obs in enumerate(observed) if obs[0] not in self._slot]
         groups = [known] if self.config.update == "batch" and known else [[obs] for obs in known]
         innovations, nis = (), 0.0
         for group in groups:
-            done, group_nis = self._correct(group, np.diagonal(prior.cov))
-            innovations += done
-            nis += group_nis
+            done = self.correct(self.linearise(group), np.diagonal(prior.cov))
+            innovations += done.innovations
+            nis += done.nis
             if on_correction is not None:
                 on_correction(done)
-        if new:
-            self._augment(new, exact=True)
-        initialised = tuple(j for j, _, _ in new)
+        ids = measurement.landmark_ids
+        placements = self._place([ids[i] for i in new], np.asarray(measurement.z)[new], np.asarray(Q)[new])
+        self._augment(placements, exact=True)
         return UpdateStep(
-            measurement, prior, self.pose_belief(), innovations, nis, 2 * len(known), initialised
+            measurement, prior, self.pose_belief(), innovations, nis, self._dim * len(known), placements
         )
 
-    def _correct(
-        self, observed: list[tuple[int, Vector, Matrix]], pose_variances: Vector
-    ) -> tuple[tuple[Innovation, ...], float]:
-        """One EKF correction with the stacked observations ``observed`` of (landmark id, z, Q);
-        ``pose_variances``, the pose's before the line's first correction, say the scale S came
-        from when it has no Cholesky factor.
+    def linearise(self, observed: list[tuple[int, Vector, Matrix]]) -> Linearisation:
+        """The linearisation of one correction with the stacked observations ``observed`` of
+        (landmark id, z, Q) at the current state: z_hat and H's blocks from the model, S = H P H^T
+        + blockdiag(Q_i) and nothing else. H P is left to ``correct``, which needs it at scale."""
+        m, d = len(observed), self._dim
+        ids = tuple(j for j, _, _ in observed)
+        starts = np.array([self._slot[j] for j in ids])
+        z = np.array([zj for _, zj, _ in observed], dtype=np.float64).reshape(m, d)
+        landmarks = self._x[(starts[:, None] + np.arange(2)).ravel()].reshape(m, 2)
+        model = self.models.measurement
+        z_hat, H_pose, H_landmark = model.predict(self._x[POSE].copy(), landmarks)  # (m, d), (m, d, 3), (m, d, 2)
+        nu = model.innovation(z, z_hat)
+        Q = np.array([Qj for _, _, Qj in observed], dtype=np.float64).reshape(m, d, d)
+        return Linearisation(ids, starts, z, z_hat, nu, H_pose, H_landmark, Q)
+
+    def correct(self, lin: Linearisation, pose_variances: Vector) -> Linearisation:
+        """The EKF correction of ``lin`` (from ``linearise`` at this state); ``pose_variances``,
+        the pose's before the line's first correction, say the scale S came from when it has no
+        Cholesky factor. Returns ``lin`` with S, its factor, W^T and the innovations.
 
         With S = H P H^T + Q = L L^T (Cholesky) and W^T = L^-1 H P:
         x += W L^-1 nu (= K nu), P -= W W^T (= K S K^T = P - (I - K H) P), NIS = |L^-1 nu|^2.
         Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
         """
-        x, P, m = self._x, self._P, len(observed)
-        pose = x[POSE].copy()
-        ids = [j for j, _, _ in observed]
-        starts = np.array([self._slot[j] for j in ids])
-        idx = (starts[:, None] + np.arange(2)).ravel()  # the observed state entries, (2m,)
-        z = np.array([zj for _, zj, _ in observed], dtype=np.float64)
-        landmarks = x[idx].reshape(m, 2)
-        model = self.models.measurement
-        z_hat, H_pose, H_landmark = model.predict(pose, landmarks)  # (m, 2), (m, 2, 3), (m, 2, 2)
-        nu = model.innovation(z, z_hat).ravel()
-        # H P (= (P H^T)^T, 2m x n): H_p times the pose rows, plus each landmark's H_l times its
+        x, P, m, d = self._x, self._P, len(lin.ids), self._dim
+        starts, idx = lin.starts, (lin.starts[:, None] + np.arange(2)).ravel()  # the observed entries (2m,)
+        # H P (= (P H^T)^T, dm x n): H_p times the pose rows, plus each landmark's H_l times its
         # two rows; row-wise, so every later product reads memory in order.
-        H_p, n = H_pose.reshape(2 * m, 3), len(x)
+        H_p, n = lin.H_pose.reshape(d * m, 3), len(x)
         HP = H_p @ self._pose_rows()
-        HP += np.matmul(H_landmark, self._landmark_rows(starts).reshape(m, 2, n)).reshape(2 * m, n)
+        HP += np.matmul(lin.H_landmark, self._landmark_rows(starts).reshape(m, 2, n)).reshape(d * m, n)
         # S = H (P H^T) + Q, from the columns of H P at the pose and the observed entries.
-        S = H_p @ HP[:, POSE].T + np.matmul(H_landmark, HP[:, idx].T.reshape(m, 2, 2 * m)).reshape(2 * m, 2 * m)
+        S = H_p @ HP[:, POSE].T + np.matmul(lin.H_landmark, HP[:, idx].T.reshape(m, 2, d * m)).reshape(d * m, d * m)
         diagonal = np.arange(m)
-        S.reshape(m, 2, m, 2)[diagonal, :, diagonal, :] += [Q for _, _, Q in observed]  # + blockdiag(Q_i)
+        S.reshape(m, d, m, d)[diagonal, :, diagonal, :] += lin.Q  # + blockdiag(Q_i)
         def scale() -> Vector:  # the variances S comes from, said when it breaks
-            return np.concatenate([*(np.diagonal(Q) for _, _, Q in observed), np.diagonal(P), pose_variances])
+            return np.concatenate([*(np.diagonal(Q) for Q in lin.Q), np.diagonal(P), pose_variances])
 
-        L = innovation_factor(symmetric(S), (H_pose, H_landmark), z_hat, ids, scale)
+        L = innovation_factor(symmetric(S), (lin.H_pose, lin.H_landmark), lin.z_hat, list(lin.ids), scale)
         W_t = solve_lower(L, HP)  # W^T = L^-1 H P, in HP's memory at scale
-        white = solve_lower(L, nu)
+        white = solve_lower(L, lin.nu.ravel())
         prior_blocks = landmark_blocks(P, starts)
         x += white @ W_t
         x[2] = wrap(x[2])
         downdate_lower(P, W_t)
-        innovations = self._innovations(ids, z, z_hat, nu.reshape(m, 2), S, starts, prior_blocks, scale)
-        return innovations, float(white @ white)
+        return lin.corrected(S, L, W_t, white, self._innovations(lin, S, prior_blocks, scale))
 
-    def _innovations(self, ids, z, z_hat, nu, S, starts, prior_blocks, scale) -> tuple[Innovation, ...]:
+    def _innovations(self, lin: Linearisation, S: Matrix, prior_blocks: Matrix, scale) -> tuple[Innovation, ...]:
         """The per-landmark results of a correction, sharing read-only arrays."""
-        m = len(ids)
-        S_own = frozen(np.stack([S[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] for i in range(m)]))
-        nis = block_nis(S_own, nu, ids, scale)
-        z, z_hat, nu = frozen(z), frozen(z_hat), frozen(nu)
+        m, d = len(lin.ids), self._dim
+        S_own = frozen(np.stack([S[d * i : d * i + d, d * i : d * i + d] for i in range(m)]))
+        nis = block_nis(S_own, lin.nu, list(lin.ids), scale)
+        z, z_hat, nu = frozen(lin.z), frozen(lin.z_hat), frozen(lin.nu)
         posterior = self.pose_belief()
-        own, prior = frozen(landmark_blocks(self._P, starts)), frozen(prior_blocks)
+        own, prior = frozen(landmark_blocks(self._P, lin.starts)), frozen(prior_blocks)
         return tuple(
             Innovation(j, z[i], z_hat[i], nu[i], S_own[i], float(nis[i]), posterior, own[i], prior[i])
-            for i, j in enumerate(ids)
+            for i, j in enumerate(lin.ids)
         )
 
 

@@ -10,6 +10,7 @@ from typing import Literal, Protocol
 
 from slamviz.core.association.config import AssociationConfig
 from slamviz.core.errors import SlamvizError
+from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.records import Measurement, Motion
@@ -110,7 +111,8 @@ class FilterConfig:
                 raise SlamvizError(f"{name} = {sigma:g}: its variance {how} in double precision")
 
 
-Correction = Callable[[tuple[Innovation, ...]], None]
+#: Called after each correction with its ``Linearisation`` (S, W^T and the innovations filled in).
+Correction = Callable[[Linearisation], None]
 
 
 class Filter(State, Protocol):
@@ -130,7 +132,7 @@ class Filter(State, Protocol):
 
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
         """Correct with the known landmarks ``measurement`` observes, then add the new ones;
-        ``on_correction`` is called after each correction with its innovations."""
+        ``on_correction`` is called after each correction with its ``Linearisation``."""
         ...
 
     def pose_belief(self) -> PoseBelief:

@@ -11,14 +11,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from slamviz.core.models.course import COURSE
-from slamviz.core.models.protocols import Family, MeasurementModel, Models, MotionModel
+from slamviz.core.models.protocols import Family, Initialiser, Invertible, MeasurementModel, Models, MotionModel
 from slamviz.core.models.relative_pose import RELATIVE_POSE
 
 if TYPE_CHECKING:
     from slamviz.core.models.course import Sigmas
     from slamviz.core.records import Dataset
 
-__all__ = ["FAMILIES", "Family", "MeasurementModel", "Models", "MotionModel", "family_of", "models_for"]
+__all__ = ["FAMILIES", "Family", "Initialiser", "Invertible", "MeasurementModel", "Models", "MotionModel", "family_of", "models_for"]
 
 FAMILIES: dict[str, Family] = {family.name: family for family in (COURSE, RELATIVE_POSE)}
 

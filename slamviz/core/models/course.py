@@ -11,6 +11,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from slamviz.core.models.inverting import Inverting
 from slamviz.core.models.protocols import Family, Models
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, wrap
 from slamviz.core.records import Control, Measurement
@@ -157,6 +158,9 @@ class RangeBearing:
 
     def noise(self, measurement: Measurement) -> Matrix:
         return np.broadcast_to(self.Q, (len(measurement.z), 2, 2))
+
+    def initialiser(self) -> Inverting:
+        return Inverting(self)
 
 
 def course_models(sigmas: Sigmas) -> Models:

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from slamviz.core.numerics import Matrix, Point2D, Pose
+from slamviz.core.numerics import Matrix, Point2D, Pose, Vector
 from slamviz.core.records import Measurement, Motion, Record
+from slamviz.core.steps import Placement, PoseBelief
 
 if TYPE_CHECKING:
     from slamviz.core.models.course import Sigmas
@@ -25,25 +26,52 @@ class MotionModel(Protocol):
 
 
 class MeasurementModel(Protocol):
+    """A sensor of d = ``len(components)`` numbers per observed landmark; the landmark is a
+    2D point."""
+
     #: (name, is an angle) of each entry of z, e.g. (("bearing", True), ("range", False)).
     components: tuple[tuple[str, bool], ...]
     #: The frame z is expressed in when it is not the world's ("robot frame"), else "".
     frame: str
 
     def predict(self, pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
-        """(z_hat, H_p, H_l) for landmarks (m, 2): (m, 2), (m, 2, 3), (m, 2, 2)."""
+        """(z_hat, H_p, H_l) for landmarks (m, 2): (m, d), (m, d, 3), (m, d, 2)."""
         ...
 
     def innovation(self, z: Matrix, z_hat: Matrix) -> Matrix:
-        """nu = z - z_hat, (m, 2), with any angle wrapped."""
-        ...
-
-    def initialise(self, pose: Pose, z: Point2D) -> tuple[Point2D, Matrix, Matrix]:
-        """(l, L_p, L_z): the landmark seen at z, d l / d pose (2x3) and d l / d z (2x2)."""
+        """nu = z - z_hat, (m, d), with any angle wrapped."""
         ...
 
     def noise(self, measurement: Measurement) -> Matrix:
-        """Each observation's sensor noise, (m, 2, 2)."""
+        """Each observation's sensor noise Q_i in S, (m, d, d)."""
+        ...
+
+    def initialiser(self) -> Initialiser:
+        """A new ``Initialiser`` for a run: what places landmarks seen for the first time."""
+        ...
+
+
+@runtime_checkable
+class Invertible(Protocol):
+    """A measurement model one observation of which fixes its landmark (range and bearing, a
+    robot-frame point): the landmark is placed at once, and sinks can draw where z points."""
+
+    def initialise(self, pose: Pose, z: Vector) -> tuple[Point2D, Matrix, Matrix]:
+        """(l, L_p, L_z): the landmark seen at z, d l / d pose (2x3) and d l / d z (2 x d)."""
+        ...
+
+
+class Initialiser(Protocol):
+    """Where landmarks seen for the first time enter the state: at once, or once enough
+    observations have been gathered (delayed initialisation, ALGORITHMS.md)."""
+
+    def place(self, pose: PoseBelief, ids: tuple[int, ...], z: Matrix, Q: Matrix) -> tuple[Placement, ...]:
+        """The placements of the landmarks ``ids`` (not in the state), observed at z (m, d) with
+        noise Q (m, d, d) from ``pose``, that can enter the state now; the others are kept."""
+        ...
+
+    def waiting(self) -> dict[int, int]:
+        """The landmarks observed but not yet placed, with their observation counts."""
         ...
 
 
@@ -61,7 +89,10 @@ class Models:
         return np.array(poses)
 
     def points(self, pose: Pose, measurement: Measurement) -> Matrix:
-        """Where each observation of ``measurement`` puts its landmark, seen from ``pose``, (m, 2)."""
+        """Where each observation of ``measurement`` puts its landmark, seen from ``pose``, (m, 2);
+        (0, 2) for a model whose one observation does not fix a landmark."""
+        if not isinstance(self.measurement, Invertible):
+            return np.zeros((0, 2))
         return np.reshape([self.measurement.initialise(pose, z)[0] for z in measurement.z], (-1, 2))
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.models.course import motion_noise_world
+from slamviz.core.models.inverting import Inverting
 from slamviz.core.models.protocols import Family, Models
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector
 from slamviz.core.records import Measurement, Odometry
@@ -104,6 +105,9 @@ class RobotFramePoint:
         if measurement.cov is None:
             raise ValueError(f"line {measurement.line}: robot-frame points need their covariance")
         return measurement.cov
+
+    def initialiser(self) -> Inverting:
+        return Inverting(self)
 
 
 #: The first pose of such data is the map's origin, known to about a millimetre and a milliradian.
