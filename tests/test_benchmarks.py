@@ -24,10 +24,13 @@ TINY = {
     "threads.py": ["--sizes", "50,100", "--repeats", "2", "--load", "1"],
     "load.py": ["--runs", "1", "--steps", "15", "--load", "1"],
     "grading.py": ["--load", "0"],
+    "plaza.py": ["--datasets", "plaza2", "--load", "1"],
 }
 
 
 def benchmark(name: str) -> dict:
+    if name == "plaza.py":
+        pytest.importorskip("gtsam", reason="the Plaza data and the batch optimum come with gtsam")
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
                           capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -76,6 +79,10 @@ def test_the_json_of(name):
         assert set(result) >= {"course_history_s", "course_layout_s", "victoria_park"}
     elif name == "threads.py":
         assert [r["rows"] for r in result["states"]["idle"]] == [50, 100] and "load 1" in result["states"]
+    elif name == "plaza.py":
+        row = result["rows"][0]
+        assert row["dataset"] == "plaza2" and set(row["initialisations"]) == {"0", "1", "5", "6"}
+        assert row["ekf_rms_truth"] > 0 and row["batch_rms_truth"] > 0 and row["ekf_s_load"] > 0
     elif name == "load.py":
         assert set(result["states"]) == {"1 thread", "default", "load 1"}
         assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}

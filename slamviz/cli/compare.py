@@ -25,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser = sub.add_parser(
         "compare",
         help=help,
-        description="Filter DATA (an iSAM file such as victoria-park) with the EKF, solve the same "
+        description="Filter DATA (an iSAM file such as victoria-park, or range-only data: plaza1, plaza2) with the EKF, solve the same "
         "problem as a factor graph (every pose and landmark, the same prior, odometry and "
         "measurement model) with gtsam's Levenberg-Marquardt, and report the landmarks' RMS "
         "difference, the mean Mahalanobis distance of that difference under the EKF's own "
@@ -46,8 +46,9 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 def main(args: argparse.Namespace) -> int:
     options.check_study_outputs(args, "compare")
     dataset = options.load_inputs(args)
-    if family_of(dataset) is not batch.MODEL:
-        raise SlamvizError(f"compare: {dataset.path} is not in the relative-pose model of iSAM and g2o files; the batch solution is built for those")
+    if family_of(dataset) not in batch.MODELS:
+        raise SlamvizError(f"compare: {dataset.path} is not in the relative-pose model of iSAM and g2o files nor range-only "
+                           "(plaza1, plaza2); the batch solution is built for those")
     if not dataset.k:
         raise SlamvizError(f"compare: {dataset.path} has no landmark sightings: there is no map to compare")
     config = options.config_from_args(args, dataset)

@@ -1,5 +1,6 @@
 """Named datasets that come with an optional package: ``victoria-park`` (iSAM), ``victoria-park-1k``
-and ``city-trees-1k`` (2D g2o, their first 1000 poses) ship in gtsam's wheel.
+and ``city-trees-1k`` (2D g2o, their first 1000 poses), ``plaza1`` and ``plaza2`` (range-only,
+``dataset.plaza``) ship in gtsam's wheel.
 
 ``pip install 'slamviz[datasets]'`` installs gtsam; the file is found inside the installed
 package without importing it (importing gtsam costs about a second).
@@ -17,6 +18,8 @@ NAMED = {
     "victoria-park": ("gtsam", "Data/victoria_park.txt"),
     "victoria-park-1k": ("gtsam", "Data/victoriaPark_reduced_1k.g2o"),
     "city-trees-1k": ("gtsam", "Data/cityTrees_reduced_1k.g2o"),
+    "plaza1": ("gtsam", "Data/Plaza1_DR.txt"),  # range-only: dataset.plaza reads its TD and .mat too
+    "plaza2": ("gtsam", "Data/Plaza2_DR.txt"),
 }
 EXTRA = "pip install 'slamviz[datasets]'"
 

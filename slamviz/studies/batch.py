@@ -2,8 +2,11 @@
 
 Every pose is a variable, not only the current one: a prior on pose 0 (the filter's initial
 belief), one between-factor per odometry record (p_k+1 = p_k (+) delta, noise ``Odometry.cov``)
-and one factor per observation with the filter's own measurement model, z = Rot(theta)^T (l - t)
-(gtsam_unstable's ``DeltaFactor``: ``pose.transformTo(l) - z``; noise ``Measurement.cov``).
+and one factor per observation with the filter's own measurement model (noise ``Measurement.cov``):
+a robot-frame point z = Rot(theta)^T (l - t) (gtsam_unstable's ``DeltaFactor``:
+``pose.transformTo(l) - z``), or a range r = |l - t| (``RangeFactor2D``). A point landmark starts
+at its first sighting; a range-only one once the ranges so far multilaterate it from the poses so
+far (``range_only.multilaterate``), its factors added then.
 
 Solved by Levenberg-Marquardt on a growing prefix: every ``CHUNK`` poses the factors so far are
 optimised, started from the last optimum, new poses by composing their odometry and new
@@ -18,14 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slamviz.core.models.range_only import RANGE_ONLY, Range, multilaterate
 from slamviz.core.models.relative_pose import RELATIVE_POSE
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Dataset, Measurement
 from slamviz.dataset.named import EXTRA
 from slamviz.errors import SlamvizError
 
-#: The model family the factor graph is written in: relative-pose odometry, robot-frame points.
-MODEL = RELATIVE_POSE
+#: The model families the factor graph is written for: relative-pose odometry, robot-frame points
+#: or ranges.
+MODELS = (RELATIVE_POSE, RANGE_ONLY)
 
 CHUNK = 1000  # poses per growth of the prefix
 MAX_ITERATIONS = 100
@@ -69,13 +74,21 @@ def solve_batch(
     graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*initial_pose), prior))
     values.insert(X(0), gtsam.Pose2(*initial_pose))
     k, iterations = 0, 0
+    ranges = dataset.model == RANGE_ONLY.name
+    waiting: dict[int, list] = {}  # range-only landmarks without a value yet: their (pose, r, cov)
     for record in (dataset.first, *dataset.records):
         if isinstance(record, Measurement):
             for j, z, cov in zip(record.landmark_ids, record.z, record.cov):
                 noise = gtsam.noiseModel.Gaussian.Covariance(np.array(cov))
-                graph.add(unstable.DeltaFactor(X(k), L(j), np.array(z), noise))
-                if not values.exists(L(j)):
-                    values.insert(L(j), values.atPose2(X(k)).transformFrom(np.array(z)))
+                if not ranges:
+                    graph.add(unstable.DeltaFactor(X(k), L(j), np.array(z), noise))
+                    if not values.exists(L(j)):
+                        values.insert(L(j), values.atPose2(X(k)).transformFrom(np.array(z)))
+                elif values.exists(L(j)):
+                    graph.add(gtsam.RangeFactor2D(X(k), L(j), float(z[0]), noise))
+                else:
+                    waiting.setdefault(j, []).append((k, float(z[0]), noise))
+                    _start_range_landmark(gtsam, graph, values, X, L, j, waiting)
             continue
         noise = gtsam.noiseModel.Gaussian.Covariance(np.array(record.cov))
         delta = gtsam.Pose2(*record.delta)
@@ -88,9 +101,20 @@ def solve_batch(
     values, done = _levenberg_marquardt(gtsam, graph, values)
     seconds = time.perf_counter() - began
     poses = np.array([_pose_vector(values.atPose2(X(i))) for i in range(k + 1)])
-    ids = sorted({j for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) for j in r.landmark_ids})
+    ids = sorted({j for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) for j in r.landmark_ids} - set(waiting))
     landmarks = {j: np.asarray(values.atPoint2(L(j)), dtype=np.float64) for j in ids}
     return BatchSolution(poses, landmarks, seconds, iterations + done, graph.error(values))
+
+
+def _start_range_landmark(gtsam, graph, values, X, L, j: int, waiting: dict[int, list]) -> None:
+    """Landmark j's value and its range factors, once its ranges so far multilaterate it."""
+    seen = waiting[j]
+    positions = np.array([[values.atPose2(X(k)).x(), values.atPose2(X(k)).y()] for k, _, _ in seen])
+    if len(seen) < Range.min_observations or (guess := multilaterate(positions, [r for _, r, _ in seen], Range.min_baseline)) is None:
+        return
+    values.insert(L(j), np.asarray(guess, dtype=np.float64))
+    for k, r, noise in waiting.pop(j):
+        graph.add(gtsam.RangeFactor2D(X(k), L(j), r, noise))
 
 
 def _levenberg_marquardt(gtsam, graph, values):

@@ -17,7 +17,7 @@ from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.protocol import CROSS_COV_MODES, FORMS, UPDATE_MODES, Filter, FilterConfig, Forgetting, Region
-from slamviz.core.models import models_for
+from slamviz.core.models import Invertible, models_for
 from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
@@ -46,7 +46,14 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
             "--form compressed takes the data's landmark ids for now: its gating would need B's covariances "
             "exact during a phase; use --form full with --association nn or jcbb"
         )
-    engine = FILTERS[config.form](config, models_for(dataset, config.sigmas))
+    models = models_for(dataset, config.sigmas)
+    if method != "known" and not isinstance(models.measurement, Invertible):
+        raise SlamvizError(
+            f"{dataset.path}: --association {method} needs a sensor one observation of which fixes a landmark; "
+            f"one {models.measurement.components[0][0]} puts its landmark anywhere along a curve, so it can't pair a "
+            "return by itself: use the data's ids (--association known)"
+        )
+    engine = FILTERS[config.form](config, models)
     if method != "known":
         _check_scan_sizes(dataset)
         engine = Associating(engine, dataclasses.replace(config.association, method=method))

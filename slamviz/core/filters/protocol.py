@@ -14,7 +14,7 @@ from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import InitStep, Innovation, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
+from slamviz.core.steps import InitStep, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
 Form = Literal["full", "compressed"]
 FORMS: tuple[Form, ...] = ("full", "compressed")

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from slamviz.core.models.course import COURSE
 from slamviz.core.models.protocols import Family, Initialiser, Invertible, MeasurementModel, Models, MotionModel
+from slamviz.core.models.range_only import RANGE_ONLY
 from slamviz.core.models.relative_pose import RELATIVE_POSE
 
 if TYPE_CHECKING:
@@ -20,7 +21,7 @@ if TYPE_CHECKING:
 
 __all__ = ["FAMILIES", "Family", "Initialiser", "Invertible", "MeasurementModel", "Models", "MotionModel", "family_of", "models_for"]
 
-FAMILIES: dict[str, Family] = {family.name: family for family in (COURSE, RELATIVE_POSE)}
+FAMILIES: dict[str, Family] = {family.name: family for family in (COURSE, RELATIVE_POSE, RANGE_ONLY)}
 
 
 def family_of(dataset: Dataset) -> Family:

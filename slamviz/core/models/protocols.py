@@ -61,6 +61,16 @@ class Invertible(Protocol):
         ...
 
 
+@runtime_checkable
+class Locating(Protocol):
+    """A measurement model whose one observation puts its landmark on a curve (a range's circle,
+    a bearing's ray), drawn by sinks."""
+
+    def locus(self, pose: Pose, z: Vector) -> Matrix:
+        """Points (n, 2) along where the landmark observed at z from ``pose`` may be."""
+        ...
+
+
 class Initialiser(Protocol):
     """Where landmarks seen for the first time enter the state: at once, or once enough
     observations have been gathered (delayed initialisation, ALGORITHMS.md)."""
@@ -87,6 +97,14 @@ class Models:
             if not isinstance(record, Measurement):
                 poses.append(self.motion.move(poses[-1], record)[0])
         return np.array(poses)
+
+    def sightings(self, pose: Pose, measurement: Measurement) -> list[Matrix]:
+        """What each observation of ``measurement`` says from ``pose``, as a polyline (n, 2): the ray
+        to the point it fixes (an ``Invertible`` model), else the model's ``locus``."""
+        if isinstance(self.measurement, Locating):
+            return [self.measurement.locus(pose, z) for z in measurement.z]
+        points = self.points(pose, measurement)
+        return list(np.stack([np.broadcast_to(pose[:2], points.shape), points], axis=1))
 
     def points(self, pose: Pose, measurement: Measurement) -> Matrix:
         """Where each observation of ``measurement`` puts its landmark, seen from ``pose``, (m, 2);

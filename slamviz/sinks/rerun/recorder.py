@@ -16,7 +16,7 @@ from slamviz.core.evaluation import LandmarkErrors, truth_pairs
 from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
-from slamviz.core.records import Dataset, Measurement, Truth, measurement
+from slamviz.core.records import Dataset, Measurement, Truth
 from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.rerun import style
@@ -194,7 +194,7 @@ class Recorder:
         self._log_landmark_ellipses(state)
         self._corrected += [(inn.landmark, inn.z) for inn in innovations]
         ids, z = zip(*self._corrected)
-        self._log_rays(pose.mean, measurement(ids, np.array(z), 0))
+        self._log_rays(pose.mean, Measurement(tuple(ids), np.array(z), 0))
         lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
         if len(state.x) <= NARRATION_MAX_STATE:
             self._log_covariance(state.P, state.landmark_ids, self._index)
@@ -281,10 +281,10 @@ class Recorder:
         self._times = times
 
     def _log_rays(self, origin: np.ndarray, record: Measurement) -> None:
-        """A ray from ``origin`` (a pose) to each point ``record`` measures from it: (m, 2, 2)."""
-        points = self.models.points(origin, record)
-        rays = np.stack([np.broadcast_to(origin[:2], points.shape), points], axis=1)
-        self.gather("world/measurements", rr.LineStrips2D, strips=rays, colors=[style.RAY], radii=[style.THIN])
+        """A ray from ``origin`` (a pose) to each point ``record`` measures from it (a range's circle
+        or a bearing's ray where one observation fixes no point: ``Models.sightings``)."""
+        strips = self.models.sightings(origin, record)
+        self.gather("world/measurements", rr.LineStrips2D, strips=strips, colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
         """The estimates at every step, the ellipses at their cadence."""

@@ -1,0 +1,123 @@
+"""Delayed initialisation (ALGORITHMS.md "Range-only and bearing-only landmarks"): a landmark one
+observation can't fix waits, its observations kept with the pose belief each was taken from, until
+they determine it; then it is placed from the pose now.
+
+Once a landmark has ``min_observations`` and the model's ``guess`` finds a first position l from
+them (a multilateration, a triangulation; None while the geometry is degenerate), Gauss-Newton on
+all of them refines it:
+
+    l <- l + (J^T N^-1 J)^-1 J^T N^-1 r,   r_k = innovation(z_k, h(p_k, l)),   J_k = H_l(p_k, l),
+    N_k = Q_k + H_p,k dP_k H_p,k^T,        C = (J^T N^-1 J)^-1
+
+with p_k the mean of the pose observation k was taken from and dP_k = P_pose(now) - P_pose(k)
+(its negative eigenvalues dropped), standing for that pose's uncertainty relative to the pose now.
+The landmark is placed rigidly attached to the pose now: mean l, L_p = [I | (-(l_y - y), l_x - x)^T]
+(as a robot-frame point), noise C, so P_ll = L_p P_pose L_p^T + C and its cross-covariances are
+L_p P[pose, :]. That approximates the older poses' errors by the current pose's (the shared drift
+counted once, through the pose now), which is conservative; the observations used to place it are
+not used again as corrections.
+
+A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
+quantile ``CONSISTENT`` of d K - 2 degrees; else the oldest observation is dropped and the
+landmark waits for more (an outlier ages out). At most ``window`` observations are kept, the newest.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Protocol
+
+import numpy as np
+
+from slamviz.core.numerics import Matrix, Vector
+from slamviz.core.stats import chi2_quantile
+from slamviz.core.steps import Placement, PoseBelief
+
+CONSISTENT = 0.999
+ITERATIONS = 20
+
+
+class Guessing(Protocol):
+    """A measurement model whose landmarks a set of observations fixes (``guess``)."""
+
+    def predict(self, pose: Vector, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]: ...
+
+    def innovation(self, z: Matrix, z_hat: Matrix) -> Matrix: ...
+
+    def guess(self, poses: Matrix, z: Matrix) -> Vector | None:
+        """A first position (2,) of the landmark observed at z (K, d) from poses (K, 3), or None."""
+        ...
+
+
+@lru_cache(maxsize=256)
+def _consistent(dof: int) -> float:
+    return chi2_quantile(CONSISTENT, dof)
+
+
+class Delayed:
+    """The landmarks waiting, each with its (pose mean, pose covariance, z, Q) observations."""
+
+    def __init__(self, model: Guessing, min_observations: int, window: int = 40) -> None:
+        self.model = model
+        self.min_observations = min_observations
+        self.window = window
+        self._kept: dict[int, list[tuple[Vector, Matrix, Vector, Matrix]]] = {}
+
+    def waiting(self) -> dict[int, int]:
+        return {j: len(seen) for j, seen in self._kept.items()}
+
+    def place(self, pose: PoseBelief, ids: tuple[int, ...], z: Matrix, Q: Matrix) -> tuple[Placement, ...]:
+        placements = []
+        for j, z_j, Q_j in zip(ids, z, Q):
+            seen = self._kept.setdefault(j, [])
+            seen.append((pose.mean, pose.cov, np.asarray(z_j, dtype=np.float64), np.asarray(Q_j, dtype=np.float64)))
+            del seen[: -self.window]
+            if len(seen) >= self.min_observations and (placed := self._fit(j, seen, pose)) is not None:
+                placements.append(placed)
+                del self._kept[j]
+        return tuple(placements)
+
+    def _fit(self, landmark: int, seen: list, pose: PoseBelief) -> Placement | None:
+        """The placement from ``seen`` (module docstring), or None (the oldest dropped when the fit
+        is inconsistent)."""
+        poses = np.array([p for p, *_ in seen])
+        z = np.array([z_k for _, _, z_k, _ in seen])
+        l = self.model.guess(poses, z)
+        if l is None:
+            return None
+        N_inv = np.linalg.inv(np.array([self._noise(p_k, P_k, Q_k, pose.cov, l) for p_k, P_k, _, Q_k in seen]))
+        for _ in range(ITERATIONS):
+            r, J = self._residuals(poses, z, l)
+            information = np.einsum("kdi,kde,kej->ij", J, N_inv, J)
+            step = np.linalg.lstsq(information, np.einsum("kdi,kde,ke->i", J, N_inv, r), rcond=None)[0]
+            l = l + step
+            if not np.all(np.isfinite(l)):
+                return None
+            if np.hypot(*step) < 1e-6:
+                break
+        else:
+            return None
+        r, J = self._residuals(poses, z, l)
+        information = np.einsum("kdi,kde,kej->ij", J, N_inv, J)
+        dof = r.size - 2
+        if np.linalg.cond(information) > 1e12 or np.einsum("kd,kde,ke->", r, N_inv, r) > _consistent(max(dof, 1)):
+            del seen[0]
+            return None
+        C = np.linalg.inv(information)
+        x, y = pose.mean[:2]
+        L_pose = np.array([[1.0, 0.0, -(l[1] - y)], [0.0, 1.0, l[0] - x]])
+        return Placement(landmark, l, L_pose, 0.5 * (C + C.T))
+
+    def _residuals(self, poses: Matrix, z: Matrix, l: Vector) -> tuple[Matrix, Matrix]:
+        """r_k = innovation(z_k, h(p_k, l)) (K, d) and J_k = H_l(p_k, l) (K, d, 2)."""
+        rows = [self.model.predict(p, l[None]) for p in poses]
+        z_hat = np.concatenate([row[0] for row in rows])
+        J = np.concatenate([row[2] for row in rows])
+        return self.model.innovation(z, z_hat), J
+
+    def _noise(self, p_k: Vector, P_k: Matrix, Q_k: Matrix, P_now: Matrix, l: Vector) -> Matrix:
+        """N_k = Q_k + H_p,k dP_k H_p,k^T, dP_k = P_now - P_k with negative eigenvalues dropped."""
+        w, V = np.linalg.eigh(0.5 * ((P_now - P_k) + (P_now - P_k).T))
+        dP = (V * np.maximum(w, 0.0)) @ V.T
+        H_pose = self.model.predict(p_k, l[None])[1][0]
+        return Q_k + H_pose @ dP @ H_pose.T
