@@ -18,10 +18,11 @@ def module_name(path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def imports(path) -> set[str]:
-    """The slamviz modules ``path`` imports (anywhere in it, but not under ``if TYPE_CHECKING``)."""
+def imports(path, types_too: bool = False) -> set[str]:
+    """The slamviz modules ``path`` imports (anywhere in it, but not under ``if TYPE_CHECKING``
+    unless ``types_too``)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    type_only = {
+    type_only = set() if types_too else {
         id(node)
         for block in ast.walk(tree)
         if isinstance(block, ast.If) and "TYPE_CHECKING" in ast.unparse(block.test)
@@ -41,12 +42,12 @@ def imports(path) -> set[str]:
     return found
 
 
-def graph() -> dict[str, set[str]]:
-    return {module_name(p): imports(p) for p in PACKAGE.rglob("*.py")}
+def graph(types_too: bool = False) -> dict[str, set[str]]:
+    return {module_name(p): imports(p, types_too) for p in PACKAGE.rglob("*.py")}
 
 
-def test_the_package_has_no_import_cycle():
-    edges = graph()
+def test_the_package_has_no_import_cycle_not_even_among_type_only_imports():
+    edges = graph(types_too=True)
     state: dict[str, int] = {}  # 1 on the current path, 2 done
     path: list[str] = []
 

@@ -25,6 +25,7 @@ TINY = {
     "load.py": ["--runs", "1", "--steps", "15", "--load", "1"],
     "grading.py": ["--load", "0"],
     "plaza.py": ["--datasets", "plaza2", "--load", "1"],
+    "bearing_only.py": ["--runs", "2", "--load", "1"],
 }
 
 
@@ -83,6 +84,9 @@ def test_the_json_of(name):
         row = result["rows"][0]
         assert row["dataset"] == "plaza2" and set(row["initialisations"]) == {"0", "1", "5", "6"}
         assert row["ekf_rms_truth"] > 0 and row["batch_rms_truth"] > 0 and row["ekf_s_load"] > 0
+    elif name == "bearing_only.py":
+        assert 0 <= result["bearing-only"]["in_band"] <= 1 and result["range-bearing"]["median_nees"] > 0
+        assert result["load 1"]["bearing_only_s"] > 0
     elif name == "load.py":
         assert set(result["states"]) == {"1 thread", "default", "load 1"}
         assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}

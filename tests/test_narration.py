@@ -111,7 +111,7 @@ def test_each_correction_shows_what_the_filter_holds_after_it(substeps):
     engine.initialise(data.first)
     for record in data.records:
         if hasattr(record, "landmark_ids"):
-            engine.update(record, lambda innovations: holds.append((innovations[-1].posterior.mean.copy(), engine.P.copy())))
+            engine.update(record, lambda done: holds.append((done.innovations[-1].posterior.mean.copy(), engine.P.copy())))
         else:
             engine.predict(record)
     rays = [(sub, row) for step, sub, row in substep_rows(substeps, "world/measurements") if step is None]

@@ -49,10 +49,12 @@ def test_a_beacon_waits_for_enough_spread_ranges_then_is_placed_where_they_meet(
     assert initialiser.waiting() == {9: 1}  # the fifth range starts a new wait: the engine holds the beacon by then
     placement = placed[3][0]
     np.testing.assert_allclose(placement.mean, BEACON, atol=1e-6)
-    # rigidly attached to the pose it is placed from: d l / d (x, y, theta) of l = t + Rot(theta) l_robot
-    x, y = path[3][:2]
-    np.testing.assert_allclose(placement.L_pose, [[1, 0, -(BEACON[1] - y)], [0, 1, BEACON[0] - x]])
-    assert np.all(np.linalg.eigvalsh(placement.noise) > 0)
+    # l = t + r (cos phi, sin phi): the range now, the fit's direction in the world (not turning with the heading)
+    np.testing.assert_allclose(placement.L_pose, [[1, 0, 0], [0, 1, 0]])
+    offset = BEACON - path[3][:2]
+    along, across = offset / np.hypot(*offset), np.array([-offset[1], offset[0]]) / np.hypot(*offset)
+    np.testing.assert_allclose(along @ placement.noise @ along, 0.01, rtol=1e-9)  # the range's own variance
+    assert across @ placement.noise @ across > 0 and abs(along @ placement.noise @ across) < 1e-12
 
 
 def test_one_range_correction_is_the_textbook_update():

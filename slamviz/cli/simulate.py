@@ -53,6 +53,12 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
         "--detection-prob", type=probability, default=1.0, metavar="P",
         help="each landmark in view is detected with probability P (default 1: always)",
     )
+    group.add_argument(
+        "--sensor", choices=("range-bearing", "bearing"), default="range-bearing",
+        help="what each observation measures: range and bearing (default), or the bearing alone, as a camera "
+        "with no depth (bearing-only SLAM: a landmark enters the map once its rays meet at enough of an "
+        "angle; written as a slamviz log)",
+    )
     group.add_argument("--seed", type=int, default=DEFAULT_SEED, help="random seed (default %(default)s)")
     group.add_argument(
         "--step-length", type=number_to(MAX_STEP_LENGTH), default=2.0, metavar="M",
@@ -75,6 +81,7 @@ def scenario_from_args(
         sensor=Sensor(
             args.range or (CITY_RANGE if args.scenario == "city" else np.inf),
             np.radians(min(args.fov, 360.0)), args.detection_prob, getattr(args, "clutter", 0.0),
+            bearing_only=args.sensor == "bearing",
         ),
         sigmas=sigmas_from_args(args, prefix="sim_"),
         seed=args.seed,

@@ -6,6 +6,7 @@
     landmark 3 7.0 8.0                 the true position of landmark 3
     pose 0.0 0.0 0.0                   the true pose now (x y theta)
     observe 0 1.107 6.706 3 0.852 10.64  observations by landmark id: id beta r, repeated
+                                       (id beta after 'setting sensor bearing': a bearing-only sensor)
     scan 1.107 6.706 0.852 10.64       returns without ids: beta r, repeated (for --association)
     sources 0 clutter                  the true landmark of each return of the scan above, or clutter
     control 3.0 0.0                    drive d along the heading, then turn alpha
@@ -22,6 +23,8 @@ import os
 
 import numpy as np
 
+from slamviz.core.models.bearing_only import BEARING_ONLY
+from slamviz.core.models.course import COURSE
 from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
 from slamviz.dataset.text import numbers, positive_ranges, read_lines, shown, token_rows, whole_number
 from slamviz.errors import DataError
@@ -30,6 +33,8 @@ HEADER = "slamviz-log"
 VERSION = "1"
 KEYWORDS = ("setting", "landmark", "pose", "observe", "scan", "sources", "control")
 CLUTTER = "clutter"
+SENSOR = "sensor"
+BEARING = "bearing"  # the sensor setting of a bearing-only log
 
 
 def is_log(lines: list[str]) -> bool:
@@ -79,6 +84,8 @@ class _LogParser:
             raise self.fail(line_no, f"expected 'setting NAME VALUE', found {len(args)} words after it")
         if args[0] in self.settings:
             raise self.fail(line_no, f"expected each setting once, found {shown(args[0])} again")
+        if args[0] == SENSOR and (self.records or args[1:] not in ([BEARING], ["range-bearing"])):
+            raise self.fail(line_no, f"expected 'setting sensor bearing' (or range-bearing) before the first record, found {shown(' '.join(args))}")
         self.settings[args[0]] = " ".join(args[1:])
 
     def landmark(self, line_no: int, args: list[str]) -> None:
@@ -102,6 +109,9 @@ class _LogParser:
         self.current_pose, self.pose_due_after = pose, None
 
     def observe(self, line_no: int, args: list[str]) -> None:
+        if self.settings.get(SENSOR) == BEARING:
+            self.observe_bearings(line_no, args)
+            return
         if len(args) % 3:
             raise self.fail(line_no, f"expected 'observe' then triples ID BETA R, found {len(args)} values")
         ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), 3)]
@@ -114,7 +124,19 @@ class _LogParser:
         positive_ranges(self.name, line_no, values[1::2], [i + 4 for i in range(0, len(args), 3)], ids)
         self.add(line_no, measurement(tuple(ids), values, line_no))
 
+    def observe_bearings(self, line_no: int, args: list[str]) -> None:
+        if len(args) % 2:
+            raise self.fail(line_no, f"expected 'observe' then pairs ID BETA (a bearing-only log), found {len(args)} values")
+        ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), 2)]
+        if len(set(ids)) != len(ids):
+            twice = next(j for j in ids if ids.count(j) > 1)
+            raise self.fail(line_no, f"expected each landmark once per observe line, found landmark {twice} twice")
+        values = [numbers(self.name, line_no, [args[i + 1]], i + 3)[0] for i in range(0, len(args), 2)]
+        self.add(line_no, Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 1)), line_no))
+
     def scan(self, line_no: int, args: list[str]) -> None:
+        if self.settings.get(SENSOR) == BEARING:
+            raise self.fail(line_no, "expected observe lines in a bearing-only log: its returns can't be associated without ids")
         if len(args) % 2:
             raise self.fail(line_no, f"expected 'scan' then pairs BETA R, found {len(args)} values")
         values = numbers(self.name, line_no, args, 2)
@@ -171,7 +193,8 @@ class _LogParser:
         if self.landmarks or self.poses:
             truth = Truth(self.landmarks, read_only(np.array(self.poses)) if self.poses else None)
         k = len(ids) if ids or all(r.identified for r in measurements) else len(self.landmarks)
-        return Dataset(self.name, "log", k, first, tuple(rest), truth, self.settings)
+        model = BEARING_ONLY.name if self.settings.get(SENSOR) == BEARING else COURSE.name
+        return Dataset(self.name, "log", k, first, tuple(rest), truth, self.settings, model=model)
 
 
 def format_log(
@@ -197,6 +220,8 @@ def format_log(
             lines.append(f"control {f(record.d)} {f(record.alpha)}")
             if poses is not None:
                 lines.append("pose " + " ".join(map(f, poses[step])))
+        elif record.identified and record.z.shape[1] == 1:
+            lines.append(" ".join(["observe", *(f"{j} {f(beta)}" for j, (beta,) in zip(record.landmark_ids, record.z))]))
         elif record.identified:
             triples = (f"{j} {f(beta)} {f(r)}" for j, (beta, r) in zip(record.landmark_ids, record.z))
             lines.append(" ".join(["observe", *triples]))

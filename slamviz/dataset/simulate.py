@@ -17,12 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slamviz.core.models.course import Sigmas
+from slamviz.core.models.bearing_only import BEARING_ONLY
+from slamviz.core.models.course import COURSE, Sigmas
 from slamviz.core.numerics import Matrix, wrap
 from slamviz.core.records import Control, Dataset, Measurement, Record, Truth, measurement, read_only
 from slamviz.dataset.city import city_world
 from slamviz.dataset.course import format_course
-from slamviz.dataset.log import format_log
+from slamviz.dataset.log import BEARING, format_log
 from slamviz.dataset.world import World
 
 #: The course's ground-truth landmarks (MODEL.md "Evaluation").
@@ -61,6 +62,7 @@ class Sensor:
     fov: float = 2 * np.pi  # radians
     detection: float = 1.0
     clutter: float = 0.0
+    bearing_only: bool = False  # a camera with no depth: each observation is beta alone
 
     def __post_init__(self) -> None:
         if not 0 < self.detection <= 1:
@@ -69,6 +71,8 @@ class Sensor:
             raise ValueError(f"the clutter rate must be a finite number >= 0, not {self.clutter:g}")
         if self.clutter and not np.isfinite(self.max_range):
             raise ValueError("clutter is drawn within the sensor's range: give --range")
+        if self.clutter and self.bearing_only:
+            raise ValueError("a bearing-only sensor's returns can't be associated without ids: no clutter with it")
 
     def clutter_returns(self, rng: np.random.Generator) -> Matrix:
         """False returns (k, 2) as (beta, r): k ~ Poisson(clutter), uniform over the sector of radius
@@ -98,10 +102,11 @@ class Simulation:
     first: Measurement
     records: tuple[Record, ...]
     truth: Truth
+    model: str = COURSE.name
 
     def dataset(self, name: str = "simulated") -> Dataset:
         """The run as a parsed slamviz log would give it."""
-        return Dataset(name, "log", len(self.truth.landmarks), self.first, self.records, self.truth)
+        return Dataset(name, "log", len(self.truth.landmarks), self.first, self.records, self.truth, model=self.model)
 
 
 def course_world(steps: int | None = None) -> World:
@@ -205,6 +210,8 @@ def simulate(
 
     if sensor.clutter and not hide_ids:
         raise ValueError("clutter returns have no landmark id: hide the ids (--hide-ids) to simulate them")
+    if sensor.bearing_only and hide_ids:
+        raise ValueError("a bearing-only sensor's returns can't be associated without ids: keep the ids")
     scene = scene or rng
 
     def observe(pose: np.ndarray) -> Measurement:
@@ -215,6 +222,8 @@ def simulate(
         z = true_z + rng.normal(size=true_z.shape) * sensor_sigma
         z[:, 0] = wrap(z[:, 0])
         z[:, 1] = redraw_nonpositive(true_z[:, 1], z[:, 1], sigmas.sigma_r, redraw or rng)
+        if sensor.bearing_only:  # the same draws, the range dropped
+            return Measurement(tuple(int(j) for j in ids), read_only(z[:, :1].copy()), line)
         if not hide_ids:
             return measurement(tuple(int(j) for j in ids), z, line)
         returns = np.concatenate([z, sensor.clutter_returns(scene)])
@@ -245,7 +254,7 @@ def simulate(
         {j: read_only(landmarks[j].copy()) for j in range(len(landmarks))},
         read_only(np.array(poses)),
     )
-    return Simulation(first, tuple(records), truth)
+    return Simulation(first, tuple(records), truth, BEARING_ONLY.name if sensor.bearing_only else COURSE.name)
 
 
 def redraw_nonpositive(true_r: np.ndarray, noisy: np.ndarray, sigma: float, redraw: np.random.Generator) -> np.ndarray:
@@ -317,6 +326,7 @@ class Scenario:
         out |= {"detection_prob": repr(self.sensor.detection)} if self.sensor.detection < 1 else {}
         out |= {"clutter": repr(self.sensor.clutter)} if self.sensor.clutter else {}
         out |= {"hide_ids": "yes"} if self.hide_ids else {}
+        out |= {"sensor": BEARING} if self.sensor.bearing_only else {}
         out |= {"step_length": repr(self.step_length), "measure_every": str(self.measure_every)} if self.name == "city" else {}
         return out
 
@@ -339,6 +349,8 @@ def course_misfit(sim: Simulation, scenario: Scenario) -> str | None:
     """Why the course format cannot hold the run (it gives every landmark at every update in a
     fixed order), or None when it can."""
     every = tuple(range(len(sim.truth.landmarks)))
+    if scenario.sensor.bearing_only:
+        return "the course format holds ranges and bearings; a bearing-only run needs --format log"
     if scenario.hide_ids:
         return "the course format gives every landmark in a fixed order; hidden ids need --format log"
     if len(every) < 2:

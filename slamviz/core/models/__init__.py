@@ -10,18 +10,19 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from slamviz.core.models.bearing_only import BEARING_ONLY
 from slamviz.core.models.course import COURSE
 from slamviz.core.models.protocols import Family, Initialiser, Invertible, MeasurementModel, Models, MotionModel
 from slamviz.core.models.range_only import RANGE_ONLY
 from slamviz.core.models.relative_pose import RELATIVE_POSE
 
 if TYPE_CHECKING:
-    from slamviz.core.models.course import Sigmas
+    from slamviz.core.models.sigmas import Sigmas
     from slamviz.core.records import Dataset
 
 __all__ = ["FAMILIES", "Family", "Initialiser", "Invertible", "MeasurementModel", "Models", "MotionModel", "family_of", "models_for"]
 
-FAMILIES: dict[str, Family] = {family.name: family for family in (COURSE, RELATIVE_POSE, RANGE_ONLY)}
+FAMILIES: dict[str, Family] = {family.name: family for family in (COURSE, RELATIVE_POSE, RANGE_ONLY, BEARING_ONLY)}
 
 
 def family_of(dataset: Dataset) -> Family:

@@ -1,18 +1,19 @@
 """The course's model (../shared/MODEL.md): drive-then-turn controls, range-bearing measurements.
 
 Plain functions of plain arrays, named as in MODEL.md, so each can be read beside its equation
-and tested against finite differences; then the noise ``Sigmas`` (R and Q) and the two model
-objects the filter calls. Pose p = (x, y, theta); landmark l = (lx, ly); measurement z = (beta, r).
+and tested against finite differences; then the two model objects the filter calls, with R and Q
+from the filter's ``Sigmas``. Pose p = (x, y, theta); landmark l = (lx, ly); measurement z = (beta, r).
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from slamviz.core.models.inverting import Inverting
 from slamviz.core.models.protocols import Family, Models
+from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, wrap
 from slamviz.core.records import Control, Measurement
 
@@ -95,30 +96,6 @@ def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
     L_pose = np.array([[1.0, 0.0, -r * s], [0.0, 1.0, r * c]])
     L_z = np.array([[-r * s, c], [r * c, s]])
     return L_pose, L_z
-
-
-@dataclass(frozen=True)
-class Sigmas:
-    """Noise standard deviations: motion (x, y, alpha in the robot frame) and sensor (beta, r)."""
-
-    sigma_x: float = 0.25
-    sigma_y: float = 0.1
-    sigma_alpha: float = 0.1
-    sigma_beta: float = 0.01
-    sigma_r: float = 0.08
-
-    @property
-    def R(self) -> Matrix:
-        """Motion noise R = diag(sigma_x^2, sigma_y^2, sigma_alpha^2), robot frame."""
-        return np.diag([self.sigma_x, self.sigma_y, self.sigma_alpha]) ** 2
-
-    @property
-    def Q(self) -> Matrix:
-        """Sensor noise Q = diag(sigma_beta^2, sigma_r^2) for one landmark's (beta, r)."""
-        return np.diag([self.sigma_beta, self.sigma_r]) ** 2
-
-    def as_dict(self) -> dict[str, float]:
-        return asdict(self)
 
 
 #: The course's initial pose sigmas (MODEL.md "State").

@@ -11,11 +11,12 @@ all of them refines it:
 
 with p_k the mean of the pose observation k was taken from and dP_k = P_pose(now) - P_pose(k)
 (its negative eigenvalues dropped), standing for that pose's uncertainty relative to the pose now.
-The landmark is placed rigidly attached to the pose now: mean l, L_p = [I | (-(l_y - y), l_x - x)^T]
-(as a robot-frame point), noise C, so P_ll = L_p P_pose L_p^T + C and its cross-covariances are
-L_p P[pose, :]. That approximates the older poses' errors by the current pose's (the shared drift
-counted once, through the pose now), which is conservative; the observations used to place it are
-not used again as corrections.
+The model then places the landmark from the pose now (``complete``): the components its
+observation measures from the observation now, with their noise, the others from the fit, with
+its variance (a range's direction, a bearing's depth); the two taken as independent, and the
+observations used to place it are not used again as corrections. This is first order and ignores
+that landmarks placed together share the odometry between their observations: the price shows in
+the bearing-only NEES (benchmarks/bearing_only.py; the README's notes).
 
 A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
 quantile ``CONSISTENT`` of d K - 2 degrees; else the oldest observation is dropped and the
@@ -47,6 +48,24 @@ class Guessing(Protocol):
     def guess(self, poses: Matrix, z: Matrix) -> Vector | None:
         """A first position (2,) of the landmark observed at z (K, d) from poses (K, 3), or None."""
         ...
+
+    def complete(self, landmark: int, pose: Vector, z: Vector, Q: Matrix, l: Vector, C: Matrix) -> Placement:
+        """The placement from ``pose`` of a landmark observed at z (noise Q) there and fitted at l
+        with covariance C: the components z measures from z, the others from the fit."""
+        ...
+
+
+def polar_placement(
+    landmark: int, t: Vector, phi: float, rho: float, var_phi: float, var_rho: float, turns_with_heading: bool
+) -> Placement:
+    """l = t + rho (cos phi, sin phi), phi and rho independent with variances var_phi, var_rho:
+    noise L_z diag(var_phi, var_rho) L_z^T with L_z = [rho n | u] (u = (cos phi, sin phi), n its
+    normal); L_p = [I | rho n] when phi is measured from the heading (a bearing), [I | 0] when it
+    is a direction in the world (MODEL.md "Landmark initialisation", in polar form)."""
+    u, n = np.array([np.cos(phi), np.sin(phi)]), np.array([-np.sin(phi), np.cos(phi)])
+    L_z = np.column_stack([rho * n, u])
+    L_pose = np.column_stack([np.eye(2), rho * n if turns_with_heading else np.zeros(2)])
+    return Placement(landmark, np.asarray(t[:2], dtype=np.float64) + rho * u, L_pose, L_z @ np.diag([var_phi, var_rho]) @ L_z.T)
 
 
 @lru_cache(maxsize=256)
@@ -104,9 +123,8 @@ class Delayed:
             del seen[0]
             return None
         C = np.linalg.inv(information)
-        x, y = pose.mean[:2]
-        L_pose = np.array([[1.0, 0.0, -(l[1] - y)], [0.0, 1.0, l[0] - x]])
-        return Placement(landmark, l, L_pose, 0.5 * (C + C.T))
+        _, _, z_now, Q_now = seen[-1]
+        return self.model.complete(landmark, pose.mean, z_now, Q_now, l, 0.5 * (C + C.T))
 
     def _residuals(self, poses: Matrix, z: Matrix, l: Vector) -> tuple[Matrix, Matrix]:
         """r_k = innovation(z_k, h(p_k, l)) (K, d) and J_k = H_l(p_k, l) (K, d, 2)."""

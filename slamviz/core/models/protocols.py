@@ -7,16 +7,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector
 from slamviz.core.records import Measurement, Motion, Record
 from slamviz.core.steps import Placement, PoseBelief
 
-if TYPE_CHECKING:
-    from slamviz.core.models.course import Sigmas
 
 
 class MotionModel(Protocol):

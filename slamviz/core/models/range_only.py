@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slamviz.core.models.delayed import Delayed
+from slamviz.core.models.delayed import Delayed, polar_placement
 from slamviz.core.models.protocols import Family, Models
 from slamviz.core.models.relative_pose import RelativePose
 from slamviz.core.numerics import Matrix, Pose
 from slamviz.core.records import Measurement
+from slamviz.core.steps import Placement
 
 
 def measure_range(pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
@@ -72,6 +73,14 @@ class Range:
     def guess(self, poses: Matrix, z: Matrix) -> Matrix | None:
         """A first landmark position from ranges z (K, 1) taken at poses (K, 3), or None."""
         return multilaterate(poses[:, :2], z, self.min_baseline)
+
+    def complete(self, landmark: int, pose: Pose, z: Matrix, Q: Matrix, l: Matrix, C: Matrix) -> Placement:
+        """At the range measured now (its noise Q), in the fit's direction from the robot, with the
+        fit's variance across it (n^T C n / |l - t|^2 in angle)."""
+        offset = l - pose[:2]
+        phi, distance = float(np.arctan2(offset[1], offset[0])), float(np.hypot(*offset))
+        n = np.array([-np.sin(phi), np.cos(phi)])
+        return polar_placement(landmark, pose, phi, float(z[0]), float(n @ C @ n) / distance**2, float(Q[0, 0]), False)
 
     def initialiser(self) -> Delayed:
         return Delayed(self, self.min_observations)

@@ -1,0 +1,89 @@
+"""Bearing-only SLAM: the 1-component model against finite differences, the triangulation against
+hand-made rays, the log format's bearing-only lines read back, and the command line end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import rrd
+from inprocess import one_line_error, run_cli
+from test_models import central_difference
+
+import slamviz
+from slamviz.core.models.bearing_only import measure_bearing, triangulate
+from slamviz.core.models.course import wrap
+from slamviz.core.steps import PoseBelief
+from slamviz.dataset.log import format_log, parse_log
+
+POSES = [np.array([0.0, 0.0, 0.0]), np.array([1.5, -2.0, 2.5]), np.array([-3.0, 4.0, -1.2])]
+LANDMARK = np.array([6.0, 4.0])
+
+
+@pytest.mark.parametrize("pose", POSES)
+def test_bearing_jacobians_match_finite_differences(pose):
+    z_hat, H_pose, H_landmark = measure_bearing(pose, LANDMARK[None])
+    assert z_hat.shape == (1, 1) and H_pose.shape == (1, 1, 3) and H_landmark.shape == (1, 1, 2)
+
+    def unwrapped(p, l):  # the bearing relative to its value at the centre: no jump across pi
+        return z_hat[0] + wrap(measure_bearing(p, l[None])[0][0] - z_hat[0])
+
+    np.testing.assert_allclose(H_pose[0], central_difference(lambda p: unwrapped(p, LANDMARK), pose), atol=1e-7)
+    np.testing.assert_allclose(H_landmark[0], central_difference(lambda l: unwrapped(pose, l), LANDMARK), atol=1e-7)
+
+
+def test_triangulation_meets_the_rays_and_refuses_parallel_or_backward_ones():
+    poses = np.array([[0.0, 0.0, 0.3], [2.0, 0.0, -0.2], [4.0, 1.0, 1.0]])
+    bearings = np.array([measure_bearing(p, LANDMARK[None])[0][0] for p in poses])
+    np.testing.assert_allclose(triangulate(poses, bearings, np.radians(5)), LANDMARK, atol=1e-9)
+    assert triangulate(poses[:2], bearings[:2], np.radians(80)) is None  # too little parallax
+    behind = bearings + np.pi  # every ray pointing away from the point they meet at
+    assert triangulate(poses, wrap(behind), np.radians(5)) is None
+
+
+def test_a_landmark_is_placed_once_its_rays_diverge_enough():
+    model = slamviz.core.models.bearing_only.Bearing(1e-4, min_observations=2, min_parallax=np.radians(10))
+    initialiser = model.initialiser()
+    Q = np.full((1, 1, 1), 1e-4)
+    path = [np.array([0.0, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), np.array([3.0, -2.0, 0.0])]
+    placed = [initialiser.place(PoseBelief(p, np.eye(3) * 1e-6), (3,), measure_bearing(p, LANDMARK[None])[0], Q) for p in path]
+    assert [len(p) for p in placed] == [0, 0, 1]  # 2 rays 2 degrees apart are not enough; the third is
+    np.testing.assert_allclose(placed[2][0].mean, LANDMARK, atol=1e-6)
+
+
+def test_a_bearing_only_log_reads_back_as_written(tmp_path):
+    (tmp_path / "b.log").write_text(
+        "slamviz-log 1\nsetting sensor bearing\nlandmark 0 5.0 1.0\nlandmark 1 2.0 -3.0\n"
+        "observe 0 0.2 1 -1.1\ncontrol 1.0 0.1\nobserve 1 -1.2\n"
+    )
+    data = slamviz.load(tmp_path / "b.log")
+    assert data.model == "bearing-only" and data.first.z.shape == (2, 1)
+    np.testing.assert_array_equal(data.first.z[:, 0], [0.2, -1.1])
+    again = parse_log(tmp_path / "c.log", format_log(data.first, data.records, data.truth, data.settings).splitlines())
+    assert again.model == "bearing-only" and np.array_equal(again.records[1].z, data.records[1].z)
+
+
+@pytest.mark.parametrize("line, message", [
+    ("observe 0 0.2 7.0", "pairs ID BETA"),  # a range where the log says bearings only
+    ("scan 0.2 0.3", "observe lines in a bearing-only log"),
+])
+def test_a_bearing_only_log_refuses_what_it_cannot_hold(tmp_path, capsys, line, message):
+    (tmp_path / "b.log").write_text(f"slamviz-log 1\nsetting sensor bearing\n{line}\n")
+    one_line_error(*run_cli(capsys, "eval", tmp_path / "b.log"), "b.log:3", message)
+
+
+def test_the_sensor_setting_comes_before_the_records(tmp_path, capsys):
+    (tmp_path / "b.log").write_text("slamviz-log 1\nobserve 0 0.2 7.0\nsetting sensor bearing\n")
+    one_line_error(*run_cli(capsys, "eval", tmp_path / "b.log"), "b.log:3", "before the first record")
+
+
+def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
+    data, out = tmp_path / "b.log", tmp_path / "b.rrd"
+    code, _, err = run_cli(capsys, "simulate", "random", "--landmarks", "12", "--steps", "20", "--sensor", "bearing", "-o", data)
+    assert code == 0, err
+    one_line_error(*run_cli(capsys, "simulate", "random", "--sensor", "bearing", "--format", "course", "-o", tmp_path / "c.txt"),
+                   "a bearing-only run needs --format log")
+    code, _, err = run_cli(capsys, "play", data, "--save", out)
+    assert code == 0, err
+    rays = [row for step, row in rrd.rows(out, "world/measurements") if step is not None]
+    assert rays and all(len(strip) == 2 for row in rays for strip in rrd.strips(row))
+    one_line_error(*run_cli(capsys, "eval", data, "--association", "jcbb"), "needs a sensor one observation of which fixes")
