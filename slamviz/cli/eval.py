@@ -10,9 +10,11 @@ import numpy as np
 
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
-from slamviz.core.evaluation import LandmarkErrors, landmark_errors
+from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Filter, filter_for
-from slamviz.core.run import check_final_covariance, run_steps
+from slamviz.core.run import check_final_covariance
+from slamviz.core.steps import State, Step
+from slamviz.sinks import Sink, run_filter
 from slamviz.sinks.console import association_summary, covariance_text, errors_table, estimates_table, run_header
 
 
@@ -36,20 +38,22 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser.set_defaults(handler=main)
 
 
+class InitialCovariance(Sink):
+    """P after the initialisation, for ``--print-cov`` and the JSON."""
+
+    def step(self, index: int, step: Step, state: State, last: bool) -> None:
+        if index == 0:
+            self.P = state.P.copy()
+
+
 def main(args: argparse.Namespace) -> int:
     dataset = load_inputs(args)
-    truth = dataset.truth
     engine = filter_for(dataset, config_from_args(args, dataset))
     tum = tum_sinks(args, dataset, engine.config)
-    steps = run_steps(engine, dataset)
-    for sink in tum:
-        steps = sink.following(dataset, steps)
-    next(steps)
-    initial_P = engine.P.copy()
-    for _ in steps:
-        pass
+    initial = InitialCovariance()
+    errors = run_filter(engine, dataset, [initial, *tum])
     check_final_covariance(engine, dataset)  # the P reported must be a covariance
-    errors = landmark_errors(engine, truth) if truth is not None else None
+    initial_P = initial.P
     write_tum(tum, sys.stderr)
     if args.json:
         sys.stdout.write(json.dumps(_as_json(dataset.k, engine, initial_P, errors), allow_nan=False) + "\n")

@@ -2,58 +2,51 @@
 and the one run loop that drives any list of them.
 
 A sink never changes the filter; it reads the state views it is handed while it handles a step.
-Adding a sink: a class with the four methods of ``Sink`` in a module of this package, passed in
-the ``sinks`` list of ``drive`` (or of ``sinks.rerun.record.record_run``, beside the recorder).
+Adding a sink: a subclass of ``Sink`` (``base.py``: every method a no-op) overriding what it needs,
+in a module of this package, passed in the ``sinks`` list of ``drive`` (or of
+``sinks.rerun.record.record_run``, beside the recorder).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
-from typing import Protocol
 
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import Filter
 from slamviz.core.records import Dataset
 from slamviz.core.run import run_steps
 from slamviz.core.steps import Innovation, State, Step
+from slamviz.sinks.base import Outcome, Sink
 
-
-class Sink(Protocol):
-    def start(self, dataset: Dataset) -> None:
-        """Before the first step: what is known of the run up front."""
-        ...
-
-    def step(self, index: int, step: Step, state: State, last: bool) -> None:
-        """Step ``index`` (0 = initialisation) has been applied; ``state`` holds its result."""
-        ...
-
-    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
-        """One correction inside an update (each landmark's in sequential mode) has been applied."""
-        ...
-
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
-        """After the last step, or when the run stopped early (``errors`` None then); ``errors``
-        are the final landmarks against the dataset's truth, when it has any."""
-        ...
+__all__ = ["Outcome", "Sink", "drive", "filter_pairs", "run_filter"]
 
 
 def drive(pairs: Iterable[tuple[Step, State]], dataset: Dataset, sinks: Sequence[Sink]) -> LandmarkErrors | None:
     """The run loop: hand each (step result, state after it) of a run over ``dataset`` to every
-    sink in order, then finish them all (also when a sink or the run raises); returns the final
-    landmark errors against ``dataset.truth`` (None without truth or steps)."""
+    sink in order, then finish them all with the run's ``Outcome`` (also when a sink or the run
+    raises: a sink whose ``finish`` raises does not keep the others from finishing; the run's own
+    error wins over theirs); returns the final landmark errors against ``dataset.truth`` (None
+    without truth or steps)."""
     for sink in sinks:
         sink.start(dataset)
     total = len(dataset.records) + 1
-    state, errors = None, None
+    state, errors, failure = None, None, None
     try:
         for index, (step, state) in enumerate(pairs):
             for sink in sinks:
                 sink.step(index, step, state, index == total - 1)
         if state is not None and dataset.truth is not None:
             errors = landmark_errors(state, dataset.truth)
-    finally:
-        for sink in sinks:
-            sink.finish(state, errors)
+    except BaseException as exc:  # Stopped and KeyboardInterrupt too: every sink finishes first
+        failure = exc
+    outcome = Outcome(failure is None, state, errors)
+    for sink in sinks:
+        try:
+            sink.finish(outcome)
+        except BaseException as exc:
+            failure = failure or exc
+    if failure is not None:
+        raise failure
     return errors
 
 

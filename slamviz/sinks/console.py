@@ -16,13 +16,14 @@ from slamviz.core.models import family_of
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
 from slamviz.core.steps import State
+from slamviz.sinks.base import Outcome, Sink
 
 DELAY_S = 1.0  # runs shorter than this show no bar
 REFRESH_S = 0.1
 WIDTH = 30
 
 
-class Progress:
+class Progress(Sink):
     """``[#####.....] 120/500 steps`` on stderr, drawn only on a terminal and only once a run
     has taken ``DELAY_S``; erased when the run ends."""
 
@@ -64,10 +65,7 @@ class Progress:
     def step(self, index: int, step: object, state: State, last: bool) -> None:
         self.update()
 
-    def substep(self, innovations: object, state: State) -> None:
-        pass
-
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+    def finish(self, outcome: Outcome) -> None:
         self.erase()
 
 

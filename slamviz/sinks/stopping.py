@@ -9,6 +9,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, ClassVar
 
 from slamviz.errors import SlamvizError
+from slamviz.sinks.base import Sink
 
 if TYPE_CHECKING:
     from typing import Self
@@ -25,7 +26,7 @@ class Stopped(SlamvizError):
         super().__init__(f"stopped by {signal.Signals(signum).name}; {outcome}")
 
 
-class StopRequests:
+class StopRequests(Sink):
     """Record SIGTERM and SIGINT instead of raising inside whatever code runs when they arrive
     (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
     ``Stopped`` between steps. As a sink (last in the list) it checks after every step.
@@ -81,17 +82,8 @@ class StopRequests:
         self.signum = signum
 
     # -- as a sink ------------------------------------------------------------------------
-    def start(self, dataset: object) -> None:
-        pass
-
     def step(self, index: int, step: object, state: object, last: bool) -> None:
         self.check()
-
-    def substep(self, innovations: object, state: object) -> None:
-        pass
-
-    def finish(self, state: object, errors: object) -> None:
-        pass
 
 
 def check_requests() -> None:

@@ -15,17 +15,16 @@ from __future__ import annotations
 
 import errno
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.models import Models
 from slamviz.core.numerics import Matrix, Pose, Vector, wrap
 from slamviz.core.records import Dataset, Measurement
-from slamviz.core.steps import Innovation, PredictStep, State, Step
+from slamviz.core.steps import PredictStep, State, Step
 from slamviz.sinks.atomic import cannot_write, write_texts_atomic
+from slamviz.sinks.base import Sink
 
 ESTIMATE, TRUTH, DEAD_RECKONING = "estimate.tum", "truth.tum", "dead_reckoning.tum"
 
@@ -56,7 +55,7 @@ def check_folder(folder: str | os.PathLike[str]) -> Path:
     return path
 
 
-class TumTrajectories:
+class TumTrajectories(Sink):
     """A sink gathering the three trajectories of a run; ``write`` puts them in ``folder``
     atomically (all files or none) once the run is over."""
 
@@ -78,20 +77,6 @@ class TumTrajectories:
         if self.every_step or not isinstance(step, PredictStep):
             self.steps.append(index)
             self.estimates.append(step.posterior.mean)
-
-    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
-        pass
-
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
-        pass
-
-    def following(self, dataset: Dataset, steps: Iterator[Step]) -> Iterator[Step]:
-        """``steps`` passed through, each taken as ``step`` takes it: for a command that runs the
-        filter itself rather than through ``drive`` (``eval``)."""
-        self.start(dataset)
-        for index, step in enumerate(steps):
-            self.step(index, step, None, False)
-            yield step
 
     def texts(self) -> dict[Path, str]:
         """Each file's path and text: estimate.tum, truth.tum (if the true poses are known) and

@@ -6,15 +6,14 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.numerics import Matrix, Vector, wrap
-from slamviz.core.records import Dataset
-from slamviz.core.steps import Innovation, State, Step, state_names
+from slamviz.core.steps import State, Step, state_names
+from slamviz.sinks.base import Sink
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 
 
-class ReferenceDifference:
+class ReferenceDifference(Sink):
     """At every step: ``compare/position_error`` (the largest |x - x_ref| over the positions,
     the pose's and the landmarks') and ``compare/heading_error`` (|theta - theta_ref|,
     wrapped), P - P_ref as a tensor (``compare/P_difference``, to hover its numbers) and drawn
@@ -24,9 +23,6 @@ class ReferenceDifference:
     def __init__(self, rec: rr.RecordingStream, reference: list[tuple[Vector, Matrix]]) -> None:
         self.rec, self.reference = rec, reference
         self._drawn: dict[str, object] = {}
-
-    def start(self, dataset: Dataset) -> None:
-        pass
 
     def step(self, index: int, step: Step, state: State, last: bool) -> None:
         x_ref, P_ref = self.reference[index]
@@ -42,12 +38,6 @@ class ReferenceDifference:
             segment = np.array([self.reference[index - 1][0][:2], x_ref[:2]])
             self.rec.log("world/reference/trajectory", rr.LineStrips2D(segment[None], colors=style.REFERENCE,
                                                                        radii=style.THIN))
-
-    def substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
-        pass
-
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
-        pass
 
     def extent(self) -> Matrix:
         """[[x_min, x_max], [y_min, y_max]] of the reference's poses and landmarks at every step."""

@@ -1,8 +1,7 @@
 """The Rerun sink: each step result becomes entities on the ``step`` and ``t`` timelines.
 
 Entity paths are the recording's public interface (README, "The recording"). The recorder is
-a sink (``slamviz.sinks.Sink``): it reads the state views it is handed while it handles a step
-and never changes the filter.
+a ``slamviz.sinks.Sink``: it reads the state views it is handed and never changes the filter.
 """
 
 from __future__ import annotations
@@ -12,13 +11,14 @@ import rerun as rr
 
 from slamviz.core.association.decisions import Tally
 from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
-from slamviz.core.evaluation import LandmarkErrors, truth_pairs
+from slamviz.core.evaluation import truth_pairs
 from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
 from slamviz.core.records import Dataset, Measurement, Truth
 from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
+from slamviz.sinks.base import Outcome, Sink
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.association import COLORS, log_association, log_association_metrics, narrate_association
 from slamviz.sinks.rerun.columns import Columns
@@ -41,7 +41,7 @@ def _scaled(state: State) -> bool:
     return getattr(state, "updates", None) is not None or getattr(state, "forgotten", None) is not None
 
 
-class Recorder:
+class Recorder(Sink):
     """Logs every step of a run to ``rec`` (a file, a live viewer or a stream): a sink.
 
     ``config`` is the run's (its description and initial pose); ``models`` the filter's, for
@@ -166,14 +166,14 @@ class Recorder:
         if self.substeps:
             self.log_substep(innovations, state)
 
-    def finish(self, state: State | None, errors: LandmarkErrors | None) -> None:
+    def finish(self, outcome: Outcome) -> None:
         """Send what is still gathered (a live viewer gets every row logged, even when a run is
-        stopped); the evaluation when the run ended with truth."""
+        stopped); the evaluation when the run completed with truth."""
         self._columns.flush()
         if (extent := self.extent()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
             log_grid(self.log, union(self._bounds, with_margin(extent)), with_margin(extent))  # the refit views' bounds
-        if errors is not None:
-            self.log_evaluation(evaluation(errors))
+        if outcome.errors is not None:
+            self.log_evaluation(evaluation(outcome.errors))
 
     # -- logging ---------------------------------------------------------------------------
     def log_substep(self, innovations: tuple[Innovation, ...], state: State) -> None:
