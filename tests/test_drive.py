@@ -80,3 +80,26 @@ def test_the_base_sink_does_nothing_so_a_sink_overrides_only_what_it_needs():
     data = load(BUNDLED_DATA)
     engine = filter_for(data)
     assert drive(filter_pairs(engine, data, [Sink()]), data, [Sink()]) is None  # no truth: no errors
+
+
+def test_capabilities_are_found_behind_layers_and_nothing_is_forwarded_implicitly(tmp_path):
+    """Each capability protocol names what its filter really has (a renamed attribute fails here),
+    ``capability`` finds it behind any layers, and a layer forwards nothing it does not define."""
+    from slamviz.core.filters import (
+        Associates, Associating, CompressedEkf, FilterConfig, Forgetful, Forgets, Forgetting, Regional, Scoped, Settles,
+        capability,
+    )
+    from slamviz.core.association import AssociationConfig
+    from slamviz.dataset.simulate import Scenario, Sensor
+
+    data = Scenario("random", landmarks=20, steps=10, sensor=Sensor(max_range=12.0)).run().dataset()
+    bounded = filter_for(data, FilterConfig(form="compressed", forgetting=Forgetting(beyond=50.0)))
+    assert isinstance(bounded, Forgetful) and isinstance(bounded.engine, CompressedEkf)
+    for kind in (Regional, Settles, Scoped):
+        assert capability(bounded, kind) is bounded.engine
+    assert capability(bounded, Forgets) is bounded and capability(bounded, Associates) is None
+    with pytest.raises(AttributeError):
+        bounded.updates  # the compressed form's, not the layer's: no __getattr__ forwarding
+    associating = filter_for(data, FilterConfig(association=AssociationConfig(method="nn")))
+    assert isinstance(associating, Associating) and capability(associating, Associates) is associating
+    assert capability(associating, Regional) is None and capability(associating, Settles) is None

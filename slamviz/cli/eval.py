@@ -10,8 +10,8 @@ import numpy as np
 
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
-from slamviz.core.evaluation import LandmarkErrors
-from slamviz.core.filters import Filter, filter_for
+from slamviz.core.evaluation import LandmarkErrors, landmark_origins
+from slamviz.core.filters import Associates, Filter, capability, filter_for
 from slamviz.core.run import check_final_covariance
 from slamviz.core.steps import State, Step
 from slamviz.sinks import Sink, run_filter
@@ -60,8 +60,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))
-    if (tally := getattr(engine, "tally", None)) is not None:
-        print(association_summary(tally))
+    if (associates := capability(engine, Associates)) is not None:
+        print(association_summary(associates.tally))
     if args.print_cov:
         print("\ncovariance after initialisation:")
         print(covariance_text(initial_P))
@@ -84,10 +84,10 @@ def _as_json(
         "initial_covariance": initial_P.tolist(),
         "final_covariance": engine.P.tolist(),
     }
-    if (tally := getattr(engine, "tally", None)) is not None:
-        out["association"] = tally.as_dict()
+    if (associates := capability(engine, Associates)) is not None:
+        out["association"] = associates.tally.as_dict()
     if errors is not None:
-        origins = getattr(engine, "origins", None)  # a filter that named its own landmarks
+        origins = landmark_origins(engine)  # a filter that named its own landmarks
         out["landmarks"] = [
             {
                 "index": j,

@@ -16,7 +16,7 @@ from slamviz.cli.options import (
     target_from_args,
 )
 from slamviz.cli.values import positive_float, positive_int, timeout_seconds
-from slamviz.core.filters import FilterConfig, filter_for
+from slamviz.core.filters import Associates, FilterConfig, capability, filter_for
 from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
@@ -125,8 +125,8 @@ def main(args: argparse.Namespace) -> int:
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
-    if (tally := getattr(engine, "tally", None)) is not None:
-        say(association_summary(tally), sys.stderr if args.stdout else None)
+    if (associates := capability(engine, Associates)) is not None:
+        say(association_summary(associates.tally), sys.stderr if args.stdout else None)
     return 0
 
 

@@ -9,7 +9,8 @@ import numpy as np
 from slamviz.core.errors import SlamvizError
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Truth
-from slamviz.core.steps import State
+from slamviz.core.filters.protocol import Associates, capability
+from slamviz.core.steps import State, StateSnapshot
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,7 +76,7 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
 
 def truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
     """(state rows, true ids) of the landmarks compared with the truth, in the order of the ids."""
-    origins = getattr(engine, "origins", None)
+    origins = landmark_origins(engine)
     ids = engine.landmark_ids
     pairs: dict[int, int] = {}  # true id -> state row
     for i, j in enumerate(ids):
@@ -84,6 +85,15 @@ def truth_pairs(engine: State, truth: Truth) -> tuple[list[int], list[int]]:
             pairs[true] = i
     order = sorted(pairs.items(), key=lambda item: ids[item[1]])
     return [i for _, i in order], [t for t, _ in order]
+
+
+def landmark_origins(state: State) -> dict[int, int | None] | None:
+    """The label of the return that started each landmark, for a filter that associates returns
+    itself (or a snapshot of one); None where the data's ids name the landmarks."""
+    if isinstance(state, StateSnapshot):
+        return state.origins
+    associates = capability(state, Associates)
+    return None if associates is None else associates.origins
 
 
 def _mahalanobis(e: Matrix, P: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from slamviz.core.divergence import check_blocks, check_factorisable, check_numb
 from slamviz.core.errors import DivergenceError
 from slamviz.core.filters import Filter
 from slamviz.core.filters.linearisation import Linearisation
+from slamviz.core.filters.protocol import Scoped, Settles, capability
 from slamviz.core.records import Dataset, Measurement, Record
 from slamviz.core.steps import Innovation, PredictStep, Step
 
@@ -33,8 +34,8 @@ def run_steps(filter: Filter, dataset: Dataset, on_correction: Innovations | Non
         try:
             with np.errstate(all="ignore"):
                 step = _apply(filter, record, index == 0, on_correction, outside)
-                if index == last and (settle := getattr(filter, "settle", None)) is not None:
-                    settle()  # the compressed form's last global update: the last step's state exact
+                if index == last and (settles := capability(filter, Settles)) is not None:
+                    settles.settle()  # the compressed form's last global update: the last step's state exact
                 scope = _scope(filter)
                 if isinstance(step, PredictStep):
                     check_pose(scope, step.posterior)
@@ -67,8 +68,8 @@ def _apply(filter: Filter, record: Record, first: bool, on_correction: Innovatio
 def _scope(filter: Filter):
     """The part of ``filter``'s state its last operation can have changed (``checked_scope``, the
     compressed form's region between global updates), else the filter itself."""
-    scope = getattr(filter, "checked_scope", None)
-    return filter if scope is None else scope()
+    scoped = capability(filter, Scoped)
+    return filter if scoped is None else scoped.checked_scope()
 
 
 def check_final_covariance(filter: Filter, dataset: Dataset) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 from slamviz.core.association import METHODS
 from slamviz.core.consistency import pose_nees
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
-from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, FilterConfig, filter_for
+from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, Associates, FilterConfig, capability, filter_for
 from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
@@ -132,9 +132,9 @@ def sweep_run(dataset: Dataset, config: FilterConfig, run: Run) -> RunResult:
     truth = dataset.truth
     try:
         steps = [(step, engine.snapshot()) for step in run_steps(engine, dataset)]
-        tally = getattr(engine, "tally", None)
+        associates = capability(engine, Associates)
         errors = landmark_errors(engine, truth) if truth is not None else None
-        return RunResult(run, steps, errors, None if tally is None else tally.as_dict())
+        return RunResult(run, steps, errors, None if associates is None else associates.tally.as_dict())
     except SlamvizError as exc:
         raise SlamvizError(f"sweep run {run.name}: {exc}") from None
 

@@ -16,13 +16,17 @@ from slamviz.core.filters.associating import Associating
 from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
-from slamviz.core.filters.protocol import CROSS_COV_MODES, FORMS, UPDATE_MODES, Filter, FilterConfig, Forgetting, Region
+from slamviz.core.filters.protocol import (
+    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Region, Regional, Scoped,
+    Settles, capability,
+)
 from slamviz.core.models import Invertible, models_for
 from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
-    "CROSS_COV_MODES", "FILTERS", "FORMS", "UPDATE_MODES", "Associating", "CompressedEkf", "EkfSlam", "Filter",
-    "FilterConfig", "Forgetful", "Forgetting", "Region", "association_method", "filter_for",
+    "CROSS_COV_MODES", "FILTERS", "FORMS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Region", "Regional", "Scoped", "Settles",
+    "association_method", "capability", "filter_for",
 ]
 
 FILTERS = {"full": EkfSlam, "compressed": CompressedEkf}

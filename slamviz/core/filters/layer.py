@@ -1,5 +1,6 @@
 """A filter in front of another: the state views and the operations handed to the engine behind,
-for a layer to override what it changes (``associating.Associating``, ``forgetting.Forgetful``)."""
+for a layer to override what it changes (``associating.Associating``, ``forgetting.Forgetful``).
+Nothing else is forwarded: what only some engines have is found by ``protocol.capability``."""
 
 from __future__ import annotations
 
@@ -16,13 +17,6 @@ class Layer:
         self.engine = engine
         self.config = engine.config
         self.models = engine.models
-
-    def __getattr__(self, name: str) -> object:
-        """What only some engines have (the compressed form's ``updates``, ``region``, ...), from
-        the engine behind."""
-        if name == "engine":  # not set yet: no recursion while unpickling
-            raise AttributeError(name)
-        return getattr(self.engine, name)
 
     @property
     def x(self) -> Vector:
@@ -62,11 +56,6 @@ class Layer:
 
     def forget(self, landmarks: tuple[int, ...] | list[int]) -> None:
         self.engine.forget(landmarks)
-
-    def settle(self) -> None:
-        """Bring every view up to date at the end of a run (the compressed form's global update)."""
-        if (settle := getattr(self.engine, "settle", None)) is not None:
-            settle()
 
     def initialise(self, measurement: Measurement) -> InitStep:
         return self.engine.initialise(measurement)

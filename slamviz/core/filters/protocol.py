@@ -6,16 +6,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, Protocol, TypeVar, runtime_checkable
 
 from slamviz.core.association.config import AssociationConfig
 from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
+from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Measurement, Motion
 from slamviz.core.steps import InitStep, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
+T = TypeVar("T")
 Form = Literal["full", "compressed"]
 FORMS: tuple[Form, ...] = ("full", "compressed")
 UpdateMode = Literal["sequential", "batch"]
@@ -109,6 +111,64 @@ class FilterConfig:
             if sigma and not 0 < sigma * sigma < math.inf:  # R, Q and P hold the squares
                 how = "overflows" if sigma * sigma else "underflows to zero"
                 raise SlamvizError(f"{name} = {sigma:g}: its variance {how} in double precision")
+
+
+@runtime_checkable
+class Settles(Protocol):
+    """A filter with pending work that brings every view up to date at the end of a run (the
+    compressed form's last global update)."""
+
+    def settle(self) -> None: ...
+
+
+@runtime_checkable
+class Scoped(Protocol):
+    """A filter whose last operation may have changed only part of its state (the compressed
+    form's region between global updates): the part the run loop's checks read."""
+
+    def checked_scope(self) -> State: ...
+
+
+@runtime_checkable
+class Regional(Protocol):
+    """The compressed form as sinks draw it: its region (A, around ``centre``), the landmarks
+    outside it (B) and every global update so far."""
+
+    region: Region
+    centre: Vector
+    updates: list
+    b_ids: list[int]
+
+    @property
+    def a_ids(self) -> tuple[int, ...]: ...
+
+    def a_means(self) -> Matrix: ...
+
+
+@runtime_checkable
+class Forgets(Protocol):
+    """A filter that removes landmarks from its state: where each was when it went."""
+
+    forgotten: dict[int, Vector]
+
+
+@runtime_checkable
+class Associates(Protocol):
+    """A filter that decides which landmark each return observes: its running ``tally`` of those
+    decisions and, for each landmark it started, the label of the return that started it."""
+
+    tally: object
+    origins: dict[int, int | None]
+
+
+def capability(filter: object, kind: type[T]) -> T | None:
+    """The first of ``filter`` and the engines behind its layers (each layer's ``engine``) that
+    has the capability ``kind`` (a protocol above), or None: layers forward nothing implicitly."""
+    while filter is not None:
+        if isinstance(filter, kind):
+            return filter
+        filter = vars(filter).get("engine") if hasattr(filter, "__dict__") else None
+    return None
 
 
 #: Called after each correction with its ``Linearisation`` (S, W^T and the innovations filled in).

@@ -12,7 +12,7 @@ import rerun as rr
 from slamviz.core.association.decisions import Tally
 from slamviz.core.consistency import POSE_DOF, pose_error, pose_nees
 from slamviz.core.evaluation import truth_pairs
-from slamviz.core.filters import FilterConfig, association_method
+from slamviz.core.filters import FilterConfig, Forgets, Regional, association_method, capability
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
 from slamviz.core.records import Dataset, Measurement, Truth
@@ -38,7 +38,7 @@ NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 10
 
 def _scaled(state: State) -> bool:
     """Whether the filter is one of those built for scale (the compressed form, forgetting)."""
-    return getattr(state, "updates", None) is not None or getattr(state, "forgotten", None) is not None
+    return capability(state, Regional) is not None or capability(state, Forgets) is not None
 
 
 class Recorder(Sink):

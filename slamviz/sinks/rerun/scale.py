@@ -16,6 +16,7 @@ import time
 import numpy as np
 import rerun as rr
 
+from slamviz.core.filters import Forgets, Regional, capability
 from slamviz.core.numerics import ellipse_points
 from slamviz.core.steps import State, Step
 from slamviz.sinks.rerun import style
@@ -35,7 +36,8 @@ class ScaleView:
         step_ms = 1000 * (time.perf_counter() - self._last)
         recorder.scalar("metrics/scale/state_size", len(state.x))
         recorder.scalar("metrics/scale/step_ms", step_ms)
-        updates = getattr(state, "updates", None)
+        regional = capability(state, Regional)
+        updates = None if regional is None else regional.updates
         if updates is not None and len(updates) > self._updates:
             for update in updates[self._updates :]:
                 recorder.scalar("metrics/scale/global_update_s", update.seconds)
@@ -44,9 +46,9 @@ class ScaleView:
                     f"A now holds {update.a_landmarks} landmarks, B {update.b_landmarks}."
                 )
             self._updates = len(updates)
-            self._log_region(recorder, state)
+            self._log_region(recorder, regional)
         if gone := getattr(step, "forgotten", ()):
-            where = np.array([state.forgotten[j] for j in gone])
+            where = np.array([capability(state, Forgets).forgotten[j] for j in gone])
             labels = [f"L{j}, forgotten at step {index}" for j in gone]  # shown on hover, not a carpet
             recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.POINT,
                                                                    labels=labels, show_labels=False))
@@ -63,10 +65,10 @@ class ScaleView:
         """The landmarks whose estimates are drawn at every step, and their means: the region's
         (A) in the compressed form, where B's are drawn dim at each global update (x_B moves by
         P_AB0^T theta between them, a small shift of thousands of points), else all."""
-        a_ids = getattr(state, "a_ids", None)
-        if a_ids is None:
+        regional = capability(state, Regional)
+        if regional is None:
             return state.landmark_ids, state.landmark_means()
-        return a_ids, state.a_means()
+        return regional.a_ids, regional.a_means()
 
     def _log_region(self, recorder, state: State) -> None:
         """The region's circle and B's landmarks (dim), as the global update left them."""
