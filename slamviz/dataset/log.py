@@ -110,29 +110,26 @@ class _LogParser:
 
     def observe(self, line_no: int, args: list[str]) -> None:
         if self.settings.get(SENSOR) == BEARING:
-            self.observe_bearings(line_no, args)
+            ids = self.observed_ids(line_no, args, 2, "pairs ID BETA (a bearing-only log)")
+            values = [numbers(self.name, line_no, [args[i + 1]], i + 3)[0] for i in range(0, len(args), 2)]
+            self.add(line_no, Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 1)), line_no))
             return
-        if len(args) % 3:
-            raise self.fail(line_no, f"expected 'observe' then triples ID BETA R, found {len(args)} values")
-        ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), 3)]
-        if len(set(ids)) != len(ids):
-            twice = next(j for j in ids if ids.count(j) > 1)
-            raise self.fail(line_no, f"expected each landmark once per observe line, found landmark {twice} twice")
+        ids = self.observed_ids(line_no, args, 3, "triples ID BETA R")
         values = []
         for i in range(0, len(args), 3):
             values += numbers(self.name, line_no, args[i + 1 : i + 3], i + 3)
         positive_ranges(self.name, line_no, values[1::2], [i + 4 for i in range(0, len(args), 3)], ids)
         self.add(line_no, measurement(tuple(ids), values, line_no))
 
-    def observe_bearings(self, line_no: int, args: list[str]) -> None:
-        if len(args) % 2:
-            raise self.fail(line_no, f"expected 'observe' then pairs ID BETA (a bearing-only log), found {len(args)} values")
-        ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), 2)]
+    def observed_ids(self, line_no: int, args: list[str], width: int, groups: str) -> list[int]:
+        """The landmark ids of an observe line of ``width``-token groups, each id once."""
+        if len(args) % width:
+            raise self.fail(line_no, f"expected 'observe' then {groups}, found {len(args)} values")
+        ids = [self.landmark_id(line_no, args[i], i + 2) for i in range(0, len(args), width)]
         if len(set(ids)) != len(ids):
             twice = next(j for j in ids if ids.count(j) > 1)
             raise self.fail(line_no, f"expected each landmark once per observe line, found landmark {twice} twice")
-        values = [numbers(self.name, line_no, [args[i + 1]], i + 3)[0] for i in range(0, len(args), 2)]
-        self.add(line_no, Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 1)), line_no))
+        return ids
 
     def scan(self, line_no: int, args: list[str]) -> None:
         if self.settings.get(SENSOR) == BEARING:
