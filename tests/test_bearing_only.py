@@ -86,4 +86,7 @@ def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
     assert code == 0, err
     rays = [row for step, row in rrd.rows(out, "world/measurements") if step is not None]
     assert rays and all(len(strip) == 2 for row in rays for strip in rrd.strips(row))
+    texts = [row["TextDocument:text"][0] for step, row in rrd.rows(out, "narration") if step is not None]
+    corrections = [line for text in texts for line in text.splitlines() if line.startswith("- **L")]
+    assert corrections and all("for 1 dof" in line for line in corrections)  # a bearing's NIS has one degree
     one_line_error(*run_cli(capsys, "eval", data, "--association", "jcbb"), "needs a sensor one observation of which fixes")

@@ -19,8 +19,9 @@ that landmarks placed together share the odometry between their observations: th
 the bearing-only NEES (benchmarks/bearing_only.py; the README's notes).
 
 A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
-quantile ``CONSISTENT`` of d K - 2 degrees; else the oldest observation is dropped and the
-landmark waits for more (an outlier ages out). At most ``window`` observations are kept, the newest.
+quantile ``CONSISTENT`` of d K - 2 degrees (else the oldest observation is dropped and the
+landmark waits for more: an outlier ages out), and when it is determined: its largest standard
+deviation at most ``SPREAD`` of its distance from the robot (else it waits for more parallax). At most ``window`` observations are kept, the newest.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from slamviz.core.steps import Placement, PoseBelief
 
 CONSISTENT = 0.999
 ITERATIONS = 20
+SPREAD = 0.05  # placed once the fit's largest standard deviation is at most this share of its distance
 
 
 class Guessing(Protocol):
@@ -123,6 +125,8 @@ class Delayed:
             del seen[0]
             return None
         C = np.linalg.inv(information)
+        if np.sqrt(np.linalg.eigvalsh(C)[-1]) > SPREAD * np.hypot(*(l - pose.mean[:2])):
+            return None  # consistent but not yet determined: wait for more parallax or baseline
         _, _, z_now, Q_now = seen[-1]
         return self.model.complete(landmark, pose.mean, z_now, Q_now, l, 0.5 * (C + C.T))
 

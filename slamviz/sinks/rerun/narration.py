@@ -66,11 +66,12 @@ def narrate(index: int, step: Step, models: Models, new_correlations: list[str])
 def narrate_correction(inn: Innovation, models: Models, before: PoseBelief | None) -> str:
     """One landmark's correction: its innovation, NIS, and the sigmas it shrank (the pose's
     only when ``before`` is given: in batch mode the landmarks share one correction)."""
-    lo, hi = band(2)
+    dof = len(models.measurement.components)
+    lo, hi = band(dof)
     verdict = "inside" if lo <= inn.nis <= hi else "OUTSIDE"
     parts = [
         f"**L{inn.landmark}**: innovation {describe_innovation(inn.nu, models.measurement)}; "
-        f"NIS {inn.nis:.2f}, {verdict} its 95% band [{lo:.2f}, {hi:.2f}] for 2 dof"
+        f"NIS {inn.nis:.2f}, {verdict} its 95% band [{lo:.2f}, {hi:.2f}] for {dof} dof"
     ]
     if before is not None:
         parts.append(f"pose sigma {_sigmas(before.cov)} -> {_sigmas(inn.posterior.cov)}")
