@@ -23,6 +23,7 @@ def test_association_without_ids_is_refused_in_one_line(capsys):
                    "--association nn needs a sensor one observation of which fixes a landmark")
 
 
+@pytest.mark.slow  # records all 5,907 steps of plaza2: about 40 s on 2 cores
 def test_play_draws_each_range_as_a_ring_around_the_robot(capsys, tmp_path):
     out = tmp_path / "p.rrd"
     code, _, err = run_cli(capsys, "play", "plaza2", "--save", out)
