@@ -15,7 +15,9 @@ from students import CORRECT, SEQUENTIAL, student_file
 
 from slamviz.cli import check as check_cmd
 from slamviz.errors import SlamvizError
-from slamviz.teaching.check import check_student
+from slamviz.teaching.check import SUITES, check_student
+
+ALL_CHECKS = sum(len(suite.CHECKS) for suite in SUITES)  # every registered check, counted from the registry
 from slamviz.teaching.student import load_student
 
 
@@ -77,7 +79,7 @@ def test_wrong_sign_of_bearing_theta_derivative_is_named_and_nothing_else_fails(
             in line
         )
     assert "hint: look at the pose part of your H row for the bearing" in out
-    assert out.splitlines()[-1].endswith(": 21 of 22 checks passed, 1 failed")
+    assert out.splitlines()[-1].endswith(f": {ALL_CHECKS - 1} of {ALL_CHECKS} checks passed, 1 failed")
 
 
 def test_bearings_wrapped_nowhere_fail_at_a_heading_near_pi(tmp_path):
@@ -171,8 +173,8 @@ def test_json_is_one_object_with_every_finding_in_the_schema_of_a_class(tmp_path
     whole = json.loads(out)
     assert set(whole) == {"submissions", "verdicts", "passed"} and whole["verdicts"] == {"failed": 1}
     [report] = whole["submissions"]
-    assert report["passed"] is False and report["checks"] == 22 and report["failed"] == 1
-    assert report["checks_passed"] == 21 and report["not_run"] == 0
+    assert report["passed"] is False and report["checks"] == ALL_CHECKS and report["failed"] == 1
+    assert report["checks_passed"] == ALL_CHECKS - 1 and report["not_run"] == 0
     [bad] = [f for f in report["findings"] if not f["passed"]]
     assert set(bad) == {"function", "check", "passed", "message", "hint", "details", "note"}
     assert (bad["function"], bad["check"]) == ("predict", "motion noise")
@@ -215,3 +217,21 @@ def test_a_time_limit_beyond_its_bounds_is_one_line_naming_them(tmp_path, value)
     result = slamviz("check", str(student_file(tmp_path)), "--timeout", value)
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
     assert "expected seconds from 0.01 to 86400" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("suite", SUITES, ids=lambda suite: suite.FUNCTION)
+def test_every_registered_suite_names_its_checks_and_yields_only_those(suite, tmp_path):
+    """A suite is a module with FUNCTION, CHECKS, checks(student, setting) and notes(student,
+    course); a correct student gets exactly its CHECKS, each passed, and no note (no special case
+    in the registry: warp2pi's far-angle note is its own notes)."""
+    from slamviz.core.models.sigmas import Sigmas
+    from slamviz.teaching.check.probes import Setting
+
+    assert suite.FUNCTION and suite.CHECKS and callable(suite.checks) and callable(suite.notes)
+    student = load_student(student_file(tmp_path))
+    try:
+        found = list(suite.checks(student, Setting(Sigmas())))
+        assert [f.check for f in found] == list(suite.CHECKS) and all(f.passed for f in found)
+        assert list(suite.notes(student, Setting(Sigmas()))) == []
+    finally:
+        student.close()

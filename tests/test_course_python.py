@@ -11,6 +11,8 @@ import pytest
 from conftest import slamviz
 from students import student_file
 
+from slamviz.teaching.check import SUITES
+
 NUMPY1 = "numpy==1.26.4"
 
 
@@ -38,7 +40,7 @@ def test_a_numpy1_only_correct_student_passes_under_the_course_python(tmp_path, 
     there = slamviz("check", str(path), "--json", "--python", course_python)
     assert there.returncode == 0, there.stderr
     [report] = json.loads(there.stdout)["submissions"]
-    assert report["verdict"] == "passed" and report["checks_passed"] == 22
+    assert report["verdict"] == "passed" and report["checks_passed"] == sum(len(suite.CHECKS) for suite in SUITES)
 
 
 def test_a_buggy_student_fails_the_same_under_either_python(tmp_path, course_python):

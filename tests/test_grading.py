@@ -10,6 +10,7 @@ import pytest
 from conftest import slamviz
 from students import BUGS, CORRECT, HABITS, student_file
 
+from slamviz.teaching.check import SUITES
 from slamviz.teaching.grading import check_names
 
 LOOP = CORRECT.replace(
@@ -143,7 +144,7 @@ def test_the_gradescope_recipe_writes_a_valid_results_json_for_every_broken_kind
             assert test["max_score"] == 1.0 and test["score"] in (0.0, 1.0)
         assert out["score"] == sum(t["score"] for t in out["tests"])
         if says is None:  # the backup copy: ekf_slam.py graded, and the student told so
-            assert out["score"] == 22.0 and "graded ekf_slam.py, one of 2 files" in out["output"]
+            assert out["score"] == float(sum(len(suite.CHECKS) for suite in SUITES)) and "graded ekf_slam.py, one of 2 files" in out["output"]
         else:
             assert out["score"] < 22.0 and says in results.read_text(), name
 

@@ -35,13 +35,14 @@ from collections.abc import Callable, Iterable
 from slamviz.core.models.course import Sigmas
 from slamviz.teaching.check import init_landmarks, predict, update, warp2pi
 from slamviz.teaching.check.findings import CallFailed, Finding
-from slamviz.teaching.check.probes import OTHER_K, Setting
+from slamviz.teaching.check.probes import Setting
 from slamviz.teaching.student import StudentFilter
 
 __all__ = ["Finding", "check_student"]
 
-#: The checked functions in the course's order, each a module with ``checks(student, setting)``
-#: (and, for warp2pi, ``notes(student)``).
+#: The checked functions in the course's order, each a module with ``FUNCTION``, the names of its
+#: ``CHECKS``, ``checks(student, setting)`` and ``notes(student, course)`` (``beyond.notes_beyond``
+#: for the rule below, or a rule of its own).
 SUITES = (warp2pi, init_landmarks, predict, update)
 
 
@@ -56,22 +57,12 @@ def check_student(student: StudentFilter, sigmas: Sigmas = Sigmas()) -> tuple[Fi
         verdict = _findings(lambda suite=suite: suite.checks(student, course))
         findings += verdict
         if all(f.passed for f in verdict):
-            findings += _notes(suite, student, course)
+            findings += suite.notes(student, course)
     renamed = [
         Finding(name, "name", True, f"your file calls it {own}, the course {name}: checked as {own}", note=True)
         for name, own in student.renamed.items()
     ]
     return (*renamed, *findings)
-
-
-def beyond(course: Setting) -> tuple[Setting, ...]:
-    """The settings beyond the course's a passing function is probed in, one difference each."""
-    sigmas, pose = course.sigmas, course.pose_sigmas
-    return (
-        Setting(sigmas, pose, k=OTHER_K),
-        Setting(sigmas, pose, correlated=True),
-        Setting(sigmas, pose, bearings_near_pi=True),
-    )
 
 
 def _findings(checks: Callable[[], Iterable[Finding]]) -> list[Finding]:
@@ -83,40 +74,3 @@ def _findings(checks: Callable[[], Iterable[Finding]]) -> list[Finding]:
     except CallFailed as stop:
         found.append(stop.finding)
     return found
-
-
-def _notes(suite, student: StudentFilter, course: Setting) -> list[Finding]:
-    """The suite's failures outside the course's setting, each as a note saying what differs."""
-    if suite is warp2pi:
-        return list(warp2pi.notes(student))
-    notes = []
-    for general in beyond(course):
-        try:
-            failed = [f for f in suite.checks(student, general) if not f.passed]
-        except CallFailed as stop:
-            failure = stop.failure
-            notes.append(
-                Finding(
-                    stop.finding.function,
-                    "outside the course",
-                    True,
-                    f"{general.differs()}, it {failure.message}: exact for the course's own calls",
-                    details=failure.details,
-                    note=True,
-                )
-            )
-            continue
-        if failed:
-            first = failed[0]
-            more = f" (and {len(failed) - 1} more checks)" if len(failed) > 1 else ""
-            notes.append(
-                Finding(
-                    first.function,
-                    "outside the course",
-                    True,
-                    f"{general.differs()}, {first.check}: {first.message}{more}; exact for the course's own calls",
-                    first.hint,
-                    note=True,
-                )
-            )
-    return notes

@@ -11,6 +11,7 @@ from slamviz.core.models.course import inverse_measure
 from slamviz.core.numerics import Matrix, Vector, jacobian
 from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
+from slamviz.teaching.check.beyond import notes_beyond
 from slamviz.teaching.student import StudentFilter
 
 INIT_POSE = np.array([1.0, -0.5, 0.7])
@@ -144,6 +145,9 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         names,
         "landmark_cov = its transpose: each block L_p P L_p^T + L_z Q L_z^T is symmetric",
     )
+
+
+notes = notes_beyond(checks)
 
 
 def _infer_factors(blocks_of: Callable[[Matrix], list[Matrix]], expected: list[Matrix]) -> list[Matrix]:

@@ -10,6 +10,7 @@ from slamviz.core.models.course import motion, rotation
 from slamviz.core.numerics import Matrix, jacobian
 from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
+from slamviz.teaching.check.beyond import notes_beyond
 from slamviz.teaching.student import StudentFilter
 
 PREDICT_POSE = np.array([1.0, 2.0, 0.6])
@@ -112,6 +113,9 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         names,
         "P_pre = its transpose: with P_pre[:3, 3:] = G P[:3, 3:] also set P_pre[3:, :3] to its transpose",
     )
+
+
+notes = notes_beyond(checks)
 
 
 def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], setting: probes.Setting) -> Finding:

@@ -10,6 +10,7 @@ from slamviz.core.models.course import inverse_measure
 from slamviz.core.numerics import Matrix, Vector, jacobian, wrap
 from slamviz.teaching.check import probes
 from slamviz.teaching.check.findings import Finding, call, finding
+from slamviz.teaching.check.beyond import notes_beyond
 from slamviz.teaching.student import StudentFilter
 
 EPS = 1e-10  # P_pre = EPS I: S = Q (1 + O(1e-6)) with the course's Q
@@ -185,6 +186,9 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
     yield from probes.covariance_findings(
         "update", "P", P_post, names, "P = its transpose: P_pre - K S K^T is symmetric by construction"
     )
+
+
+notes = notes_beyond(checks)
 
 
 def _stale_gain(P: Matrix, H: Matrix, Q: Matrix, k: int) -> Matrix:

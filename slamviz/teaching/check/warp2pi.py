@@ -50,8 +50,13 @@ def checks(student: StudentFilter, setting: Setting) -> Iterator[Finding]:
     )
 
 
-def notes(student: StudentFilter) -> Iterator[Finding]:
-    """Angles beyond 3 pi and a column of angles, which the course never passes: failures are notes."""
+def notes(student: StudentFilter, course: Setting) -> list[Finding]:
+    """Angles beyond 3 pi and a column of angles, which the course never passes: failures are notes
+    (its own rule: warp2pi has no setting to vary)."""
+    return list(_far_angle_notes(student))
+
+
+def _far_angle_notes(student: StudentFilter) -> Iterator[Finding]:
     try:
         outputs = [float(student.call("warp2pi", a, shapes=((),))) for _, a in FAR_ANGLES]
     except StudentFailure as failure:
