@@ -181,3 +181,23 @@ def test_an_unreadable_submission_is_a_row_of_its_own_and_exit_2(tmp_path):
     assert lost["verdict"] == "error" and "cannot read it (No such file or directory)" in lost["error"]
     alone = slamviz("check", str(folder / "lost.py"))
     assert alone.returncode == 2 and alone.stderr.count("\n") == 1 and "cannot read it" in alone.stderr
+
+
+def test_a_fault_in_slamvizs_own_check_ends_that_functions_checks_alone_and_gives_no_verdict(tmp_path, monkeypatch):
+    """A check that raises (a contributor's bug, not the student's): that function's checks stop,
+    the others run and are kept, and the submission gets no verdict (error) instead of a false one."""
+    from slamviz.teaching.check import predict
+    from slamviz.teaching.grading import grade
+    from students import student_file
+
+    def broken(student, setting):
+        raise ZeroDivisionError("a check's own arithmetic")
+        yield
+
+    monkeypatch.setattr(predict, "checks", broken)
+    report = grade(student_file(tmp_path), timeout=20.0)
+    assert report.verdict == "error"
+    assert "could not finish its checks of predict: ZeroDivisionError" in report.error and "not in the file" in report.error
+    checked = {f.function for f in report.findings}
+    assert {"warp2pi", "init_landmarks", "update"} <= checked and "predict" not in checked
+    assert all(f.passed for f in report.findings)

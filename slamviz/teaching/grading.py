@@ -21,7 +21,7 @@ from pathlib import Path
 from slamviz.core.models.course import Sigmas
 from slamviz.errors import SlamvizError
 from slamviz.studies.pool import LOCAL, Executor, parallel_map
-from slamviz.teaching.check import SUITES, Finding, check_student
+from slamviz.teaching.check import SUITES, CheckFault, Finding, check_student
 from slamviz.teaching.student import StudentFailure, StudentFilter
 
 DEFINES = re.compile(r"^def (warp2pi|init_landmarks|predict|update)\s*\(", re.MULTILINE)
@@ -176,6 +176,8 @@ def _graded(path: Path, timeout: float, sigmas: Sigmas, python: str | None) -> R
             hint = failure.hint or ("the traceback below is from your file" if failure.details else "")
             check = "timeout" if failure.timed_out else "import"
             findings = (Finding("import", check, False, failure.message, hint, failure.details),)
+        except CheckFault as fault:  # no verdict; what was checked is kept
+            return Report(str(path), fault.findings, student.output(), error=str(fault))
         except SlamvizError as exc:
             return Report(str(path), output=student.output(), error=str(exc))
         return Report(str(path), findings, student.output())

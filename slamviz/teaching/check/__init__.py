@@ -33,12 +33,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from slamviz.core.models.course import Sigmas
+from slamviz.errors import SlamvizError
 from slamviz.teaching.check import init_landmarks, predict, update, warp2pi
 from slamviz.teaching.check.findings import CallFailed, Finding
 from slamviz.teaching.check.probes import Setting
 from slamviz.teaching.student import StudentFilter
 
-__all__ = ["Finding", "check_student"]
+__all__ = ["CheckFault", "Finding", "check_student"]
 
 #: The checked functions in the course's order, each a module with ``FUNCTION``, the names of its
 #: ``CHECKS``, ``checks(student, setting)`` and ``notes(student, course)`` (``beyond.notes_beyond``
@@ -49,20 +50,36 @@ SUITES = (warp2pi, init_landmarks, predict, update)
 def check_student(student: StudentFilter, sigmas: Sigmas = Sigmas()) -> tuple[Finding, ...]:
     """Every check of the four functions in the course's order, then the notes of those that pass.
     A call that raises or returns the wrong shapes is one failed ``call`` finding and ends the
-    checks of that function only. ``sigmas``: the model's noise the functions are probed with
-    (the course's by default)."""
+    checks of that function only. A fault in slamviz's own checks of a function ends those alone;
+    the others run, then ``CheckFault`` carries their findings. ``sigmas``: the model's noise the
+    functions are probed with (the course's by default)."""
     course = Setting(sigmas)
     findings: list[Finding] = []
+    faults = []
     for suite in SUITES:
-        verdict = _findings(lambda suite=suite: suite.checks(student, course))
-        findings += verdict
-        if all(f.passed for f in verdict):
-            findings += suite.notes(student, course)
+        try:
+            verdict = _findings(lambda suite=suite: suite.checks(student, course))
+            findings += verdict
+            if all(f.passed for f in verdict):
+                findings += suite.notes(student, course)
+        except Exception as exc:  # noqa: BLE001 (a fault in slamviz's own check: that suite's alone)
+            faults.append(f"{suite.FUNCTION}: {type(exc).__name__}: {exc}")
     renamed = [
         Finding(name, "name", True, f"your file calls it {own}, the course {name}: checked as {own}", note=True)
         for name, own in student.renamed.items()
     ]
+    if faults:
+        raise CheckFault((*renamed, *findings), faults)
     return (*renamed, *findings)
+
+
+class CheckFault(SlamvizError):
+    """slamviz's own checks of some functions raised (not the student's code): no verdict, the
+    other functions' ``findings`` kept."""
+
+    def __init__(self, findings: tuple[Finding, ...], faults: list[str]) -> None:
+        super().__init__(f"slamviz could not finish its checks of {'; '.join(faults)} (a fault in slamviz, not in the file)")
+        self.findings = findings
 
 
 def _findings(checks: Callable[[], Iterable[Finding]]) -> list[Finding]:
