@@ -90,3 +90,15 @@ def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
     corrections = [line for text in texts for line in text.splitlines() if line.startswith("- **L")]
     assert corrections and all("for 1 dof" in line for line in corrections)  # a bearing's NIS has one degree
     one_line_error(*run_cli(capsys, "eval", data, "--association", "jcbb"), "needs a sensor one observation of which fixes")
+
+
+def test_the_legend_names_what_each_sensor_draws():
+    from slamviz.core.models import FAMILIES
+    from slamviz.core.models.sigmas import Sigmas
+    from slamviz.sinks.rerun.legend import legend_entries
+
+    words = {name: FAMILIES[name].make(Sigmas()).sighting for name in FAMILIES}
+    assert words == {"course": "rays to the measured points", "relative-pose": "rays to the measured points",
+                     "range-only": "range rings around the robot", "bearing-only": "bearing rays from the robot"}
+    bearing = FAMILIES["bearing-only"].make(Sigmas())
+    assert "bearing rays from the robot" in [w for _, w in legend_entries(False, False, None, False, bearing)]

@@ -54,6 +54,7 @@ class Bearing:
     variance: float
     components = (("bearing", True),)  # (name, is an angle) of z's entries
     frame = ""
+    sighting = "bearing rays from the robot"
     min_observations: int = 3
     min_parallax: float = np.radians(5.0)
 

@@ -65,6 +65,9 @@ class Locating(Protocol):
     """A measurement model whose one observation puts its landmark on a curve (a range's circle,
     a bearing's ray), drawn by sinks."""
 
+    #: What a locus is, in words: "range rings around the robot".
+    sighting: str
+
     def locus(self, pose: Pose, z: Vector) -> Matrix:
         """Points (n, 2) along where the landmark observed at z from ``pose`` may be."""
         ...
@@ -96,6 +99,13 @@ class Models:
             if not isinstance(record, Measurement):
                 poses.append(self.motion.move(poses[-1], record)[0])
         return np.array(poses)
+
+    @property
+    def sighting(self) -> str:
+        """What ``sightings`` draws, in words (a legend's)."""
+        if isinstance(self.measurement, Locating):
+            return self.measurement.sighting
+        return "rays to the measured points"
 
     def sightings(self, pose: Pose, measurement: Measurement) -> list[Matrix]:
         """What each observation of ``measurement`` says from ``pose``, as a polyline (n, 2): the ray

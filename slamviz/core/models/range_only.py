@@ -51,6 +51,7 @@ class Range:
 
     components = (("range", False),)  # (name, is an angle) of z's entries
     frame = ""
+    sighting = "range rings around the robot"
     min_observations: int = 6
     min_baseline: float = 3.0
 

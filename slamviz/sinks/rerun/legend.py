@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from slamviz.core.models import Models
 from slamviz.sinks.rerun import style
 
 #: (colour, words) of what every play recording draws.
@@ -18,7 +19,6 @@ ALWAYS = [
     (style.ESTIMATE, "estimate: pose, heading, landmarks"),
     (style.TRAJECTORY, "estimated trajectory"),
     (style.DEAD_RECKONING, "dead reckoning (controls alone)"),
-    (style.RAY, "rays to the measured points"),
 ]
 TRUTH = [(style.TRUTH, "true landmarks (crosses)"), (style.TRUTH_ERROR, "estimate to its true landmark")]
 POSE_TRUTH = [(style.TRUE_POSE, "true pose and path")]
@@ -28,9 +28,12 @@ ROW, FONT, STROKE = 40, 26, 56  # pixels: a row's height, the text's size, a str
 BACKGROUND, TEXT = (13, 13, 13), (225, 225, 225)
 
 
-def legend_entries(truth: bool, pose_truth: bool, association: dict[str, tuple] | None, scale: bool) -> list[tuple]:
-    """What this recording's world views use, in the legend's order."""
-    entries = list(ALWAYS)
+def legend_entries(
+    truth: bool, pose_truth: bool, association: dict[str, tuple] | None, scale: bool, models: Models
+) -> list[tuple]:
+    """What this recording's world views use, in the legend's order (a measurement drawn as the
+    ``models`` draw it: ``Models.sighting``)."""
+    entries = [*ALWAYS, (style.RAY, models.sighting)]
     entries += TRUTH if truth else []
     entries += POSE_TRUTH if pose_truth else []
     entries += [(color, f"return: {verdict}") for verdict, color in (association or {}).items()]

@@ -143,7 +143,7 @@ class Recorder(Sink):
         log_grid(self.log, bounds)
         associated = COLORS if association_method(dataset, self.config) != "known" else None
         pose_truth = self.true_poses is not None
-        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, self.config.at_scale))
+        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, self.config.at_scale, self.models))
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)
