@@ -16,6 +16,7 @@ def test_eval_reports_every_beacon_against_its_truth(capsys):
     assert code == 0, err
     report = strict_json(out)
     assert sorted(report["landmark_ids"]) == [0, 1, 5, 6]
+    assert report["sigmas"] is None  # each record carries its noise: the filter's sigmas did not apply
 
 
 def test_association_without_ids_is_refused_in_one_line(capsys):

@@ -12,6 +12,8 @@ from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
 from slamviz.core.evaluation import LandmarkErrors, landmark_origins
 from slamviz.core.filters import Associates, Filter, capability, filter_for
+from slamviz.core.models import family_of
+from slamviz.core.records import Dataset
 from slamviz.core.run import check_final_covariance
 from slamviz.core.steps import State, Step
 from slamviz.sinks import Sink, run_filter
@@ -56,7 +58,7 @@ def main(args: argparse.Namespace) -> int:
     initial_P = initial.P
     write_tum(tum, sys.stderr)
     if args.json:
-        sys.stdout.write(json.dumps(_as_json(dataset.k, engine, initial_P, errors), allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(_as_json(dataset, engine, initial_P, errors), allow_nan=False) + "\n")
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))
@@ -71,14 +73,16 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _as_json(
-    k: int, engine: Filter, initial_P: np.ndarray, errors: LandmarkErrors | None
+    dataset: Dataset, engine: Filter, initial_P: np.ndarray, errors: LandmarkErrors | None
 ) -> dict[str, object]:
+    """The report as JSON; ``sigmas`` null where the records carry their own noise (the filter's
+    sigmas did not apply)."""
     config = engine.config
     out: dict[str, object] = {
-        "k": k,
+        "k": dataset.k,
         "update": config.update,
         "init_cross_cov": config.init_cross_cov,
-        "sigmas": config.sigmas.as_dict(),
+        "sigmas": None if family_of(dataset).noise_from_records else config.sigmas.as_dict(),
         "landmark_ids": list(engine.landmark_ids),
         "final_state": engine.x.tolist(),
         "initial_covariance": initial_P.tolist(),
