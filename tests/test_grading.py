@@ -201,3 +201,21 @@ def test_a_fault_in_slamvizs_own_check_ends_that_functions_checks_alone_and_give
     checked = {f.function for f in report.findings}
     assert {"warp2pi", "init_landmarks", "update"} <= checked and "predict" not in checked
     assert all(f.passed for f in report.findings)
+
+
+def test_a_students_failure_outside_a_call_is_still_the_students_not_a_fault_of_slamviz(tmp_path, monkeypatch):
+    """Only slamviz's own exceptions become CheckFault: a StudentFailure escaping a suite (a worker
+    lost between calls) keeps its path, the student's finding and verdict."""
+    from slamviz.teaching.check import predict
+    from slamviz.teaching.grading import grade
+    from slamviz.teaching.student import StudentFailure
+    from students import student_file
+
+    def lost(student, setting):
+        raise StudentFailure("predict", "did not return within 1 s (stopped)", timed_out=True)
+        yield
+
+    monkeypatch.setattr(predict, "checks", lost)
+    report = grade(student_file(tmp_path), timeout=20.0)
+    assert report.error == "" and report.verdict == "timed out"
+    assert [(f.function, f.check) for f in report.findings] == [("import", "timeout")]

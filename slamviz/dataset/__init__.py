@@ -17,7 +17,7 @@ from slamviz.dataset.g2o import format_g2o, is_g2o, parse_g2o
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
 from slamviz.dataset.named import dataset_path, is_named
-from slamviz.dataset.plaza import ODOMETRY_SIGMAS as PLAZA_NAMES
+from slamviz.dataset.plaza import NAMES as PLAZA
 from slamviz.dataset.plaza import parse_plaza
 from slamviz.dataset.text import read_lines
 from slamviz.errors import SlamvizError
@@ -50,12 +50,12 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
     DataError
         A bad file, located as ``FILE:LINE``.
     """
-    path = dataset_path(str(data)) if is_named(str(data)) else data
-    if is_named(str(data)) and str(data) in PLAZA_NAMES:
-        dataset = parse_plaza(str(data), path)
+    named = is_named(str(data))
+    path = dataset_path(str(data)) if named else data
+    if named and str(data) in PLAZA:
         if truth is not None:
             raise SlamvizError(f"{data} carries its own truth; --truth is for course-format files")
-        return dataset
+        return parse_plaza(str(data), path)
     lines = read_lines(path)
     if is_log(lines):
         dataset = parse_log(path, lines)

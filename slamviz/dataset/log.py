@@ -108,8 +108,13 @@ class _LogParser:
             self.poses[-1] = pose
         self.current_pose, self.pose_due_after = pose, None
 
+    @property
+    def bearing_only(self) -> bool:
+        """Whether the log's ``setting sensor bearing`` says each observation is a bearing alone."""
+        return self.settings.get(SENSOR) == BEARING
+
     def observe(self, line_no: int, args: list[str]) -> None:
-        if self.settings.get(SENSOR) == BEARING:
+        if self.bearing_only:
             ids = self.observed_ids(line_no, args, 2, "pairs ID BETA (a bearing-only log)")
             values = [numbers(self.name, line_no, [args[i + 1]], i + 3)[0] for i in range(0, len(args), 2)]
             self.add(line_no, Measurement(tuple(ids), read_only(np.array(values, dtype=np.float64).reshape(-1, 1)), line_no))
@@ -132,7 +137,7 @@ class _LogParser:
         return ids
 
     def scan(self, line_no: int, args: list[str]) -> None:
-        if self.settings.get(SENSOR) == BEARING:
+        if self.bearing_only:
             raise self.fail(line_no, "expected observe lines in a bearing-only log: its returns can't be associated without ids")
         if len(args) % 2:
             raise self.fail(line_no, f"expected 'scan' then pairs BETA R, found {len(args)} values")
@@ -190,7 +195,7 @@ class _LogParser:
         if self.landmarks or self.poses:
             truth = Truth(self.landmarks, read_only(np.array(self.poses)) if self.poses else None)
         k = len(ids) if ids or all(r.identified for r in measurements) else len(self.landmarks)
-        model = BEARING_ONLY.name if self.settings.get(SENSOR) == BEARING else COURSE.name
+        model = BEARING_ONLY.name if self.bearing_only else COURSE.name
         return Dataset(self.name, "log", k, first, tuple(rest), truth, self.settings, model=model)
 
 

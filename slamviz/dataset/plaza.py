@@ -24,11 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from slamviz.core.models.range_only import RANGE_ONLY
+from slamviz.core.models.relative_pose import measure_point
 from slamviz.core.numerics import wrap
 from slamviz.core.records import Dataset, Measurement, Odometry, Record, Truth, read_only
 from slamviz.errors import DataError
 
 ODOMETRY_SIGMAS = {"plaza1": (0.02, 0.01, 0.002), "plaza2": (0.02, 0.01, 0.002)}  # per DR row: m, m, rad
+NAMES = tuple(ODOMETRY_SIGMAS)  # the named datasets this module reads
 RANGE_SIGMA = 1.5  # m
 
 
@@ -46,7 +48,7 @@ def parse_plaza(name: str, dr_path: Path) -> Dataset:
     poses = _travel_headings(mat["GT"][:, 1:4])
     origin = poses[0]
     poses = _in_frame(poses, origin)
-    beacons = {int(b): _in_frame(np.array([[x, y, 0.0]]), origin)[0, :2] for b, x, y in mat["TL"]}
+    beacons = {int(b): measure_point(origin, np.array([x, y])) for b, x, y in mat["TL"]}
     cov = read_only(np.diag(np.square(ODOMETRY_SIGMAS[name])))
     range_cov = read_only(np.full((1, 1, 1), RANGE_SIGMA**2))
     events = sorted([(t, 0, i) for i, t in enumerate(odometry[:, 0])] + [(t, 1, i) for i, t in enumerate(ranges[:, 0])])
@@ -79,7 +81,6 @@ def _travel_headings(poses: np.ndarray) -> np.ndarray:
 
 
 def _in_frame(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Poses (n, 3) expressed in the frame of the pose ``origin``: Rot(-theta0) (t - t0), theta - theta0."""
-    c, s = np.cos(origin[2]), np.sin(origin[2])
-    d = poses[:, :2] - origin[:2]
-    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], poses[:, 2] - origin[2]])
+    """Poses (n, 3) expressed in the frame of the pose ``origin``: Rot(-theta0) (t - t0) (the
+    Victoria Park model's robot-frame point), theta - theta0."""
+    return np.column_stack([measure_point(origin, poses[:, :2]), poses[:, 2] - origin[2]])

@@ -109,8 +109,10 @@ def solve_batch(
 def _start_range_landmark(gtsam, graph, values, X, L, j: int, waiting: dict[int, list]) -> None:
     """Landmark j's value and its range factors, once its ranges so far multilaterate it."""
     seen = waiting[j]
+    if len(seen) < Range.min_observations:
+        return
     positions = np.array([[values.atPose2(X(k)).x(), values.atPose2(X(k)).y()] for k, _, _ in seen])
-    if len(seen) < Range.min_observations or (guess := multilaterate(positions, [r for _, r, _ in seen], Range.min_baseline)) is None:
+    if (guess := multilaterate(positions, [r for _, r, _ in seen], Range.min_baseline)) is None:
         return
     values.insert(L(j), np.asarray(guess, dtype=np.float64))
     for k, r, noise in waiting.pop(j):

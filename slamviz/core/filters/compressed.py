@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters.ekf import EkfSlam
+from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
-from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models

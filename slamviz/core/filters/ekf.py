@@ -242,8 +242,8 @@ class EkfSlam:
 
     def linearise(self, observed: list[tuple[int, Vector, Matrix]]) -> Linearisation:
         """The linearisation of one correction with the stacked observations ``observed`` of
-        (landmark id, z, Q) at the current state: z_hat and H's blocks from the model, S = H P H^T
-        + blockdiag(Q_i) and nothing else. H P is left to ``correct``, which needs it at scale."""
+        (landmark id, z, Q) at the current state: z_hat, the innovation and H's blocks from the
+        model, with the noise. H P, S and its factor are ``correct``'s: H P is formed in place there."""
         m, d = len(observed), self._dim
         ids = tuple(j for j, _, _ in observed)
         starts = np.array([self._slot[j] for j in ids])
@@ -265,7 +265,7 @@ class EkfSlam:
         Only the pose and observed landmark columns of H are ever formed, all landmarks at once.
         """
         x, P, m, d = self._x, self._P, len(lin.ids), self._dim
-        starts, idx = lin.starts, (lin.starts[:, None] + np.arange(2)).ravel()  # the observed entries (2m,)
+        starts, idx = lin.starts, lin.entries
         # H P (= (P H^T)^T, dm x n): H_p times the pose rows, plus each landmark's H_l times its
         # two rows; row-wise, so every later product reads memory in order.
         H_p, n = lin.H_pose.reshape(d * m, 3), len(x)

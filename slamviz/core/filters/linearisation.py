@@ -43,6 +43,11 @@ class Linearisation:
         return self.z.shape[1]
 
     @property
+    def entries(self) -> np.ndarray:
+        """The observed landmarks' indices in x, (2m,): each landmark's x then y."""
+        return (self.starts[:, None] + np.arange(2)).ravel()
+
+    @property
     def nis(self) -> float:
         """nu^T S^-1 nu = |L^-1 nu|^2 over the stacked innovation (once corrected)."""
         return float(self.white @ self.white)
@@ -51,7 +56,7 @@ class Linearisation:
         """H A (dm, c) for a matrix A laid out as the state (rows = A's rows, e.g. P's or the
         compressed form's Phi), from the pose rows and each landmark's two rows only."""
         m, d = len(self.ids), self.dim
-        landmark_rows = rows[(self.starts[:, None] + np.arange(2)).ravel()].reshape(m, 2, -1)
+        landmark_rows = rows[self.entries].reshape(m, 2, -1)
         out = self.H_pose.reshape(d * m, 3) @ rows[:3]
         out += np.matmul(self.H_landmark, landmark_rows).reshape(d * m, -1)
         return out

@@ -21,7 +21,8 @@ the bearing-only NEES (benchmarks/bearing_only.py; the README's notes).
 A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
 quantile ``CONSISTENT`` of d K - 2 degrees (else the oldest observation is dropped and the
 landmark waits for more: an outlier ages out), and when it is determined: its largest standard
-deviation at most ``SPREAD`` of its distance from the robot (else it waits for more parallax). At most ``window`` observations are kept, the newest.
+deviation at most ``SPREAD`` of its distance from the robot (else it waits for more parallax).
+At most ``window`` observations are kept, the newest.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
+from slamviz.core.models.course import inverse_measure, inverse_measure_jacobians
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.stats import chi2_quantile
 from slamviz.core.steps import Placement, PoseBelief
@@ -60,14 +62,16 @@ class Guessing(Protocol):
 def polar_placement(
     landmark: int, t: Vector, phi: float, rho: float, var_phi: float, var_rho: float, turns_with_heading: bool
 ) -> Placement:
-    """l = t + rho (cos phi, sin phi), phi and rho independent with variances var_phi, var_rho:
-    noise L_z diag(var_phi, var_rho) L_z^T with L_z = [rho n | u] (u = (cos phi, sin phi), n its
-    normal); L_p = [I | rho n] when phi is measured from the heading (a bearing), [I | 0] when it
-    is a direction in the world (MODEL.md "Landmark initialisation", in polar form)."""
-    u, n = np.array([np.cos(phi), np.sin(phi)]), np.array([-np.sin(phi), np.cos(phi)])
-    L_z = np.column_stack([rho * n, u])
-    L_pose = np.column_stack([np.eye(2), rho * n if turns_with_heading else np.zeros(2)])
-    return Placement(landmark, np.asarray(t[:2], dtype=np.float64) + rho * u, L_pose, L_z @ np.diag([var_phi, var_rho]) @ L_z.T)
+    """l = t + rho (cos phi, sin phi), phi and rho independent with variances var_phi, var_rho: the
+    course model's landmark initialisation (MODEL.md) from a range rho and a bearing phi - theta,
+    noise L_z diag(var_phi, var_rho) L_z^T; L_p as there when phi is measured from the heading (a
+    bearing), without its heading column when phi is a direction in the world (a range's)."""
+    heading = t[2] if turns_with_heading else 0.0
+    at, z = np.array([t[0], t[1], heading]), np.array([phi - heading, rho])
+    L_pose, L_z = inverse_measure_jacobians(at, z)
+    if not turns_with_heading:
+        L_pose[:, 2] = 0.0
+    return Placement(landmark, inverse_measure(at, z), L_pose, L_z @ np.diag([var_phi, var_rho]) @ L_z.T)
 
 
 @lru_cache(maxsize=256)

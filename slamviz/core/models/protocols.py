@@ -17,7 +17,6 @@ from slamviz.core.records import Measurement, Motion, Record
 from slamviz.core.steps import Placement, PoseBelief
 
 
-
 class MotionModel(Protocol):
     def move(self, pose: Pose, control: Motion) -> tuple[Pose, Matrix, Matrix]:
         """(p', G, R_world): the moved pose (heading unwrapped), d p' / d p and the world-frame noise."""

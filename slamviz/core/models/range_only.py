@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slamviz.core.models.course import measure, measurement_jacobians
 from slamviz.core.models.delayed import Delayed, polar_placement
 from slamviz.core.models.protocols import Family, Models
 from slamviz.core.models.relative_pose import RelativePose
@@ -22,13 +23,12 @@ from slamviz.core.steps import Placement
 
 
 def measure_range(pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
-    """(z_hat, H_p, H_l) for landmarks (m, 2): r = |l - t| (m, 1), H_p = [-(l - t)^T / r, 0]
-    (m, 1, 3), H_l = (l - t)^T / r (m, 1, 2)."""
-    offset = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2) - pose[:2]
-    r = np.hypot(offset[:, 0], offset[:, 1])
-    H_landmark = (offset / r[:, None])[:, None, :]
-    H_pose = np.concatenate([-H_landmark, np.zeros((len(r), 1, 1))], axis=-1)
-    return r[:, None], H_pose, H_landmark
+    """(z_hat, H_p, H_l) for landmarks (m, 2): the range row of the range-bearing model (MODEL.md
+    "Measurement"), r = |l - t| with H_p = [-(l - t)^T / r, 0] and H_l = (l - t)^T / r:
+    (m, 1), (m, 1, 3), (m, 1, 2)."""
+    landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
+    H_pose, H_landmark = measurement_jacobians(pose, landmarks)
+    return measure(pose, landmarks)[:, 1:], H_pose[:, 1:], H_landmark[:, 1:]
 
 
 def multilaterate(positions: Matrix, ranges: Matrix, min_baseline: float) -> Matrix | None:

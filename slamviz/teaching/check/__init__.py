@@ -37,7 +37,7 @@ from slamviz.errors import SlamvizError
 from slamviz.teaching.check import init_landmarks, predict, update, warp2pi
 from slamviz.teaching.check.findings import CallFailed, Finding
 from slamviz.teaching.check.probes import Setting
-from slamviz.teaching.student import StudentFilter
+from slamviz.teaching.student import StudentFailure, StudentFilter
 
 __all__ = ["CheckFault", "Finding", "check_student"]
 
@@ -62,6 +62,8 @@ def check_student(student: StudentFilter, sigmas: Sigmas = Sigmas()) -> tuple[Fi
             findings += verdict
             if all(f.passed for f in verdict):
                 findings += suite.notes(student, course)
+        except (StudentFailure, SlamvizError):
+            raise  # the student's file (a worker lost, a timeout outside a call) or bad input: as before
         except Exception as exc:  # noqa: BLE001 (a fault in slamviz's own check: that suite's alone)
             faults.append(f"{suite.FUNCTION}: {type(exc).__name__}: {exc}")
     renamed = [
