@@ -102,3 +102,17 @@ def test_the_legend_names_what_each_sensor_draws():
                      "range-only": "range rings around the robot", "bearing-only": "bearing rays from the robot"}
     bearing = FAMILIES["bearing-only"].make(Sigmas())
     assert "bearing rays from the robot" in [w for _, w in legend_entries(False, False, None, False, bearing)]
+
+
+def test_a_bearing_noise_below_double_precisions_reach_is_no_traceback(tmp_path, capsys):
+    """sigma_beta = 1e-160: its variance (1e-320) is a denormal, so the config accepts it, but its
+    inverse overflows. Found by an attack: LAPACK printed to stdout and lstsq raised. A landmark
+    that can't be weighed waits; the JSON stays strict."""
+    data = tmp_path / "b.log"
+    code, _, err = run_cli(capsys, "simulate", "random", "--landmarks", "8", "--steps", "12", "--sensor", "bearing", "-o", data)
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "eval", data, "--sigma-beta", "1e-160", "--json")
+    assert code == 0 and err == "", err
+    from inprocess import strict_json
+
+    assert strict_json(out)["landmark_ids"] == []

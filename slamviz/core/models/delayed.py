@@ -111,9 +111,13 @@ class Delayed:
         if l is None:
             return None
         N_inv = np.linalg.inv(np.array([self._noise(p_k, P_k, Q_k, pose.cov, l) for p_k, P_k, _, Q_k in seen]))
+        if not np.isfinite(N_inv).all():
+            return None  # noise too small for double precision (a variance of 1e-320): nothing to weigh by
         for _ in range(ITERATIONS):
             r, J = self._residuals(poses, z, l)
             information = np.einsum("kdi,kde,kej->ij", J, N_inv, J)
+            if not np.isfinite(information).all():
+                return None
             step = np.linalg.lstsq(information, np.einsum("kdi,kde,ke->i", J, N_inv, r), rcond=None)[0]
             l = l + step
             if not np.all(np.isfinite(l)):
