@@ -26,6 +26,7 @@ TINY = {
     "grading.py": ["--load", "0"],
     "plaza.py": ["--datasets", "plaza2", "--load", "1"],
     "bearing_only.py": ["--runs", "2", "--load", "1"],
+    "jacobians.py": ["--runs", "2", "--steps", "40", "--no-victoria-park", "--load", "1"],
 }
 
 
@@ -87,6 +88,11 @@ def test_the_json_of(name):
     elif name == "bearing_only.py":
         assert 0 <= result["bearing-only"]["in_band"] <= 1 and result["range-bearing"]["median_nees"] > 0
         assert result["load 1"]["bearing_only_s"] > 0
+    elif name == "jacobians.py":
+        loop = result["studies"]["loop 40 steps, moderate noise, heading prior 0.02 rad"]
+        assert list(loop) == ["current", "first-estimate", "observability-constrained", "ideal"]
+        assert all(0 <= r["nees_in_band"] <= 1 and r["final_nees_per_dof"] > 0 for r in loop.values())
+        assert set(result["ms_per_step"]) == {"idle", "load 1"}
     elif name == "load.py":
         assert set(result["states"]) == {"1 thread", "default", "load 1"}
         assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}

@@ -181,6 +181,13 @@ def test_an_input_that_would_block_or_never_end_is_refused_at_once(tmp_path, giv
     (["simulate", "course", "-o", "{out}", "--truth-out", "{out}"], "-o and --truth-out name one file"),
     (["eval", "data/data.txt", "--tum-every-step"], "--tum-every-step says which poses --tum-out writes"),
     (["play", "data/data.txt", "--tum-every-step", "--save", "{out}"], "give --tum-out DIR too"),
+    (["play", "data/data.txt", "--jacobians", "current,ideal", "--save", "{out}"],
+     "this command runs one, found 2 (current,ideal): 'slamviz consistency' runs several side by side"),
+    (["consistency", "course", "--jacobians", "first-estimate,first-estimate"], "each name once"),
+    (["eval", "data/data.txt", "--jacobians", "fej"], "expected one of current, first-estimate"),
+    (["play", "data/data.txt", "--filter", "examples/student_ekf.py", "--jacobians", "first-estimate", "--save", "{out}"],
+     "drop --update, --init-cross-cov, --jacobians"),
+    (["eval", "data/data.txt", "--jacobians", "ideal"], "this data has no true trajectory"),
 ])
 def test_values_beyond_their_bounds_are_one_line_naming_the_bound(tmp_path, argv, says):
     out = tmp_path / "out.txt"

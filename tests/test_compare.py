@@ -127,8 +127,16 @@ def test_victoria_park_end_to_end(tmp_path):
     result = slamviz("compare", "victoria-park", "--json", "--save", str(tmp_path / "vp.rrd"))
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
-    assert report["poses"] == 6969 and report["landmarks"] == 151
+    assert report["poses"] == 6969 and report["landmarks"] == 151 and report["jacobians"] == "current"
     assert report["batch_error"] == pytest.approx(3092.06, rel=1e-3)
+    # First-estimate Jacobians keep the heading's uncertainty the plain EKF talks itself out of:
+    # closer to the optimum and no longer overconfident against it (#28's goal: at most 3).
+    fej = slamviz("compare", "victoria-park", "--jacobians", "first-estimate", "--json", "--save", str(tmp_path / "fej.rrd"))
+    assert fej.returncode == 0, fej.stderr
+    consistent = json.loads(fej.stdout)
+    assert consistent["jacobians"] == "first-estimate" and consistent["batch_error"] == report["batch_error"]
+    assert consistent["mean_mahalanobis"] < 3 < report["mean_mahalanobis"]
+    assert consistent["landmark_rms_m"] < report["landmark_rms_m"]
 
 
 def test_without_gtsam_the_errors_say_how_to_install_it(monkeypatch):

@@ -69,7 +69,7 @@ def test_command_json_and_recording(tmp_path):
     assert len(nees["mean_per_step"]) == 41 and 0 <= nees["fraction_in_band"] <= 1
     assert nis["mean_per_step"][1] is None  # step 1 is a predict: no NIS
     # The recording holds the averaged curves and their bands, step by step.
-    means = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, "consistency/nees/mean") if s is not None]
+    means = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, "consistency/nees/current") if s is not None]
     assert [s for s, _ in means] == list(range(41))
     np.testing.assert_allclose([v for _, v in means], np.array(nees["mean_per_step"]) / 3, rtol=1e-12)  # per dof
     bands = [r["Scalars:scalars"] for s, r in rrd.rows(out, "consistency/nees/band") if s is not None]
@@ -88,10 +88,32 @@ def test_the_plots_hold_every_averaged_value_and_the_band(tmp_path, tuned):
     for name, entity in (("Average pose NEES per dof, 95% band grey", "consistency/nees"),
                          ("Average NIS per dof, 95% band grey", "consistency/nis")):
         low, high = ranges[name]
-        values = [v for _, row in rrd.rows(out, f"{entity}/mean") for v in row.get("Scalars:scalars") or []]
+        values = [v for _, row in rrd.rows(out, f"{entity}/current") for v in row.get("Scalars:scalars") or []]
         bands = [v for _, row in rrd.rows(out, f"{entity}/band") for v in row.get("Scalars:scalars") or []]
         assert values and bands
         assert low == 0.0 and max(values + bands) <= high
         assert high == 4.0 or high <= 1.2 * max(values + bands)  # stretched only as far as the data needs
     if tuned != "matched":
         assert ranges["Average pose NEES per dof, 95% band grey"][1] > 10
+
+
+def test_jacobian_choices_run_side_by_side_on_the_same_draws(tmp_path):
+    """Each choice's curve in the recording is its JSON's, beside the band they share; the draws are
+    the same (the NIS dof, set by the landmarks each run sees, agree)."""
+    out = tmp_path / "c.rrd"
+    choices = ["current", "first-estimate", "observability-constrained", "ideal"]
+    done = slamviz("consistency", "loop", "--runs", "4", "--steps", "40", "--workers", "2", "--update", "batch",
+                   "--pose-sigmas", "0.02,0.02,0.02", "--jacobians", ",".join(choices), "--json", "--save", str(out),
+                   timeout=300)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["runs"] == 4 and list(report["jacobians"]) == choices
+    for choice in choices:
+        nees = report["jacobians"][choice]["nees"]
+        rows = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, f"consistency/nees/{choice}") if s is not None]
+        np.testing.assert_allclose([v for _, v in rows], np.array(nees["mean_per_step"]) / 3, rtol=1e-12)
+        assert report["jacobians"][choice]["nis"]["dof"] == report["jacobians"]["current"]["nis"]["dof"]
+    means = {c: report["jacobians"][c]["nees"]["mean_per_step"] for c in choices}
+    assert means["first-estimate"] != means["current"] and means["observability-constrained"] != means["first-estimate"]
+    title = next(name for name in rrd.plot_ranges(out) if name.startswith("Average pose NEES"))
+    assert all(f"{colour} {c}" in title for c, colour in zip(choices, ["cyan", "orange", "green", "white"]))

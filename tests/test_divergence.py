@@ -147,6 +147,12 @@ def test_a_consistency_run_that_breaks_is_named(capsys):
     one_line_error(code, out, err, "slamviz: consistency run 0: the covariance lost positive definiteness at step ")
 
 
+def test_a_consistency_run_that_breaks_beside_others_names_its_jacobians(capsys):
+    code, out, err = run_cli(capsys, "consistency", "loop", "--runs", "2", "--workers", "1", "--jacobians",
+                             "first-estimate,current", "--sim-sigma-x", "1e3", *TIGHT)
+    one_line_error(code, out, err, "slamviz: --jacobians first-estimate: consistency run 0: the covariance lost positive definiteness")
+
+
 def test_the_errors_survive_pickling_as_worker_processes_send_them():
     for error in (DivergenceError("what", "why").at(3, 4, "f.txt"), DataError("f.txt", 2, "expected x, found y")):
         again = pickle.loads(pickle.dumps(error))

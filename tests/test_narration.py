@@ -10,7 +10,7 @@ import rrd
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 from rerun.chunk import RrdReader
 
-from slamviz.core.filters import EkfSlam
+from slamviz.core.filters import EkfSlam, FilterConfig, filter_for
 from slamviz.core.run import run_steps
 from slamviz.dataset import load
 
@@ -124,3 +124,31 @@ def test_each_correction_shows_what_the_filter_holds_after_it(substeps):
     assert len(P_rows) == len(holds)
     for (_, P), logged in zip(holds, P_rows):
         np.testing.assert_allclose(logged, P, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("jacobians, said", [
+    ("first-estimate", "H at the first estimates"),
+    ("observability-constrained", "H at the latest estimate, projected to see no shift or turn of the whole world"),
+])
+def test_each_correction_says_where_its_jacobian_was_evaluated(tmp_path, jacobians, said):
+    """The numbers named are the filter's own: each landmark where step 0 placed it, the pose as
+    the predict of step 3 left it (read from the run's steps, not from the linearisation points);
+    the plain EKF's narration names none."""
+    log, out, plain = tmp_path / "loop.log", tmp_path / "j.rrd", tmp_path / "plain.rrd"
+    assert slamviz("simulate", "loop", "--steps", "6", "--landmarks", "4", "--format", "log", "-o", str(log)).returncode == 0
+    assert slamviz("play", str(log), "--jacobians", jacobians, "--save", str(out)).returncode == 0
+    assert slamviz("play", str(log), "--save", str(plain)).returncode == 0
+    data = load(str(log))
+    placing = filter_for(data, FilterConfig(jacobians=jacobians))
+    placing.initialise(data.first)
+    predicted = list(run_steps(filter_for(data, FilterConfig(jacobians=jacobians)), data))[3].posterior.mean
+    pose = f"the pose as predicted ({predicted[0]:.2f}, {predicted[1]:.2f}, {np.degrees(predicted[2]):.1f} deg)"
+
+    def step_4(path):
+        return {s: r["TextDocument:text"][0] for s, r in rrd.rows(path, "narration") if s is not None}[4]
+
+    text = step_4(out)
+    assert said in text
+    for j, (lx, ly) in enumerate(placing.landmark_means()):
+        assert f"{pose} and L{j} as placed ({lx:.2f}, {ly:.2f})" in text
+    assert "H at" not in step_4(plain)

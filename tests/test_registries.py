@@ -14,6 +14,7 @@ from test_models import central_difference
 
 from slamviz.core.filters import FILTERS, FilterConfig, filter_for
 from slamviz.core.filters.ekf import EkfSlam
+from slamviz.core.filters.jacobians import translation_column, unobservable_basis
 from slamviz.core.models import FAMILIES, Invertible
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.numerics import wrap
@@ -84,6 +85,25 @@ def test_the_measurement_jacobians_match_finite_differences(name):
         h_landmark = unwrapped(models, lambda q: models.measurement.predict(POSE, q[None])[0][0], l)
         np.testing.assert_allclose(H_pose[i], central_difference(h_pose, POSE), atol=1e-7)
         np.testing.assert_allclose(H_landmark[i], central_difference(h_landmark, l), atol=1e-7)
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_the_motion_jacobian_has_the_form_the_consistent_jacobians_write(name):
+    """G = [[I_2, J (p' - p)], [0, 1]] (``filters.jacobians.translation_column``), the form FEJ's
+    and OC's motion Jacobian takes with the first estimates in place of p."""
+    models = models_of(FAMILIES[name])
+    moved, G, _ = models.motion.move(POSE, control_for(models.motion))
+    np.testing.assert_allclose(G, translation_column(POSE, moved), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_the_measurement_jacobian_is_zero_along_the_unobservable_directions(name):
+    """H N = 0 with N = [[I_2, J p], [0, 1], [I_2, J l]] at the point H is evaluated at: a
+    measurement never tells where the world is, nor how it is turned (ALGORITHMS.md)."""
+    models = models_of(FAMILIES[name])
+    _, H_pose, H_landmark = models.measurement.predict(POSE, LANDMARKS)
+    H = np.concatenate([H_pose, H_landmark], axis=-1)
+    np.testing.assert_allclose(H @ unobservable_basis(POSE, LANDMARKS), 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(FAMILIES))

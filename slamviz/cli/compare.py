@@ -11,6 +11,7 @@ import numpy as np
 
 from slamviz.cli import options
 from slamviz.cli.values import positive_float
+from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
@@ -57,17 +58,17 @@ def main(args: argparse.Namespace) -> int:
                            "drop --association (play or eval score an association against those ids)")
     comparison = compare(dataset, config)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
-    text = summary(dataset, config.update, comparison)
+    text = summary(dataset, config, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
         options.target_from_args(args), compare_blueprint(comparison, dead_reckoning, args.ellipse_sigma), default_path,
         # the recording's table names the file, not the path it had here (a fetched dataset's is long and private)
-        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(summary(dataset, config.update, comparison,
+        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(summary(dataset, config, comparison,
                                                                                       Path(dataset.path).name)),
                                    args.ellipse_sigma),
     )
     if args.json:
-        sys.stdout.write(json.dumps(as_json(dataset, comparison), allow_nan=False))
+        sys.stdout.write(json.dumps(as_json(dataset, config, comparison), allow_nan=False))
         sys.stdout.write("\n")
         return 0
     out = sys.stderr if args.stdout else None
@@ -77,15 +78,17 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def summary(dataset: Dataset, update: str, c: Comparison, shown: str | None = None) -> str:
-    """The figures, one per line, under the data's path (or ``shown``)."""
+def summary(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | None = None) -> str:
+    """The figures, one per line, under the data's path (or ``shown``), the EKF's update mode and
+    Jacobians (where not the plain EKF's) said."""
     observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
     e = c.errors
     worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
     return "\n".join([
         f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
-        f"{'EKF (' + update + ' update)':28s}{c.ekf_seconds:.2f} s",
+        f"{'EKF (' + config.update + ' update)':28s}{c.ekf_seconds:.2f} s"
+        + (f", {config.jacobians} Jacobians" if config.jacobians != "current" else ""),
         f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
         f"final error {c.batch.error:.6g})",
         f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",
@@ -100,9 +103,10 @@ def markdown(text: str) -> str:
     return "# EKF against the batch optimum\n\n" + lines[0] + "\n\n```\n" + "\n".join(lines[1:]) + "\n```\n"
 
 
-def as_json(dataset: Dataset, c: Comparison) -> dict[str, object]:
+def as_json(dataset: Dataset, config: FilterConfig, c: Comparison) -> dict[str, object]:
     return {
         "data": dataset.path,
+        "jacobians": config.jacobians,
         "poses": len(c.ekf_poses),
         "landmarks": len(c.errors.ids),
         "ekf_s": c.ekf_seconds,

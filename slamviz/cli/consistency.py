@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -18,7 +19,7 @@ from slamviz.cli.options import (
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
 from slamviz.cli.values import whole_number_to
 from slamviz.core.consistency import Averaged, dof_summary
-from slamviz.errors import SlamvizError
+from slamviz.errors import DivergenceError, SlamvizError
 from slamviz.sinks.console import say
 from slamviz.sinks.rerun.consistency import consistency_blueprint, log_consistency
 from slamviz.sinks.rerun.output import write_recording
@@ -39,10 +40,11 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "--sigma-* the filter's. With the course's heading prior (0.1 rad) EKF-SLAM turns "
         "inconsistent within a few updates: it gains spurious information along the unobservable "
         "heading of the whole map; a tight prior such as --pose-sigmas 0.001,0.001,0.001 shows "
-        "the filter's consistency otherwise.",
+        "the filter's consistency otherwise. --jacobians first-estimate,observability-constrained,ideal "
+        "runs the consistent variants beside the plain EKF on the same draws.",
     )
     add_scenario_options(parser)
-    add_filter_settings(parser)
+    add_filter_settings(parser, side_by_side=True)
     parser.add_argument("--runs", type=whole_number_to(MAX_RUNS), default=50, metavar="N",
                         help=f"runs (default 50, at most {MAX_RUNS:,})")
     add_study_outputs(parser)
@@ -57,35 +59,58 @@ def main(args: argparse.Namespace) -> int:
         scenario.run(0)  # a bad world fails here, before any process starts
     except ValueError as exc:
         raise SlamvizError(f"consistency: {exc}") from None
-    result = monte_carlo(scenario, config, args.runs, args.workers, args.executor)
+    results = {choice: _study(scenario, config, choice, args) for choice in args.jacobians}
+    summary = _summary(results, scenario.name)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
-        target_from_args(args), consistency_blueprint(result), default_path, lambda rec: log_consistency(rec, result, _summary(result, scenario.name))
+        target_from_args(args), consistency_blueprint(results), default_path, lambda rec: log_consistency(rec, results, summary)
     )
     if args.json:
-        sys.stdout.write(json.dumps(_as_json(result), allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(_as_json(results), allow_nan=False) + "\n")
     else:
-        say(_summary(result, scenario.name), sys.stderr if args.stdout else None)
+        say(summary, sys.stderr if args.stdout else None)
         if written:
             say(f"slamviz: wrote {written}", sys.stderr if args.stdout else None)
     return 0
 
 
-def _summary(result: Consistency, scenario: str) -> str:
-    lines = [f"consistency of {scenario}: {result.runs} runs, {len(result.nees.mean)} steps"]
-    for name, averaged in (("NEES", result.nees), ("NIS", result.nis)):
-        dof = dof_summary(averaged)
-        dof_text = f"{dof} dof" if not isinstance(dof, list) else "dof varying with the landmarks seen"
-        band = averaged.band_summary()
-        band_text = "per step" if isinstance(dof, list) else f"[{band[0]:.3f}, {band[1]:.3f}]"
-        fraction = averaged.fraction_in_band()
-        inside = f"inside at {100 * fraction:.1f}% of the steps that have one"
-        inside = "no step has one" if math.isnan(fraction) else inside
-        lines.append(f"{name} ({dof_text}): 95% band of the {result.runs}-run mean {band_text}; {inside}")
+def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency:
+    """The Monte Carlo study of one Jacobian choice; a divergence says which choice it was in."""
+    try:
+        return monte_carlo(scenario, dataclasses.replace(config, jacobians=choice), args.runs, args.workers, args.executor)
+    except DivergenceError as exc:
+        if len(args.jacobians) == 1:
+            raise
+        raise SlamvizError(f"--jacobians {choice}: {exc}") from None
+
+
+def _summary(results: dict[str, Consistency], scenario: str) -> str:
+    first = next(iter(results.values()))
+    lines = [f"consistency of {scenario}: {first.runs} runs, {len(first.nees.mean)} steps"]
+    for choice, result in results.items():
+        indent = ""
+        if len(results) > 1:
+            lines.append(f"{choice} Jacobians:")
+            indent = "  "
+        for name, averaged in (("NEES", result.nees), ("NIS", result.nis)):
+            lines.append(indent + _statistic(name, averaged, result.runs))
     return "\n".join(lines)
 
 
-def _as_json(result: Consistency) -> dict[str, object]:
+def _statistic(name: str, averaged: Averaged, runs: int) -> str:
+    """One line: the statistic's dof, its band and the share of steps inside."""
+    dof = dof_summary(averaged)
+    dof_text = f"{dof} dof" if not isinstance(dof, list) else "dof varying with the landmarks seen"
+    band = averaged.band_summary()
+    band_text = "per step" if isinstance(dof, list) else f"[{band[0]:.3f}, {band[1]:.3f}]"
+    fraction = averaged.fraction_in_band()
+    inside = f"inside at {100 * fraction:.1f}% of the steps that have one"
+    inside = "no step has one" if math.isnan(fraction) else inside
+    return f"{name} ({dof_text}): 95% band of the {runs}-run mean {band_text}; {inside}"
+
+
+def _as_json(results: dict[str, Consistency]) -> dict[str, object]:
+    """One choice: {runs, nees, nis}; several: {runs, jacobians: {choice: {nees, nis}}}."""
     def entry(averaged: Averaged) -> dict[str, object]:
         return {
             "dof": dof_summary(averaged),
@@ -94,7 +119,9 @@ def _as_json(result: Consistency) -> dict[str, object]:
             "fraction_in_band": _value_or_none(averaged.fraction_in_band()),
         }
 
-    return {"runs": result.runs, "nees": entry(result.nees), "nis": entry(result.nis)}
+    each = {choice: {"nees": entry(r.nees), "nis": entry(r.nis)} for choice, r in results.items()}
+    runs = next(iter(results.values())).runs
+    return {"runs": runs, **next(iter(each.values()))} if len(each) == 1 else {"runs": runs, "jacobians": each}
 
 
 def _value_or_none(value: float) -> float | None:

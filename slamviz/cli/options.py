@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from slamviz.cli.values import (
     interpreter,
     ip_address,
+    names_from,
     open_probability,
     positive_float,
     port_number,
@@ -18,7 +19,7 @@ from slamviz.cli.values import (
     whole_number_to,
 )
 from slamviz.core.association import METHODS, AssociationConfig
-from slamviz.core.filters import CROSS_COV_MODES, FORMS, UPDATE_MODES, FilterConfig, Forgetting, Region
+from slamviz.core.filters import CROSS_COV_MODES, FORMS, JACOBIANS, UPDATE_MODES, FilterConfig, Forgetting, Region
 from slamviz.core.models import family_of
 from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset
@@ -162,8 +163,9 @@ def add_data_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_filter_settings(parser: argparse.ArgumentParser) -> None:
-    """Update mode, initial cross-covariance and the filter's noise sigmas."""
+def add_filter_settings(parser: argparse.ArgumentParser, side_by_side: bool = False) -> None:
+    """Update mode, initial cross-covariance, where the Jacobians are evaluated (several at once,
+    ``side_by_side``, for a study that runs each) and the filter's noise sigmas."""
     group = parser.add_argument_group("filter")
     group.add_argument(
         "--update",
@@ -178,6 +180,17 @@ def add_filter_settings(parser: argparse.ArgumentParser) -> None:
         default="zero",
         help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
         "(default), or the exact first-order terms",
+    )
+    group.add_argument(
+        "--jacobians",
+        type=names_from(JACOBIANS, None if side_by_side else 1),
+        default=("current",),
+        metavar="WHERE" + (",..." if side_by_side else ""),
+        help="where the motion and measurement Jacobians are evaluated: current, the latest estimate (the "
+        "plain EKF, default); first-estimate, each state's first estimate (FEJ-EKF); observability-constrained, "
+        "the latest estimate projected to keep the unobservable directions (OC-EKF); ideal, the true state "
+        "(simulated data with true poses and ids only), the ceiling of any choice. With --form full"
+        + ("; several, separated by commas, run side by side on the same draws" if side_by_side else ""),
     )
     add_association_options(parser)
     add_scale_options(parser)
@@ -271,6 +284,7 @@ def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -
         form=args.form,
         region=Region(args.region_radius, args.region_leave),
         forgetting=Forgetting(args.forget_beyond, args.max_landmarks),
+        jacobians=args.jacobians[0],
     )
 
 

@@ -133,11 +133,12 @@ def main(args: argparse.Namespace) -> int:
 def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report each
     function that departs, or where the student's run stopped."""
-    if args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every or args.ellipses_every:
+    if (args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every
+            or args.ellipses_every or config.jacobians != "current"):
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "
-            "zero initial cross-covariance, step by step; drop --update, --init-cross-cov, --substeps, "
-            "--heatmap-every and --ellipses-every"
+            "zero initial cross-covariance and Jacobians, step by step; drop --update, --init-cross-cov, "
+            "--jacobians, --substeps, --heatmap-every and --ellipses-every"
         )
     if not dataset.course_layout:
         raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")

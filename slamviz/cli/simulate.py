@@ -19,7 +19,7 @@ CITY_RANGE = 10.0  # metres: the city's default sensor sees a street's trees, no
 
 SCENARIO_HELP = (
     "course: the course's 6 landmarks and its 29-control loop; "
-    "loop: a circle of radius 10 m driven once in 36 steps by default, N landmarks (default 20) "
+    "loop: a circle of radius 10 m in 36 steps a lap, once by default (more --steps, more laps), N landmarks (default 20) "
     "in a ring around it; random: N landmarks (default 30) in a 30 m box and a wandering path "
     "of 60 2-m steps by default; grid: N landmarks (default 200) on a 2.5 m grid, each moved by up to "
     "0.25 m, and such a path of 500 steps by default (for data association); city: streets on a 40 m grid "

@@ -113,6 +113,24 @@ def sigma_triple(text: str) -> tuple[float, float, float]:
     return x, y, theta
 
 
+def names_from(choices: tuple[str, ...], most: int | None = None) -> Callable[[str], tuple[str, ...]]:
+    """An argparse type: names of ``choices`` separated by commas, each once, at most ``most``."""
+
+    def names(text: str) -> tuple[str, ...]:
+        picked = tuple(text.split(","))
+        if unknown := [name for name in picked if name not in choices]:
+            raise argparse.ArgumentTypeError(f"expected one of {', '.join(choices)}, found {unknown[0]!r}")
+        if len(set(picked)) != len(picked):
+            raise argparse.ArgumentTypeError(f"each name once, found {text!r}")
+        if most is not None and len(picked) > most:
+            raise argparse.ArgumentTypeError(
+                f"this command runs one, found {len(picked)} ({text}): 'slamviz consistency' runs several side by side"
+            )
+        return picked
+
+    return names
+
+
 def path(text: str) -> Path:
     """An argparse type: a path that is not empty (an empty one would mean the current folder)."""
     if not text:

@@ -118,14 +118,16 @@ def course_world(steps: int | None = None) -> World:
     return World(np.array(COURSE_LANDMARKS), tuple(cycle[i % len(cycle)] for i in range(n)))
 
 
-def loop_world(landmarks: int, steps: int, rng: np.random.Generator, radius: float = 10.0) -> World:
-    """A circle of ``radius`` driven once in ``steps`` equal controls (36: 1.7 m legs, 10 degree
-    turns), landmarks scattered in a ring around it (inside and outside, within 40% of the radius)."""
+def loop_world(landmarks: int, steps: int, rng: np.random.Generator, radius: float = 10.0, per_lap: int = 36) -> World:
+    """A circle of ``radius`` driven in ``steps`` equal controls, ``per_lap`` to a lap (36: 1.7 m
+    legs, 10 degree turns), lap after lap when ``steps`` asks for more (the long runs where the
+    plain EKF's inconsistency builds up); landmarks scattered in a ring around it (inside and
+    outside, within 40% of the radius)."""
     angle = rng.uniform(0, 2 * np.pi, landmarks)
     ring = radius * (1 + rng.uniform(-0.4, 0.4, landmarks))
     centre = np.array([0.0, radius])  # the robot starts at the origin heading along +x
     points = centre + ring[:, None] * np.array([(math.sin(a), -math.cos(a)) for a in angle]).reshape(-1, 2)
-    step = 2 * np.pi / steps
+    step = 2 * np.pi / per_lap
     chord = 2 * radius * math.sin(step / 2)
     return World(points, ((chord, step),) * steps)
 

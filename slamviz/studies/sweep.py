@@ -11,7 +11,7 @@ import numpy as np
 from slamviz.core.association import METHODS
 from slamviz.core.consistency import pose_nees
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
-from slamviz.core.filters import CROSS_COV_MODES, UPDATE_MODES, Associates, FilterConfig, capability, filter_for
+from slamviz.core.filters import CROSS_COV_MODES, JACOBIANS, UPDATE_MODES, Associates, FilterConfig, capability, filter_for
 from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
@@ -21,8 +21,10 @@ from slamviz.studies.pool import LOCAL, Executor, parallel_map
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
 ASSOCIATION_PARAMETERS = {"association": "method", "gate": "gate", "new_landmark_gate": "new_landmark_gate"}
-PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov", *ASSOCIATION_PARAMETERS)
+PARAMETERS = SIGMA_NAMES + ("pose_sigmas", "update", "init_cross_cov", "jacobians", *ASSOCIATION_PARAMETERS)
 STUDY_FACTORS = (0.1, 1.0, 10.0)
+#: The parameters that take names, and the names.
+CHOICES = {"update": UPDATE_MODES, "init_cross_cov": CROSS_COV_MODES, "jacobians": JACOBIANS, "association": METHODS}
 
 
 @dataclass(frozen=True)
@@ -59,8 +61,8 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
     if name not in PARAMETERS:
         raise ValueError(f"{name!r} is not a filter option; choose from {', '.join(PARAMETERS)}")
     items = [v.strip() for v in values.split(",") if v.strip()]
-    if name in ("update", "init_cross_cov", "association"):
-        allowed = {"update": UPDATE_MODES, "init_cross_cov": CROSS_COV_MODES, "association": METHODS}[name]
+    if name in CHOICES:
+        allowed = CHOICES[name]
         if bad := [v for v in items if v not in allowed]:
             raise ValueError(f"{name} takes {', '.join(allowed)}, not {', '.join(bad)}")
         return name, items

@@ -16,16 +16,17 @@ from slamviz.core.filters.associating import Associating
 from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
+from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
 from slamviz.core.filters.protocol import (
-    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Region, Regional, Scoped,
+    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Region, Regional, Scoped,
     Settles, capability,
 )
 from slamviz.core.models import Invertible, models_for
 from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
-    "CROSS_COV_MODES", "FILTERS", "FORMS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
-    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Region", "Regional", "Scoped", "Settles",
+    "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Region", "Regional", "Scoped", "Settles",
     "association_method", "capability", "filter_for",
 ]
 
@@ -57,13 +58,34 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
             f"one {models.measurement.components[0][0]} puts its landmark anywhere along a curve, so it can't pair a "
             "return by itself: use the data's ids (--association known)"
         )
-    engine = FILTERS[config.form](config, models)
+    _check_jacobians(config, method)
+    if config.jacobians == "current":
+        engine = FILTERS[config.form](config, models)
+    else:  # the full form (``_check_jacobians``); the ideal EKF reads the data's truth
+        engine = EkfSlam(config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
     if method != "known":
         _check_scan_sizes(dataset)
         engine = Associating(engine, dataclasses.replace(config.association, method=method))
     if config.forgetting.active:
         engine = Forgetful(engine, config.forgetting)
     return engine
+
+
+def _check_jacobians(config: FilterConfig, method: str) -> None:
+    """One line where ``config.jacobians`` can't apply: the compressed form's global update carries
+    the plain EKF's Jacobians, and the ideal EKF's true landmarks are the data's ids."""
+    if config.jacobians == "current":
+        return
+    if config.form == "compressed":
+        raise SlamvizError(
+            f"--jacobians {config.jacobians} takes --form full for now: the compressed form's accumulated "
+            "matrices are built from the plain EKF's Jacobians"
+        )
+    if config.jacobians == "ideal" and method != "known":
+        raise SlamvizError(
+            f"--jacobians ideal evaluates H at each landmark's true position, which needs the data's ids: "
+            f"it can't follow --association {method}"
+        )
 
 
 def _check_scan_sizes(dataset: Dataset) -> None:

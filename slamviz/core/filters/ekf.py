@@ -20,6 +20,7 @@ from slamviz.core import threads
 from slamviz.core.divergence import block_nis, innovation_factor
 from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
+from slamviz.core.filters.jacobians import Jacobians, jacobians_for
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.protocol import Correction, FilterConfig
 from slamviz.core.models import Initialiser, Models
@@ -33,10 +34,12 @@ POSE = slice(0, 3)
 class EkfSlam:
     """2D landmark EKF-SLAM with known correspondences (MODEL.md), in the motion and measurement
     ``models`` of the data (``core.models.models_for``; default: the course's, with the
-    config's sigmas). It follows the ``Filter`` protocol."""
+    config's sigmas), its Jacobians where ``jacobians`` says (default: ``config.jacobians``'s
+    points, ``filters.jacobians``). It follows the ``Filter`` protocol."""
 
     def __init__(
-        self, config: FilterConfig = FilterConfig(), models: Models | None = None, initialiser: Initialiser | None = None
+        self, config: FilterConfig = FilterConfig(), models: Models | None = None, initialiser: Initialiser | None = None,
+        jacobians: Jacobians | None = None,
     ) -> None:
         threads.settle()  # numpy's BLAS on one thread (core.threads), once per process
         self.config = config
@@ -46,6 +49,7 @@ class EkfSlam:
         self._slot: dict[int, int] = {}
         self._dim = len(self.models.measurement.components)  # d, each measurement's components
         self.initialiser = initialiser or self.models.measurement.initialiser()
+        self.jacobians = jacobians or jacobians_for(config.jacobians, config.initial_pose)
 
     # -- read-only views for sinks -------------------------------------------------------
     @property
@@ -120,6 +124,7 @@ class EkfSlam:
         self._x = self._x[keep]
         self._P = self._P[np.ix_(keep, keep)]  # rows and columns kept in order: the lower triangle stays lower
         self._slot = {j: 3 + 2 * i for i, j in enumerate(kept)}
+        self.jacobians.forgot(list(gone))
 
     # -- reading the lower-triangle storage ----------------------------------------------
     def _block(self, rows: slice) -> Matrix:
@@ -195,15 +200,17 @@ class EkfSlam:
         self._x, self._P = np.concatenate([self._x, means]), P
         for i, placement in enumerate(placements):
             self._slot[placement.landmark] = n + 2 * i
+        self.jacobians.placed(tuple(p.landmark for p in placements), means.reshape(m, 2))
 
     def predict(self, control: Motion) -> PredictStep:
         """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
 
         P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map;
-        P_map,map is not touched.
+        P_map,map is not touched. G is the model's, or the one ``jacobians`` puts in its place.
         """
         prior = self.pose_belief()
         moved, G, R_world = self.models.motion.move(prior.mean, control)
+        G = self.jacobians.motion(G, prior.mean, moved)
         self._x[POSE] = moved
         self._x[2] = wrap(self._x[2])
         P = self._P
@@ -243,7 +250,8 @@ class EkfSlam:
     def linearise(self, observed: list[tuple[int, Vector, Matrix]]) -> Linearisation:
         """The linearisation of one correction with the stacked observations ``observed`` of
         (landmark id, z, Q) at the current state: z_hat, the innovation and H's blocks from the
-        model, with the noise. H P, S and its factor are ``correct``'s: H P is formed in place there."""
+        model (then from where ``jacobians`` says), with the noise. H P, S and its factor are
+        ``correct``'s: H P is formed in place there."""
         m, d = len(observed), self._dim
         ids = tuple(j for j, _, _ in observed)
         starts = np.array([self._slot[j] for j in ids])
@@ -253,7 +261,7 @@ class EkfSlam:
         z_hat, H_pose, H_landmark = model.predict(self._x[POSE].copy(), landmarks)  # (m, d), (m, d, 3), (m, d, 2)
         nu = model.innovation(z, z_hat)
         Q = np.array([Qj for _, _, Qj in observed], dtype=np.float64).reshape(m, d, d)
-        return Linearisation(ids, starts, z, z_hat, nu, H_pose, H_landmark, Q)
+        return self.jacobians.measurement(Linearisation(ids, starts, z, z_hat, nu, H_pose, H_landmark, Q), model)
 
     def correct(self, lin: Linearisation, pose_variances: Vector) -> Linearisation:
         """The EKF correction of ``lin`` (from ``linearise`` at this state); ``pose_variances``,

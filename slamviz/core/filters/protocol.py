@@ -10,6 +10,7 @@ from typing import Literal, Protocol, TypeVar, runtime_checkable
 
 from slamviz.core.association.config import AssociationConfig
 from slamviz.core.errors import SlamvizError
+from slamviz.core.filters.jacobians import Jacobians
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
@@ -81,6 +82,9 @@ class FilterConfig:
         result, ``compressed.CompressedEkf``), with its ``region`` policy.
     forgetting : Forgetting
         Landmarks removed from the state as the robot moves on.
+    jacobians : a ``filters.jacobians.JACOBIANS`` entry
+        Where the Jacobians are evaluated: at the latest estimate ("current", the plain EKF), or
+        the consistent choices (first-estimate, observability-constrained, ideal).
     """
 
     sigmas: Sigmas = Sigmas()
@@ -92,6 +96,7 @@ class FilterConfig:
     form: Form = "full"
     region: Region = Region()
     forgetting: Forgetting = Forgetting()
+    jacobians: str = "current"
 
     @property
     def at_scale(self) -> bool:
@@ -159,6 +164,13 @@ class Associates(Protocol):
 
     tally: object
     origins: dict[int, int | None]
+
+
+@runtime_checkable
+class Linearises(Protocol):
+    """An engine whose Jacobians are evaluated where its ``jacobians`` says (``filters.jacobians``)."""
+
+    jacobians: Jacobians
 
 
 def capability(filter: object, kind: type[T]) -> T | None:

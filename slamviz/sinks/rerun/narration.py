@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.core.filters.jacobians import Jacobians
+from slamviz.core.filters.protocol import Linearises, capability
 from slamviz.core.models import MeasurementModel, Models
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Control, Motion
@@ -33,9 +35,15 @@ def describe_innovation(nu: Vector, model: MeasurementModel) -> str:
     return ", ".join(parts) + (f" ({model.frame})" if model.frame else "")
 
 
-def narrate(index: int, step: Step, models: Models, new_correlations: list[str]) -> str:
+def jacobians_of(state: object) -> Jacobians | None:
+    """The linearisation points of the filter ``state`` (``filters.jacobians``), if it chooses them."""
+    found = capability(state, Linearises)
+    return None if found is None else found.jacobians
+
+
+def narrate(index: int, step: Step, models: Models, new_correlations: list[str], jacobians: Jacobians | None = None) -> str:
     """Markdown for step ``index``: what the filter just did and what it changed, in the words
-    of its ``models``."""
+    of its ``models``; where each correction's H was evaluated when ``jacobians`` says."""
     head = f"### Step {index}: {step.kind} (line {step.record.line})\n\n"
     if isinstance(step, InitStep):
         return head + _initialised(step.landmarks, step.pose) + "\n"
@@ -45,7 +53,7 @@ def narrate(index: int, step: Step, models: Models, new_correlations: list[str])
     before = step.prior
     items = []
     for inn in step.innovations:
-        items.append("- " + narrate_correction(inn, models, None if joint else before))
+        items.append("- " + narrate_correction(inn, models, None if joint else before, jacobians))
         before = inn.posterior
     body = [_update_intro(step), "\n".join(items)] if items else [_update_intro(step)]
     if joint:
@@ -63,9 +71,10 @@ def narrate(index: int, step: Step, models: Models, new_correlations: list[str])
     return head + "\n\n".join(body) + "\n"  # paragraphs, the landmarks as one list
 
 
-def narrate_correction(inn: Innovation, models: Models, before: PoseBelief | None) -> str:
+def narrate_correction(inn: Innovation, models: Models, before: PoseBelief | None, jacobians: Jacobians | None = None) -> str:
     """One landmark's correction: its innovation, NIS, and the sigmas it shrank (the pose's
-    only when ``before`` is given: in batch mode the landmarks share one correction)."""
+    only when ``before`` is given: in batch mode the landmarks share one correction), and where
+    its H was evaluated when ``jacobians`` is not the plain EKF's."""
     dof = len(models.measurement.components)
     lo, hi = band(dof)
     verdict = "inside" if lo <= inn.nis <= hi else "OUTSIDE"
@@ -76,6 +85,8 @@ def narrate_correction(inn: Innovation, models: Models, before: PoseBelief | Non
     if before is not None:
         parts.append(f"pose sigma {_sigmas(before.cov)} -> {_sigmas(inn.posterior.cov)}")
     parts.append(f"L{inn.landmark} sigma (x, y) {_pair(inn.landmark_cov_prior)} -> {_pair(inn.landmark_cov)} m")
+    if jacobians is not None and (where := jacobians.describe(inn.landmark)):
+        parts.append(where)
     return "; ".join(parts) + "."
 
 

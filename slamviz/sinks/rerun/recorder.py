@@ -27,7 +27,7 @@ from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, po
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import legend_entries, log_legend
 from slamviz.sinks.rerun.metrics import AXES, beyond, log_series_names
-from slamviz.sinks.rerun.narration import correlations_created, narrate, narrate_correction
+from slamviz.sinks.rerun.narration import correlations_created, jacobians_of, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 from slamviz.sinks.rerun.names import extents, place
 from slamviz.sinks.rerun.world import HEADING, error_lines, log_grid, log_truth_landmarks, span, union, with_margin
@@ -195,7 +195,7 @@ class Recorder(Sink):
         self._corrected += [(inn.landmark, inn.z) for inn in innovations]
         ids, z = zip(*self._corrected)
         self._log_rays(pose.mean, Measurement(tuple(ids), np.array(z), 0))
-        lines = [narrate_correction(inn, self.models, self._last_pose) for inn in innovations]
+        lines = [narrate_correction(inn, self.models, self._last_pose, jacobians_of(state)) for inn in innovations]
         if len(state.x) <= NARRATION_MAX_STATE:
             self._log_covariance(state.P, state.landmark_ids, self._index)
         else:
@@ -345,7 +345,7 @@ class Recorder(Sink):
             kept = {inn.landmark for inn in step.innovations} & set(ids)  # forgetting may have removed some
             observed = {i for j in kept for i in (state.slot(j), state.slot(j) + 1)}
             created = correlations_created(self._previous_P, P, state_names(ids), observed | {0, 1, 2})
-        text = narrate(index, step, self.models, created)
+        text = narrate(index, step, self.models, created, jacobians_of(state))
         if (association := step.association) is not None:
             text += "\n" + narrate_association(association) + "\n"
         if events:

@@ -23,6 +23,13 @@ RAY = (120, 230, 230, 140)  # measurement rays, translucent
 
 BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
 SERIES = (90, 220, 230)  # the statistic itself
+#: A consistency study's curve per Jacobian choice (``filters.jacobians``), with the colour's name
+#: for the plot's title: the plain EKF's in the statistic's own colour, the consistent choices'
+#: apart from it, the ideal's white, the ceiling.
+JACOBIANS = {
+    "current": (SERIES, "cyan"), "first-estimate": ((255, 140, 50), "orange"),
+    "observability-constrained": ((90, 230, 110), "green"), "ideal": ((235, 235, 235), "white"),
+}
 BEYOND = (255, 120, 60)  # a statistic's marks where it is off its plot's axis
 #: A study's runs of one parameter share a plot, coloured by their value's rank: from blue (the
 #: smallest) through white to orange (the largest), so the order reads at a glance.
