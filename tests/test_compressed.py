@@ -35,10 +35,10 @@ def cases():
     ]
 
 
-def same_as_full(data, region, update):
+def same_as_full(data, region, update, jacobians="current"):
     family = family_of(data)
     config = FilterConfig(sigmas=SMALL if family.name == "course" else Sigmas(), update=update,
-                          initial_pose_sigmas=family.pose_sigmas, region=region)
+                          initial_pose_sigmas=family.pose_sigmas, region=region, jacobians=jacobians)
     models = models_for(data, config.sigmas)
     full = run(EkfSlam(config, models), data)
     compressed = run(CompressedEkf(config, models), data)
@@ -48,11 +48,23 @@ def same_as_full(data, region, update):
 @pytest.mark.parametrize("update", ["sequential", "batch"])
 @pytest.mark.parametrize(("load_data", "region"), cases())
 def test_compressed_equals_full(load_data, region, update):
+    compressed_equals_full(load_data, region, update, "current")
+
+
+@pytest.mark.parametrize("jacobians", ["first-estimate", "observability-constrained"])
+@pytest.mark.parametrize(("load_data", "region"), [c for c in cases() if c.id in ("log-loop", "g2o-victoria-park-1k")])
+def test_compressed_equals_full_with_the_consistent_jacobians(load_data, region, jacobians):
+    """The first estimates live in one object every A shares, and Phi's pose rows take the G the
+    choice made: the compressed form is still the full EKF's arithmetic."""
+    compressed_equals_full(load_data, region, "sequential", jacobians)
+
+
+def compressed_equals_full(load_data, region, update, jacobians):
     try:
         data = load_data()
     except SlamvizError:
         pytest.skip("needs gtsam's datasets (pip install 'slamviz[datasets]')")
-    full, compressed = same_as_full(data, region, update)
+    full, compressed = same_as_full(data, region, update, jacobians)
     assert len(compressed.updates) >= 5  # the region changed many times
     assert compressed.landmark_ids == full.landmark_ids
     scale = np.abs(full.P).max()
@@ -186,3 +198,15 @@ def test_the_recording_shows_the_region_global_updates_and_forgetting(tmp_path, 
                for label in row["Points2D:labels"])
     code, stdout, _ = run_cli(capsys, "eval", data, "--json", *options)
     assert len(json.loads(stdout)["landmark_ids"]) <= 60 + 20
+
+
+def test_a_sensor_reaching_beyond_the_region_keeps_what_it_observes_in_a():
+    """Every landmark seen at every step, a region of 6 m: a B landmark observed brings a new
+    region, and the A landmarks the same scan observes stay in A though beyond the radius (they
+    went to B and were placed a second time, then the repartition after failed on the ids)."""
+    data = Scenario("loop", landmarks=30, steps=60, sigmas=SMALL, start_sigmas=(0.02, 0.02, 0.02), seed=4).run(0).dataset()
+    config = FilterConfig(sigmas=SMALL, initial_pose_sigmas=(0.02, 0.02, 0.02), region=Region(6.0, 2.0))
+    full, compressed = run(EkfSlam(config), data), run(CompressedEkf(config), data)
+    assert len(compressed.updates) >= 5 and compressed.landmark_ids == full.landmark_ids
+    np.testing.assert_allclose(compressed.x, full.x, rtol=0, atol=1e-9 * np.abs(full.x).max())
+    np.testing.assert_allclose(compressed.P, full.P, rtol=0, atol=1e-9 * np.abs(full.P).max())

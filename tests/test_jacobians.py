@@ -135,7 +135,6 @@ def test_the_default_is_the_plain_ekf_unchanged():
     "config, message",
     [
         (FilterConfig(jacobians="ideal"), "has no true trajectory"),
-        (FilterConfig(jacobians="first-estimate", form="compressed"), "takes --form full"),
         (FilterConfig(jacobians="sideways"), "unknown --jacobians 'sideways'"),
     ],
 )
@@ -149,6 +148,23 @@ def test_the_ideal_ekf_needs_the_datas_ids():
     dataset = WORLD.run(0).dataset()
     with pytest.raises(SlamvizError, match="needs the data's ids"):
         filter_for(dataset, FilterConfig(jacobians="ideal", association=dataclasses.replace(FilterConfig().association, method="nn")))
+
+
+def test_the_compressed_form_runs_the_ideal_ekf_as_the_full_one():
+    from slamviz.core.filters import Region
+
+    dataset = Scenario("loop", landmarks=30, steps=60, start_sigmas=PRIOR, seed=4).run(0).dataset()
+    config = FilterConfig(initial_pose_sigmas=PRIOR, jacobians="ideal", region=Region(6.0, 2.0))
+    full = filter_for(dataset, config)
+    compressed = filter_for(dataset, dataclasses.replace(config, form="compressed"))
+    for engine in (full, compressed):
+        engine.initialise(dataset.first)
+        for record in dataset.records:
+            engine.update(record) if isinstance(record, Measurement) else engine.predict(record)
+    compressed.settle()
+    assert len(compressed.updates) >= 3
+    np.testing.assert_allclose(compressed.x, full.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(compressed.P, full.P, rtol=0, atol=1e-9)
 
 
 def test_forgotten_landmarks_leave_the_first_estimates():

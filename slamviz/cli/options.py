@@ -189,7 +189,7 @@ def add_filter_settings(parser: argparse.ArgumentParser, side_by_side: bool = Fa
         help="where the motion and measurement Jacobians are evaluated: current, the latest estimate (the "
         "plain EKF, default); first-estimate, each state's first estimate (FEJ-EKF); observability-constrained, "
         "the latest estimate projected to keep the unobservable directions (OC-EKF); ideal, the true state "
-        "(simulated data with true poses and ids only), the ceiling of any choice. With --form full"
+        "(simulated data with true poses and ids only), the ceiling of any choice"
         + ("; several, separated by commas, run side by side on the same draws" if side_by_side else ""),
     )
     add_association_options(parser)

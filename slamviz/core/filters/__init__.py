@@ -1,7 +1,8 @@
 """The filters: the ``Filter`` protocol, its configuration, and the variants by name.
 
 Adding a filter variant: a module beside ``ekf.py`` with a class that follows ``Filter`` (taking
-a ``FilterConfig`` and the data's ``Models``), plus one line in ``FILTERS``. Association and
+a ``FilterConfig``, the data's ``Models`` and the ``jacobians.Jacobians`` its corrections use),
+plus one line in ``FILTERS``. Association and
 forgetting are not variants but layers in front of any of them (``associating.Associating``,
 ``forgetting.Forgetful``, both ``layer.Layer``), chosen by ``FilterConfig.association`` and
 ``FilterConfig.forgetting``.
@@ -59,10 +60,7 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
             "return by itself: use the data's ids (--association known)"
         )
     _check_jacobians(config, method)
-    if config.jacobians == "current":
-        engine = FILTERS[config.form](config, models)
-    else:  # the full form (``_check_jacobians``); the ideal EKF reads the data's truth
-        engine = EkfSlam(config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
+    engine = FILTERS[config.form](config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
     if method != "known":
         _check_scan_sizes(dataset)
         engine = Associating(engine, dataclasses.replace(config.association, method=method))
@@ -72,15 +70,7 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
 
 
 def _check_jacobians(config: FilterConfig, method: str) -> None:
-    """One line where ``config.jacobians`` can't apply: the compressed form's global update carries
-    the plain EKF's Jacobians, and the ideal EKF's true landmarks are the data's ids."""
-    if config.jacobians == "current":
-        return
-    if config.form == "compressed":
-        raise SlamvizError(
-            f"--jacobians {config.jacobians} takes --form full for now: the compressed form's accumulated "
-            "matrices are built from the plain EKF's Jacobians"
-        )
+    """One line where ``config.jacobians`` can't apply: the ideal EKF's true landmarks are the data's ids."""
     if config.jacobians == "ideal" and method != "known":
         raise SlamvizError(
             f"--jacobians ideal evaluates H at each landmark's true position, which needs the data's ids: "

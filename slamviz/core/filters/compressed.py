@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters.ekf import EkfSlam
+from slamviz.core.filters.jacobians import Jacobians, jacobians_for
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
@@ -54,11 +55,14 @@ class CompressedEkf:
     """EKF-SLAM whose updates touch only the region around the robot (module docstring); it
     follows the ``Filter`` protocol and gives the full EKF's x and P."""
 
-    def __init__(self, config: FilterConfig = FilterConfig(), models: Models | None = None) -> None:
+    def __init__(
+        self, config: FilterConfig = FilterConfig(), models: Models | None = None, jacobians: Jacobians | None = None
+    ) -> None:
         self.config = config
         self.models = models or course_models(config.sigmas)
         self.region = config.region
-        self.local = EkfSlam(config, self.models)
+        self.jacobians = jacobians or jacobians_for(config.jacobians, config.initial_pose)  # shared by every A
+        self.local = EkfSlam(config, self.models, jacobians=self.jacobians)
         self.b_ids: list[int] = []
         self.x_B = np.zeros(0)
         self.P_BB = np.zeros((0, 0))  # lower triangle current: B's covariance at the phase's start
@@ -118,13 +122,14 @@ class CompressedEkf:
 
     def _repartition(self, reason: str, into_a: set[int] = frozenset()) -> None:
         """A global update, then A made the landmarks within the region's radius of the robot (and
-        ``into_a``), B the rest, the region centred on the robot. The new blocks are gathered from
+        ``into_a``, wherever they are), B the rest, the region centred on the robot. The new blocks are gathered from
         the old ones (P_AA, P_AB, P_BB's lower triangle): one pass over P_BB, no whole P formed."""
         start = time.perf_counter()
         self._apply()
         x_A, x_B, a_ids = self.local.x, self.x_B, self.local.landmark_ids
         pose = x_A[:3]
         near_a = np.hypot(*(x_A[3:].reshape(-1, 2) - pose[:2]).T) <= self.region.radius
+        near_a |= np.isin(np.array(a_ids, dtype=np.int64), np.array(sorted(into_a), dtype=np.int64))
         near_b = np.hypot(*(x_B.reshape(-1, 2) - pose[:2]).T) <= self.region.radius
         near_b |= np.isin(np.array(self.b_ids, dtype=np.int64), np.array(sorted(into_a), dtype=np.int64))
         keep, out = entries(np.flatnonzero(near_a), 3), entries(np.flatnonzero(~near_a), 3)
@@ -145,7 +150,9 @@ class CompressedEkf:
         self.b_ids = [b_ids[i] for i in np.flatnonzero(~near_b)] + [a_ids[i] for i in np.flatnonzero(~near_a)]
         local_ids = tuple(a_ids[i] for i in np.flatnonzero(near_a)) + tuple(moved_in)
         x_local = np.concatenate([x_A[keep], x_B[come]])
-        self.local = EkfSlam.holding(StateSnapshot(x_local, new_a, local_ids), self.config, self.models, self.local.initialiser)
+        self.local = EkfSlam.holding(
+            StateSnapshot(x_local, new_a, local_ids), self.config, self.models, self.local.initialiser, self.jacobians
+        )
         self.x_B = np.concatenate([x_B[stay], x_A[out]])
         self.P_BB, self.P_AB0 = new_b, np.ascontiguousarray(new_ab)
         self.centre = pose[:2].copy()
@@ -158,6 +165,7 @@ class CompressedEkf:
         P_AB0's columns with no global update; A's (rare: A is what the robot sees) after one,
         from the local state and P_AB's rows."""
         gone = set(landmarks)
+        self.jacobians.forgot(list(gone))
         self._added = [j for j in self._added if j not in gone]
         self._changed()
         a_ids = self.local.landmark_ids
@@ -281,11 +289,10 @@ class CompressedEkf:
         return step
 
     def predict(self, control: Motion) -> PredictStep:
-        """The local predict; Phi's pose rows times G; a global update and a new region when the
-        robot has left the region."""
-        G = self.models.motion.move(self.local.x[:3].copy(), control)[1]
+        """The local predict; Phi's pose rows times its G (the one ``jacobians`` chose); a global
+        update and a new region when the robot has left the region."""
         step = self.local.predict(control)
-        self.Phi[:3] = G @ self.Phi[:3]
+        self.Phi[:3] = self.local.G @ self.Phi[:3]
         self._pending = True
         if np.hypot(*(self.local.x[:2] - self.centre)) > self.region.leave:
             self._repartition("left the region")
@@ -294,8 +301,9 @@ class CompressedEkf:
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
         """The local update, each correction's linearisation accumulated into Phi, Psi, theta; a B
         landmark observed brings a global update and a new region first."""
-        if seen := set(measurement.landmark_ids or ()) & set(self.b_ids):
-            self._repartition("a landmark of B was observed", seen)
+        ids = set(measurement.landmark_ids or ())
+        if ids & set(self.b_ids):  # all it observes into A: one of A beyond the radius would be placed again
+            self._repartition("a landmark of B was observed", ids)
 
         def accumulate(correction: Linearisation) -> None:
             self._accumulate(correction)

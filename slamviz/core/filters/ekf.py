@@ -97,11 +97,12 @@ class EkfSlam:
     @classmethod
     def holding(
         cls, state: StateSnapshot, config: FilterConfig = FilterConfig(), models: Models | None = None,
-        initialiser: Initialiser | None = None,
+        initialiser: Initialiser | None = None, jacobians: Jacobians | None = None,
     ) -> EkfSlam:
         """An engine whose state is a copy of ``state`` (P symmetrised), to take one step from it
-        (``initialiser``: the landmarks waiting to be placed, carried on)."""
-        engine = cls(config, models, initialiser)
+        (``initialiser``: the landmarks waiting to be placed, ``jacobians``: the linearisation
+        points and their first estimates, both carried on)."""
+        engine = cls(config, models, initialiser, jacobians)
         engine._x = np.array(state.x, dtype=np.float64)
         engine._P = symmetric(np.array(state.P, dtype=np.float64))
         engine._slot = {j: 3 + 2 * i for i, j in enumerate(state.landmark_ids)}
@@ -210,7 +211,7 @@ class EkfSlam:
         """
         prior = self.pose_belief()
         moved, G, R_world = self.models.motion.move(prior.mean, control)
-        G = self.jacobians.motion(G, prior.mean, moved)
+        self.G = G = self.jacobians.motion(G, prior.mean, moved)  # kept: the compressed form's Phi takes it too
         self._x[POSE] = moved
         self._x[2] = wrap(self._x[2])
         P = self._P
