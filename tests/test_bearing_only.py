@@ -116,3 +116,23 @@ def test_a_bearing_noise_below_double_precisions_reach_is_no_traceback(tmp_path,
     from inprocess import strict_json
 
     assert strict_json(out)["landmark_ids"] == []
+
+
+def test_landmarks_never_placed_are_said_not_left_out_silently(tmp_path, capsys):
+    """The course world's bearings with the course's odometry never pass the fit's test: eval and
+    play say so (with each landmark's observations) instead of an empty table."""
+    import json
+
+    data = tmp_path / "b.log"
+    code, _, err = run_cli(capsys, "simulate", "course", "--sensor", "bearing", "-o", data)
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "eval", data, "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["landmark_ids"] == [] and report["unplaced"] == {str(j): 30 for j in range(6)}
+    code, out, err = run_cli(capsys, "eval", data)
+    said = [line for line in out.splitlines() if "never placed" in line]
+    assert said == [said[0]] and "6 landmarks observed but never placed (observations: L0 30," in said[0]
+    assert "none is in the map, so the pose is dead reckoning" in said[0]
+    code, out, err = run_cli(capsys, "play", data, "--save", tmp_path / "b.rrd")
+    assert code == 0 and "6 landmarks observed but never placed" in out + err

@@ -27,6 +27,23 @@ def test_accepts_tabs_spaces_trailing_separators_crlf_blank_lines_and_no_final_n
     np.testing.assert_array_equal(measurement.z, [[1.2, 6.1], [1.4, 12.0]])
 
 
+@pytest.mark.parametrize("scenario", ["course", "loop"])
+def test_a_byte_order_mark_windows_editors_write_is_read_past(tmp_path, scenario):
+    """A log saved by Notepad starts with U+FEFF: it was read as course-format numbers and refused."""
+    from slamviz.dataset.log import format_log
+    from slamviz.dataset.simulate import Scenario
+
+    sim = Scenario(scenario, steps=4).run()
+    plain, marked = tmp_path / "plain.log", tmp_path / "marked.log"
+    plain.write_text(format_log(sim.first, sim.records, sim.truth, {}))
+    marked.write_bytes(b"\xef\xbb\xbf" + plain.read_bytes())
+    assert load(marked).format == "log"
+    assert_same_records(load(plain).records, load(marked).records)
+    course = tmp_path / "course.txt"
+    course.write_bytes(b"\xef\xbb\xbf1.1 6.7 1.3 12.4\n3.0 0.0\n")
+    assert load(course).first.z[0, 0] == 1.1
+
+
 def test_records_are_read_only(tmp_path):
     path = tmp_path / "d.txt"
     path.write_text("1 2 3 4\n")

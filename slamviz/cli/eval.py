@@ -11,13 +11,15 @@ import numpy as np
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
 from slamviz.core.evaluation import LandmarkErrors, landmark_origins
-from slamviz.core.filters import Associates, Filter, capability, filter_for
+from slamviz.core.filters import Associates, Filter, capability, filter_for, unplaced
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset
 from slamviz.core.run import check_final_covariance
 from slamviz.core.steps import State, Step
 from slamviz.sinks import Sink, run_filter
-from slamviz.sinks.console import association_summary, covariance_text, errors_table, estimates_table, run_header
+from slamviz.sinks.console import (
+    association_summary, covariance_text, errors_table, estimates_table, run_header, unplaced_summary,
+)
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -62,6 +64,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))
+    if (never := unplaced_summary(unplaced(engine), len(engine.landmark_ids))) is not None:
+        print(never)
     if (associates := capability(engine, Associates)) is not None:
         print(association_summary(associates.tally))
     if args.print_cov:
@@ -84,6 +88,7 @@ def _as_json(
         "init_cross_cov": config.init_cross_cov,
         "sigmas": None if family_of(dataset).noise_from_records else config.sigmas.as_dict(),
         "landmark_ids": list(engine.landmark_ids),
+        "unplaced": {str(j): n for j, n in sorted(unplaced(engine).items())},
         "final_state": engine.x.tolist(),
         "initial_covariance": initial_P.tolist(),
         "final_covariance": engine.P.tolist(),

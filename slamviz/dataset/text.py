@@ -38,7 +38,8 @@ MAX_BYTES = 2 * 2**30  # a data file beyond this is not one slamviz can hold in 
 
 
 def read_lines(path: str | os.PathLike[str]) -> list[str]:
-    """The lines of a text file, CR/LF endings removed; a ``DataError`` for anything unreadable."""
+    """The lines of a text file, CR/LF endings and a leading byte-order mark (Windows editors write
+    one) removed; a ``DataError`` for anything unreadable."""
     name = str(path)
     if not name:
         raise DataError("''", None, "expected a file name, found an empty one")
@@ -60,7 +61,7 @@ def read_lines(path: str | os.PathLike[str]) -> list[str]:
     try:
         if b"\0" in raw:
             raise UnicodeDecodeError("utf-8", raw, raw.index(b"\0"), raw.index(b"\0") + 1, "NUL")
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw.count(b"\n", 0, exc.start) + 1
         raise DataError(name, line, "expected text, found binary bytes") from None

@@ -13,6 +13,7 @@ from slamviz.core.association.decisions import Tally
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
+from slamviz.core.models.delayed import SPREAD
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
 from slamviz.core.steps import State
@@ -69,6 +70,9 @@ class Progress(Sink):
         self.erase()
 
 
+MAX_UNPLACED = 6  # the unplaced landmarks listed by name
+
+
 def summary(records: int, written: str | None, errors: LandmarkErrors | None) -> str:
     """Records processed, file written, mean landmark errors when truth is known."""
     parts = [f"{records} records processed"]
@@ -81,6 +85,22 @@ def summary(records: int, written: str | None, errors: LandmarkErrors | None) ->
             + (f" ({errors.undefined} landmarks without one: P_jj not positive definite)" if errors.undefined else "")
         )
     return "slamviz: " + "; ".join(parts)
+
+
+def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
+    """One line on the landmarks observed but never placed (``filters.unplaced``), beside the
+    ``mapped`` ones; None when every landmark observed was placed."""
+    if not waiting:
+        return None
+    listed = ", ".join(f"L{j} {n}" for j, n in sorted(waiting.items())[:MAX_UNPLACED])
+    more = f" and {len(waiting) - MAX_UNPLACED} more" if len(waiting) > MAX_UNPLACED else ""
+    outcome = "none is in the map, so the pose is dead reckoning" if not mapped else f"{mapped} are in the map"
+    return (
+        f"slamviz: {len(waiting)} landmark{'s' if len(waiting) > 1 else ''} observed but never placed "
+        f"(observations: {listed}{more}); {outcome}. Delayed initialisation places a landmark once a fit of its "
+        f"observations passes its chi-square test and its spread is within {100 * SPREAD:.0f}% of its distance: "
+        "bearings need rays from far enough apart, ranges a baseline off their line"
+    )
 
 
 def association_summary(tally: Tally) -> str:

@@ -19,7 +19,7 @@ from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
 from slamviz.core.filters.protocol import (
-    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Region, Regional, Scoped,
+    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped,
     Settles, capability,
 )
 from slamviz.core.models import Invertible, models_for
@@ -27,7 +27,7 @@ from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
     "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
-    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Region", "Regional", "Scoped", "Settles",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles",
     "association_method", "capability", "filter_for",
 ]
 
@@ -87,6 +87,13 @@ def _check_scan_sizes(dataset: Dataset) -> None:
                 f"{dataset.path}:{record.line}: a scan of {len(record.z):,} returns; association (nn, jcbb) "
                 f"takes at most {MAX_SCAN_RETURNS:,} per scan"
             )
+
+
+def unplaced(filter: Filter) -> dict[int, int]:
+    """The landmarks ``filter`` observed but has not placed, with their observation counts (a
+    delayed initialiser's, ``core.models.delayed``); empty for one that places every landmark at once."""
+    places = capability(filter, Places)
+    return {} if places is None else dict(places.initialiser.waiting())
 
 
 def association_method(dataset: Dataset, config: FilterConfig) -> str:

@@ -184,6 +184,11 @@ class CompressedEkf:
             self.P_BB = self.P_BB[np.ix_(cols, cols)]  # kept in order: the lower triangle stays lower
             self.P_AB0 = self.P_AB0[:, cols]
 
+    @property
+    def initialiser(self):
+        """A's: what places the landmarks first seen (``Places``)."""
+        return self.local.initialiser
+
     def checked_scope(self):
         """What the run loop's checks need to read after an operation: A alone (an ``EkfSlam``)
         when B has not changed since the last check (O(n_A) instead of O(n)), else the whole."""

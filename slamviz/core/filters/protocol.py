@@ -12,7 +12,7 @@ from slamviz.core.association.config import AssociationConfig
 from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.jacobians import Jacobians
 from slamviz.core.filters.linearisation import Linearisation
-from slamviz.core.models import Models
+from slamviz.core.models import Initialiser, Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Measurement, Motion
@@ -164,6 +164,14 @@ class Associates(Protocol):
 
     tally: object
     origins: dict[int, int | None]
+
+
+@runtime_checkable
+class Places(Protocol):
+    """An engine whose new landmarks enter through ``initialiser`` (``core.models.Initialiser``),
+    which may keep some waiting (delayed initialisation)."""
+
+    initialiser: Initialiser
 
 
 @runtime_checkable

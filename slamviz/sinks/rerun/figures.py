@@ -21,7 +21,8 @@ NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's 
 CAPTIONS = {
     "History (all past steps)": "The run: the trajectory and the past steps' covariance ellipses (magenta predicted, "
     "blue updated pose; red new, green updated landmarks)",
-    "Current step": "The current step: the pose, its rays to the measured points and the landmark estimates",
+    "Current step": "The current step: the pose, what each measurement says of its landmark (a ray, a ring or a "
+    "line of sight: see the legend) and the landmark estimates",
     "P": "The covariance P",
     "Correlation": "The correlations of P",
     "Legend": "What the colours of the world views mean",
