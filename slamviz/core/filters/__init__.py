@@ -56,8 +56,8 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
     if method != "known" and not isinstance(models.measurement, Invertible):
         raise SlamvizError(
             f"{dataset.path}: --association {method} needs a sensor one observation of which fixes a landmark; "
-            f"one {models.measurement.components[0][0]} puts its landmark anywhere along a curve, so it can't pair a "
-            "return by itself: use the data's ids (--association known)"
+            f"one {models.measurement.components[0][0]} puts its landmark anywhere on its sighting ({models.sighting}), "
+            "so it can't pair a return by itself: use the data's ids (--association known)"
         )
     _check_jacobians(config, method)
     engine = FILTERS[config.form](config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
