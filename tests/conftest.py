@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -42,3 +43,15 @@ def assert_same_records(expected, actual) -> None:
             np.testing.assert_array_equal(a.z, b.z)
         else:
             assert (a.d, a.alpha) == (b.d, b.alpha)
+
+
+@pytest.fixture(autouse=True)
+def interruptible_children():
+    """Every command a test starts takes Ctrl-C as a terminal's child does. In one CI run a SIGINT
+    test saw eval run to the end (exit 0): a child inherits a blocked or ignored SIGINT, and
+    something earlier in the same worker (the executors' tests start ray and dask clusters) can
+    leave one so; which was not pinned down. Each test starts from a terminal's state."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield

@@ -107,13 +107,13 @@ def test_jacobian_choices_run_side_by_side_on_the_same_draws(tmp_path):
                    timeout=300)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
-    assert report["runs"] == 4 and list(report["jacobians"]) == choices
+    assert report["runs"] == 4 and list(report["by_jacobians"]) == choices
     for choice in choices:
-        nees = report["jacobians"][choice]["nees"]
+        nees = report["by_jacobians"][choice]["nees"]
         rows = [(s, r["Scalars:scalars"][0]) for s, r in rrd.rows(out, f"consistency/nees/{choice}") if s is not None]
         np.testing.assert_allclose([v for _, v in rows], np.array(nees["mean_per_step"]) / 3, rtol=1e-12)
-        assert report["jacobians"][choice]["nis"]["dof"] == report["jacobians"]["current"]["nis"]["dof"]
-    means = {c: report["jacobians"][c]["nees"]["mean_per_step"] for c in choices}
+        assert report["by_jacobians"][choice]["nis"]["dof"] == report["by_jacobians"]["current"]["nis"]["dof"]
+    means = {c: report["by_jacobians"][c]["nees"]["mean_per_step"] for c in choices}
     assert means["first-estimate"] != means["current"] and means["observability-constrained"] != means["first-estimate"]
     title = next(name for name in rrd.plot_ranges(out) if name.startswith("Average pose NEES"))
     assert all(f"{colour} {c}" in title for c, colour in zip(choices, ["cyan", "orange", "green", "white"]))

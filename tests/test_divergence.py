@@ -153,6 +153,29 @@ def test_a_consistency_run_that_breaks_beside_others_names_its_jacobians(capsys)
     one_line_error(code, out, err, "slamviz: --jacobians first-estimate: consistency run 0: the covariance lost positive definiteness")
 
 
+def test_a_choice_that_diverges_beside_others_is_reported_and_the_others_kept(capsys, monkeypatch, tmp_path):
+    import slamviz.cli.consistency as consistency
+
+    real = consistency.monte_carlo
+
+    def diverging_for_fej(scenario, config, *args, **kwargs):
+        if config.jacobians == "first-estimate":
+            raise DivergenceError("the pose NEES is not finite", "why").at(7, 8, "consistency run 3")
+        return real(scenario, config, *args, **kwargs)
+
+    monkeypatch.setattr(consistency, "monte_carlo", diverging_for_fej)
+    code, out, err = run_cli(capsys, "consistency", "loop", "--runs", "2", "--steps", "6", "--workers", "1", "--jacobians",
+                             "current,first-estimate", "--json", "--save", tmp_path / "c.rrd")
+    assert code == 1
+    report = strict_json(out)["by_jacobians"]
+    assert report["current"]["nees"]["fraction_in_band"] is not None
+    assert report["first-estimate"] == {"diverged": "--jacobians first-estimate: consistency run 3: the pose NEES is not "
+                                                    "finite at step 7 (line 8): why"}
+    code, out, err = run_cli(capsys, "consistency", "loop", "--runs", "2", "--steps", "6", "--workers", "1", "--jacobians",
+                             "current,first-estimate", "--save", tmp_path / "c.rrd")
+    assert code == 1 and "first-estimate Jacobians: diverged, consistency run 3: the pose NEES" in out + err
+
+
 def test_the_errors_survive_pickling_as_worker_processes_send_them():
     for error in (DivergenceError("what", "why").at(3, 4, "f.txt"), DataError("f.txt", 2, "expected x, found y")):
         again = pickle.loads(pickle.dumps(error))

@@ -19,7 +19,7 @@ from slamviz.core.filters.jacobians import JACOBIANS, constrained, jacobians_for
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Measurement
 from slamviz.dataset import load
-from slamviz.dataset.simulate import Scenario
+from slamviz.dataset.simulate import Scenario, Sensor
 
 PRIOR = (0.02, 0.02, 0.02)
 WORLD = Scenario("loop", landmarks=5, steps=14, start_sigmas=PRIOR, seed=8)
@@ -68,6 +68,52 @@ def test_the_observability_matrix_keeps_three_unobservable_directions_unless_lin
         assert relative[n - 3] > 1e-6 > relative[n - 2]  # rank N - 2: the heading looks observable
     else:
         assert relative[n - 3] < 1e-12  # rank N - 3: x, y and heading unobservable, as in truth
+
+
+def worst_blindness(dataset, config) -> float:
+    """max |H N| / |H| over every correction, N the unobservable basis propagated with the
+    filter's own Jacobians: through each predict (N_pose <- Phi N_pose) and into each landmark
+    placed (N_l = L_p N_pose), from N at the initial pose."""
+    engine = filter_for(dataset, config)
+    x0, y0 = config.initial_pose[:2]
+    N = {"pose": np.array([[1.0, 0.0, -y0], [0.0, 1.0, x0], [0.0, 0.0, 1.0]])}
+    motion, placing, worst = engine.jacobians.motion, engine.jacobians.placing, [0.0]
+
+    def spy_motion(G, before, after):
+        Phi = motion(G, before, after)
+        N["pose"] = Phi @ N["pose"]
+        return Phi
+
+    def spy_placing(placements):
+        placements = placing(placements)
+        for p in placements:
+            N[p.landmark] = p.L_pose @ N["pose"]
+        return placements
+
+    def corrected(lin):
+        for i, j in enumerate(lin.ids):
+            H = np.concatenate([lin.H_pose[i], lin.H_landmark[i]], axis=1)
+            HN = H @ np.concatenate([N["pose"], N[j]])
+            worst[0] = max(worst[0], np.abs(HN).max() / np.abs(H).max())
+
+    engine.jacobians.motion, engine.jacobians.placing = spy_motion, spy_placing
+    engine.initialise(dataset.first)
+    for record in dataset.records:
+        engine.update(record, corrected) if isinstance(record, Measurement) else engine.predict(record)
+    return worst[0]
+
+
+@pytest.mark.parametrize("update", ["sequential", "batch"])
+@pytest.mark.parametrize("jacobians", JACOBIANS)
+def test_landmarks_placed_mid_run_keep_the_unobservable_directions_too(jacobians, update):
+    """A sensor of 8 m: most landmarks enter after the first line. Their L_p is written at the
+    choice's pose point, so H stays blind to N at every correction (found by an attack: L_p at the
+    corrected pose broke it, |H N| / |H| up to 0.5)."""
+    dataset = Scenario("loop", landmarks=12, steps=40, sensor=Sensor(8.0), start_sigmas=PRIOR, seed=3).run(0).dataset()
+    assert len(dataset.first.landmark_ids) < 12
+    worst = worst_blindness(dataset, FilterConfig(initial_pose_sigmas=PRIOR, init_cross_cov="exact", update=update,
+                                                  jacobians=jacobians))
+    assert worst > 1e-3 if jacobians == "current" else worst < 1e-9
 
 
 def test_the_constrained_jacobian_is_the_nearest_one_blind_to_the_unobservable_directions():
@@ -146,7 +192,7 @@ def test_choices_that_cannot_apply_are_refused_in_one_line(config, message):
 
 def test_the_ideal_ekf_needs_the_datas_ids():
     dataset = WORLD.run(0).dataset()
-    with pytest.raises(SlamvizError, match="needs the data's ids"):
+    with pytest.raises(SlamvizError, match="needs the data.s ids: it can.t follow the filter.s own association \\(nn\\)"):
         filter_for(dataset, FilterConfig(jacobians="ideal", association=dataclasses.replace(FilterConfig().association, method="nn")))
 
 

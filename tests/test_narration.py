@@ -139,9 +139,10 @@ def test_each_correction_says_where_its_jacobian_was_evaluated(tmp_path, jacobia
     assert slamviz("play", str(log), "--jacobians", jacobians, "--save", str(out)).returncode == 0
     assert slamviz("play", str(log), "--save", str(plain)).returncode == 0
     data = load(str(log))
-    placing = filter_for(data, FilterConfig(jacobians=jacobians))
+    config = FilterConfig(jacobians=jacobians, init_cross_cov="exact")  # the command line's default with these Jacobians
+    placing = filter_for(data, config)
     placing.initialise(data.first)
-    predicted = list(run_steps(filter_for(data, FilterConfig(jacobians=jacobians)), data))[3].posterior.mean
+    predicted = list(run_steps(filter_for(data, config), data))[3].posterior.mean
     pose = f"the pose as predicted ({predicted[0]:.2f}, {predicted[1]:.2f}, {np.degrees(predicted[2]):.1f} deg)"
 
     def step_4(path):

@@ -19,6 +19,7 @@ from slamviz.cli.options import (
 from slamviz.cli.simulate import add_scenario_options, scenario_from_args
 from slamviz.cli.values import whole_number_to
 from slamviz.core.consistency import Averaged, dof_summary
+from slamviz.core.filters import filter_for
 from slamviz.errors import DivergenceError, SlamvizError
 from slamviz.sinks.console import say
 from slamviz.sinks.rerun.consistency import consistency_blueprint, log_consistency
@@ -40,8 +41,9 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "--sigma-* the filter's. With the course's heading prior (0.1 rad) EKF-SLAM turns "
         "inconsistent within a few updates: it gains spurious information along the unobservable "
         "heading of the whole map; a tight prior such as --pose-sigmas 0.001,0.001,0.001 shows "
-        "the filter's consistency otherwise. --jacobians first-estimate,observability-constrained,ideal "
-        "runs the consistent variants beside the plain EKF on the same draws.",
+        "the filter's consistency otherwise. --jacobians current,first-estimate,observability-constrained,ideal "
+        "runs the plain EKF and the consistent variants side by side on the same draws (with exact initial "
+        "cross-covariances unless --init-cross-cov says otherwise).",
     )
     add_scenario_options(parser)
     add_filter_settings(parser, side_by_side=True)
@@ -56,40 +58,49 @@ def main(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     scenario = scenario_from_args(args, start_sigmas=config.initial_pose_sigmas)
     try:
-        scenario.run(0)  # a bad world fails here, before any process starts
+        first = scenario.run(0).dataset("consistency run 0")  # a bad world fails here, before any process starts
     except ValueError as exc:
         raise SlamvizError(f"consistency: {exc}") from None
-    results = {choice: _study(scenario, config, choice, args) for choice in args.jacobians}
-    summary = _summary(results, scenario.name)
+    for choice in args.jacobians:  # a choice the data can't take is refused before any study runs
+        filter_for(first, dataclasses.replace(config, jacobians=choice))
+    studies = {choice: _study(scenario, config, choice, args) for choice in args.jacobians}
+    results = {choice: r for choice, r in studies.items() if isinstance(r, Consistency)}
+    if not results:
+        raise next(iter(studies.values()))
+    summary = _summary(studies, scenario.name)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
         target_from_args(args), consistency_blueprint(results), default_path, lambda rec: log_consistency(rec, results, summary)
     )
     if args.json:
-        sys.stdout.write(json.dumps(_as_json(results), allow_nan=False) + "\n")
+        sys.stdout.write(json.dumps(_as_json(studies), allow_nan=False) + "\n")
     else:
         say(summary, sys.stderr if args.stdout else None)
         if written:
             say(f"slamviz: wrote {written}", sys.stderr if args.stdout else None)
-    return 0
+    return 0 if len(results) == len(studies) else 1
 
 
-def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency:
-    """The Monte Carlo study of one Jacobian choice; a divergence says which choice it was in."""
+def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency | SlamvizError:
+    """The Monte Carlo study of one Jacobian choice; with several, a divergence is that choice's
+    result, named (the others still run); with one, it is raised."""
     try:
         return monte_carlo(scenario, dataclasses.replace(config, jacobians=choice), args.runs, args.workers, args.executor)
     except DivergenceError as exc:
         if len(args.jacobians) == 1:
             raise
-        raise SlamvizError(f"--jacobians {choice}: {exc}") from None
+        return SlamvizError(f"--jacobians {choice}: {exc}")
 
 
-def _summary(results: dict[str, Consistency], scenario: str) -> str:
-    first = next(iter(results.values()))
+def _summary(studies: dict[str, Consistency | SlamvizError], scenario: str) -> str:
+    first = next(r for r in studies.values() if isinstance(r, Consistency))
     lines = [f"consistency of {scenario}: {first.runs} runs, {len(first.nees.mean)} steps"]
-    for choice, result in results.items():
+    for choice, result in studies.items():
+        if isinstance(result, SlamvizError):
+            lines.append(f"{choice} Jacobians: diverged, {str(result).split(': ', 1)[1]}")
+            continue
         indent = ""
-        if len(results) > 1:
+        if len(studies) > 1:
             lines.append(f"{choice} Jacobians:")
             indent = "  "
         for name, averaged in (("NEES", result.nees), ("NIS", result.nis)):
@@ -109,8 +120,9 @@ def _statistic(name: str, averaged: Averaged, runs: int) -> str:
     return f"{name} ({dof_text}): 95% band of the {runs}-run mean {band_text}; {inside}"
 
 
-def _as_json(results: dict[str, Consistency]) -> dict[str, object]:
-    """One choice: {runs, nees, nis}; several: {runs, jacobians: {choice: {nees, nis}}}."""
+def _as_json(studies: dict[str, Consistency | SlamvizError]) -> dict[str, object]:
+    """One choice: {runs, jacobians, nees, nis}; several: {runs, by_jacobians: {choice: {nees, nis}
+    or {diverged}}}."""
     def entry(averaged: Averaged) -> dict[str, object]:
         return {
             "dof": dof_summary(averaged),
@@ -119,9 +131,16 @@ def _as_json(results: dict[str, Consistency]) -> dict[str, object]:
             "fraction_in_band": _value_or_none(averaged.fraction_in_band()),
         }
 
-    each = {choice: {"nees": entry(r.nees), "nis": entry(r.nis)} for choice, r in results.items()}
-    runs = next(iter(results.values())).runs
-    return {"runs": runs, **next(iter(each.values()))} if len(each) == 1 else {"runs": runs, "jacobians": each}
+    def outcome(result: Consistency | SlamvizError) -> dict[str, object]:
+        if isinstance(result, SlamvizError):
+            return {"diverged": str(result)}
+        return {"nees": entry(result.nees), "nis": entry(result.nis)}
+
+    runs = next(r for r in studies.values() if isinstance(r, Consistency)).runs
+    if len(studies) == 1:
+        (choice, result), = studies.items()
+        return {"runs": runs, "jacobians": choice, **outcome(result)}
+    return {"runs": runs, "by_jacobians": {choice: outcome(r) for choice, r in studies.items()}}
 
 
 def _value_or_none(value: float) -> float | None:

@@ -86,6 +86,7 @@ def _as_json(
         "k": dataset.k,
         "update": config.update,
         "init_cross_cov": config.init_cross_cov,
+        "jacobians": config.jacobians,
         "sigmas": None if family_of(dataset).noise_from_records else config.sigmas.as_dict(),
         "landmark_ids": list(engine.landmark_ids),
         "unplaced": {str(j): n for j, n in sorted(unplaced(engine).items())},

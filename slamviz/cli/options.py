@@ -177,9 +177,9 @@ def add_filter_settings(parser: argparse.ArgumentParser, side_by_side: bool = Fa
     group.add_argument(
         "--init-cross-cov",
         choices=CROSS_COV_MODES,
-        default="zero",
         help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
-        "(default), or the exact first-order terms",
+        "(default), or the exact first-order terms (the default with any --jacobians but current: "
+        "landmarks uncorrelated with the pose's heading are inconsistent whatever the Jacobians)",
     )
     group.add_argument(
         "--jacobians",
@@ -189,7 +189,7 @@ def add_filter_settings(parser: argparse.ArgumentParser, side_by_side: bool = Fa
         help="where the motion and measurement Jacobians are evaluated: current, the latest estimate (the "
         "plain EKF, default); first-estimate, each state's first estimate (FEJ-EKF); observability-constrained, "
         "the latest estimate projected to keep the unobservable directions (OC-EKF); ideal, the true state "
-        "(simulated data with true poses and ids only), the ceiling of any choice"
+        "(data with a true trajectory and ids: simulated logs, Plaza), the ceiling of any choice"
         + ("; several, separated by commas, run side by side on the same draws" if side_by_side else ""),
     )
     add_association_options(parser)
@@ -279,13 +279,19 @@ def config_from_args(args: argparse.Namespace, dataset: Dataset | None = None) -
         sigmas=sigmas_from_args(args),
         initial_pose_sigmas=args.pose_sigmas or default,
         update=args.update,
-        init_cross_cov=args.init_cross_cov,
+        init_cross_cov=args.init_cross_cov or default_cross_cov(args.jacobians),
         association=association_from_args(args),
         form=args.form,
         region=Region(args.region_radius, args.region_leave),
         forgetting=Forgetting(args.forget_beyond, args.max_landmarks),
         jacobians=args.jacobians[0],
     )
+
+
+def default_cross_cov(jacobians: tuple[str, ...] | list[str]) -> str:
+    """--init-cross-cov when not given: the course's zero, or exact once a consistent choice of
+    Jacobians runs (every choice of the run then shares it, so that they differ in one thing)."""
+    return "zero" if set(jacobians) <= {"current"} else "exact"
 
 
 def association_from_args(args: argparse.Namespace) -> AssociationConfig:

@@ -135,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
 def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report each
     function that departs, or where the student's run stopped."""
-    if (args.substeps or args.update != "sequential" or args.init_cross_cov != "zero" or args.heatmap_every
+    if (args.substeps or args.update != "sequential" or args.init_cross_cov not in (None, "zero") or args.heatmap_every
             or args.ellipses_every or config.jacobians != "current"):
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -52,6 +53,9 @@ def main(args: argparse.Namespace) -> int:
             runs = plan([parse_param(text) for text in args.param])
         except ValueError as exc:
             raise SlamvizError(f"sweep: --param {exc}") from None
+    if args.init_cross_cov is None:  # a consistent choice swept: every run shares its exact cross-covariances
+        config = dataclasses.replace(config, init_cross_cov=options.default_cross_cov(
+            [config.jacobians, *(r.value for r in runs if r.parameter == "jacobians")]))
     if family_of(dataset).noise_from_records and (varied := sorted({r.parameter for r in runs} & set(SIGMA_NAMES))):
         raise SlamvizError(
             f"sweep: {dataset.path} gives the noise on each of its lines, so {', '.join(varied)} would change "

@@ -137,7 +137,8 @@ def run_header(dataset: Dataset, config: FilterConfig) -> str:
     return (
         f"{dataset.path}: {landmarks}, {len(dataset.records)} records after the first "
         f"line ({dataset.controls} controls); update {config.update}, "
-        f"init cross-cov {config.init_cross_cov}; {sigmas}"
+        f"init cross-cov {config.init_cross_cov}"
+        + (f", {config.jacobians} Jacobians" if config.jacobians != "current" else "") + f"; {sigmas}"
     )
 
 

@@ -74,7 +74,7 @@ def _check_jacobians(config: FilterConfig, method: str) -> None:
     if config.jacobians == "ideal" and method != "known":
         raise SlamvizError(
             f"--jacobians ideal evaluates H at each landmark's true position, which needs the data's ids: "
-            f"it can't follow --association {method}"
+            f"it can't follow the filter's own association ({method})"
         )
 
 

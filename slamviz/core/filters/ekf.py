@@ -172,12 +172,14 @@ class EkfSlam:
             return ()
         return self.initialiser.place(self.pose_belief(), tuple(ids), np.asarray(z, dtype=np.float64), Q)
 
-    def _augment(self, placements: tuple[Placement, ...], exact: bool) -> None:
-        """Append the landmarks ``placements`` put at the current pose; ``exact`` chooses the
-        first-order cross terms over zeros (see ``initialise``)."""
+    def _augment(self, placements: tuple[Placement, ...], exact: bool) -> tuple[Placement, ...]:
+        """Append the landmarks ``placements`` put at the current pose, their L_p where
+        ``jacobians`` says (returned as used); ``exact`` chooses the first-order cross terms over
+        zeros (see ``initialise``)."""
         n, m = len(self._x), len(placements)
         if not m:
-            return
+            return placements
+        placements = self.jacobians.placing(placements)  # L_p where the Jacobians are evaluated
         P_pose = self._block(POSE)
         _check_room(n + 2 * m, m)
         means = np.concatenate([p.mean for p in placements])
@@ -201,7 +203,7 @@ class EkfSlam:
         self._x, self._P = np.concatenate([self._x, means]), P
         for i, placement in enumerate(placements):
             self._slot[placement.landmark] = n + 2 * i
-        self.jacobians.placed(tuple(p.landmark for p in placements), means.reshape(m, 2))
+        return placements
 
     def predict(self, control: Motion) -> PredictStep:
         """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
@@ -242,8 +244,8 @@ class EkfSlam:
             if on_correction is not None:
                 on_correction(done)
         ids = measurement.landmark_ids
-        placements = self._place([ids[i] for i in new], np.asarray(measurement.z)[new], np.asarray(Q)[new])
-        self._augment(placements, exact=True)
+        placed = self._place([ids[i] for i in new], np.asarray(measurement.z)[new], np.asarray(Q)[new])
+        placements = self._augment(placed, exact=True)
         return UpdateStep(
             measurement, prior, self.pose_belief(), innovations, nis, self._dim * len(known), placements
         )

@@ -16,11 +16,16 @@ matrix [H_0; H_1 Phi_0; H_2 Phi_1 Phi_0; ...]:
 - ``observability-constrained`` (Huang et al. 2010): Phi as above; H at the latest estimate, then
   its nearest matrix (Frobenius norm) with H N = 0, N at the first estimates:
   H* = H - H N (N^T N)^-1 N^T over the pose and the landmark's columns.
-- ``ideal``: every Jacobian at the true state (simulated data only), seen from the filter's
+- ``ideal``: every Jacobian at the true state (data with a true trajectory: simulated, Plaza), seen from the filter's
   initial pose: the truth moved rigidly so that its first pose lands on the filter's initial
   estimate. A start drawn from the prior puts the filter's whole world off the truth's by a
   global turn and shift that no measurement reveals (the unobservable directions); Jacobians at
   the unmoved truth would be off by that turn. This is the ceiling of any choice.
+
+A landmark placed mid-run enters with L_p, its position's Jacobian with respect to the pose; the
+consistent choices write it [I_2, J (l - p)] at their own pose point (the prediction, or the
+truth), so that L_p carries the pose's rows of N into the landmark's: N's [I_2, J l]. Taken at
+the corrected pose instead, every landmark placed after the first line would break the rank.
 
 Only the Jacobians move: z_hat and the innovation stay at the latest estimate. Phi's form holds for
 every motion model in ``core.models`` (each moves the robot in its own frame, so its G is
@@ -39,6 +44,7 @@ from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import MeasurementModel
 from slamviz.core.numerics import Matrix, Pose
 from slamviz.core.records import Dataset, Measurement
+from slamviz.core.steps import Placement
 
 #: The choices, the plain EKF's first.
 JACOBIANS = ("current", "first-estimate", "observability-constrained", "ideal")
@@ -48,6 +54,19 @@ def translation_column(before: Pose, after: Pose) -> Matrix:
     """Phi = [[1, 0, -(y' - y)], [0, 1, x' - x], [0, 0, 1]]: a planar move's Jacobian written with
     the positions of both its ends (ALGORITHMS.md, FEJ-EKF's motion Jacobian)."""
     return np.array([[1.0, 0.0, -(after[1] - before[1])], [0.0, 1.0, after[0] - before[0]], [0.0, 0.0, 1.0]])
+
+
+def placed_from(pose: Pose, landmarks: Matrix) -> Matrix:
+    """L_p = [I_2, J (l - p)] for landmarks (m, 2) placed from ``pose``: (m, 2, 3), the form a
+    planar placement's Jacobian takes (module docstring)."""
+    L = np.zeros((len(landmarks), 2, 3))
+    L[:, 0, 0] = L[:, 1, 1] = 1.0
+    L[:, 0, 2], L[:, 1, 2] = -(landmarks[:, 1] - pose[1]), landmarks[:, 0] - pose[0]
+    return L
+
+
+def _with_L_pose(placements: tuple[Placement, ...], L: Matrix) -> tuple[Placement, ...]:
+    return tuple(dataclasses.replace(p, L_pose=L_i) for p, L_i in zip(placements, L))
 
 
 def unobservable_basis(pose: Pose, landmarks: Matrix) -> Matrix:
@@ -83,8 +102,9 @@ class Jacobians(Protocol):
         """``lin`` (H at the latest estimate) with the H this choice uses."""
         ...
 
-    def placed(self, ids: tuple[int, ...], means: Matrix) -> None:
-        """Landmarks ``ids`` entered the state at ``means`` (m, 2)."""
+    def placing(self, placements: tuple[Placement, ...]) -> tuple[Placement, ...]:
+        """The placements about to enter the state, their L_p at this choice's point (module
+        docstring); their means are the landmarks' first estimates."""
         ...
 
     def forgot(self, ids: tuple[int, ...] | list[int]) -> None:
@@ -108,8 +128,8 @@ class Current:
     def measurement(self, lin: Linearisation, model: MeasurementModel) -> Linearisation:
         return lin
 
-    def placed(self, ids: tuple[int, ...], means: Matrix) -> None:
-        pass
+    def placing(self, placements: tuple[Placement, ...]) -> tuple[Placement, ...]:
+        return placements
 
     def forgot(self, ids: tuple[int, ...] | list[int]) -> None:
         pass
@@ -141,15 +161,18 @@ class FirstEstimates:
         _, H_pose, H_landmark = model.predict(self.pose.copy(), self.first(lin.ids))
         return dataclasses.replace(lin, H_pose=H_pose, H_landmark=H_landmark)
 
-    def placed(self, ids: tuple[int, ...], means: Matrix) -> None:
-        for j, mean in zip(ids, np.reshape(means, (-1, 2))):
-            self.landmarks[j] = np.array(mean, dtype=np.float64)
+    def placing(self, placements: tuple[Placement, ...]) -> tuple[Placement, ...]:
+        for p in placements:
+            self.landmarks[p.landmark] = np.array(p.mean, dtype=np.float64)
+        return _with_L_pose(placements, placed_from(self.pose, self.first(tuple(p.landmark for p in placements))))
 
     def forgot(self, ids: tuple[int, ...] | list[int]) -> None:
         for j in ids:
             self.landmarks.pop(j, None)
 
     def describe(self, landmark: int) -> str:
+        if landmark not in self.landmarks:  # forgotten right after its correction
+            return f"H at the first estimates (L{landmark}'s left the state with it)"
         return f"H at the first estimates: {_points(self.pose, landmark, self.landmarks[landmark], 'placed')}"
 
 
@@ -165,10 +188,9 @@ class ObservabilityConstrained(FirstEstimates):
         return dataclasses.replace(lin, H_pose=H[..., :3], H_landmark=H[..., 3:])
 
     def describe(self, landmark: int) -> str:
-        return (
-            "H at the latest estimate, projected to see no shift or turn of the whole world at the first "
-            f"estimates ({_points(self.pose, landmark, self.landmarks[landmark], 'placed')})"
-        )
+        where = (f" ({_points(self.pose, landmark, self.landmarks[landmark], 'placed')})" if landmark in self.landmarks
+                 else f" (L{landmark}'s left the state with it)")
+        return "H at the latest estimate, projected to see no shift or turn of the whole world at the first estimates" + where
 
 
 class AtTruth:
@@ -190,15 +212,16 @@ class AtTruth:
         _, H_pose, H_landmark = model.predict(self.poses[self.moves].copy(), true_landmarks)
         return dataclasses.replace(lin, H_pose=H_pose, H_landmark=H_landmark)
 
-    def placed(self, ids: tuple[int, ...], means: Matrix) -> None:
-        pass
+    def placing(self, placements: tuple[Placement, ...]) -> tuple[Placement, ...]:
+        true = np.array([self.landmarks[p.landmark] for p in placements]).reshape(-1, 2)
+        return _with_L_pose(placements, placed_from(self.poses[self.moves], true))
 
     def forgot(self, ids: tuple[int, ...] | list[int]) -> None:
         pass
 
     def describe(self, landmark: int) -> str:
         pose = self.poses[self.moves]
-        return f"H at the true state: {_points(pose, landmark, self.landmarks[landmark], 'true')}"
+        return f"H at the true state, seen from the filter's start: {_points(pose, landmark, self.landmarks[landmark], 'true')}"
 
 
 def _points(pose: Pose, landmark: int, position: Matrix, how: str) -> str:

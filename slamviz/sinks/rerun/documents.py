@@ -23,7 +23,7 @@ def description(dataset: Dataset, config: FilterConfig, ellipse_sigma: float) ->
     return f"""# EKF-SLAM on `{dataset.path}`
 
 {dataset.k} landmarks, {len(dataset.records)} records after the first line. Update mode
-**{config.update}**, initial cross-covariance **{config.init_cross_cov}**; {sigmas}.
+**{config.update}**, initial cross-covariance **{config.init_cross_cov}**, Jacobians **{config.jacobians}**; {sigmas}.
 
 Scrub the **step** timeline: step 0 initialises the landmarks from the first measurement line,
 then every record is one step: a *predict* (a control) or an *update* (a measurement line).
