@@ -16,9 +16,9 @@ matrix [H_0; H_1 Phi_0; H_2 Phi_1 Phi_0; ...]:
 - ``observability-constrained`` (Huang et al. 2010): Phi as above; H at the latest estimate, then
   its nearest matrix (Frobenius norm) with H N = 0, N at the first estimates:
   H* = H - H N (N^T N)^-1 N^T over the pose and the landmark's columns.
-- ``ideal``: every Jacobian at the true state (data with a true trajectory: simulated, Plaza), seen from the filter's
-  initial pose: the truth moved rigidly so that its first pose lands on the filter's initial
-  estimate. A start drawn from the prior puts the filter's whole world off the truth's by a
+- ``ideal``: every Jacobian at the true state (data with a true trajectory: simulated, Plaza),
+  seen from the filter's initial pose: the truth moved rigidly so that its first pose lands on
+  the filter's initial estimate. A start drawn from the prior puts the filter's whole world off the truth's by a
   global turn and shift that no measurement reveals (the unobservable directions); Jacobians at
   the unmoved truth would be off by that turn. This is the ceiling of any choice.
 
