@@ -50,6 +50,7 @@ class EkfSlam:
         self._dim = len(self.models.measurement.components)  # d, each measurement's components
         self.initialiser = initialiser or self.models.measurement.initialiser()
         self.jacobians = jacobians or jacobians_for(config.jacobians, config.initial_pose)
+        self.G: Matrix = np.eye(3)  # the motion Jacobian the last predict used (the compressed form's Phi takes it)
 
     # -- read-only views for sinks -------------------------------------------------------
     @property
@@ -213,7 +214,7 @@ class EkfSlam:
         """
         prior = self.pose_belief()
         moved, G, R_world = self.models.motion.move(prior.mean, control)
-        self.G = G = self.jacobians.motion(G, prior.mean, moved)  # kept: the compressed form's Phi takes it too
+        self.G = G = self.jacobians.motion(G, prior.mean, moved)
         self._x[POSE] = moved
         self._x[2] = wrap(self._x[2])
         P = self._P
