@@ -50,19 +50,22 @@ from slamviz.core.steps import Placement
 JACOBIANS = ("current", "first-estimate", "observability-constrained", "ideal")
 
 
+def placed_from(pose: Pose, points: Matrix) -> Matrix:
+    """[I_2, J (l - p)] for points l (m, 2) held rigidly by ``pose`` p: (m, 2, 3), their positions'
+    Jacobian with respect to the pose (a planar placement's L_p, module docstring); at p = 0 they
+    are the points' rows of N."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    L = np.zeros((len(points), 2, 3))
+    L[:, 0, 0] = L[:, 1, 1] = 1.0
+    L[:, 0, 2], L[:, 1, 2] = -(points[:, 1] - pose[1]), points[:, 0] - pose[0]
+    return L
+
+
 def translation_column(before: Pose, after: Pose) -> Matrix:
     """Phi = [[1, 0, -(y' - y)], [0, 1, x' - x], [0, 0, 1]]: a planar move's Jacobian written with
-    the positions of both its ends (ALGORITHMS.md, FEJ-EKF's motion Jacobian)."""
-    return np.array([[1.0, 0.0, -(after[1] - before[1])], [0.0, 1.0, after[0] - before[0]], [0.0, 0.0, 1.0]])
-
-
-def placed_from(pose: Pose, landmarks: Matrix) -> Matrix:
-    """L_p = [I_2, J (l - p)] for landmarks (m, 2) placed from ``pose``: (m, 2, 3), the form a
-    planar placement's Jacobian takes (module docstring)."""
-    L = np.zeros((len(landmarks), 2, 3))
-    L[:, 0, 0] = L[:, 1, 1] = 1.0
-    L[:, 0, 2], L[:, 1, 2] = -(landmarks[:, 1] - pose[1]), landmarks[:, 0] - pose[0]
-    return L
+    the positions of both its ends (ALGORITHMS.md, FEJ-EKF's motion Jacobian): the moved position's
+    ``placed_from`` the pose before, and the heading carried over."""
+    return np.vstack([placed_from(before, np.asarray(after)[:2])[0], [0.0, 0.0, 1.0]])
 
 
 def _with_L_pose(placements: tuple[Placement, ...], L: Matrix) -> tuple[Placement, ...]:
@@ -71,14 +74,11 @@ def _with_L_pose(placements: tuple[Placement, ...], L: Matrix) -> tuple[Placemen
 
 def unobservable_basis(pose: Pose, landmarks: Matrix) -> Matrix:
     """N restricted to the pose and landmarks (m, 2): (m, 5, 3), one [[I_2, J p], [0, 1], [I_2, J l]]
-    per landmark (module docstring)."""
-    m = len(landmarks)
-    N = np.zeros((m, 5, 3))
-    N[:, [0, 1, 3, 4], [0, 1, 0, 1]] = 1.0
-    N[:, 2, 2] = 1.0
-    N[:, 0, 2], N[:, 1, 2] = -pose[1], pose[0]
-    N[:, 3, 2], N[:, 4, 2] = -landmarks[:, 1], landmarks[:, 0]
-    return N
+    per landmark (module docstring): the pose's rows a move from the origin to p, the landmark's
+    ``placed_from`` the origin."""
+    origin = np.zeros(3)
+    pose_rows = np.broadcast_to(translation_column(origin, pose), (len(landmarks), 3, 3))
+    return np.concatenate([pose_rows, placed_from(origin, landmarks)], axis=1)
 
 
 def constrained(H: Matrix, N: Matrix) -> Matrix:
