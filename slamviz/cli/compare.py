@@ -15,7 +15,7 @@ from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import say
+from slamviz.sinks.console import jacobians_said, say
 from slamviz.sinks.rerun.compare import compare_blueprint, log_comparison
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies import batch
@@ -87,8 +87,7 @@ def summary(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | 
     d = c.pose_differences[-1]
     return "\n".join([
         f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
-        f"{'EKF (' + config.update + ' update)':28s}{c.ekf_seconds:.2f} s"
-        + (f", {config.jacobians} Jacobians" if config.jacobians != "current" else ""),
+        f"{'EKF (' + config.update + ' update)':28s}{c.ekf_seconds:.2f} s{jacobians_said(config)}",
         f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
         f"final error {c.batch.error:.6g})",
         f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",

@@ -66,7 +66,8 @@ def main(args: argparse.Namespace) -> int:
     studies = {choice: _study(scenario, config, choice, args) for choice in args.jacobians}
     results = {choice: r for choice, r in studies.items() if isinstance(r, Consistency)}
     if not results:
-        raise next(iter(studies.values()))
+        choice, exc = next(iter(studies.items()))
+        raise SlamvizError(_diverged(choice, exc))
     summary = _summary(studies, scenario.name)
     default_path = Path("recordings") / f"consistency-{scenario.name}.rrd"
     written = write_recording(
@@ -81,23 +82,28 @@ def main(args: argparse.Namespace) -> int:
     return 0 if len(results) == len(studies) else 1
 
 
-def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency | SlamvizError:
+def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency | DivergenceError:
     """The Monte Carlo study of one Jacobian choice; with several, a divergence is that choice's
-    result, named (the others still run); with one, it is raised."""
+    result (the others still run); with one, it is raised."""
     try:
         return monte_carlo(scenario, dataclasses.replace(config, jacobians=choice), args.runs, args.workers, args.executor)
     except DivergenceError as exc:
         if len(args.jacobians) == 1:
             raise
-        return SlamvizError(f"--jacobians {choice}: {exc}")
+        return exc
 
 
-def _summary(studies: dict[str, Consistency | SlamvizError], scenario: str) -> str:
+def _diverged(choice: str, exc: DivergenceError) -> str:
+    """A diverged choice's error, naming the choice (one line, as the study's own)."""
+    return f"--jacobians {choice}: {exc}"
+
+
+def _summary(studies: dict[str, Consistency | DivergenceError], scenario: str) -> str:
     first = next(r for r in studies.values() if isinstance(r, Consistency))
     lines = [f"consistency of {scenario}: {first.runs} runs, {len(first.nees.mean)} steps"]
     for choice, result in studies.items():
-        if isinstance(result, SlamvizError):
-            lines.append(f"{choice} Jacobians: diverged, {str(result).split(': ', 1)[1]}")
+        if isinstance(result, DivergenceError):
+            lines.append(f"{choice} Jacobians: diverged, {result}")
             continue
         indent = ""
         if len(studies) > 1:
@@ -120,7 +126,7 @@ def _statistic(name: str, averaged: Averaged, runs: int) -> str:
     return f"{name} ({dof_text}): 95% band of the {runs}-run mean {band_text}; {inside}"
 
 
-def _as_json(studies: dict[str, Consistency | SlamvizError]) -> dict[str, object]:
+def _as_json(studies: dict[str, Consistency | DivergenceError]) -> dict[str, object]:
     """One choice: {runs, jacobians, nees, nis}; several: {runs, by_jacobians: {choice: {nees, nis}
     or {diverged}}}."""
     def entry(averaged: Averaged) -> dict[str, object]:
@@ -131,16 +137,16 @@ def _as_json(studies: dict[str, Consistency | SlamvizError]) -> dict[str, object
             "fraction_in_band": _value_or_none(averaged.fraction_in_band()),
         }
 
-    def outcome(result: Consistency | SlamvizError) -> dict[str, object]:
-        if isinstance(result, SlamvizError):
-            return {"diverged": str(result)}
+    def outcome(choice: str, result: Consistency | DivergenceError) -> dict[str, object]:
+        if isinstance(result, DivergenceError):
+            return {"diverged": _diverged(choice, result)}
         return {"nees": entry(result.nees), "nis": entry(result.nis)}
 
     runs = next(r for r in studies.values() if isinstance(r, Consistency)).runs
     if len(studies) == 1:
         (choice, result), = studies.items()
-        return {"runs": runs, "jacobians": choice, **outcome(result)}
-    return {"runs": runs, "by_jacobians": {choice: outcome(r) for choice, r in studies.items()}}
+        return {"runs": runs, "jacobians": choice, **outcome(choice, result)}
+    return {"runs": runs, "by_jacobians": {choice: outcome(choice, r) for choice, r in studies.items()}}
 
 
 def _value_or_none(value: float) -> float | None:

@@ -17,9 +17,7 @@ from slamviz.core.records import Dataset
 from slamviz.core.run import check_final_covariance
 from slamviz.core.steps import State, Step
 from slamviz.sinks import Sink, run_filter
-from slamviz.sinks.console import (
-    association_summary, covariance_text, errors_table, estimates_table, run_header, unplaced_summary,
-)
+from slamviz.sinks.console import covariance_text, errors_table, estimates_table, run_header, run_notes
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -64,10 +62,8 @@ def main(args: argparse.Namespace) -> int:
         return 0
     print(run_header(dataset, engine.config))
     print(errors_table(errors) if errors is not None else estimates_table(engine))
-    if (never := unplaced_summary(unplaced(engine), len(engine.landmark_ids))) is not None:
-        print(never)
-    if (associates := capability(engine, Associates)) is not None:
-        print(association_summary(associates.tally))
+    for note in run_notes(engine):
+        print(note)
     if args.print_cov:
         print("\ncovariance after initialisation:")
         print(covariance_text(initial_P))

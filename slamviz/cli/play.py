@@ -16,12 +16,12 @@ from slamviz.cli.options import (
     target_from_args,
 )
 from slamviz.cli.values import positive_float, positive_int, timeout_seconds
-from slamviz.core.filters import Associates, FilterConfig, capability, filter_for, unplaced
+from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
 from slamviz.sinks import drive
-from slamviz.sinks.console import Progress, association_summary, say, summary, unplaced_summary
+from slamviz.sinks.console import Progress, run_notes, say, summary
 from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
@@ -125,10 +125,8 @@ def main(args: argparse.Namespace) -> int:
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
     say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
-    if (never := unplaced_summary(unplaced(engine), len(engine.landmark_ids))) is not None:
-        say(never, sys.stderr if args.stdout else None)
-    if (associates := capability(engine, Associates)) is not None:
-        say(association_summary(associates.tally), sys.stderr if args.stdout else None)
+    for note in run_notes(engine):
+        say(note, sys.stderr if args.stdout else None)
     return 0
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from slamviz.core.association.decisions import Tally
 from slamviz.core.evaluation import LandmarkErrors
-from slamviz.core.filters import FilterConfig
+from slamviz.core.filters import Associates, Filter, FilterConfig, capability, unplaced
 from slamviz.core.models import family_of
 from slamviz.core.models.delayed import SPREAD
 from slamviz.core.numerics import Matrix
@@ -103,6 +103,19 @@ def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
     )
 
 
+def run_notes(engine: Filter) -> list[str]:
+    """What a run's summary adds about ``engine``: the landmarks it never placed, its associations."""
+    notes = [unplaced_summary(unplaced(engine), len(engine.landmark_ids))]
+    if (associates := capability(engine, Associates)) is not None:
+        notes.append(association_summary(associates.tally))
+    return [note for note in notes if note is not None]
+
+
+def jacobians_said(config: FilterConfig) -> str:
+    """", first-estimate Jacobians" where the run's are not the plain EKF's, else ""."""
+    return f", {config.jacobians} Jacobians" if config.jacobians != "current" else ""
+
+
 def association_summary(tally: Tally) -> str:
     """The run's association in two lines: the map, and (with truth) precision and recall."""
     text = f"association {tally.method}: {tally.scans} scans, {tally.map_landmarks} landmarks in the map"
@@ -137,8 +150,7 @@ def run_header(dataset: Dataset, config: FilterConfig) -> str:
     return (
         f"{dataset.path}: {landmarks}, {len(dataset.records)} records after the first "
         f"line ({dataset.controls} controls); update {config.update}, "
-        f"init cross-cov {config.init_cross_cov}"
-        + (f", {config.jacobians} Jacobians" if config.jacobians != "current" else "") + f"; {sigmas}"
+        f"init cross-cov {config.init_cross_cov}{jacobians_said(config)}; {sigmas}"
     )
 
 

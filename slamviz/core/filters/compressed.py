@@ -128,10 +128,11 @@ class CompressedEkf:
         self._apply()
         x_A, x_B, a_ids = self.local.x, self.x_B, self.local.landmark_ids
         pose = x_A[:3]
+        wanted = np.array(sorted(into_a), dtype=np.int64)
         near_a = np.hypot(*(x_A[3:].reshape(-1, 2) - pose[:2]).T) <= self.region.radius
-        near_a |= np.isin(np.array(a_ids, dtype=np.int64), np.array(sorted(into_a), dtype=np.int64))
+        near_a |= np.isin(np.array(a_ids, dtype=np.int64), wanted)
         near_b = np.hypot(*(x_B.reshape(-1, 2) - pose[:2]).T) <= self.region.radius
-        near_b |= np.isin(np.array(self.b_ids, dtype=np.int64), np.array(sorted(into_a), dtype=np.int64))
+        near_b |= np.isin(np.array(self.b_ids, dtype=np.int64), wanted)
         keep, out = entries(np.flatnonzero(near_a), 3), entries(np.flatnonzero(~near_a), 3)
         keep = np.concatenate([np.arange(3), keep])
         come, stay = entries(np.flatnonzero(near_b)), entries(np.flatnonzero(~near_b))

@@ -19,11 +19,12 @@ def consistency_blueprint(results: dict[str, Consistency]) -> rrb.Blueprint:
     band and every value in view, and the summary."""
     nees = [r.nees for r in results.values()]
     nis = [r.nis for r in results.values()]
-    colours = "" if len(results) == 1 else ": " + ", ".join(f"{style.JACOBIANS[c][1]} {c}" for c in results) + ";"
+    colours = ", ".join(f"{style.JACOBIANS[c][1]} {c}" for c in results)  # the title names them: no legend
+    said = ", 95% band grey" if len(results) == 1 else f": {colours}; 95% band grey"
     return rrb.Blueprint(
         rrb.Vertical(
-            plot(f"Average pose NEES per dof{colours or ','} 95% band grey", "/consistency/nees", value_range(*nees)),
-            plot(f"Average NIS per dof{colours or ','} 95% band grey", "/consistency/nis", value_range(*nis)),
+            plot(f"Average pose NEES per dof{said}", "/consistency/nees", value_range(*nees)),
+            plot(f"Average NIS per dof{said}", "/consistency/nis", value_range(*nis)),
             rrb.TextDocumentView(name="Summary", origin="/consistency/summary"),
             row_shares=[2, 2, 1],
         ),
