@@ -94,7 +94,7 @@ def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
         return None
     listed = ", ".join(f"L{j} {n}" for j, n in sorted(waiting.items())[:MAX_UNPLACED])
     more = f" and {len(waiting) - MAX_UNPLACED} more" if len(waiting) > MAX_UNPLACED else ""
-    outcome = "none is in the map, so the pose is dead reckoning" if not mapped else f"{mapped} are in the map"
+    outcome = "none is in the map, so the pose is dead reckoning" if not mapped else f"{mapped} {'is' if mapped == 1 else 'are'} in the map"
     return (
         f"slamviz: {len(waiting)} landmark{'s' if len(waiting) > 1 else ''} observed but never placed "
         f"(observations: {listed}{more}); {outcome}. Delayed initialisation places a landmark once a fit of its "
