@@ -48,7 +48,8 @@ class ScaleView:
             self._updates = len(updates)
             self._log_region(recorder, regional)
         if gone := getattr(step, "forgotten", ()):
-            where = np.array([capability(state, Forgets).forgotten[j] for j in gone])
+            forgotten = capability(state, Forgets).forgotten
+            where = np.array([forgotten[j] for j in gone])
             labels = [f"L{j}, forgotten at step {index}" for j in gone]  # shown on hover, not a carpet
             recorder.log("world/landmarks/forgotten", rr.Points2D(where, colors=style.FORGOTTEN, radii=style.POINT,
                                                                    labels=labels, show_labels=False))
