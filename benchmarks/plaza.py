@@ -57,7 +57,7 @@ def measure(name: str, load: int) -> dict:
     at_controls = [0] + [i + 1 for i, r in enumerate(dataset.records) if not isinstance(r, Measurement)]
     truth = dataset.truth.poses[at_controls]
     ekf, engine, placed, seconds = ekf_run(dataset, config)
-    batch = solve_batch(dataset, config.initial_pose, config.initial_pose_sigmas)
+    batch = solve_batch(dataset, config)
     dead = family_of(dataset).make(config.sigmas).dead_reckoning(np.zeros(3), dataset.records)
     beacons = {
         j: float(np.hypot(*(engine.landmark_means()[engine.landmark_ids.index(j)] - dataset.truth.landmarks[j])))

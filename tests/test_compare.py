@@ -65,7 +65,7 @@ def test_without_noise_both_recover_the_world(tmp_path, world):
     path = tmp_path / "exact.txt"
     path.write_text(isam_text(deltas, {0: [0, 1], 3: [0, 2], 6: [1, 2, 3], 9: [3, 4], 12: [0, 4]}, landmarks))
     data = load(path)
-    batch = solve_batch(data, (0.0, 0.0, 0.0), (1e-3, 1e-3, 1e-3))
+    batch = solve_batch(data, ORIGIN)
     for j in range(5):
         np.testing.assert_allclose(batch.landmarks[100 + j], landmarks[j], atol=1e-6)
     result = compare(data, ORIGIN)
@@ -134,18 +134,18 @@ def test_victoria_park_end_to_end(tmp_path):
     fej = slamviz("compare", "victoria-park", "--jacobians", "first-estimate", "--json", "--save", str(tmp_path / "fej.rrd"))
     assert fej.returncode == 0, fej.stderr
     consistent = json.loads(fej.stdout)
-    assert consistent["jacobians"] == "first-estimate" and consistent["batch_error"] == report["batch_error"]
+    assert consistent["jacobians"] == "first-estimate" and consistent["batch_error"] == pytest.approx(report["batch_error"], rel=1e-12)
     assert consistent["mean_mahalanobis"] < 3 < report["mean_mahalanobis"]
     assert consistent["landmark_rms_m"] < report["landmark_rms_m"]
 
 
 def test_without_gtsam_the_errors_say_how_to_install_it(monkeypatch):
     from slamviz.dataset import named as datasets
-    from slamviz.studies import batch
+    from slamviz.studies import factors
 
     monkeypatch.setitem(sys.modules, "gtsam", None)  # import gtsam now raises ImportError
     with pytest.raises(SlamvizError, match=r"pip install 'slamviz\[datasets\]'"):
-        batch.import_gtsam()
+        factors.import_gtsam()
     monkeypatch.setattr(datasets.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(SlamvizError, match=r"victoria-park comes with the optional gtsam package"):
         datasets.dataset_path("victoria-park")

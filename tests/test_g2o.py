@@ -158,7 +158,7 @@ def test_export_g2o_is_read_back_by_gtsam_and_by_slamviz(tiny, tmp_path):
 def test_export_g2o_refuses_course_data_and_writes_nothing(tmp_path, capsys):
     (tmp_path / "course.txt").write_text("1.1 6.7 1.3 12.4\n3 0\n")
     line = one_line_error(*run_cli(capsys, "export-g2o", tmp_path / "course.txt", "-o", tmp_path / "out.g2o"))
-    assert "robot-frame points, not the course model's records" in line
+    assert "robot-frame points, not the course model's records" in line and "'slamviz compare' solves" in line
     assert not (tmp_path / "out.g2o").exists()
 
 

@@ -148,10 +148,12 @@ def test_sweep_refuses_a_dataset_whose_kept_states_would_not_fit(tmp_path):
     assert result.stderr.startswith("slamviz: sweep: big.txt is too big to sweep: every run keeps P at every step, 36 GiB")
 
 
-def test_compare_refuses_course_data(tmp_path):
-    (tmp_path / "course.txt").write_text("1.1 6.7 1.3 12.4\n3 0\n")
-    result = slamviz("compare", "course.txt", "--json", cwd=tmp_path)
-    assert result.returncode == 2 and result.stderr.startswith("slamviz: compare: course.txt is not in the relative-pose model of iSAM and g2o files")
+def test_compare_refuses_data_without_landmark_ids(tmp_path):
+    made = slamviz("simulate", "course", "--hide-ids", "-o", "scans.txt", cwd=tmp_path)
+    assert made.returncode == 0, made.stderr
+    result = slamviz("compare", "scans.txt", "--json", cwd=tmp_path)
+    assert result.returncode == 2
+    assert result.stderr == "slamviz: compare: scans.txt has no landmark ids: the batch solution and the EKF are matched by them\n"
 
 
 def test_compare_refuses_a_file_with_no_landmarks(tmp_path):

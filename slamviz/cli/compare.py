@@ -18,19 +18,21 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks.console import jacobians_said, say
 from slamviz.sinks.rerun.compare import compare_blueprint, log_comparison
 from slamviz.sinks.rerun.output import write_recording
-from slamviz.studies import batch
-from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, Comparison, compare
+from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, AgainstTruth, Comparison, compare
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     parser = sub.add_parser(
         "compare",
         help=help,
-        description="Filter DATA (an iSAM file such as victoria-park, or range-only data: plaza1, plaza2) with the EKF, solve the same "
-        "problem as a factor graph (every pose and landmark, the same prior, odometry and "
+        description="Filter DATA (course data, a slamviz log with landmark ids, a simulated world, an iSAM or g2o "
+        "file, or a named dataset such as victoria-park or plaza1) with the EKF, solve the same "
+        "problem as a factor graph (every pose and landmark, the same prior, motion and "
         "measurement model) with gtsam's Levenberg-Marquardt, and report the landmarks' RMS "
         "difference, the mean Mahalanobis distance of that difference under the EKF's own "
-        "covariance (about 1.25 for a consistent filter) and both run times. The recording shows "
+        "covariance (about 1.25 for a consistent filter), the size of the EKF's ellipses against the "
+        "optimum's marginals and both run times; with --truth (or truth in the data), both "
+        "solutions' errors against it side by side, each with its NEES. The recording shows "
         "both maps and trajectories and the pose difference along the way; without a sink flag "
         "it is written to recordings/<DATA stem>-compare.rrd.",
     )
@@ -47,9 +49,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 def main(args: argparse.Namespace) -> int:
     options.check_study_outputs(args, "compare")
     dataset = options.load_inputs(args)
-    if family_of(dataset) not in batch.MODELS:
-        raise SlamvizError(f"compare: {dataset.path} is not in the relative-pose model of iSAM and g2o files nor range-only "
-                           "(plaza1, plaza2); the batch solution is built for those")
+    if not dataset.identified:
+        raise SlamvizError(f"compare: {dataset.path} has no landmark ids: the batch solution and the EKF are matched by them")
     if not dataset.k:
         raise SlamvizError(f"compare: {dataset.path} has no landmark sightings: there is no map to compare")
     config = options.config_from_args(args, dataset)
@@ -80,21 +81,49 @@ def main(args: argparse.Namespace) -> int:
 
 def summary(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | None = None) -> str:
     """The figures, one per line, under the data's path (or ``shown``), the EKF's update mode and
-    Jacobians (where not the plain EKF's) said."""
+    Jacobians (where not the plain EKF's) said; with truth, both solutions side by side against it."""
     observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
     e = c.errors
     worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
-    return "\n".join([
+    lines = [
         f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
-        f"{'EKF (' + config.update + ' update)':28s}{c.ekf_seconds:.2f} s{jacobians_said(config)}",
-        f"{'batch LM (gtsam)':28s}{c.batch.seconds:.2f} s ({c.batch.iterations} iterations, "
-        f"final error {c.batch.error:.6g})",
-        f"{'landmarks, EKF - batch':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",
-        f"{'mean Mahalanobis distance':28s}{e.mean_mahalanobis:.2f} under the EKF's covariance "
+        f"{'':28s}{'EKF':24s}optimum",
+        f"{'run time':28s}{f'{c.ekf_seconds:.2f} s':24s}{c.batch.seconds:.2f} s (gtsam LM, {c.batch.iterations} "
+        f"iterations, final error {c.batch.error:.6g})",
+    ]
+    if c.truth is not None:
+        lines += _against_truth(c.truth)
+    lines += [
+        f"EKF - optimum ({config.update} update{jacobians_said(config)}):",
+        f"{'  landmarks':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",
+        f"{'  mean Mahalanobis distance':28s}{e.mean_mahalanobis:.2f} under the EKF's covariance "
         f"(about {CONSISTENT_MEAN_MAHALANOBIS:.2f} if it were consistent)",
-        f"{'final pose, EKF - batch':28s}dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad",
-    ])
+        f"{'  ellipse size, EKF/optimum':28s}{c.ellipse_ratio:.2f} (the optimum's marginals; below 1: the EKF is "
+        "overconfident)",
+        f"{'  final pose':28s}dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad",
+    ]
+    return "\n".join(lines)
+
+
+def _against_truth(t: AgainstTruth) -> list[str]:
+    """Rows of both solutions against the truth: landmark RMS error, landmark NEES per dof (each
+    under its own covariance), pose RMS and final error where the truth has poses."""
+    rows = []
+    if t.ekf is not None and t.batch is not None:
+        ekf, batch = t.ekf.euclidean, t.batch.euclidean
+        rows.append(f"{'landmark error vs truth':28s}{f'RMS {_rms(ekf):.3f} m':24s}RMS {_rms(batch):.3f} m")
+        rows.append(f"{'landmark NEES per dof':28s}{f'{t.ekf.nees_per_dof:.2f}':24s}{t.batch.nees_per_dof:.2f} "
+                    "(about 1 if consistent)")
+    if t.ekf_positions is not None:
+        ekf, batch = t.ekf_positions, t.batch_positions
+        rows.append(f"{'position error vs truth':28s}{f'RMS {_rms(ekf):.3f} m':24s}RMS {_rms(batch):.3f} m")
+        rows.append(f"{'  at the last pose':28s}{f'{ekf[-1]:.3f} m':24s}{batch[-1]:.3f} m")
+    return rows
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2)))
 
 
 def markdown(text: str) -> str:
@@ -103,7 +132,7 @@ def markdown(text: str) -> str:
 
 
 def as_json(dataset: Dataset, config: FilterConfig, c: Comparison) -> dict[str, object]:
-    return {
+    report: dict[str, object] = {
         "data": dataset.path,
         "jacobians": config.jacobians,
         "poses": len(c.ekf_poses),
@@ -115,5 +144,17 @@ def as_json(dataset: Dataset, config: FilterConfig, c: Comparison) -> dict[str, 
         "landmark_rms_m": c.rms,
         "landmark_max_m": float(c.errors.euclidean.max()),
         "mean_mahalanobis": c.errors.mean_mahalanobis,
+        "ellipse_ratio": c.ellipse_ratio,
         "final_pose_difference": c.pose_differences[-1].tolist(),
     }
+    if (t := c.truth) is not None:
+        truth: dict[str, object] = {}
+        for name, errors, positions in (("ekf", t.ekf, t.ekf_positions), ("batch", t.batch, t.batch_positions)):
+            side: dict[str, object] = {}
+            if errors is not None:
+                side |= {"landmark_rms_m": _rms(errors.euclidean), "landmark_nees_per_dof": errors.nees_per_dof}
+            if positions is not None:
+                side |= {"position_rms_m": _rms(positions), "last_position_m": float(positions[-1])}
+            truth[name] = side
+        report["against_truth"] = truth
+    return report

@@ -18,7 +18,10 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         description="Write DATA (an iSAM or g2o file, or a named dataset such as victoria-park) as a 2D g2o "
         "file: VERTEX_SE2 (dead reckoning) and VERTEX_XY (first sightings) as the initial guesses, then in "
         "time order EDGE_SE2 per odometry line and EDGE_SE2_XY per sighting, with information matrices. "
-        "gtsam's readG2o reads its poses and odometry; slamviz reads all of it back.",
+        "gtsam's readG2o reads its poses and odometry; slamviz reads all of it back. Course data, "
+        "bearing-only and range-only logs are refused: g2o has no bearing or range edge and its "
+        "EDGE_SE2 is not a drive-then-turn control's noise, so it could hold only a linearisation "
+        "of their problem; 'slamviz compare' solves their own factor graph.",
     )
     add_data_options(parser)
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="the g2o file to write")

@@ -36,6 +36,13 @@ class LandmarkErrors:
         return float(np.mean(defined)) if len(defined) else float("nan")
 
     @property
+    def nees_per_dof(self) -> float:
+        """mean_j e^T P_jj^-1 e / 2 over the landmarks whose distance is defined: about 1 for a
+        consistent estimate (NaN if there is none)."""
+        defined = self.mahalanobis[np.isfinite(self.mahalanobis)]
+        return float(np.mean(defined**2) / 2) if len(defined) else float("nan")
+
+    @property
     def undefined(self) -> int:
         """Landmarks whose P_jj is not positive definite, so that no Mahalanobis distance exists."""
         return int(np.sum(~np.isfinite(self.mahalanobis)))
@@ -53,9 +60,12 @@ def landmark_errors(engine: State, truth: Truth) -> LandmarkErrors | None:
         return None
     state_ids = engine.landmark_ids
     ids = tuple(state_ids[i] for i in rows)
-    estimates = engine.landmark_means()[rows]
-    covariances = engine.landmark_covariances()[rows]
-    true = truth.positions(true_ids)
+    return errors_of(ids, engine.landmark_means()[rows], engine.landmark_covariances()[rows], truth.positions(true_ids))
+
+
+def errors_of(ids: tuple[int, ...], estimates: Matrix, covariances: Matrix, true: Matrix) -> LandmarkErrors:
+    """The ``LandmarkErrors`` of estimates (m, 2) with covariances (m, 2, 2) against ``true`` (m, 2);
+    a ``SlamvizError`` where a distance is beyond double precision."""
     with np.errstate(all="ignore"):  # an overflow is reported below, once
         e = estimates - true
         euclidean = np.hypot(e[:, 0], e[:, 1])  # hypot, not sqrt(x^2 + y^2): no overflow below 1.8e308

@@ -157,10 +157,14 @@ def format_g2o(dataset: Dataset) -> str:
     each with its information matrix (full float precision).
 
     Landmarks keep their ids; poses are numbered from the first id above them, so that the two
-    never share one (g2o has a single id space). ``ValueError`` for data in another model: the
-    course's range-bearing measurements are no robot-frame points."""
+    never share one (g2o has a single id space). ``ValueError`` for data in another model: a
+    bearing or range is no robot-frame point, and a drive-then-turn control's noise is not an
+    EDGE_SE2's (``studies.factors``), so such an edge would hold a linearisation of the filter's
+    problem, not the problem; ``slamviz compare`` solves the problem itself."""
     if dataset.model != RELATIVE_POSE.name:
-        raise ValueError(f"g2o's 2D edges carry relative poses and robot-frame points, not the {dataset.model} model's records")
+        raise ValueError(f"g2o's 2D edges carry relative poses and robot-frame points, not the {dataset.model} model's "
+                         "records (written as them, they would only be linearised at a guess); 'slamviz compare' "
+                         "solves this data's own factor graph against the EKF")
     models = relative_pose_models(None)
     measurements = [r for r in (dataset.first, *dataset.records) if isinstance(r, Measurement)]
     base = max((j + 1 for r in measurements for j in r.landmark_ids), default=0)

@@ -1,17 +1,16 @@
-"""The batch optimum of a relative-pose dataset: the filter's problem as a factor graph (gtsam).
+"""The batch optimum of a dataset: the filter's problem as a factor graph (``factors``), solved
+with gtsam's Levenberg-Marquardt.
 
-Every pose is a variable, not only the current one: a prior on pose 0 (the filter's initial
-belief), one between-factor per odometry record (p_k+1 = p_k (+) delta, noise ``Odometry.cov``)
-and one factor per observation with the filter's own measurement model (noise ``Measurement.cov``):
-a robot-frame point z = Rot(theta)^T (l - t) (gtsam_unstable's ``DeltaFactor``:
-``pose.transformTo(l) - z``), or a range r = |l - t| (``RangeFactor2D``). A point landmark starts
-at its first sighting; a range-only one once the ranges so far multilaterate it from the poses so
-far (``range_only.multilaterate``), its factors added then.
+Every pose is a variable, not only the current one, and every factor is one of the filter's own
+densities, so the optimum is the MAP estimate of the filter's model: what the EKF would give if
+it could relinearise everything it ever saw.
 
-Solved by Levenberg-Marquardt on a growing prefix: every ``CHUNK`` poses the factors so far are
-optimised, started from the last optimum, new poses by composing their odometry and new
-landmarks at their first sighting. (One LM run over Victoria Park from dead reckoning stops in
-a folded local minimum, with 100 times the error.) Needs the optional gtsam package.
+Solved on a growing prefix: every ``CHUNK`` poses the factors so far are optimised, started from
+the last optimum, new poses by composing their odometry and new landmarks at their first sighting,
+or, given a ``Guess`` (the EKF's poses and map), there. (One LM run over Victoria Park from dead
+reckoning stops in a folded local minimum, with 100 times the error; so does 500 steps of the
+course's noise, whose heading drifts by a radian in a hundred steps, unless started from the EKF.) The landmarks' marginal covariances are read from the optimum's information matrix
+(``gtsam.Marginals``). Needs the optional gtsam package.
 """
 
 from __future__ import annotations
@@ -21,102 +20,74 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slamviz.core.models.range_only import RANGE_ONLY, Range, multilaterate
-from slamviz.core.models.relative_pose import RELATIVE_POSE
+from slamviz.core.filters import FilterConfig
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Dataset, Measurement
-from slamviz.dataset.named import EXTRA
-from slamviz.errors import SlamvizError
-
-#: The model families the factor graph is written for: relative-pose odometry, robot-frame points
-#: or ranges.
-MODELS = (RELATIVE_POSE, RANGE_ONLY)
+from slamviz.studies.factors import Factors, pose_vector
 
 CHUNK = 1000  # poses per growth of the prefix
 MAX_ITERATIONS = 100
-TOLERANCE = 1e-5  # relative and absolute error decrease at which LM stops
+TOLERANCE = 1e-9  # relative and absolute error decrease at which LM stops
 
 
 @dataclass(frozen=True, eq=False)
 class BatchSolution:
-    """The optimum: every pose (n, 3) in record order, each landmark by id, and how it was found
-    (``iterations`` summed over the prefixes, ``error`` the final sum of squared whitened errors / 2)."""
+    """The optimum: every pose (n, 3) in record order, each landmark by id with its marginal
+    covariance (2, 2), and how it was found (``iterations`` summed over the prefixes, ``error``
+    the final sum of squared whitened errors / 2)."""
 
     poses: Matrix
     landmarks: dict[int, Vector]
+    covariances: dict[int, Matrix]
     seconds: float
     iterations: int
     error: float
 
 
-def import_gtsam():
-    """(gtsam, gtsam_unstable), or a one-line ``SlamvizError`` saying how to install them."""
-    try:
-        import gtsam
-        import gtsam_unstable
-    except ImportError:
-        raise SlamvizError(
-            f"the batch solution needs the optional gtsam package (Python >= 3.11); install it with: {EXTRA}"
-        ) from None
-    return gtsam, gtsam_unstable
+@dataclass(frozen=True, eq=False)
+class Guess:
+    """Where to start: a pose (3,) for every pose, in record order, and landmarks by id."""
+
+    poses: Matrix
+    landmarks: dict[int, Vector]
 
 
-def solve_batch(
-    dataset: Dataset, initial_pose: tuple[float, float, float], initial_pose_sigmas: tuple[float, float, float]
-) -> BatchSolution:
-    """Levenberg-Marquardt on the whole trajectory and map of ``dataset`` (see the module's docstring)."""
-    gtsam, unstable = import_gtsam()
-    X = lambda k: gtsam.symbol("x", k)  # noqa: E731 (gtsam's key names, one letter each)
-    L = lambda j: gtsam.symbol("l", j)  # noqa: E731
+def solve_batch(dataset: Dataset, config: FilterConfig, guess: Guess | None = None) -> BatchSolution:
+    """Levenberg-Marquardt on the whole trajectory and map of ``dataset``, with ``config``'s
+    noise and prior, from ``guess`` where it has a value (see the module's docstring)."""
     began = time.perf_counter()
-    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    prior = gtsam.noiseModel.Diagonal.Sigmas(np.array(initial_pose_sigmas, dtype=np.float64))
-    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*initial_pose), prior))
-    values.insert(X(0), gtsam.Pose2(*initial_pose))
-    k, iterations = 0, 0
-    ranges = dataset.model == RANGE_ONLY.name
-    waiting: dict[int, list] = {}  # range-only landmarks without a value yet: their (pose, r, cov)
+    factors = Factors(dataset, config.sigmas, config.initial_pose, config.initial_pose_sigmas)
+    gtsam = factors.gtsam
+    graph, values = factors.start()
+    iterations = 0
     for record in (dataset.first, *dataset.records):
-        if isinstance(record, Measurement):
-            for j, z, cov in zip(record.landmark_ids, record.z, record.cov):
-                noise = gtsam.noiseModel.Gaussian.Covariance(np.array(cov))
-                if not ranges:
-                    graph.add(unstable.DeltaFactor(X(k), L(j), np.array(z), noise))
-                    if not values.exists(L(j)):
-                        values.insert(L(j), values.atPose2(X(k)).transformFrom(np.array(z)))
-                elif values.exists(L(j)):
-                    graph.add(gtsam.RangeFactor2D(X(k), L(j), float(z[0]), noise))
-                else:
-                    waiting.setdefault(j, []).append((k, float(z[0]), noise))
-                    _start_range_landmark(gtsam, graph, values, X, L, j, waiting)
-            continue
-        noise = gtsam.noiseModel.Gaussian.Covariance(np.array(record.cov))
-        delta = gtsam.Pose2(*record.delta)
-        graph.add(gtsam.BetweenFactorPose2(X(k), X(k + 1), delta, noise))
-        values.insert(X(k + 1), values.atPose2(X(k)).compose(delta))
-        k += 1
-        if k % CHUNK == 0:
+        new_graph, new_values = factors.add(record, values.atPose2)
+        if guess is not None:
+            _start_at(guess, factors, new_values)
+        graph.push_back(new_graph)
+        values.insert(new_values)
+        if not isinstance(record, Measurement) and factors.k % CHUNK == 0:
             values, done = _levenberg_marquardt(gtsam, graph, values)
             iterations += done
     values, done = _levenberg_marquardt(gtsam, graph, values)
+    ids = sorted(factors.placed)
+    marginals = gtsam.Marginals(graph, values)
+    covariances = {j: marginals.marginalCovariance(factors.L(j)) for j in ids}
     seconds = time.perf_counter() - began
-    poses = np.array([_pose_vector(values.atPose2(X(i))) for i in range(k + 1)])
-    ids = sorted({j for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) for j in r.landmark_ids} - set(waiting))
-    landmarks = {j: np.asarray(values.atPoint2(L(j)), dtype=np.float64) for j in ids}
-    return BatchSolution(poses, landmarks, seconds, iterations + done, graph.error(values))
+    poses = np.array([pose_vector(values.atPose2(factors.X(i))) for i in range(factors.k + 1)])
+    landmarks = {j: np.asarray(values.atPoint2(factors.L(j)), dtype=np.float64) for j in ids}
+    return BatchSolution(poses, landmarks, covariances, seconds, iterations + done, graph.error(values))
 
 
-def _start_range_landmark(gtsam, graph, values, X, L, j: int, waiting: dict[int, list]) -> None:
-    """Landmark j's value and its range factors, once its ranges so far multilaterate it."""
-    seen = waiting[j]
-    if len(seen) < Range.min_observations:
-        return
-    positions = np.array([[values.atPose2(X(k)).x(), values.atPose2(X(k)).y()] for k, _, _ in seen])
-    if (guess := multilaterate(positions, [r for _, r, _ in seen], Range.min_baseline)) is None:
-        return
-    values.insert(L(j), np.asarray(guess, dtype=np.float64))
-    for k, r, noise in waiting.pop(j):
-        graph.add(gtsam.RangeFactor2D(X(k), L(j), r, noise))
+def _start_at(guess: Guess, factors: Factors, values) -> None:
+    """Replace the first guesses in ``values`` by ``guess``'s, where it has them."""
+    for key in values.keys():
+        symbol = factors.gtsam.Symbol(key)
+        index = symbol.index()
+        if chr(symbol.chr()) == "x" and index < len(guess.poses):
+            values.update(key, factors.gtsam.Pose2(*guess.poses[index]))
+        elif chr(symbol.chr()) == "l" and index in guess.landmarks:
+            values.update(key, np.asarray(guess.landmarks[index], dtype=np.float64))
 
 
 def _levenberg_marquardt(gtsam, graph, values):
@@ -127,7 +98,3 @@ def _levenberg_marquardt(gtsam, graph, values):
     params.setAbsoluteErrorTol(TOLERANCE)
     optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
     return optimizer.optimize(), optimizer.iterations()
-
-
-def _pose_vector(pose) -> Vector:
-    return np.array([pose.x(), pose.y(), pose.theta()])
