@@ -26,9 +26,12 @@ from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
+from slamviz.sinks.rerun.legend import play_legend
 from slamviz.sinks.rerun.recorder import Recorder
+from slamviz.sinks.rerun.smoother import SmootherView, default_every, merged
 from slamviz.sinks.rerun.world import union, with_margin
 from slamviz.sinks.stopping import StopRequests
+from slamviz.studies.smoother import Smoother
 from slamviz.teaching.replay import TOLERANCE, judge, run_student
 from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, explanation, load_student_path
 
@@ -94,6 +97,22 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help="also record each landmark's correction as its own tick on a 'substep' timeline "
         "(sequential update mode), to watch the filter absorb one observation at a time",
     )
+    parser.add_argument(
+        "--smoother",
+        choices=["isam2"],
+        help="also run a smoother over the same records (gtsam's ISAM2, with the same prior, motion and "
+        "sensor model; needs the optional gtsam package) and record its pose, sigmas, path, map and "
+        "marginal ellipses in chartreuse beside the EKF's, and the EKF's distance from it; after the "
+        "last step a Gauss-Newton over the whole graph takes it to the batch optimum",
+    )
+    parser.add_argument(
+        "--smoother-every",
+        type=positive_int,
+        metavar="N",
+        help="with --smoother: its whole path, map and landmark marginals every N steps and at the last "
+        "(default: every step up to 100 steps, else about 100 times per run; Victoria Park: every 103rd); "
+        "its pose and pose marginal are logged at every step",
+    )
     add_tum_options(parser)
     add_sink_flags(parser)
     parser.set_defaults(handler=main)
@@ -112,33 +131,58 @@ def main(args: argparse.Namespace) -> int:
         if args.tum_out:
             raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
         return _play_student(args, dataset, config, default_path)
+    smoother = _smoother(args, dataset, config)  # before the recording opens: a missing gtsam is one line
+    every = None if smoother is None else args.smoother_every or default_every(len(dataset.records) + 1)
     tum = tum_sinks(args, dataset, config)
     engine = filter_for(dataset, config)
     with StopRequests() as stop:
-        with open_recording(target_from_args(args), play_blueprint(dataset, config), default_path) as (rec, written):
+        with open_recording(target_from_args(args), play_blueprint(dataset, config, smoother_every=every), default_path) as (rec, written):
+            views = [] if smoother is None else [
+                SmootherView(rec, smoother, every, args.ellipse_sigma, play_legend(dataset, config, engine.models, every))
+            ]
             errors = record_run(
                 rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
                 heatmap_every=args.heatmap_every, ellipses_every=args.ellipses_every, filter=engine,
-                sinks=[Progress(), *tum, stop], refit=lambda bounds, tops: play_blueprint(dataset, config, bounds=bounds, tops=tops),
+                sinks=[*views, Progress(), *tum, stop],
+                refit=lambda bounds, tops: play_blueprint(dataset, config, bounds=bounds, smoother_every=every,
+                                                          tops=merged(tops, *(view.tops for view in views))),
             )
             stop.check()
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
-    say(summary(len(dataset.records) + 1, written, errors), sys.stderr if args.stdout else None)
+    out = sys.stderr if args.stdout else None
+    say(summary(len(dataset.records) + 1, written, errors), out)
     for note in run_notes(engine):
-        say(note, sys.stderr if args.stdout else None)
+        say(note, out)
+    for view in views:
+        say(view.summary(engine), out)
     return 0
+
+
+def _smoother(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) -> Smoother | None:
+    """``--smoother``'s, refused in one line where it can't run beside this filter."""
+    if not args.smoother:
+        if args.smoother_every:
+            raise SlamvizError("play: --smoother-every sets the cadence of --smoother's map; add --smoother isam2")
+        return None
+    if args.substeps:
+        raise SlamvizError("play: --substeps ticks each correction on its own, and the smoother takes a line of "
+                           "measurements as one update: drop one of them")
+    if not dataset.identified or config.association.method not in ("auto", "known"):
+        raise SlamvizError("play: --smoother builds its graph from the data's landmark ids; this run needs its own "
+                           "association (scans, or --association nn/jcbb): drop --smoother")
+    return Smoother(dataset, config)
 
 
 def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report each
     function that departs, or where the student's run stopped."""
     if (args.substeps or args.update != "sequential" or args.init_cross_cov not in (None, "zero") or args.heatmap_every
-            or args.ellipses_every or config.jacobians != "current"):
+            or args.ellipses_every or config.jacobians != "current" or args.smoother):
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "
             "zero initial cross-covariance and Jacobians, step by step; drop --update, --init-cross-cov, "
-            "--jacobians, --substeps, --heatmap-every and --ellipses-every"
+            "--jacobians, --substeps, --heatmap-every, --ellipses-every and --smoother"
         )
     if not dataset.course_layout:
         raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")

@@ -27,7 +27,7 @@ from slamviz.studies.factors import Factors, pose_vector
 
 CHUNK = 1000  # poses per growth of the prefix
 MAX_ITERATIONS = 100
-TOLERANCE = 1e-9  # relative and absolute error decrease at which LM stops
+TOLERANCE = 1e-12  # relative and absolute error decrease at which LM stops
 
 
 @dataclass(frozen=True, eq=False)

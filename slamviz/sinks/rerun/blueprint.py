@@ -38,6 +38,16 @@ NOW_ONLY = rrb.VisibleTimeRanges([
 DIVERGING = rr.components.Colormap.CyanToYellow
 
 
+def last_of_every(every: int) -> rrb.VisibleTimeRanges:
+    """The last ``every`` steps up to the cursor: what was logged once every ``every`` steps shows
+    once (History's view of the smoother's path and map, which it would otherwise pile up)."""
+    return rrb.VisibleTimeRanges([
+        rrb.VisibleTimeRange(timeline, start=rrb.TimeRangeBoundary.cursor_relative(seq=1 - every),
+                             end=rrb.TimeRangeBoundary.cursor_relative(seq=0))
+        for timeline in TIMELINES
+    ])
+
+
 def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
     seen from it and the dataset's truth, with a margin: known before the filter runs."""
@@ -60,31 +70,33 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
 
 def play_blueprint(
     dataset: Dataset, config: FilterConfig, comparison: bool = False, bounds: Matrix | None = None,
-    tops: dict[str, float] | None = None,
+    tops: dict[str, float] | None = None, smoother_every: int | None = None,
 ) -> rrb.Blueprint:
     """``play``'s layout for ``dataset``: bounded by ``bounds`` (default ``world_bounds``), with the
     NEES and pose-error plots where true poses are known, or (``comparison``) a student's
     difference from the reference; ``tops``: each metric's largest value, known at the end of a
-    run, from which the sigma plots' axes run (from 0)."""
+    run, from which the sigma plots' axes run (from 0); ``smoother_every``: with the smoother's
+    views (``play --smoother``, its map logged every so many steps)."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
     return default_blueprint(
         world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
-        scale=config.at_scale, tops=tops,
+        scale=config.at_scale, tops=tops, smoother_every=smoother_every,
     )
 
 
 def default_blueprint(
     bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False,
-    tops: dict[str, float] | None = None,
+    tops: dict[str, float] | None = None, smoother_every: int | None = None,
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
     difference from the reference (P difference heatmap, largest state error); with
     ``association`` the association's metrics (its returns, pairs and gates show at each update);
-    with ``scale`` the state's size, each step's and each global update's cost."""
+    with ``scale`` the state's size, each step's and each global update's cost; with
+    ``smoother_every`` the EKF's distance from the smoother first and the smoother's sigmas named."""
     visual_bounds = y_up_bounds(bounds)
-    history = history_view("History (all past steps)", "", visual_bounds)
+    history = history_view("History (all past steps)", "", visual_bounds, smoother_every)
     current = rrb.Spatial2DView(
         name="Current step",
         origin="/",
@@ -116,9 +128,11 @@ def default_blueprint(
             view_fit="FillKeepAspectRatio",
         ))
     heatmaps = rrb.Tabs(*tensors)
+    smoothed = "" if smoother_every is None else "; smoother: x chartreuse, y olive"
     series = [
-        plot("Pose sigma (m): x red, y blue", "/metrics/pose_sigma", from_zero(tops, "metrics/pose_sigma")),
-        plot("Heading sigma (deg)", "/metrics/pose_sigma_theta", from_zero(tops, "metrics/pose_sigma_theta")),
+        plot(f"Pose sigma (m): x red, y blue{smoothed}", "/metrics/pose_sigma", from_zero(tops, "metrics/pose_sigma")),
+        plot("Heading sigma (deg)" + ("" if smoother_every is None else ": EKF cyan, smoother chartreuse"),
+             "/metrics/pose_sigma_theta", from_zero(tops, "metrics/pose_sigma_theta")),
         plot("NIS per dof, 95% band grey", "/metrics/nis", CONSISTENCY_RANGE),
         plot("log10 total landmark variance (m^2)", "/metrics/landmark_variance"),
     ]
@@ -134,6 +148,10 @@ def default_blueprint(
             plot("State error vs reference, positions (m)", "/compare/position_error"),
             plot("State error vs reference, heading (rad)", "/compare/heading_error"),
         ]
+    if smoother_every is not None:
+        cadence = "each step" if smoother_every == 1 else f"every {smoother_every} steps"
+        series.insert(0, plot(f"EKF - smoother (m): pose white, each step; landmarks RMS chartreuse, {cadence}",
+                              "/metrics/smoother"))
     if scale:
         parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
         views = [plot(name, f"/metrics/scale/{path}") for path, name in parts.items()]
@@ -199,10 +217,12 @@ def y_up_bounds(bounds: Matrix) -> rrb.VisualBounds2D:
     return rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
 
 
-def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> rrb.Spatial2DView:
+def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D,
+                 smoother_every: int | None = None) -> rrb.Spatial2DView:
     """The world under ``prefix`` ("" or "/runs/<name>") with every past step's ellipses at once,
     like the course's figure (and every trajectory segment: the path so far); the current pose,
-    rays and moving means only at the cursor."""
+    rays and moving means only at the cursor; the smoother's latest path and map (logged every
+    ``smoother_every`` steps), not its pose."""
     origin = prefix or "/"
     return rrb.Spatial2DView(
         name=name,
@@ -217,12 +237,18 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D) -> r
             f"- {prefix}/world/robot/covariance/current",
             f"- {prefix}/world/landmarks/covariance/current",  # History draws "history": the sets at its cadence
             f"- {prefix}/world/robot/truth/pose",
+            f"- {prefix}/world/smoother/pose",
+            f"- {prefix}/world/smoother/covariance/pose",
         ],
         time_ranges=PATH_SO_FAR,  # on every timeline: substep shows each correction's ellipses too
         visual_bounds=visual_bounds,
         overrides={
             **{f"{prefix}/world/landmarks/{name}": NOW_ONLY for name in ("estimates", "names", "errors")},
             f"{prefix}/world/robot/trajectory": PATH_SO_FAR,
+            **({} if smoother_every is None else {
+                f"{prefix}/world/smoother/{name}": last_of_every(smoother_every)
+                for name in ("trajectory", "landmarks", "covariance/landmarks")
+            }),
         },
     )
 

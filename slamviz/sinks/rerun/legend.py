@@ -7,8 +7,11 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
+from slamviz.core.records import Dataset
 from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.association import COLORS
 
 #: (colour, words) of what every play recording draws.
 ALWAYS = [
@@ -39,6 +42,18 @@ def legend_entries(
     entries += [(color, f"return: {verdict}") for verdict, color in (association or {}).items()]
     entries += SCALE if scale else []
     return entries
+
+
+def play_legend(dataset: Dataset, config: FilterConfig, models: Models, smoother_every: int | None = None) -> list[tuple]:
+    """``legend_entries`` of play's recording of ``dataset`` under ``config``; with
+    ``smoother_every``, ``play --smoother``'s entry (its path and map drawn every so many steps)."""
+    associated = COLORS if association_method(dataset, config) != "known" else None
+    pose_truth = dataset.truth is not None and dataset.truth.poses is not None
+    entries = legend_entries(dataset.truth is not None, pose_truth, associated, config.at_scale, models)
+    if smoother_every is None:
+        return entries
+    cadence = "each step" if smoother_every == 1 else f"every {smoother_every} steps"
+    return [*entries, (style.SMOOTHER, f"smoother (ISAM2), its map {cadence}")]
 
 
 def legend_image(entries: list[tuple]) -> np.ndarray:

@@ -25,7 +25,7 @@ from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, pooling
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
-from slamviz.sinks.rerun.legend import legend_entries, log_legend
+from slamviz.sinks.rerun.legend import log_legend, play_legend
 from slamviz.sinks.rerun.metrics import AXES, beyond, log_series_names
 from slamviz.sinks.rerun.narration import correlations_created, jacobians_of, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
@@ -143,7 +143,7 @@ class Recorder(Sink):
         log_grid(self.log, bounds)
         associated = COLORS if association_method(dataset, self.config) != "known" else None
         pose_truth = self.true_poses is not None
-        log_legend(self.log, legend_entries(self.truth is not None, pose_truth, associated, self.config.at_scale, self.models))
+        log_legend(self.log, play_legend(dataset, self.config, self.models))
         if self.truth is None:
             return
         ids = sorted(self.truth.landmarks)

@@ -55,6 +55,8 @@ ARROW = rr.Radius.ui_points(2.5)  # the heading: thicker than the path it sits o
 DEAD_RECKONING = (150, 120, 255, 160)  # violet, translucent: the controls integrated alone
 BATCH = (255, 210, 40)  # gold, like truth: the batch optimum is the reference a filter is judged by
 DIFFERENCE = (255, 85, 85, 200)  # red: from a filter's landmark to the reference's
+SMOOTHER = (200, 255, 60)  # chartreuse: the smoother's pose, path, map and ellipses (no other element is chartreuse)
+SMOOTHER_DARK = (130, 170, 40)  # its sigma y beside its sigma x
 REFERENCE = (90, 220, 230, 220)  # cyan: the reference engine's path beside a student's (no other path is cyan)
 
 

@@ -1,0 +1,138 @@
+"""The smoother beside the EKF in play's recording (``play --smoother isam2``): at every step
+the smoother takes the same record (``studies.smoother``) and its newest pose is logged with its
+marginal ellipse, its sigmas beside the EKF's and the EKF's distance from it; every ``every``
+steps (and at the last) its whole trajectory, map and landmark marginals, whose cost grows with
+the map. After the last step, one Gauss-Newton over the whole graph: the batch optimum."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, ellipse_points
+from slamviz.core.records import Dataset
+from slamviz.core.steps import State, Step, UpdateStep
+from slamviz.sinks.base import Outcome, Sink
+from slamviz.sinks.rerun import style
+from slamviz.sinks.rerun.columns import Columns
+from slamviz.sinks.rerun.legend import log_legend
+from slamviz.studies.smoother import SmoothedMap, Smoother
+
+#: Whole-map logs per run at most: the smoother's trajectory and map every N steps, N = steps / this
+#: (each costs a full back-substitution and a marginal per landmark: Victoria Park's last, 0.1 s).
+MAP_LOGS = 100
+DISTANCE_NAMES = ["EKF pose - smoother pose (m)", "EKF landmarks - smoother's, RMS (m)"]
+
+
+def default_every(steps: int) -> int:
+    """The smoother's whole-map cadence: every step up to ``MAP_LOGS`` steps, else about
+    ``MAP_LOGS`` times per run (Victoria Park's 10 300 steps: every 103rd)."""
+    return max(1, -(-steps // MAP_LOGS))
+
+
+def merged(*tops: dict[str, float]) -> dict[str, float]:
+    """Each metric's largest value over several sinks' ``tops``."""
+    out: dict[str, float] = {}
+    for each in tops:
+        for path, top in each.items():
+            out[path] = max(out.get(path, top), top)
+    return out
+
+
+def map_rms(state: State, landmarks: dict[int, np.ndarray]) -> float:
+    """sqrt(mean_j |l_j - s_j|^2) over the landmarks in both the EKF's map and ``landmarks``
+    (the smoother's); NaN when there is none."""
+    ekf = dict(zip(state.landmark_ids, state.landmark_means()))
+    common = [j for j in landmarks if j in ekf]
+    if not common:
+        return float("nan")
+    return float(np.sqrt(np.mean([np.sum((ekf[j] - landmarks[j]) ** 2) for j in common])))
+
+
+class SmootherView(Sink):
+    """Logs ``smoother``'s estimate beside the recorder's at each step (``world/smoother/*``,
+    ``metrics/pose_sigma/smoother``, ``metrics/pose_sigma_theta/smoother``, ``metrics/smoother``)."""
+
+    def __init__(self, rec: rr.RecordingStream, smoother: Smoother, every: int, ellipse_sigma: float,
+                 legend: list[tuple]) -> None:
+        self.rec, self.smoother, self.every, self.ellipse_sigma = rec, smoother, every, ellipse_sigma
+        self.legend = legend  # logged over the recorder's: its entries and the smoother's
+        self.records: tuple = ()
+        self._columns = Columns(rec)  # the per-step rows, sent as columns
+        self._times: dict[str, int] = {}  # the step being logged on the recorder's timelines (play refuses substeps)
+        self._t = 0
+        self.tops: dict[str, float] = {}  # each sigma's largest value (the refit layout's ranges)
+        self.final: SmoothedMap | None = None  # after the last step's Gauss-Newton
+        self.iterations = 0
+
+    def start(self, dataset: Dataset) -> None:
+        self.records = (dataset.first, *dataset.records)
+        self._samples = SAMPLES if dataset.k <= MANY else SAMPLES_AT_SCALE
+        log = self.rec.log
+        log_legend(log, self.legend)
+        log("metrics/pose_sigma/smoother", rr.SeriesLines(names=["smoother sigma x (m)", "smoother sigma y (m)"],
+                                                           colors=[style.SMOOTHER, style.SMOOTHER_DARK]), static=True)
+        log("metrics/pose_sigma_theta/smoother", rr.SeriesLines(names=["smoother sigma theta (deg)"], colors=[style.SMOOTHER]),
+            static=True)
+        log("metrics/smoother", rr.SeriesLines(names=DISTANCE_NAMES, colors=[style.ESTIMATE, style.SMOOTHER]), static=True)
+
+    def step(self, index: int, step: Step, state: State, last: bool) -> None:
+        self.smoother.add(self.records[index])
+        self._t += isinstance(step, UpdateStep)
+        self._times = {"step": index, "t": self._t}
+        belief = self.smoother.pose()
+        sigmas = np.sqrt(np.diagonal(belief.cov))
+        self._scalar("metrics/pose_sigma/smoother", sigmas[:2])
+        self._scalar("metrics/pose_sigma_theta/smoother", [np.degrees(sigmas[2])])
+        self._gather("world/smoother/pose", rr.Points2D, positions=belief.mean[None, :2], colors=[style.SMOOTHER],
+                     radii=[style.POINT])
+        ellipse = ellipse_points(belief.mean[:2], belief.cov[:2, :2], self.ellipse_sigma)
+        self._gather("world/smoother/covariance/pose", rr.LineStrips2D, strips=[ellipse], colors=[style.SMOOTHER],
+                     radii=[style.THIN])
+        distance = float(np.hypot(*(state.x[:2] - belief.mean[:2])))
+        if last or index % self.every == 0:
+            self._log_map(self.smoother.estimate(marginals=True), state, distance)
+        else:
+            self._gather("metrics/smoother", rr.Scalars, scalars=[distance, np.nan])
+
+    def finish(self, outcome: Outcome) -> None:
+        """After a completed run: the Gauss-Newton to the optimum, logged at the last step."""
+        self._columns.flush()
+        if outcome.completed and outcome.state is not None:
+            self.final, self.iterations = self.smoother.relinearise()
+            self._log_map(self.final, outcome.state, float(np.hypot(*(outcome.state.x[:2] - self.final.poses[-1, :2]))))
+
+    def summary(self, state: State) -> str:
+        """One line: how the smoother ended and how far the EKF ended from it."""
+        if self.final is None:
+            return "slamviz: the smoother stopped with the run"
+        pose = float(np.hypot(*(state.x[:2] - self.final.poses[-1, :2])))
+        return (f"slamviz: smoother (ISAM2) relinearised to the batch optimum in {self.iterations} Gauss-Newton "
+                f"iterations; the EKF ends {pose:.3f} m from its last pose, landmarks RMS "
+                f"{map_rms(state, self.final.landmarks):.3f} m from its map")
+
+    def _log_map(self, smoothed: SmoothedMap, state: State, distance: float) -> None:
+        """The smoother's whole trajectory, landmarks and their ellipses, and the EKF's distance."""
+        log = self.rec.log  # at the recorder's time of this step
+        log("world/smoother/trajectory", rr.LineStrips2D([smoothed.poses[:, :2]], colors=style.SMOOTHER, radii=style.THIN))
+        ids = sorted(smoothed.landmarks)
+        if not ids:
+            log("metrics/smoother", rr.Scalars([distance, np.nan]))
+            return
+        means = np.array([smoothed.landmarks[j] for j in ids])
+        covariances = np.array([smoothed.covariances[j] for j in ids])
+        log("world/smoother/landmarks", rr.Points2D(means, colors=style.SMOOTHER, radii=style.POINT))
+        log("world/smoother/covariance/landmarks", rr.LineStrips2D(
+            ellipse_points(means, covariances, self.ellipse_sigma, self._samples), colors=style.SMOOTHER, radii=style.THIN))
+        log("metrics/smoother", rr.Scalars([distance, map_rms(state, smoothed.landmarks)]))
+
+    def _gather(self, path: str, archetype: type, **fields) -> None:
+        """A row of ``path`` at the step being logged, sent with the next columns."""
+        self._columns.add(path, self._times, archetype, **fields)
+
+    def _scalar(self, path: str, values) -> None:
+        """A sigma's row, its largest value kept under the EKF's metric's name (their plot's range)."""
+        shared = path.removesuffix("/smoother")
+        self.tops[shared] = max(self.tops.get(shared, 0.0), *values)
+        self._gather(path, rr.Scalars, scalars=values)
+

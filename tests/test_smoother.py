@@ -1,0 +1,109 @@
+"""The smoother beside the EKF (``play --smoother isam2``): its marginals in the world frame, its
+final estimate the batch optimum, and what the recording holds of it, read back."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+from inprocess import one_line_error, run_cli
+from rrd import blueprint_views, rows, strips, timeline_values
+
+from slamviz.core.filters import FilterConfig
+from slamviz.core.models import family_of
+from slamviz.dataset import load
+
+gtsam = pytest.importorskip("gtsam", reason="the smoother needs the optional gtsam package")
+
+from slamviz.sinks.rerun.smoother import default_every  # noqa: E402
+from slamviz.studies.batch import solve_batch  # noqa: E402
+from slamviz.studies.smoother import Smoother  # noqa: E402
+
+
+def smoothed(dataset, config):
+    smoother = Smoother(dataset, config)
+    for record in (dataset.first, *dataset.records):
+        smoother.add(record)
+    return smoother
+
+
+def test_the_first_pose_marginal_is_the_prior_in_the_world_frame():
+    """Landmarks seen once say nothing of the pose: after the first line the pose's marginal is
+    the prior's diag(sigma^2) in world coordinates, at a heading where gtsam's own frame differs."""
+    dataset = load(BUNDLED_DATA)
+    config = FilterConfig(initial_pose=(1.0, 2.0, 1.0))
+    smoother = Smoother(dataset, config)
+    smoother.add(dataset.first)
+    belief = smoother.pose()
+    np.testing.assert_allclose(belief.mean, [1.0, 2.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(belief.cov, np.diag(np.square(config.initial_pose_sigmas)), atol=1e-12)
+
+
+@pytest.mark.parametrize("scenario", ["bundled", "loop-bearing"])
+def test_after_relinearising_the_smoother_is_the_batch_optimum(tmp_path, scenario):
+    if scenario == "bundled":
+        dataset = load(BUNDLED_DATA)
+    else:
+        made = slamviz("simulate", "loop", "--sensor", "bearing", "--steps", "80", "-o", str(tmp_path / "b.txt"))
+        assert made.returncode == 0, made.stderr
+        dataset = load(tmp_path / "b.txt")
+    config = FilterConfig(initial_pose_sigmas=family_of(dataset).pose_sigmas)
+    final, iterations = smoothed(dataset, config).relinearise()
+    batch = solve_batch(dataset, config)
+    assert iterations >= 1 and sorted(final.landmarks) == sorted(batch.landmarks)
+    np.testing.assert_allclose(final.poses, batch.poses, atol=1e-6)
+    for j, l in batch.landmarks.items():
+        np.testing.assert_allclose(final.landmarks[j], l, atol=1e-6)
+        np.testing.assert_allclose(final.covariances[j], batch.covariances[j], rtol=1e-5, atol=1e-12)
+
+
+def test_play_records_the_smoother_beside_the_ekf(tmp_path):
+    out = tmp_path / "s.rrd"
+    result = slamviz("play", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--smoother", "isam2",
+                     "--smoother-every", "10", "--save", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "smoother (ISAM2) relinearised to the batch optimum in" in result.stdout
+    dataset = load(BUNDLED_DATA)
+    steps = len(dataset.records) + 1
+    # Its pose and sigmas at every step, the EKF's distance from it at every step.
+    assert sorted(s for s, in timeline_values(out, "world/smoother/pose", ("step",))) == list(range(steps))
+    sigmas = timeline_values(out, "metrics/pose_sigma/smoother", ("step", "Scalars:scalars"))
+    assert len(sigmas) == steps
+    np.testing.assert_allclose(sigmas[0][1], FilterConfig().initial_pose_sigmas[:2], rtol=1e-6)
+    distances = timeline_values(out, "metrics/smoother", ("step", "Scalars:scalars"))
+    assert sorted(s for s, _ in distances) == [*range(steps), steps - 1]  # and the optimum's, at the end
+    # Its whole path and map every 10 steps and at the last, where the last is the batch optimum.
+    logged = rows(out, "world/smoother/trajectory")
+    assert [s for s, _ in logged] == [*range(0, steps, 10), steps - 1, steps - 1]
+    batch = solve_batch(dataset, FilterConfig())
+    np.testing.assert_allclose(strips(logged[-1][1])[0], batch.poses[:, :2], atol=1e-5)  # float32
+    (_, landmarks), = [r for r in rows(out, "world/smoother/landmarks")][-1:]
+    np.testing.assert_allclose(landmarks["Points2D:positions"], [batch.landmarks[j] for j in sorted(batch.landmarks)], atol=1e-5)
+    views = blueprint_views(out)
+    assert any(name.startswith("EKF - smoother (m)") and name.endswith("every 10 steps") for name in views)
+
+
+def test_the_smoothers_cadence():
+    assert default_every(61) == 1 and default_every(100) == 1 and default_every(10_300) == 103
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--smoother-every", "5"], "--smoother-every sets the cadence of --smoother's map; add --smoother isam2"),
+    (["--smoother", "isam2", "--substeps"], "the smoother takes a line of measurements as one update"),
+    (["--smoother", "isam2", "--association", "nn"], "--smoother builds its graph from the data's landmark ids"),
+    (["--smoother", "isam2", "--filter", "student.py"], "drop --update, --init-cross-cov"),
+])
+def test_what_the_smoother_refuses(capsys, tmp_path, args, message):
+    (tmp_path / "student.py").write_text("")
+    one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--save", tmp_path / "x.rrd", *[
+        str(tmp_path / a) if a.endswith(".py") else a for a in args]), message)
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_without_gtsam_the_smoother_is_refused_naming_the_extra(capsys, monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "gtsam", None)
+    one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--smoother", "isam2", "--save", tmp_path / "x.rrd"),
+                   "pip install 'slamviz[datasets]'")
+    assert not (tmp_path / "x.rrd").exists()
