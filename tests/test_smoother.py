@@ -72,11 +72,15 @@ def test_play_records_the_smoother_beside_the_ekf(tmp_path):
     sigmas = timeline_values(out, "metrics/pose_sigma/smoother", ("step", "Scalars:scalars"))
     assert len(sigmas) == steps
     np.testing.assert_allclose(sigmas[0][1], FilterConfig().initial_pose_sigmas[:2], rtol=1e-6)
-    distances = timeline_values(out, "metrics/smoother", ("step", "Scalars:scalars"))
-    assert sorted(s for s, _ in distances) == [*range(steps), steps - 1]  # and the optimum's, at the end
+    distances = timeline_values(out, "metrics/smoother/pose", ("step", "Scalars:scalars"))
+    assert sorted(s for s, _ in distances) == list(range(steps))
     # Its whole path and map every 10 steps and at the last, where the last is the batch optimum.
     logged = rows(out, "world/smoother/trajectory")
-    assert [s for s, _ in logged] == [*range(0, steps, 10), steps - 1, steps - 1]
+    assert [s for s, _ in logged] == [*range(0, steps, 10), steps - 1, steps - 1]  # and the optimum, at the end
+    rms = sorted(timeline_values(out, "metrics/smoother/landmarks", ("step", "Scalars:scalars")))
+    assert [s for s, _ in rms] == [s for s, _ in logged]
+    said = float(result.stdout.split("landmarks RMS ")[1].split(" m")[0])
+    assert said == pytest.approx(rms[-1][1][0], abs=5e-4) and said > 0.05  # the EKF's map is off the optimum's
     batch = solve_batch(dataset, FilterConfig())
     np.testing.assert_allclose(strips(logged[-1][1])[0], batch.poses[:, :2], atol=1e-5)  # float32
     (_, landmarks), = [r for r in rows(out, "world/smoother/landmarks")][-1:]

@@ -21,7 +21,6 @@ from slamviz.studies.smoother import SmoothedMap, Smoother
 #: Whole-map logs per run at most: the smoother's trajectory and map every N steps, N = steps / this
 #: (each costs a full back-substitution and a marginal per landmark: Victoria Park's last, 0.1 s).
 MAP_LOGS = 100
-DISTANCE_NAMES = ["EKF pose - smoother pose (m)", "EKF landmarks - smoother's, RMS (m)"]
 
 
 def default_every(steps: int) -> int:
@@ -51,7 +50,7 @@ def map_rms(state: State, landmarks: dict[int, np.ndarray]) -> float:
 
 class SmootherView(Sink):
     """Logs ``smoother``'s estimate beside the recorder's at each step (``world/smoother/*``,
-    ``metrics/pose_sigma/smoother``, ``metrics/pose_sigma_theta/smoother``, ``metrics/smoother``)."""
+    ``metrics/pose_sigma/smoother``, ``metrics/pose_sigma_theta/smoother``, ``metrics/smoother/*``)."""
 
     def __init__(self, rec: rr.RecordingStream, smoother: Smoother, every: int, ellipse_sigma: float,
                  legend: list[tuple]) -> None:
@@ -74,7 +73,9 @@ class SmootherView(Sink):
                                                            colors=[style.SMOOTHER, style.SMOOTHER_DARK]), static=True)
         log("metrics/pose_sigma_theta/smoother", rr.SeriesLines(names=["smoother sigma theta (deg)"], colors=[style.SMOOTHER]),
             static=True)
-        log("metrics/smoother", rr.SeriesLines(names=DISTANCE_NAMES, colors=[style.ESTIMATE, style.SMOOTHER]), static=True)
+        log("metrics/smoother/pose", rr.SeriesLines(names=["EKF pose - smoother pose (m)"], colors=[style.ESTIMATE]), static=True)
+        log("metrics/smoother/landmarks", rr.SeriesLines(names=["EKF landmarks - smoother's, RMS (m)"], colors=[style.SMOOTHER]),
+            static=True)
 
     def step(self, index: int, step: Step, state: State, last: bool) -> None:
         self.smoother.add(self.records[index])
@@ -89,18 +90,16 @@ class SmootherView(Sink):
         ellipse = ellipse_points(belief.mean[:2], belief.cov[:2, :2], self.ellipse_sigma)
         self._gather("world/smoother/covariance/pose", rr.LineStrips2D, strips=[ellipse], colors=[style.SMOOTHER],
                      radii=[style.THIN])
-        distance = float(np.hypot(*(state.x[:2] - belief.mean[:2])))
+        self._gather("metrics/smoother/pose", rr.Scalars, scalars=[float(np.hypot(*(state.x[:2] - belief.mean[:2])))])
         if last or index % self.every == 0:
-            self._log_map(self.smoother.estimate(marginals=True), state, distance)
-        else:
-            self._gather("metrics/smoother", rr.Scalars, scalars=[distance, np.nan])
+            self._log_map(self.smoother.estimate(marginals=True), state)
 
     def finish(self, outcome: Outcome) -> None:
         """After a completed run: the Gauss-Newton to the optimum, logged at the last step."""
         self._columns.flush()
         if outcome.completed and outcome.state is not None:
             self.final, self.iterations = self.smoother.relinearise()
-            self._log_map(self.final, outcome.state, float(np.hypot(*(outcome.state.x[:2] - self.final.poses[-1, :2]))))
+            self._log_map(self.final, outcome.state)
 
     def summary(self, state: State) -> str:
         """One line: how the smoother ended and how far the EKF ended from it."""
@@ -111,20 +110,19 @@ class SmootherView(Sink):
                 f"iterations; the EKF ends {pose:.3f} m from its last pose, landmarks RMS "
                 f"{map_rms(state, self.final.landmarks):.3f} m from its map")
 
-    def _log_map(self, smoothed: SmoothedMap, state: State, distance: float) -> None:
-        """The smoother's whole trajectory, landmarks and their ellipses, and the EKF's distance."""
+    def _log_map(self, smoothed: SmoothedMap, state: State) -> None:
+        """The smoother's whole trajectory, landmarks and their ellipses, and the EKF's map's distance."""
         log = self.rec.log  # at the recorder's time of this step
         log("world/smoother/trajectory", rr.LineStrips2D([smoothed.poses[:, :2]], colors=style.SMOOTHER, radii=style.THIN))
         ids = sorted(smoothed.landmarks)
         if not ids:
-            log("metrics/smoother", rr.Scalars([distance, np.nan]))
             return
         means = np.array([smoothed.landmarks[j] for j in ids])
         covariances = np.array([smoothed.covariances[j] for j in ids])
         log("world/smoother/landmarks", rr.Points2D(means, colors=style.SMOOTHER, radii=style.POINT))
         log("world/smoother/covariance/landmarks", rr.LineStrips2D(
             ellipse_points(means, covariances, self.ellipse_sigma, self._samples), colors=style.SMOOTHER, radii=style.THIN))
-        log("metrics/smoother", rr.Scalars([distance, map_rms(state, smoothed.landmarks)]))
+        log("metrics/smoother/landmarks", rr.Scalars([map_rms(state, smoothed.landmarks)]))
 
     def _gather(self, path: str, archetype: type, **fields) -> None:
         """A row of ``path`` at the step being logged, sent with the next columns."""
