@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, SHARED_DATA, slamviz
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, COURSE_TRUTH, SHARED_DATA, slamviz
 
 from slamviz.core.filters import FilterConfig
 from slamviz.core.models import course
@@ -188,11 +188,20 @@ def test_compare_runs_on_the_bundled_course_data_with_its_truth(tmp_path):
     assert 0 < report["ellipse_ratio"] < 1  # the EKF's ellipses are smaller than the optimum's marginals
 
 
-def test_compare_runs_on_every_course_file_year(tmp_path):
-    paths = sorted(SHARED_DATA.glob("course_data*.txt"))
-    if not paths:
-        pytest.skip(f"no course files in {SHARED_DATA}")
-    for path in paths:
-        result = slamviz("compare", str(path), "--json", "--save", str(tmp_path / "c.rrd"))
-        assert result.returncode == 0, (path, result.stderr)
-        assert json.loads(result.stdout)["landmarks"] == 6
+#: Each course file's true landmarks, in measurement order (../shared/data/README.md).
+YEARS_TRUTH = {"course_data.txt": COURSE_TRUTH, "course_data_2019.txt": COURSE_TRUTH,
+               "course_data_2017.txt": "6,6;6,12;10,6;10,12;14,6;14,12"}
+
+
+@pytest.mark.parametrize("name", sorted(YEARS_TRUTH))
+def test_compare_runs_on_every_course_file_year_beside_its_truth(tmp_path, name):
+    path = SHARED_DATA / name
+    if not path.is_file():
+        pytest.skip(f"{path} is not present")
+    result = slamviz("compare", str(path), "--truth", YEARS_TRUTH[name], "--json", "--save", str(tmp_path / "c.rrd"))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["landmarks"] == 6
+    ekf, batch = report["against_truth"]["ekf"], report["against_truth"]["batch"]
+    assert ekf["landmark_rms_m"] < 1 and batch["landmark_rms_m"] < 1  # the truth is this file's
+    assert np.isfinite([ekf["landmark_nees_per_dof"], batch["landmark_nees_per_dof"], report["ellipse_ratio"]]).all()
