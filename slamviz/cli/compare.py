@@ -59,66 +59,60 @@ def main(args: argparse.Namespace) -> int:
                            "drop --association (play or eval score an association against those ids)")
     comparison = compare(dataset, config)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
-    text = summary(dataset, config, comparison)
     default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
     written = write_recording(
         options.target_from_args(args), compare_blueprint(comparison, dead_reckoning, args.ellipse_sigma), default_path,
         # the recording's table names the file, not the path it had here (a fetched dataset's is long and private)
-        lambda rec: log_comparison(rec, comparison, dead_reckoning, markdown(summary(dataset, config, comparison,
-                                                                                      Path(dataset.path).name)),
-                                   args.ellipse_sigma),
+        lambda rec: log_comparison(rec, comparison, dead_reckoning,
+                                   markdown(table(dataset, config, comparison, Path(dataset.path).name)), args.ellipse_sigma),
     )
     if args.json:
         sys.stdout.write(json.dumps(as_json(dataset, config, comparison), allow_nan=False))
         sys.stdout.write("\n")
         return 0
     out = sys.stderr if args.stdout else None
-    say(text, out)
+    say(text(table(dataset, config, comparison)), out)
     if written:
         say(f"slamviz: wrote {written}", out)
     return 0
 
 
-def summary(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | None = None) -> str:
-    """The figures, one per line, under the data's path (or ``shown``), the EKF's update mode and
-    Jacobians (where not the plain EKF's) said; with truth, both solutions side by side against it."""
+Table = tuple[str, list[tuple[str, str, str]], str, list[tuple[str, str]]]
+
+
+def table(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | None = None) -> Table:
+    """(heading, rows of (what, EKF, optimum), the difference's heading, its rows of (what,
+    value)): under the data's path (or ``shown``), the EKF's update mode and Jacobians (where not
+    the plain EKF's) said; with truth, both solutions side by side against it."""
     observations = sum(len(r.landmark_ids) for r in (dataset.first, *dataset.records) if isinstance(r, Measurement))
     e = c.errors
     worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
-    lines = [
-        f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations",
-        f"{'':28s}{'EKF':24s}optimum",
-        f"{'run time':28s}{f'{c.ekf_seconds:.2f} s':24s}{c.batch.seconds:.2f} s (gtsam LM, {c.batch.iterations} "
-        f"iterations, final error {c.batch.error:.6g})",
-    ]
+    heading = f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations"
+    sides = [("run time", f"{c.ekf_seconds:.2f} s", f"{c.batch.seconds:.2f} s"),
+             ("gtsam LM: iterations, final error", "", f"{c.batch.iterations}, {c.batch.error:.6g}")]
     if c.truth is not None:
-        lines += _against_truth(c.truth)
-    lines += [
-        f"EKF - optimum ({config.update} update{jacobians_said(config)}):",
-        f"{'  landmarks':28s}RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})",
-        f"{'  mean Mahalanobis distance':28s}{e.mean_mahalanobis:.2f} under the EKF's covariance "
-        f"(about {CONSISTENT_MEAN_MAHALANOBIS:.2f} if it were consistent)",
-        f"{'  ellipse size, EKF/optimum':28s}{c.ellipse_ratio:.2f} (the optimum's marginals; below 1: the EKF is "
-        "overconfident)",
-        f"{'  final pose':28s}dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad",
+        sides += _against_truth(c.truth)
+    differences = [
+        ("landmarks", f"RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})"),
+        (f"mean Mahalanobis, EKF's P ({CONSISTENT_MEAN_MAHALANOBIS:.2f}: consistent)", f"{e.mean_mahalanobis:.2f}"),
+        ("ellipse size, EKF / optimum's (< 1: overconfident)", f"{c.ellipse_ratio:.2f}"),
+        ("final pose", f"dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad"),
     ]
-    return "\n".join(lines)
+    return heading, sides, f"EKF - optimum ({config.update} update{jacobians_said(config)})", differences
 
 
-def _against_truth(t: AgainstTruth) -> list[str]:
-    """Rows of both solutions against the truth: landmark RMS error, landmark NEES per dof (each
-    under its own covariance), pose RMS and final error where the truth has poses."""
+def _against_truth(t: AgainstTruth) -> list[tuple[str, str, str]]:
+    """Both solutions against the truth: landmark RMS error, landmark NEES per dof (each under
+    its own covariance), position RMS and last error where the truth has poses."""
     rows = []
     if t.ekf is not None and t.batch is not None:
-        ekf, batch = t.ekf.euclidean, t.batch.euclidean
-        rows.append(f"{'landmark error vs truth':28s}{f'RMS {_rms(ekf):.3f} m':24s}RMS {_rms(batch):.3f} m")
-        rows.append(f"{'landmark NEES per dof':28s}{f'{t.ekf.nees_per_dof:.2f}':24s}{t.batch.nees_per_dof:.2f} "
-                    "(about 1 if consistent)")
+        rows.append(("landmark error vs truth", f"RMS {_rms(t.ekf.euclidean):.3f} m", f"RMS {_rms(t.batch.euclidean):.3f} m"))
+        rows.append(("landmark NEES/dof (1: consistent)", f"{t.ekf.nees_per_dof:.2f}", f"{t.batch.nees_per_dof:.2f}"))
     if t.ekf_positions is not None:
         ekf, batch = t.ekf_positions, t.batch_positions
-        rows.append(f"{'position error vs truth':28s}{f'RMS {_rms(ekf):.3f} m':24s}RMS {_rms(batch):.3f} m")
-        rows.append(f"{'  at the last pose':28s}{f'{ekf[-1]:.3f} m':24s}{batch[-1]:.3f} m")
+        rows.append(("position error vs truth", f"RMS {_rms(ekf):.3f} m", f"RMS {_rms(batch):.3f} m"))
+        rows.append(("  at the last pose", f"{ekf[-1]:.3f} m", f"{batch[-1]:.3f} m"))
     return rows
 
 
@@ -126,9 +120,21 @@ def _rms(values: np.ndarray) -> float:
     return float(np.sqrt(np.mean(values**2)))
 
 
-def markdown(text: str) -> str:
-    lines = text.splitlines()
-    return "# EKF against the batch optimum\n\n" + lines[0] + "\n\n```\n" + "\n".join(lines[1:]) + "\n```\n"
+def text(t: Table) -> str:
+    """The table in columns, for a terminal."""
+    heading, sides, difference, rows = t
+    lines = [heading, f"{'':54s}{'EKF':16s}optimum", *(f"{what:54s}{ekf:16s}{optimum}" for what, ekf, optimum in sides),
+             f"{difference}:", *(f"{'  ' + what:54s}{value}" for what, value in rows)]
+    return "\n".join(lines)
+
+
+def markdown(t: Table) -> str:
+    """The table as Markdown tables, for the recording's document (which wraps a long line)."""
+    heading, sides, difference, rows = t
+    both = "\n".join(f"| {what.strip()} | {ekf} | {optimum} |" for what, ekf, optimum in sides)
+    one = "\n".join(f"| {what} | {value} |" for what, value in rows)
+    return (f"# EKF against the batch optimum\n\n{heading}\n\n| | EKF | optimum |\n|---|---|---|\n{both}\n\n"
+            f"| | {difference} |\n|---|---|\n{one}\n")
 
 
 def as_json(dataset: Dataset, config: FilterConfig, c: Comparison) -> dict[str, object]:
