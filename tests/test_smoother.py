@@ -90,7 +90,8 @@ def test_play_records_the_smoother_beside_the_ekf(tmp_path):
 
 
 def test_the_smoothers_cadence():
-    assert default_every(61) == 1 and default_every(100) == 1 and default_every(10_300) == 103
+    assert default_every(61, 6) == 1 and default_every(100, 6) == 1 and default_every(10_300, 151) == 103
+    assert default_every(800, 2000) == 80  # the marginals' budget, not the number of logs
 
 
 @pytest.mark.parametrize("args, message", [

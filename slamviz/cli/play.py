@@ -110,7 +110,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         type=positive_int,
         metavar="N",
         help="with --smoother: its whole path, map and landmark marginals every N steps and at the last "
-        "(default: every step up to 100 steps, else about 100 times per run; Victoria Park: every 103rd); "
+        "(default: every step up to 100 steps, else about 100 times per run, fewer for big maps: at most "
+        "20 000 landmark marginals in all; Victoria Park: every 103rd); "
         "its pose and pose marginal are logged at every step",
     )
     add_tum_options(parser)
@@ -132,7 +133,7 @@ def main(args: argparse.Namespace) -> int:
             raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
         return _play_student(args, dataset, config, default_path)
     smoother = _smoother(args, dataset, config)  # before the recording opens: a missing gtsam is one line
-    every = None if smoother is None else args.smoother_every or default_every(len(dataset.records) + 1)
+    every = None if smoother is None else args.smoother_every or default_every(len(dataset.records) + 1, dataset.k)
     tum = tum_sinks(args, dataset, config)
     engine = filter_for(dataset, config)
     with StopRequests() as stop:

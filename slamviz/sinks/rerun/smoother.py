@@ -21,12 +21,16 @@ from slamviz.studies.smoother import SmoothedMap, Smoother
 #: Whole-map logs per run at most: the smoother's trajectory and map every N steps, N = steps / this
 #: (each costs a full back-substitution and a marginal per landmark: Victoria Park's last, 0.1 s).
 MAP_LOGS = 100
+#: Landmark marginals per run at most, over all the whole-map logs (about 0.5 ms each at 150 landmarks).
+MARGINALS = 20_000
 
 
-def default_every(steps: int) -> int:
+def default_every(steps: int, landmarks: int) -> int:
     """The smoother's whole-map cadence: every step up to ``MAP_LOGS`` steps, else about
-    ``MAP_LOGS`` times per run (Victoria Park's 10 300 steps: every 103rd)."""
-    return max(1, -(-steps // MAP_LOGS))
+    ``MAP_LOGS`` times per run, and fewer where the map's marginals would pass ``MARGINALS``
+    (Victoria Park's 10 300 steps and 151 landmarks: every 103rd; 2000 landmarks over 800 steps:
+    every 80th)."""
+    return max(1, -(-steps // MAP_LOGS), -(-steps * landmarks // MARGINALS))
 
 
 def merged(*tops: dict[str, float]) -> dict[str, float]:
