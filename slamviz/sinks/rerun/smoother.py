@@ -125,7 +125,8 @@ class SmootherView(Sink):
         covariances = np.array([smoothed.covariances[j] for j in ids])
         log("world/smoother/landmarks", rr.Points2D(means, colors=style.SMOOTHER, radii=style.POINT))
         log("world/smoother/covariance/landmarks", rr.LineStrips2D(
-            ellipse_points(means, covariances, self.ellipse_sigma, self._samples), colors=style.SMOOTHER, radii=style.THIN))
+            ellipse_points(means, covariances, self.ellipse_sigma, self._samples), colors=style.SMOOTHER_ELLIPSE,
+            radii=style.THIN))
         log("metrics/smoother/landmarks", rr.Scalars([map_rms(state, smoothed.landmarks)]))
 
     def _gather(self, path: str, archetype: type, **fields) -> None:

@@ -57,6 +57,7 @@ BATCH = (255, 210, 40)  # gold, like truth: the batch optimum is the reference a
 DIFFERENCE = (255, 85, 85, 200)  # red: from a filter's landmark to the reference's
 SMOOTHER = (200, 255, 60)  # chartreuse: the smoother's pose, path, map and ellipses (no other element is chartreuse)
 SMOOTHER_DARK = (130, 170, 40)  # its sigma y beside its sigma x
+SMOOTHER_ELLIPSE = (200, 255, 60, 90)  # its landmark marginals, translucent: hundreds of wide ones still let the maps show
 REFERENCE = (90, 220, 230, 220)  # cyan: the reference engine's path beside a student's (no other path is cyan)
 
 
