@@ -9,7 +9,7 @@
 Goals (Victoria Park): ratio at most 3; from_optimum_m at most 1e-4. The course's bundled data
 beside it. The timings again with ``--load N`` busy processes beside both.
 
-    python benchmarks/smoother.py [--data victoria-park] [--load 2] [--json]
+    python benchmarks/smoother.py [--no-victoria-park] [--load 2] [--json]
 """
 
 from __future__ import annotations
@@ -63,9 +63,12 @@ def from_optimum(data: str) -> float:
 
 
 def main() -> None:
-    args = benchmark_parser(__doc__).parse_args()
+    parser = benchmark_parser(__doc__)
+    parser.add_argument("--no-victoria-park", action="store_true", help="the course's bundled data only")
+    args = parser.parse_args()
     result = {}
-    for name, data in (("course (bundled)", BUNDLED), ("victoria-park", "victoria-park")):
+    datasets = [("course (bundled)", BUNDLED)] + ([] if args.no_victoria_park else [("victoria-park", "victoria-park")])
+    for name, data in datasets:
         figures = timings(data) | {"from_optimum_m": from_optimum(data)}
         if args.load:
             with busy(args.load):

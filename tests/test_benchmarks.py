@@ -27,12 +27,13 @@ TINY = {
     "plaza.py": ["--datasets", "plaza2", "--load", "1"],
     "bearing_only.py": ["--runs", "2", "--load", "1"],
     "jacobians.py": ["--runs", "2", "--steps", "40", "--no-victoria-park", "--load", "1"],
+    "smoother.py": ["--no-victoria-park", "--load", "1"],
 }
 
 
 def benchmark(name: str) -> dict:
-    if name == "plaza.py":
-        pytest.importorskip("gtsam", reason="the Plaza data and the batch optimum come with gtsam")
+    if name in ("plaza.py", "smoother.py"):
+        pytest.importorskip("gtsam", reason="the Plaza data, the batch optimum and the smoother come with gtsam")
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
                           capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -93,6 +94,9 @@ def test_the_json_of(name):
         assert list(loop) == ["current", "first-estimate", "observability-constrained", "ideal"]
         assert all(0 <= r["nees_in_band"] <= 1 and r["final_nees_per_dof"] > 0 for r in loop.values())
         assert set(result["ms_per_step"]) == {"idle", "load 1"}
+    elif name == "smoother.py":
+        course = result["course (bundled)"]
+        assert course["ratio"] > 0 and course["from_optimum_m"] < 1e-4 and course["load 1"]["smoother_s"] > 0
     elif name == "load.py":
         assert set(result["states"]) == {"1 thread", "default", "load 1"}
         assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}
