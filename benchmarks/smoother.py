@@ -55,7 +55,7 @@ def from_optimum(data: str) -> float:
     smoother = Smoother(dataset, config)
     for record in (dataset.first, *dataset.records):
         smoother.add(record)
-    final, _ = smoother.relinearise()
+    final, _, _ = smoother.relinearise()
     batch = solve_batch(dataset, config)
     poses = np.abs(final.poses[:, :2] - batch.poses[:, :2]).max()
     landmarks = max(np.abs(final.landmarks[j] - l).max() for j, l in batch.landmarks.items())

@@ -205,3 +205,14 @@ def test_compare_runs_on_every_course_file_year_beside_its_truth(tmp_path, name)
     ekf, batch = report["against_truth"]["ekf"], report["against_truth"]["batch"]
     assert ekf["landmark_rms_m"] < 1 and batch["landmark_rms_m"] < 1  # the truth is this file's
     assert np.isfinite([ekf["landmark_nees_per_dof"], batch["landmark_nees_per_dof"], report["ellipse_ratio"]]).all()
+
+
+def test_both_solutions_are_scored_against_the_truth_on_the_same_landmarks(tmp_path):
+    """A bearing-only EKF places few of the landmarks the optimum has: the table says so and
+    scores both on those (an attack found the optimum's row over all 20, the EKF's over 1)."""
+    made = slamviz("simulate", "loop", "--sensor", "bearing", "--range", "8", "-o", str(tmp_path / "b.txt"))
+    assert made.returncode == 0, made.stderr
+    result = slamviz("compare", str(tmp_path / "b.txt"), "--save", str(tmp_path / "b.rrd"))
+    assert result.returncode == 0, result.stderr
+    placed = int(result.stdout.split("landmark")[0].split(", ")[-1])
+    assert f"(the EKF placed {placed} of the optimum's 20: both are scored on those)" in result.stdout.splitlines()[0]

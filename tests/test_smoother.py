@@ -50,9 +50,9 @@ def test_after_relinearising_the_smoother_is_the_batch_optimum(tmp_path, scenari
         assert made.returncode == 0, made.stderr
         dataset = load(tmp_path / "b.txt")
     config = FilterConfig(initial_pose_sigmas=family_of(dataset).pose_sigmas)
-    final, iterations = smoothed(dataset, config).relinearise()
+    final, iterations, converged = smoothed(dataset, config).relinearise()
     batch = solve_batch(dataset, config)
-    assert iterations >= 1 and sorted(final.landmarks) == sorted(batch.landmarks)
+    assert converged and iterations >= 1 and sorted(final.landmarks) == sorted(batch.landmarks)
     np.testing.assert_allclose(final.poses, batch.poses, atol=1e-6)
     for j, l in batch.landmarks.items():
         np.testing.assert_allclose(final.landmarks[j], l, atol=1e-6)
@@ -68,12 +68,14 @@ def test_play_records_the_smoother_beside_the_ekf(tmp_path):
     dataset = load(BUNDLED_DATA)
     steps = len(dataset.records) + 1
     # Its pose and sigmas at every step, the EKF's distance from it at every step.
-    assert sorted(s for s, in timeline_values(out, "world/smoother/pose", ("step",))) == list(range(steps))
+    assert sorted(s for s, in timeline_values(out, "world/smoother/pose", ("step",))) == [*range(steps), steps - 1]
     sigmas = timeline_values(out, "metrics/pose_sigma/smoother", ("step", "Scalars:scalars"))
     assert len(sigmas) == steps
     np.testing.assert_allclose(sigmas[0][1], FilterConfig().initial_pose_sigmas[:2], rtol=1e-6)
-    distances = timeline_values(out, "metrics/smoother/pose", ("step", "Scalars:scalars"))
-    assert sorted(s for s, _ in distances) == list(range(steps))
+    distances = sorted(timeline_values(out, "metrics/smoother/pose", ("step", "Scalars:scalars")))
+    assert [s for s, _ in distances] == [*range(steps), steps - 1]  # and at the optimum, at the end
+    said = float(result.stdout.split("the EKF ends ")[1].split(" m")[0])
+    assert said in [pytest.approx(value[0], abs=5e-4) for s, value in distances if s == steps - 1]
     # Its whole path and map every 10 steps and at the last, where the last is the batch optimum.
     logged = rows(out, "world/smoother/trajectory")
     assert [s for s, _ in logged] == [*range(0, steps, 10), steps - 1, steps - 1]  # and the optimum, at the end
@@ -112,3 +114,20 @@ def test_without_gtsam_the_smoother_is_refused_naming_the_extra(capsys, monkeypa
     one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--smoother", "isam2", "--save", tmp_path / "x.rrd"),
                    "pip install 'slamviz[datasets]'")
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_bearing_only_run_with_barely_determined_landmarks_ends_in_words(tmp_path):
+    """Landmarks a few rays start are barely determined at first: ISAM2's Cholesky stopped on them
+    with a traceback (an attack found it); QR takes them, and the end says whether the final solve
+    reached the optimum."""
+    made = slamviz("simulate", "loop", "--sensor", "bearing", "--range", "8", "-o", str(tmp_path / "b.txt"))
+    assert made.returncode == 0, made.stderr
+    result = slamviz("play", str(tmp_path / "b.txt"), "--smoother", "isam2", "--save", str(tmp_path / "b.rrd"))
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
+    assert "relinearised to the batch optimum" in result.stdout or "did not converge" in result.stdout
+
+
+def test_a_graph_gtsam_cannot_solve_is_one_line_naming_the_file(capsys, tmp_path):
+    line = one_line_error(*run_cli(capsys, "compare", BUNDLED_DATA, "--pose-sigmas=1e6,1e6,10", "--save", tmp_path / "c.rrd"),
+                          str(BUNDLED_DATA), "an indeterminate linear system near")
+    assert "Symbol" not in line and not (tmp_path / "c.rrd").exists()

@@ -30,7 +30,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "problem as a factor graph (every pose and landmark, the same prior, motion and "
         "measurement model) with gtsam's Levenberg-Marquardt, and report the landmarks' RMS "
         "difference, the mean Mahalanobis distance of that difference under the EKF's own "
-        "covariance (about 1.25 for a consistent filter), the size of the EKF's ellipses against the "
+        "covariance (at most about 1.25 for a consistent filter: the difference is smaller than "
+        "the EKF's own error), the size of the EKF's ellipses against the "
         "optimum's marginals and both run times; with --truth (or truth in the data), both "
         "solutions' errors against it side by side, each with its NEES. The recording shows "
         "both maps and trajectories and the pose difference along the way; without a sink flag "
@@ -39,7 +40,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     options.add_filter_options(parser)
     parser.add_argument(
         "--ellipse-sigma", type=positive_float, default=3.0, metavar="N",
-        help="draw the EKF's N-sigma landmark ellipses (default %(default)s)",
+        help="draw the EKF's and the optimum's N-sigma landmark ellipses (default %(default)s)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     options.add_sink_flags(parser)
@@ -88,14 +89,17 @@ def table(dataset: Dataset, config: FilterConfig, c: Comparison, shown: str | No
     e = c.errors
     worst = int(np.argmax(e.euclidean))
     d = c.pose_differences[-1]
-    heading = f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmarks, {observations} observations"
+    heading = (f"{shown or dataset.path}: {len(c.ekf_poses)} poses, {len(e.ids)} landmark{'s' * (len(e.ids) != 1)}, "
+               f"{observations} observations")
+    if len(e.ids) < len(c.batch.landmarks):
+        heading += f" (the EKF placed {len(e.ids)} of the optimum's {len(c.batch.landmarks)}: both are scored on those)"
     sides = [("run time", f"{c.ekf_seconds:.2f} s", f"{c.batch.seconds:.2f} s"),
              ("gtsam LM: iterations, final error", "", f"{c.batch.iterations}, {c.batch.error:.6g}")]
     if c.truth is not None:
         sides += _against_truth(c.truth)
     differences = [
         ("landmarks", f"RMS {c.rms:.3f} m, max {e.euclidean[worst]:.3f} m (L{e.ids[worst]})"),
-        (f"mean Mahalanobis, EKF's P ({CONSISTENT_MEAN_MAHALANOBIS:.2f}: consistent)", f"{e.mean_mahalanobis:.2f}"),
+        (f"mean Mahalanobis, EKF's P (<= {CONSISTENT_MEAN_MAHALANOBIS:.2f}: consistent)", f"{e.mean_mahalanobis:.2f}"),
         ("ellipse size, EKF / optimum's (< 1: overconfident)", f"{c.ellipse_ratio:.2f}"),
         ("final pose", f"dx {d[0]:+.3f} m, dy {d[1]:+.3f} m, dtheta {d[2]:+.4f} rad"),
     ]

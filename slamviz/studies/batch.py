@@ -23,7 +23,8 @@ import numpy as np
 from slamviz.core.filters import FilterConfig
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Dataset, Measurement
-from slamviz.studies.factors import Factors, pose_vector
+from slamviz.errors import SlamvizError
+from slamviz.studies.factors import Factors, gtsam_said, pose_vector
 
 CHUNK = 1000  # poses per growth of the prefix
 MAX_ITERATIONS = 100
@@ -67,12 +68,15 @@ def solve_batch(dataset: Dataset, config: FilterConfig, guess: Guess | None = No
         graph.push_back(new_graph)
         values.insert(new_values)
         if not isinstance(record, Measurement) and factors.k % CHUNK == 0:
-            values, done = _levenberg_marquardt(gtsam, graph, values)
+            values, done = _levenberg_marquardt(gtsam, graph, values, dataset.path)
             iterations += done
-    values, done = _levenberg_marquardt(gtsam, graph, values)
+    values, done = _levenberg_marquardt(gtsam, graph, values, dataset.path)
     ids = sorted(factors.placed)
-    marginals = gtsam.Marginals(graph, values)
-    covariances = {j: marginals.marginalCovariance(factors.L(j)) for j in ids}
+    try:
+        marginals = gtsam.Marginals(graph, values)
+        covariances = {j: marginals.marginalCovariance(factors.L(j)) for j in ids}
+    except RuntimeError as exc:  # an information matrix gtsam can't factorise (sigmas of 1e6 beside 1e-2)
+        raise SlamvizError(f"{dataset.path}: the batch optimum's marginals: {gtsam_said(exc)}") from None
     seconds = time.perf_counter() - began
     poses = np.array([pose_vector(values.atPose2(factors.X(i))) for i in range(factors.k + 1)])
     landmarks = {j: np.asarray(values.atPoint2(factors.L(j)), dtype=np.float64) for j in ids}
@@ -90,11 +94,15 @@ def _start_at(guess: Guess, factors: Factors, values) -> None:
             values.update(key, np.asarray(guess.landmarks[index], dtype=np.float64))
 
 
-def _levenberg_marquardt(gtsam, graph, values):
-    """(optimum, iterations) of ``graph`` started from ``values``."""
+def _levenberg_marquardt(gtsam, graph, values, path: str):
+    """(optimum, iterations) of ``graph`` started from ``values`` (a ``SlamvizError`` naming
+    ``path`` where gtsam can't solve it)."""
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(MAX_ITERATIONS)
     params.setRelativeErrorTol(TOLERANCE)
     params.setAbsoluteErrorTol(TOLERANCE)
-    optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
-    return optimizer.optimize(), optimizer.iterations()
+    try:
+        optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+        return optimizer.optimize(), optimizer.iterations()
+    except RuntimeError as exc:
+        raise SlamvizError(f"{path}: the batch solution: {gtsam_said(exc)}") from None

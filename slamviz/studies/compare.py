@@ -24,7 +24,8 @@ from slamviz.errors import SlamvizError
 from slamviz.studies.batch import BatchSolution, Guess, solve_batch
 
 #: The mean of a chi distribution with 2 dof, sqrt(pi / 2): the mean Mahalanobis distance of a
-#: 2D error whose covariance is the filter's, were the filter consistent (and the batch exact).
+#: 2D error whose covariance is the filter's. A consistent filter's difference from the optimum
+#: has a smaller covariance (about P - Sigma), so it scores at most this; above it, overconfident.
 CONSISTENT_MEAN_MAHALANOBIS = float(np.sqrt(np.pi / 2))
 
 
@@ -92,20 +93,25 @@ def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
     batch = solve_batch(dataset, config, Guess(poses, ekf_map))
     errors = landmark_errors(engine, Truth(batch.landmarks))  # the Mahalanobis distance under the EKF's P_jj
     if errors is None:
-        raise SlamvizError(f"compare: {dataset.path}: the EKF placed none of the {len(batch.landmarks)} landmarks the "
-                           "batch solution has: there is no map to compare")
+        raise SlamvizError(f"compare: {dataset.path}: the EKF placed none of the landmarks the batch solution has "
+                           f"({len(batch.landmarks)}): there is no map to compare")
     truth = None if dataset.truth is None else against_truth(dataset.truth, engine, batch, poses, steps)
     return Comparison(errors, poses, seconds, batch, truth)
 
 
 def against_truth(truth: Truth, engine, batch: BatchSolution, ekf_poses: Matrix, steps: list[int]) -> AgainstTruth:
-    """Both solutions against ``truth``; the true pose of each pose is the one after ``steps[i]``."""
-    ids = tuple(j for j in sorted(batch.landmarks) if j in truth.landmarks)
-    batch_errors = None if not ids else errors_of(
-        ids, np.array([batch.landmarks[j] for j in ids]), np.array([batch.covariances[j] for j in ids]), truth.positions(ids)
-    )
+    """Both solutions against ``truth``, on the landmarks both have (and the truth); the true pose
+    of each pose is the one after ``steps[i]``."""
+    ekf = dict(zip(engine.landmark_ids, zip(engine.landmark_means(), engine.landmark_covariances())))
+    ids = tuple(j for j in sorted(batch.landmarks) if j in truth.landmarks and j in ekf)
+    ekf_errors = batch_errors = None
+    if ids:
+        true = truth.positions(ids)
+        ekf_errors = errors_of(ids, np.array([ekf[j][0] for j in ids]), np.array([ekf[j][1] for j in ids]), true)
+        batch_errors = errors_of(ids, np.array([batch.landmarks[j] for j in ids]),
+                                 np.array([batch.covariances[j] for j in ids]), true)
     if truth.poses is None:
-        return AgainstTruth(landmark_errors(engine, truth), batch_errors, None, None)
-    true = truth.poses[steps, :2]
-    return AgainstTruth(landmark_errors(engine, truth), batch_errors, np.hypot(*(ekf_poses[:, :2] - true).T),
-                        np.hypot(*(batch.poses[:, :2] - true).T))
+        return AgainstTruth(ekf_errors, batch_errors, None, None)
+    true_poses = truth.poses[steps, :2]
+    return AgainstTruth(ekf_errors, batch_errors, np.hypot(*(ekf_poses[:, :2] - true_poses).T),
+                        np.hypot(*(batch.poses[:, :2] - true_poses).T))

@@ -21,6 +21,7 @@ bearing-only) once the model's ``guess`` finds it from its sightings so far, its
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 
 import numpy as np
@@ -41,11 +42,22 @@ def import_gtsam():
     try:
         import gtsam
         import gtsam_unstable
-    except ImportError:
+    except ModuleNotFoundError:  # not ImportError: a Ctrl-C during gtsam's own initialisation becomes one
         raise SlamvizError(
             f"the batch solution and the smoother need the optional gtsam package (Python >= 3.11); install it with: {EXTRA}"
         ) from None
     return gtsam, gtsam_unstable
+
+
+def gtsam_said(exc: RuntimeError) -> str:
+    """gtsam's error message in a few words: its first sentence, the variable it names as
+    gtsam's symbol (x14, l6), not its key number."""
+    text = " ".join(str(exc).split())
+    symbol = re.search(r"\(Symbol: (\w+)\)", text)
+    if "Indeterminate linear system" in text:
+        return (f"an indeterminate linear system near {symbol.group(1) if symbol else 'a variable'} "
+                "(a variable the factors barely determine, or noise sigmas too far apart to solve)")
+    return text.split(". ")[0] or type(exc).__name__
 
 
 def prior_error(mean: Pose, pose: Pose) -> tuple[Vector, Matrix]:

@@ -66,7 +66,7 @@ class SmootherView(Sink):
         self._t = 0
         self.tops: dict[str, float] = {}  # each sigma's largest value (the refit layout's ranges)
         self.final: SmoothedMap | None = None  # after the last step's Gauss-Newton
-        self.iterations = 0
+        self.iterations, self.converged = 0, False
 
     def start(self, dataset: Dataset) -> None:
         self.records = (dataset.first, *dataset.records)
@@ -102,17 +102,30 @@ class SmootherView(Sink):
         """After a completed run: the Gauss-Newton to the optimum, logged at the last step."""
         self._columns.flush()
         if outcome.completed and outcome.state is not None:
-            self.final, self.iterations = self.smoother.relinearise()
+            self.final, self.iterations, self.converged = self.smoother.relinearise()
+            self._log_final_pose(self.final, outcome.state)
             self._log_map(self.final, outcome.state)
 
     def summary(self, state: State) -> str:
         """One line: how the smoother ended and how far the EKF ended from it."""
         if self.final is None:
             return "slamviz: the smoother stopped with the run"
+        if not self.converged:
+            return (f"slamviz: the smoother's final solve did not converge ({self.iterations} Levenberg-Marquardt "
+                    "iterations): its last map is not the batch optimum; 'slamviz compare' solves it from the EKF's estimate")
         pose = float(np.hypot(*(state.x[:2] - self.final.poses[-1, :2])))
-        return (f"slamviz: smoother (ISAM2) relinearised to the batch optimum in {self.iterations} Gauss-Newton "
-                f"iterations; the EKF ends {pose:.3f} m from its last pose, landmarks RMS "
-                f"{map_rms(state, self.final.landmarks):.3f} m from its map")
+        rms = map_rms(state, self.final.landmarks)
+        ends = f"the EKF ends {pose:.3f} m from its last pose" + ("" if np.isnan(rms) else f", landmarks RMS {rms:.3f} m from its map")
+        return (f"slamviz: smoother (ISAM2) relinearised to the batch optimum in {self.iterations} Levenberg-Marquardt "
+                f"iteration{'s' if self.iterations != 1 else ''}; {ends}")
+
+    def _log_final_pose(self, final: SmoothedMap, state: State) -> None:
+        """The last step's pose, ellipse and distance again, at the optimum."""
+        log, mean = self.rec.log, final.poses[-1]
+        log("world/smoother/pose", rr.Points2D(mean[None, :2], colors=style.SMOOTHER, radii=style.POINT))
+        log("world/smoother/covariance/pose", rr.LineStrips2D(
+            [ellipse_points(mean[:2], final.pose_cov[:2, :2], self.ellipse_sigma)], colors=style.SMOOTHER, radii=style.THIN))
+        log("metrics/smoother/pose", rr.Scalars([float(np.hypot(*(state.x[:2] - mean[:2])))]))
 
     def _log_map(self, smoothed: SmoothedMap, state: State) -> None:
         """The smoother's whole trajectory, landmarks and their ellipses, and the EKF's map's distance."""
