@@ -103,7 +103,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help="also run a smoother over the same records (gtsam's ISAM2, with the same prior, motion and "
         "sensor model; needs the optional gtsam package) and record its pose, sigmas, path, map and "
         "marginal ellipses in chartreuse beside the EKF's, and the EKF's distance from it; after the "
-        "last step a Gauss-Newton over the whole graph takes it to the batch optimum",
+        "last step Levenberg-Marquardt over the whole graph takes it to the batch optimum (the console says "
+        "if it did not converge)",
     )
     parser.add_argument(
         "--smoother-every",
