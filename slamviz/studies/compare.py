@@ -19,7 +19,7 @@ from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.numerics import Matrix, Vector, wrap
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
-from slamviz.core.steps import PredictStep
+from slamviz.core.steps import PredictStep, State
 from slamviz.errors import SlamvizError
 from slamviz.studies.batch import BatchSolution, Guess, solve_batch
 
@@ -99,7 +99,7 @@ def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
     return Comparison(errors, poses, seconds, batch, truth)
 
 
-def against_truth(truth: Truth, engine, batch: BatchSolution, ekf_poses: Matrix, steps: list[int]) -> AgainstTruth:
+def against_truth(truth: Truth, engine: State, batch: BatchSolution, ekf_poses: Matrix, steps: list[int]) -> AgainstTruth:
     """Both solutions against ``truth``, on the landmarks both have (and the truth); the true pose
     of each pose is the one after ``steps[i]``."""
     ekf = dict(zip(engine.landmark_ids, zip(engine.landmark_means(), engine.landmark_covariances())))
