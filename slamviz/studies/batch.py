@@ -24,7 +24,7 @@ from slamviz.core.filters import FilterConfig
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
-from slamviz.studies.factors import Factors, gtsam_said, pose_vector
+from slamviz.studies.factors import Factors, gtsam_said
 
 CHUNK = 1000  # poses per growth of the prefix
 MAX_ITERATIONS = 100
@@ -78,8 +78,7 @@ def solve_batch(dataset: Dataset, config: FilterConfig, guess: Guess | None = No
     except RuntimeError as exc:  # an information matrix gtsam can't factorise (sigmas of 1e6 beside 1e-2)
         raise SlamvizError(f"{dataset.path}: the batch optimum's marginals: {gtsam_said(exc)}") from None
     seconds = time.perf_counter() - began
-    poses = np.array([pose_vector(values.atPose2(factors.X(i))) for i in range(factors.k + 1)])
-    landmarks = {j: np.asarray(values.atPoint2(factors.L(j)), dtype=np.float64) for j in ids}
+    poses, landmarks = factors.read(values)
     return BatchSolution(poses, landmarks, covariances, seconds, iterations + done, graph.error(values))
 
 

@@ -103,6 +103,11 @@ class Factors:
     def L(self, j: int) -> int:
         return self.gtsam.symbol("l", j)
 
+    def read(self, values) -> tuple[Matrix, dict[int, Vector]]:
+        """(every pose (k + 1, 3), each placed landmark by id) from gtsam ``values``."""
+        poses = np.array([pose_vector(values.atPose2(self.X(k))) for k in range(self.k + 1)])
+        return poses, {j: np.asarray(values.atPoint2(self.L(j)), dtype=np.float64) for j in sorted(self.placed)}
+
     def start(self):
         """(graph, values): the prior on x_0 and x_0's guess, the prior's mean."""
         gtsam = self.gtsam
@@ -191,6 +196,13 @@ def _sighting_factor(gtsam, unstable, model) -> Callable[[int, int, Vector, obje
     if components not in factors:
         raise SlamvizError(f"the batch solution has no factor for a sensor of {', '.join(components)}")
     return factors[components]
+
+
+def world_covariance(pose: Pose, tangent: Matrix) -> Matrix:
+    """A pose's covariance in the world frame from gtsam's, in its tangent (``prior_error``'s v):
+    J C J^T with J = blockdiag(Rot(theta), 1)."""
+    J = rotation(pose[2])
+    return J @ tangent @ J.T
 
 
 def pose_vector(pose) -> Vector:

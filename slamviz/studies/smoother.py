@@ -16,13 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from slamviz.core.filters import FilterConfig
-from slamviz.core.models.course import rotation
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Dataset, Record
 from slamviz.core.steps import PoseBelief
 from slamviz.core.models.protocols import Invertible
 from slamviz.errors import SlamvizError
-from slamviz.studies.factors import Factors, gtsam_said, pose_vector
+from slamviz.studies.factors import Factors, gtsam_said, pose_vector, world_covariance
 
 RELINEARIZE = 0.1  # ISAM2's relinearisation threshold (its default), in each variable's own units (m, rad)
 SKIP = 10  # updates between relinearisation checks (ISAM2's default)
@@ -82,16 +81,13 @@ class Smoother:
         in the pose's tangent: rotated by blockdiag(Rot(theta), 1))."""
         key, newest = self._newest
         mean = pose_vector(newest)
-        J = rotation(mean[2])
-        return PoseBelief(mean, J @ self.isam.marginalCovariance(key) @ J.T)
+        return PoseBelief(mean, world_covariance(mean, self.isam.marginalCovariance(key)))
 
     def estimate(self, marginals: bool = False) -> SmoothedMap:
         """Every pose and placed landmark now; with ``marginals``, each landmark's covariance."""
-        values, f = self.isam.calculateBestEstimate(), self.factors
-        poses = np.array([pose_vector(values.atPose2(f.X(k))) for k in range(f.k + 1)])
-        ids = sorted(f.placed)
-        landmarks = {j: np.asarray(values.atPoint2(f.L(j)), dtype=np.float64) for j in ids}
-        covariances = {j: self.isam.marginalCovariance(f.L(j)) for j in ids} if marginals else None
+        f = self.factors
+        poses, landmarks = f.read(self.isam.calculateBestEstimate())
+        covariances = {j: self.isam.marginalCovariance(f.L(j)) for j in landmarks} if marginals else None
         return SmoothedMap(poses, landmarks, covariances)
 
     def relinearise(self) -> tuple[SmoothedMap, int, bool]:
@@ -99,8 +95,9 @@ class Smoother:
         to convergence, with the newest pose's and every landmark's marginal there (or, where
         Cholesky can't factorise the graph there, ISAM2's last QR marginals); and the
         iterations taken; and whether it converged (within ``MAX_ITERATIONS``, every value
-        finite: a bearing-only landmark started from a few rays can leave ISAM2 too far off). (ISAM2's own forced relinearisation stalls: on the course data at 172.673
-        against the optimum's 172.656; plain Gauss-Newton can climb on a bearing-only graph.)"""
+        finite: a bearing-only landmark started from a few rays can leave ISAM2 too far off).
+        (ISAM2's own forced relinearisation stalls: on the course data at 172.673 against the
+        optimum's 172.656; plain Gauss-Newton can climb on a bearing-only graph.)"""
         gtsam, f = self.factors.gtsam, self.factors
         params = gtsam.LevenbergMarquardtParams()
         params.setRelativeErrorTol(TOLERANCE)
@@ -112,16 +109,13 @@ class Smoother:
             values = optimizer.optimize()
         except RuntimeError as exc:
             raise SlamvizError(f"{self.path}: the smoother's final solve: {gtsam_said(exc)}") from None
-        ids = sorted(f.placed)
-        poses = np.array([pose_vector(values.atPose2(f.X(k))) for k in range(f.k + 1)])
+        poses, landmarks = f.read(values)
         try:
             marginal = gtsam.Marginals(graph, values).marginalCovariance
         except RuntimeError:  # Cholesky on a barely determined landmark (bearing-only): ISAM2's QR marginals
             marginal = self.isam.marginalCovariance
-        J = rotation(poses[-1, 2])
-        pose_cov = J @ marginal(f.X(f.k)) @ J.T
-        covariances = {j: marginal(f.L(j)) for j in ids}
-        landmarks = {j: np.asarray(values.atPoint2(f.L(j)), dtype=np.float64) for j in ids}
+        pose_cov = world_covariance(poses[-1], marginal(f.X(f.k)))
+        covariances = {j: marginal(f.L(j)) for j in landmarks}
         iterations = optimizer.iterations()
         finite = np.isfinite(poses).all() and all(np.isfinite(l).all() for l in landmarks.values())
         return SmoothedMap(poses, landmarks, covariances, pose_cov), iterations, bool(finite and iterations < MAX_ITERATIONS)
