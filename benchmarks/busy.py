@@ -14,7 +14,7 @@ import argparse
 import os
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 LIMIT_S = 1800  # a busy process ends by itself after this, even if its benchmark died
@@ -36,6 +36,15 @@ def busy(n: int) -> Iterator[None]:
         for p in processes:
             p.wait()
             p.stdout.close()
+
+
+def idle_and_loaded(measure: Callable[[], object], load: int) -> dict[str, object]:
+    """``{"idle": measure()}``, and with ``load`` busy processes beside it ``"load N"``'s too."""
+    result = {"idle": measure()}
+    if load:
+        with busy(load):
+            result[f"load {load}"] = measure()
+    return result
 
 
 def benchmark_parser(doc: str, load: int = 2) -> argparse.ArgumentParser:

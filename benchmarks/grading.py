@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from busy import benchmark_parser, busy
+from busy import benchmark_parser, idle_and_loaded
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from students import corpus  # noqa: E402  (the tests' students, one copy)
@@ -58,10 +58,7 @@ def graded() -> dict:
 
 def main() -> None:
     args = benchmark_parser(__doc__).parse_args()
-    result = {"idle": graded()}
-    if args.load:
-        with busy(args.load):
-            result[f"load {args.load}"] = graded()
+    result = idle_and_loaded(graded, args.load)
     if args.json:
         print(json.dumps(result))
         return

@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from busy import benchmark_parser, busy
+from busy import benchmark_parser, idle_and_loaded
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data" / "data.txt"
@@ -68,10 +68,7 @@ def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--runs", type=int, default=9, help="runs of each command (default 9)")
     args = parser.parse_args()
-    result = {"runs": args.runs, "idle": figures(args.runs)}
-    if args.load:
-        with busy(args.load):
-            result[f"load {args.load}"] = figures(args.runs)
+    result = {"runs": args.runs, **idle_and_loaded(lambda: figures(args.runs), args.load)}
     if args.json:
         print(json.dumps(result))
         return

@@ -28,14 +28,15 @@ _HOMES = {
     "filter_for": "slamviz.core.filters",
     "run": "slamviz.api",
     "record": "slamviz.api",
+    "explore": "slamviz.explore",
     "landmark_errors": "slamviz.core.evaluation",
     "Sink": "slamviz.sinks",
     "SlamvizError": "slamviz.errors",
 }
 
 __all__ = [
-    "Dataset", "EkfSlam", "Filter", "FilterConfig", "Sigmas", "Sink", "SlamvizError", "__version__", "filter_for",
-    "landmark_errors", "load", "record", "run",
+    "Dataset", "EkfSlam", "Filter", "FilterConfig", "Sigmas", "Sink", "SlamvizError", "__version__", "explore",
+    "filter_for", "landmark_errors", "load", "record", "run",
 ]
 
 if TYPE_CHECKING:
@@ -46,6 +47,7 @@ if TYPE_CHECKING:
     from slamviz.core.records import Dataset
     from slamviz.dataset import load
     from slamviz.errors import SlamvizError
+    from slamviz.explore import explore
     from slamviz.sinks import Sink
 
 

@@ -6,6 +6,7 @@ once did, reports nothing); the figures themselves are the benchmarks' business,
 
 from __future__ import annotations
 
+import ctypes.util
 import json
 import subprocess
 import sys
@@ -28,12 +29,15 @@ TINY = {
     "bearing_only.py": ["--runs", "2", "--load", "1"],
     "jacobians.py": ["--runs", "2", "--steps", "40", "--no-victoria-park", "--load", "1"],
     "smoother.py": ["--no-victoria-park", "--load", "1"],
+    "watch.py": ["--saves", "2", "--load", "1"],
 }
 
 
 def benchmark(name: str) -> dict:
     if name in ("plaza.py", "smoother.py"):
         pytest.importorskip("gtsam", reason="the Plaza data, the batch optimum and the smoother come with gtsam")
+    if name == "watch.py" and ctypes.util.find_library("vulkan") is None:
+        pytest.skip("watch.py's viewer renders headless: no Vulkan loader installed")
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
                           capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -97,6 +101,9 @@ def test_the_json_of(name):
     elif name == "smoother.py":
         course = result["course (bundled)"]
         assert course["ratio"] > 0 and course["from_optimum_m"] < 1e-4 and course["load 1"]["smoother_s"] > 0
+    elif name == "watch.py":
+        assert set(result) == {"idle", "load 1"}
+        assert all(0 < f["median"] <= f["max"] for state in result.values() for f in state.values())
     elif name == "load.py":
         assert set(result["states"]) == {"1 thread", "default", "load 1"}
         assert set(result["load_over_one_thread"]) == {"course_eval_s", "step_ms", "jcbb_s"}

@@ -6,6 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from slamviz.cli import watch
+from slamviz.cli.config_file import with_config
+from slamviz.cli.student_play import check_student_options, record_student, try_student
 from slamviz.cli.export_tum import add_tum_options, tum_sinks, write_tum
 from slamviz.cli.options import (
     add_filter_options,
@@ -16,24 +19,19 @@ from slamviz.cli.options import (
     target_from_args,
 )
 from slamviz.cli.values import positive_float, positive_int, timeout_seconds
+from slamviz.cli.watch import add_watch_options
 from slamviz.core.filters import FilterConfig, filter_for
-from slamviz.core.models.course import course_models
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
-from slamviz.sinks import drive
 from slamviz.sinks.console import Progress, run_notes, say, summary
 from slamviz.sinks.rerun.blueprint import play_blueprint
-from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
 from slamviz.sinks.rerun.legend import play_legend
-from slamviz.sinks.rerun.recorder import Recorder
 from slamviz.sinks.rerun.smoother import SmootherView, default_every, merged
-from slamviz.sinks.rerun.world import union, with_margin
 from slamviz.sinks.stopping import StopRequests
 from slamviz.studies.smoother import Smoother
-from slamviz.teaching.replay import TOLERANCE, judge, run_student
-from slamviz.teaching.student import DEFAULT_TIMEOUT, StudentFailure, StudentFilter, explanation, load_student_path
+from slamviz.teaching.student import DEFAULT_TIMEOUT
 
 DEFAULT_FOLDER = Path("recordings")
 
@@ -115,23 +113,22 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "20 000 landmark marginals in all; Victoria Park: every 103rd); "
         "its pose and pose marginal are logged at every step",
     )
+    add_watch_options(parser)
     add_tum_options(parser)
     add_sink_flags(parser)
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.watch:
+        return watch.main(args)
+    args = with_config(args)
     dataset = load_inputs(args)  # all parsing before anything is recorded
     config = config_from_args(args, dataset)
     if args.substeps and config.update != "sequential":
         raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
-        if not dataset.identified or config.association.method not in ("auto", "known"):
-            raise SlamvizError("play: --filter runs a student's filter with the data's landmark ids; this run needs "
-                               "its own association (scans, or --association nn/jcbb): drop --filter")
-        if args.tum_out:
-            raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
         return _play_student(args, dataset, config, default_path)
     smoother = _smoother(args, dataset, config)  # before the recording opens: a missing gtsam is one line
     every = None if smoother is None else args.smoother_every or default_every(len(dataset.records) + 1, dataset.k)
@@ -179,55 +176,15 @@ def _smoother(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) 
 def _play_student(args: argparse.Namespace, dataset: Dataset, config: FilterConfig, default_path: Path) -> int:
     """``--filter``: record the student's run and its difference from the reference; report each
     function that departs, or where the student's run stopped."""
-    if (args.substeps or args.update != "sequential" or args.init_cross_cov not in (None, "zero") or args.heatmap_every
-            or args.ellipses_every or config.jacobians != "current" or args.smoother):
-        raise SlamvizError(
-            "play: --filter compares with the reference in both update modes itself, with the course's "
-            "zero initial cross-covariance and Jacobians, step by step; drop --update, --init-cross-cov, "
-            "--jacobians, --substeps, --heatmap-every, --ellipses-every and --smoother"
-        )
-    if not dataset.course_layout:
-        raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
-    out = sys.stderr if args.stdout else None
-    name = f"slamviz: student filter {args.filter}"
-    with StudentFilter(load_student_path(args.filter), args.timeout, args.python) as student:
-        try:
-            student.start()
-        except StudentFailure as failure:
-            say(f"{name}: {failure.message}; nothing recorded" + explanation(failure.hint, failure.details), out)
-            return 1
-        run = run_student(student, dataset, config)
-        printed = len(student.output().splitlines())
-    verdict = judge(run, dataset, config)
-    blueprint = play_blueprint(dataset, config, comparison=True)
-    with StopRequests() as stop, open_recording(target_from_args(args), blueprint, default_path) as (rec, written):
-        recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=args.ellipse_sigma)
-        difference = ReferenceDifference(rec, verdict.reference)
-        errors = drive(run.steps, dataset, [recorder, difference, stop])
-        if (extent := recorder.extent()) is not None:  # both runs in the frame: the student's may leave the reference's
-            bounds = with_margin(union(extent, difference.extent()))
-            rec.send_blueprint(play_blueprint(dataset, config, comparison=True, bounds=bounds, tops=recorder.tops))
-    stop.check()
-    if printed:
-        say(f"{name} printed {printed} lines (not shown)", out)
-    departed = sorted(verdict.departures.values(), key=lambda d: d.step)
-    compared = f"compared with the reference in {verdict.mode} update mode (the closer of the two)"
-    for d in departed:
-        say(f"{name}, {compared}: {d.describe()}", out)
-    if run.failure is not None:
-        failure = run.failure
-        say(f"{name}: the run stopped at step {len(run.steps)} (line {run.failed_record_line}), in "
-            f"{failure.function}: {failure.message}" + explanation(failure.hint, failure.details), out)
-        say(f"slamviz: {len(run.steps)} of {len(dataset.records) + 1} steps recorded"
-            + (f"; wrote {written}" if written else ""), out)
-        return 1
-    if departed:
-        say(f"slamviz: the student's run of {len(run.steps)} steps departs in {', '.join(d.function for d in departed)}"
-            + (f"; wrote {written}" if written else ""), out)
-        return 1
-    say(summary(len(run.steps), written, errors), out)
-    say(f"{name} follows the reference in {verdict.mode} update mode: no departure beyond "
-        f"{TOLERANCE:g} (relative) over {len(run.steps)} steps", out)
-    return 0
-
-
+    check_student_options(args, dataset, config)
+    attempt = try_student(args, dataset, config)
+    written, errors = None, None
+    if attempt.start_failure is None:
+        with StopRequests() as stop, open_recording(target_from_args(args), play_blueprint(dataset, config, comparison=True),
+                                                    default_path) as (rec, written):
+            errors = record_student(rec, attempt, dataset, config, args.ellipse_sigma, [stop])
+        stop.check()
+    lines, code = attempt.report(len(dataset.records) + 1, written, errors)
+    for line in lines:
+        say(line, sys.stderr if args.stdout else None)
+    return code

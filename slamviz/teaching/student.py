@@ -66,6 +66,7 @@ class StudentFilter:
         self._captured = tempfile.TemporaryFile()
         self._process: subprocess.Popen[bytes] | None = None
         self._conn: socket.socket | None = None
+        self._prepared = False  # the worker waits to be told to import the file (``prepare``)
         self.renamed: dict[str, str] = {}  # course name -> the file's spelling of it (worker.WARP2PI), once started
 
     def __enter__(self) -> StudentFilter:
@@ -75,27 +76,27 @@ class StudentFilter:
         self.close()
         self._captured.close()
 
+    def prepare(self) -> None:
+        """Start the worker ahead of the import: Python and numpy loaded, the file not yet read, so
+        that ``start`` only imports it (``play --watch`` prepares the next try's worker while it
+        waits for a save)."""
+        self.close()
+        self._spawn("--when-told")
+        self._prepared = True
+
     def start(self) -> None:
-        """Start the worker and import the file; a ``StudentFailure`` (function "import") if the
-        import fails or a function is missing, a ``SlamvizError`` if a package is not installed."""
-        parent, child = socket.socketpair()
-        _undumpable()
-        try:
-            self._process = subprocess.Popen(
-                [self.python, worker.__file__, str(child.fileno()), self.path],
-                pass_fds=(child.fileno(),),  # and no other descriptor of slamviz's (close_fds)
-                stdin=subprocess.DEVNULL,
-                stdout=self._captured,
-                stderr=subprocess.STDOUT,
-                env=_worker_environment(),
-                start_new_session=True,  # Ctrl-C and terminal signals are slamviz's; its group is killed at the end
-            )
-        except OSError as exc:
-            parent.close()
-            raise SlamvizError(f"{self.python}: cannot run it as the student's Python ({exc.strerror})") from None
-        finally:
-            child.close()
-        self._conn = parent
+        """Start the worker (or tell the prepared one) and import the file; a ``StudentFailure``
+        (function "import") if the import fails or a function is missing, a ``SlamvizError`` if a
+        package is not installed."""
+        if self._prepared and self._process is not None and self._process.poll() is None:
+            try:
+                channel.send(self._conn, ("import", None))
+            except OSError:  # it ended meanwhile: its reply (or its end) says why
+                pass
+        else:
+            self.close()
+            self._spawn()
+        self._prepared = False
         kind, payload = self._reply("import", IMPORT_CALLS * self.timeout, "importing the file", START_KINDS)
         if kind == "import failed":
             name, message, details, missing, hint = payload
@@ -146,6 +147,27 @@ class StudentFilter:
             self._conn = None
         if self._process is not None:
             _kill_group(self._process)  # its output is flushed after every call (PYTHONUNBUFFERED)
+
+    def _spawn(self, *flags: str) -> None:
+        """The worker process, connected, in a session of its own."""
+        parent, child = socket.socketpair()
+        _undumpable()
+        try:
+            self._process = subprocess.Popen(
+                [self.python, worker.__file__, str(child.fileno()), self.path, *flags],
+                pass_fds=(child.fileno(),),  # and no other descriptor of slamviz's (close_fds)
+                stdin=subprocess.DEVNULL,
+                stdout=self._captured,
+                stderr=subprocess.STDOUT,
+                env=_worker_environment(),
+                start_new_session=True,  # Ctrl-C and terminal signals are slamviz's; its group is killed at the end
+            )
+        except OSError as exc:
+            parent.close()
+            raise SlamvizError(f"{self.python}: cannot run it as the student's Python ({exc.strerror})") from None
+        finally:
+            child.close()
+        self._conn = parent
 
     def _reply(self, function: str, limit: float, what: str, kinds: tuple[str, ...]) -> tuple[str, Any]:
         """The worker's answer, one of ``kinds``, within ``limit`` seconds (a whole message: a

@@ -1,4 +1,4 @@
-"""The process a student's file runs in: ``python worker.py FD STUDENT.py``.
+"""The process a student's file runs in: ``python worker.py FD STUDENT.py [--when-told]``.
 
 Run as a script (not as part of slamviz), so the student's code shares nothing with slamviz's
 reference engine: not its modules (a monkeypatched numpy stays here), not its output streams
@@ -17,6 +17,7 @@ It needs nothing but the standard library and numpy, so it may run under another
 frames (``channel.py``, loaded by its path): nothing of the student's is ever unpickled in
 slamviz, and arrays cross as shape and float64 bytes, which every numpy version reads:
 
+    <- ("import", None) with --when-told: Python and numpy are loaded ahead, the file imported once told
     -> ("loaded", (missing, renamed, near)) | ("import failed", Failure) after importing STUDENT.py
     <- (function name, arguments)
     -> ("returned", portable result) | ("raised", Failure)
@@ -65,10 +66,13 @@ SCALAR_ERRORS = ("setting an array element with a sequence", "arrays can be conv
 def main() -> None:
     fd, path = int(sys.argv[1]), Path(sys.argv[2]).resolve()
     sys.path[0] = str(path.parent)  # the submission's folder, as if its file were run there
+    flags = sys.argv[3:]
     sys.argv = [str(path)]
     sock = socket.socket(fileno=fd)
     _exit_with_parent()
     contain(path)
+    if "--when-told" in flags and not _told(sock):
+        return
     try:
         module = _import(path)
     except BaseException as exc:  # noqa: BLE001 - SystemExit and KeyboardInterrupt are the student's too
@@ -87,6 +91,15 @@ def main() -> None:
             reply = ("raised", _failure(exc, path))
         sys.stdout.flush()
         channel.send(sock, reply)
+
+
+def _told(sock: socket.socket) -> bool:
+    """Wait to be told to import the file (numpy is loaded: ``contain``); False if slamviz closed
+    the connection, or sent anything else."""
+    try:
+        return list(channel.receive(sock)) == ["import", None]
+    except (EOFError, TypeError, ValueError, channel.MalformedMessage):
+        return False
 
 
 def contain(path: Path) -> None:
@@ -166,7 +179,8 @@ def _portable(value: object) -> object:
 def _failure(exc: BaseException, path: Path) -> tuple[str, str, str, str, str]:
     """What the parent reports: the exception, the student's own frames, a hint for the common
     numpy-2 scalar conversion errors."""
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename).resolve().parent == path.parent]
+    frames = [f for f in traceback.extract_tb(exc.__traceback__)  # "<frozen ...>" is no file, whatever the folder
+              if not f.filename.startswith("<") and Path(f.filename).resolve().parent == path.parent]
     details = "".join(traceback.format_list(frames) + traceback.format_exception_only(type(exc), exc)).rstrip()
     missing = (exc.name or "") if isinstance(exc, ModuleNotFoundError) else ""
     hint = ""

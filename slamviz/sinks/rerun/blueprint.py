@@ -70,31 +70,37 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
 
 def play_blueprint(
     dataset: Dataset, config: FilterConfig, comparison: bool = False, bounds: Matrix | None = None,
-    tops: dict[str, float] | None = None, smoother_every: int | None = None,
+    tops: dict[str, float] | None = None, smoother_every: int | None = None, watching: bool = False,
+    compact: bool = False,
 ) -> rrb.Blueprint:
     """``play``'s layout for ``dataset``: bounded by ``bounds`` (default ``world_bounds``), with the
     NEES and pose-error plots where true poses are known, or (``comparison``) a student's
     difference from the reference; ``tops``: each metric's largest value, known at the end of a
     run, from which the sigma plots' axes run (from 0); ``smoother_every``: with the smoother's
-    views (``play --smoother``, its map logged every so many steps)."""
+    views (``play --smoother``, its map logged every so many steps); ``watching``: a try of
+    ``play --watch``, its "This try" panel first among the documents; ``compact``: for a notebook
+    cell's width (``slamviz.explore``)."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
     associated = association_method(dataset, config) != "known"
     return default_blueprint(
         world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
-        scale=config.at_scale, tops=tops, smoother_every=smoother_every,
+        scale=config.at_scale, tops=tops, smoother_every=smoother_every, watching=watching, compact=compact,
     )
 
 
 def default_blueprint(
     bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False,
-    tops: dict[str, float] | None = None, smoother_every: int | None = None,
+    tops: dict[str, float] | None = None, smoother_every: int | None = None, watching: bool = False,
+    compact: bool = False,
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
     difference from the reference (P difference heatmap, largest state error); with
     ``association`` the association's metrics (its returns, pairs and gates show at each update);
     with ``scale`` the state's size, each step's and each global update's cost; with
-    ``smoother_every`` the EKF's distance from the smoother first and the smoother's sigmas named."""
+    ``smoother_every`` the EKF's distance from the smoother first and the smoother's sigmas named;
+    ``watching``: with a "This try" panel first among the documents; ``compact``: the world views above,
+    the metrics, heatmaps, and the legend and documents in a row below (a notebook cell is 800 to 1000 px wide)."""
     visual_bounds = y_up_bounds(bounds)
     history = history_view("History (all past steps)", "", visual_bounds, smoother_every)
     current = rrb.Spatial2DView(
@@ -161,12 +167,17 @@ def default_blueprint(
         views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/association/{path}") for path, name in parts.items()]
         series.insert(0, rrb.Horizontal(*views, name="Association"))
     metrics = rrb.Tabs(*series)
-    documents = rrb.Tabs(
+    texts = [
+        *([try_view()] if watching else []),
         rrb.TextDocumentView(name="Narration", origin="/narration"),
         rrb.TextDocumentView(name="Evaluation", origin="/evaluation"),
         rrb.TextDocumentView(name="About", origin="/description"),
         rrb.TextLogView(name="Log", origin="/log"),
-    )
+    ]
+    if compact:  # the legend, the first of the texts' tabs: a fourth column would clip it
+        below = rrb.Horizontal(metrics, heatmaps, rrb.Tabs(legend_view(), *texts), column_shares=[1.3, 1, 1.1])
+        return rrb.Blueprint(rrb.Vertical(rrb.Horizontal(history, current), below, row_shares=[3, 2.2]), *panels())
+    documents = rrb.Tabs(*texts)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(rrb.Horizontal(history, current, legend_view(), column_shares=[1, 1, 0.42]), metrics, row_shares=[3, 1]),
@@ -256,6 +267,17 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D,
 def legend_view() -> rrb.Spatial2DView:
     """Every colour the world views use, with its words (``legend.py``)."""
     return rrb.Spatial2DView(name="Legend", origin="/legend")
+
+
+def try_view() -> rrb.TextDocumentView:
+    """``play --watch``'s account of a try: what changed since the last one, every verdict."""
+    return rrb.TextDocumentView(name="This try", origin="/watch")
+
+
+def failed_try_blueprint() -> rrb.Blueprint:
+    """A try of ``play --watch`` that recorded no run (a syntax error, a data file that does not
+    parse): its account, and the log that holds the error."""
+    return rrb.Blueprint(rrb.Vertical(try_view(), rrb.TextLogView(name="Log", origin="/log")), *panels())
 
 
 def panels() -> tuple:

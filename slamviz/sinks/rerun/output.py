@@ -31,9 +31,9 @@ DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # where Rerun's --connect goe
 CONNECT_S = 3.0  # seconds a viewer has to accept the connection
 
 
-def new_stream() -> rr.RecordingStream:
+def new_stream(recording_id: str | None = None) -> rr.RecordingStream:
     """A recording stream of application ``slamviz`` that logs on our timelines only."""
-    rec = rr.RecordingStream(APPLICATION_ID)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     rec.set_log_time_enabled(False)
     return rec
 
@@ -90,7 +90,7 @@ def _exited(child: subprocess.Popen) -> bool:
     return True
 
 
-def _answering(url: str) -> None:
+def answering(url: str) -> None:
     """A ``SlamvizError`` unless something accepts connections where ``url`` points (Rerun itself
     would drop every message and exit 0); a URL Rerun cannot read is left for it to name."""
     parts = urllib.parse.urlsplit(url)
@@ -171,7 +171,7 @@ def open_recording(
         elif target.serve:
             stack.enter_context(serving(rec, blueprint, target.bind, rerun_command(), display_available(), target.port))
         elif target.connect:
-            _answering(target.url or DEFAULT_URL)
+            answering(target.url or DEFAULT_URL)
             try:
                 rec.connect_grpc(target.url, default_blueprint=blueprint)
             except RuntimeError as exc:  # Rerun's word on a bad URL: one line, no traceback

@@ -13,6 +13,7 @@ import tempfile
 import time
 import webbrowser
 from collections.abc import Iterator
+from dataclasses import dataclass
 from urllib.parse import quote
 
 import rerun as rr
@@ -31,6 +32,37 @@ START_S = 20.0  # how long it may take to listen
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
+@dataclass(frozen=True)
+class Addresses:
+    """Where ``--serve`` listens: the page on ``web_port``, the recordings' gRPC server on ``grpc_port``."""
+
+    bind: str
+    host: str  # the name the page is reached by, bracketed for IPv6
+    web_port: int
+    grpc_port: int
+
+    @property
+    def grpc_url(self) -> str:
+        return f"rerun+http://{self.host}:{self.grpc_port}/proxy"
+
+    @property
+    def origins(self) -> list[str]:
+        """The page reads the gRPC server from the browser: allow its origin (Rerun allows localhost's
+        and 127.0.0.1's); on every interface the page is reached by whatever name the machine has."""
+        unspecified = ipaddress.ip_address(self.bind).is_unspecified
+        return [f"http://{'*' if unspecified else self.host}:{self.web_port}"]
+
+
+def addresses(bind: str, port: int | None) -> Addresses:
+    """``--bind`` and ``--port``'s addresses (Rerun's default ports without ``port``), both free."""
+    address = ipaddress.ip_address(bind)
+    web_port, grpc_port = (WEB_PORT, GRPC_PORT) if port is None else (port, port + 1)
+    for taken in (grpc_port, web_port):
+        _check_free(bind, taken)
+    host = socket.gethostname() if address.is_unspecified else str(address)
+    return Addresses(bind, f"[{host}]" if ":" in host else host, web_port, grpc_port)
+
+
 @contextlib.contextmanager
 def serving(
     rec: rr.RecordingStream, blueprint: rrb.Blueprint, bind: str, rerun: list[str], browser: bool,
@@ -41,33 +73,25 @@ def serving(
     argv) with its ``--bind``, since ``rr.serve_web_viewer`` listens on every interface whatever
     is asked. ``port``: the page's, and the gRPC server takes the next (Rerun's defaults without).
     ``browser``: also open the page."""
-    address = ipaddress.ip_address(bind)
-    web_port, grpc_port = (WEB_PORT, GRPC_PORT) if port is None else (port, port + 1)
-    for taken in (grpc_port, web_port):
-        _check_free(bind, taken)
-    host = socket.gethostname() if address.is_unspecified else str(address)
-    host = f"[{host}]" if ":" in host else host
-    grpc_url = f"rerun+http://{host}:{grpc_port}/proxy"
-    # The page reads the gRPC server from the browser: allow its origin (Rerun allows localhost's
-    # and 127.0.0.1's); on every interface the page is reached by whatever name the machine has.
-    origins = [f"http://{'*' if address.is_unspecified else host}:{web_port}"]
-    grpc_bind = f"[{bind}]" if address.version == 6 else bind  # it is written before ":port"
-    rec.set_sinks(rr.GrpcServerSink(bind_ip=grpc_bind, port=grpc_port, cors_allow_origin=origins), default_blueprint=blueprint)
-    viewer = _web_viewer(rerun, bind, web_port, grpc_url)
-    try:
-        url = f"http://{host}:{web_port}/?url={quote(grpc_url, safe='')}"
-        say(f"slamviz: serving the web viewer (port {web_port}) and the recording (gRPC, port {grpc_port}) "
-            f"on {bind}, {_reach(address)}; Ctrl-C stops\nslamviz: open {url}", sys.stderr)
-        if browser:
-            webbrowser.open(url)
+    where = addresses(bind, port)
+    grpc_bind = f"[{bind}]" if ipaddress.ip_address(bind).version == 6 else bind  # it is written before ":port"
+    rec.set_sinks(rr.GrpcServerSink(bind_ip=grpc_bind, port=where.grpc_port, cors_allow_origin=where.origins),
+                  default_blueprint=blueprint)
+    with _web_viewer(rerun, where, [where.grpc_url], browser):
         yield
-    finally:
-        viewer.terminate()
-        try:
-            viewer.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            viewer.kill()
-            viewer.wait()
+
+
+@contextlib.contextmanager
+def serving_proxy(bind: str, rerun: list[str], browser: bool, port: int | None = None) -> Iterator[str]:
+    """Rerun's web viewer and its own gRPC server, both on ``bind`` (``port`` as ``serving``'s), for
+    recordings sent one after another (``play --watch``): the server keeps each for the pages opened
+    later, up to its memory limit (``rerun --server-memory-limit``, 1 GiB). Yields the URL a
+    recording is sent to from this machine."""
+    where = addresses(bind, port)
+    source = ["--port", str(where.grpc_port), *(f"--cors-allow-origin={o}" for o in where.origins)]
+    with _web_viewer(rerun, where, source, browser):
+        reach = _reachable(bind)
+        yield f"rerun+http://{f'[{reach}]' if ':' in reach else reach}:{where.grpc_port}/proxy"
 
 
 def until_stopped() -> None:
@@ -97,17 +121,43 @@ def _check_free(bind: str, port: int) -> None:
             raise SlamvizError(f"--serve: cannot listen on {bind} port {port}: {exc.strerror}") from None
 
 
-def _web_viewer(rerun: list[str], bind: str, port: int, grpc_url: str) -> subprocess.Popen:
-    """``rerun --serve-web`` on ``bind`` ``port``, showing ``grpc_url``, once it listens."""
+@contextlib.contextmanager
+def _web_viewer(rerun: list[str], where: Addresses, source: list[str], browser: bool) -> Iterator[None]:
+    """``rerun --serve-web`` on ``where``, showing ``source`` (its arguments: a gRPC URL, or its
+    own server's flags), once it listens; say where and to whom; end it with the block."""
+    viewer = _started_web_viewer(rerun, where, source)
+    try:
+        url = f"http://{where.host}:{where.web_port}/?url={quote(where.grpc_url, safe='')}"
+        say(f"slamviz: serving the web viewer (port {where.web_port}) and the recording (gRPC, port {where.grpc_port}) "
+            f"on {where.bind}, {_reach(ipaddress.ip_address(where.bind))}; Ctrl-C stops\nslamviz: open {url}", sys.stderr)
+        if browser:
+            webbrowser.open(url)
+        yield
+    finally:
+        viewer.terminate()
+        try:
+            viewer.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            viewer.kill()
+            viewer.wait()
+
+
+def _reachable(bind: str) -> str:
+    """An address of this machine that ``bind`` listens on (a loopback one for every interface)."""
     address = ipaddress.ip_address(bind)
-    reach = ("::1" if address.version == 6 else LOCAL) if address.is_unspecified else bind
+    return ("::1" if address.version == 6 else LOCAL) if address.is_unspecified else bind
+
+
+def _started_web_viewer(rerun: list[str], where: Addresses, source: list[str]) -> subprocess.Popen:
+    """``rerun --serve-web`` on ``where``, showing ``source``, once it listens."""
+    reach = _reachable(where.bind)
     with tempfile.TemporaryFile("w+") as log:
         viewer = subprocess.Popen(
-            [*rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(port), grpc_url],
+            [*rerun, "--serve-web", "--bind", where.bind, "--web-viewer-port", str(where.web_port), *source],
             stdin=subprocess.DEVNULL, stdout=log, stderr=log, preexec_fn=dies_with_parent,  # a SIGKILL too
         )
         deadline = time.monotonic() + START_S
-        while refusal(reach, port, POLL_S):
+        while refusal(reach, where.web_port, POLL_S):
             if viewer.poll() is not None or time.monotonic() > deadline:
                 viewer.kill()
                 viewer.wait()

@@ -1,0 +1,170 @@
+"""``slamviz.explore``: the notebook's sliders, in the kernel and end to end in a browser.
+
+End to end: JupyterLab on 127.0.0.1 and Debian's Chromium, headless, driven by Playwright, offline
+(the viewer's code inlined: ``RERUN_NOTEBOOK_ASSET=inline``, explore's default). sigma_r is typed
+into its slider; the viewer's History must change and the evaluation table must be ``slamviz
+eval``'s with that sigma. Skips in one line where Chromium or Playwright is not installed.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+
+import slamviz as api
+from slamviz.errors import SlamvizError
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+WEBGL = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--no-sandbox"]
+
+
+def eval_table(sigma_r: float) -> list[str]:
+    """``slamviz eval``'s landmark table with ``--sigma-r``."""
+    done = slamviz("eval", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--sigma-r", f"{sigma_r}")
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip().splitlines()[1:]
+
+
+def test_the_sliders_run_the_filter_again_and_the_table_follows():
+    pytest.importorskip("ipywidgets")
+    explorer = api.explore(api.load(BUNDLED_DATA, truth=str(BUNDLED_TRUTH)))
+    assert set(explorer.sliders) == {"sigma_x", "sigma_y", "sigma_alpha", "sigma_beta", "sigma_r"}
+    slider = explorer.sliders["sigma_r"]
+    assert slider.min == pytest.approx(np.log10(0.08) - 2) and slider.max == pytest.approx(np.log10(0.08) + 2)
+    assert _table(explorer.table.value) == eval_table(0.08)
+    slider.value = 0.2
+    assert explorer.runs == 2 and explorer.config.sigmas.sigma_r == 0.2
+    assert _table(explorer.table.value) == eval_table(0.2)
+    explorer.update.value = "batch"
+    assert explorer.runs == 3 and explorer.config.update == "batch"
+    assert os.environ["RERUN_NOTEBOOK_ASSET"] == "inline"
+
+
+def test_explore_needs_truth_and_says_so():
+    with pytest.raises(SlamvizError, match="no ground truth to evaluate against"):
+        api.explore(api.load(BUNDLED_DATA))
+
+
+def _table(value: str) -> list[str]:
+    """The evaluation table of the explorer's HTML (below its header line)."""
+    import html
+
+    text = html.unescape(value.split(">", 1)[1].rsplit("</pre>", 1)[0])
+    return text.splitlines()[1:]
+
+
+# -- end to end ------------------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def lab(tmp_path):
+    """JupyterLab serving ``tmp_path`` (with a notebook that explores the bundled data); its URL."""
+    if CHROMIUM is None:
+        pytest.skip("no chromium here (Debian: apt-get install chromium)")
+    pytest.importorskip("playwright", reason="Playwright is not installed")
+    pytest.importorskip("jupyterlab", reason="JupyterLab is not installed")
+    import nbformat
+
+    notebook = nbformat.v4.new_notebook()
+    notebook.cells = [nbformat.v4.new_code_cell(
+        f"import slamviz\ndata = slamviz.load({str(BUNDLED_DATA)!r}, truth={str(BUNDLED_TRUTH)!r})\nslamviz.explore(data)")]
+    notebook.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(notebook, tmp_path / "explore.ipynb")
+    settings = tmp_path / "settings" / "@jupyterlab" / "apputils-extension"
+    settings.mkdir(parents=True)
+    (settings / "notification.jupyterlab-settings").write_text(json.dumps({"fetchNews": "false", "checkForUpdates": False}))
+    port, token = _free_port(), "slamviz-test"
+    env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(tmp_path / "settings"),
+           "JUPYTERLAB_WORKSPACES_DIR": str(tmp_path / "workspaces"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime")}
+    env.pop("RERUN_NOTEBOOK_ASSET", None)  # explore's own default, inline, is what is tested
+    server = subprocess.Popen(
+        [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip", "127.0.0.1", f"--port={port}",
+         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root"],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
+        assert server.poll() is None and time.monotonic() < deadline, "JupyterLab did not start"
+        time.sleep(0.2)
+    yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
+    server.terminate()
+    server.wait(timeout=30)
+
+
+def _history(page) -> np.ndarray:
+    """The viewer's canvas as pixels, cut to its History view (the top left quarter, below the top bar)."""
+    from PIL import Image
+
+    shot = np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("RGB"), dtype=np.int16)
+    height, width = shot.shape[:2]
+    return shot[int(0.1 * height):int(0.55 * height), : width // 2]
+
+
+@pytest.mark.slow
+def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=WEBGL)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 1100})
+            page.goto(lab)
+            _run_the_cell(page)
+            page.wait_for_selector("canvas", timeout=120_000)
+            before = _settled(page)
+            readout = page.locator(".widget-slider", has_text="sigma_r").locator(".widget-readout")
+            readout.click()
+            page.keyboard.press("Control+A")
+            page.keyboard.type("0.2")
+            page.keyboard.press("Enter")
+            page.wait_for_selector(".slamviz-status:has-text('run 2')", timeout=60_000)
+            table = page.inner_text("pre.slamviz-evaluation").splitlines()
+            after = _settled(page)
+        finally:
+            browser.close()
+    assert table[0].endswith("sigma_r=0.2") and table[1:] == eval_table(0.2)
+    changed = np.abs(after - before).max(axis=2) > 40
+    assert changed.mean() > 0.005, f"{changed.mean():.4%} of the History view's pixels changed"
+
+
+def _run_the_cell(page, tries: int = 3) -> None:
+    """Run the notebook's cell until its table shows: a Shift+Enter sent while JupyterLab is still
+    starting its kernel or its editor can be lost, and running the cell again is harmless."""
+    from playwright.sync_api import TimeoutError
+
+    page.wait_for_selector(".jp-Notebook .jp-Cell .jp-InputArea-editor", timeout=90_000)
+    for _ in range(tries):
+        page.click(".jp-Cell .jp-InputArea-editor")
+        page.keyboard.press("Shift+Enter")
+        try:
+            page.wait_for_selector("pre.slamviz-evaluation", timeout=60_000)
+            return
+        except TimeoutError:
+            continue
+    raise AssertionError(f"the explorer's table never showed: {page.inner_text('.jp-Notebook')[-2000:]}")
+
+
+def _settled(page, tries: int = 20) -> np.ndarray:
+    """The History view once two looks a second apart agree (the viewer has drawn what it received)."""
+    last = _history(page)
+    for _ in range(tries):
+        time.sleep(1.0)
+        now = _history(page)
+        if (np.abs(now - last).max(axis=2) > 40).mean() < 0.0005:
+            return now
+        last = now
+    raise AssertionError("the viewer's History view never held still")
