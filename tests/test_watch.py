@@ -210,6 +210,13 @@ class Watcher:
             except queue.Empty:
                 assert self.process.poll() is None, "".join(self.seen)[-3000:]
 
+    @staticmethod
+    def end(watcher: Watcher | None) -> None:
+        """Kill ``watcher`` if it still runs (a test that failed before stopping it)."""
+        if watcher is not None and watcher.process.poll() is None:
+            watcher.process.kill()
+            watcher.process.wait()
+
     def stop(self) -> tuple[int, str]:
         self.process.send_signal(signal.SIGINT)
         code = self.process.wait(timeout=30)
@@ -220,24 +227,26 @@ class Watcher:
 
 
 def _workers_of(folder: Path) -> list[int]:
-    """The processes still running a student's file of ``folder``."""
+    """The processes running slamviz's student worker in ``folder`` (their working folder: the
+    watcher's, which names the student's file relative to it)."""
     found = []
     for entry in Path("/proc").iterdir():
         try:
             command = (entry / "cmdline").read_bytes().split(b"\0")
+            cwd = (entry / "cwd").resolve()
         except OSError:
             continue
-        if entry.name.isdigit() and any(str(folder).encode() in part for part in command) and any(
-                part.endswith(b"worker.py") for part in command):
+        if entry.name.isdigit() and cwd == folder.resolve() and any(part.endswith(b"worker.py") for part in command):
             found.append(int(entry.name))
     return found
 
 
 @pytest.mark.slow
 def test_a_student_file_broken_and_fixed_twenty_times(tmp_path):
-    """20 saves, each breaking or fixing the file in another way: 21 recordings (the first try and one
-    per save) reach the server, each named by its save; a broken try is an error line in its log and
-    in the console; the loop ends on Ctrl-C with exit 0, no slamviz traceback, no worker left."""
+    """20 saves, each breaking or fixing the file in another way, then the data broken and mended: 23
+    recordings (the first try and one per save) reach the server, each named by its save; a broken
+    try is an error line in its log and in the console; at most the next try's worker runs between
+    tries; the loop ends on Ctrl-C with exit 0, no slamviz traceback, no worker left."""
     folder = tmp_path / "student"
     folder.mkdir()
     student = folder / "student.py"
@@ -249,7 +258,7 @@ def test_a_student_file_broken_and_fixed_twenty_times(tmp_path):
         ("wrong", _applied(CORRECT, "motion_jacobian_sign")),
         ("exit", CORRECT.replace("def update(X_pre", "import sys\nsys.exit(3)\ndef update(X_pre")),
     ]
-    capture = Capture(tmp_path / "captured.rrd")
+    capture, watcher = Capture(tmp_path / "captured.rrd"), None
     try:
         watcher = Watcher(folder, "data.txt", "--filter", "student.py", "--connect", "--url", capture.url)
         watcher.wait_for_try(1)
@@ -257,17 +266,26 @@ def test_a_student_file_broken_and_fixed_twenty_times(tmp_path):
             kind, text = breaks[(i // 2) % len(breaks)] if i % 2 == 0 else ("fixed", CORRECT)
             student.write_text(text)
             watcher.wait_for_try(i + 2)
+            assert len(_workers_of(folder)) <= 1  # the next try's, started ahead
+        data = folder / "data.txt"
+        data.write_text("1 2 3\n")  # no run: the worker prepared for it is ended all the same
+        watcher.wait_for_try(22)
+        data.write_bytes(BUNDLED_DATA.read_bytes())
+        watcher.wait_for_try(23)
+        time.sleep(1.0)  # the next try's worker starts just after the try's line
+        assert len(_workers_of(folder)) == 1
         code, console = watcher.stop()
         time.sleep(0.5)
     finally:
+        Watcher.end(watcher)
         capture.close()
     assert code == 0, console[-3000:]
     assert "Traceback (most recent call last)" not in console
-    assert "slamviz: stopped watching after 21 tries" in console
+    assert "slamviz: stopped watching after 23 tries" in console
     assert _workers_of(folder) == []
     recordings = capture.recordings()
-    assert len(recordings) == 21, [r["name"] for r in recordings]
-    by_name = sorted(recordings, key=lambda r: int(r["try"].split("**Try ")[1].split(":")[0]))
+    assert len(recordings) == 23, [r["name"] for r in recordings]
+    by_name = sorted(recordings, key=lambda r: int(r["try"].split("**Try ")[1].split(":")[0]))[:21]
     assert by_name[0]["name"].endswith("first try") and all(r["name"].endswith("student.py saved") for r in by_name[1:])
     for number, recording in enumerate(by_name[1:], start=1):
         kind = breaks[((number - 1) // 2) % len(breaks)][0] if number % 2 else "fixed"
@@ -293,7 +311,7 @@ def test_without_a_student_the_data_and_the_config_file_are_watched(tmp_path):
     data, config = folder / "data.txt", folder / "sigmas.toml"
     data.write_bytes(BUNDLED_DATA.read_bytes())
     config.write_text("sigma_r = 0.08\n")
-    capture = Capture(tmp_path / "captured.rrd")
+    capture, watcher = Capture(tmp_path / "captured.rrd"), None
     try:
         watcher = Watcher(folder, "data.txt", "--truth", str(BUNDLED_TRUTH), "--config", "sigmas.toml", "--connect",
                           "--url", capture.url)
@@ -307,6 +325,7 @@ def test_without_a_student_the_data_and_the_config_file_are_watched(tmp_path):
         code, console = watcher.stop()
         time.sleep(0.5)
     finally:
+        Watcher.end(watcher)
         capture.close()
     assert code == 0 and "Traceback" not in console, console
     texts = {int(r["try"].split("**Try ")[1].split(":")[0]): r for r in capture.recordings()}
@@ -345,7 +364,7 @@ def test_a_served_watch_keeps_every_try_for_viewers_that_come_later(tmp_path):
         student.wait(timeout=10)
         code, console = watcher.stop()
     finally:
-        watcher.process.kill()
+        Watcher.end(watcher)
     assert code == 0 and f"open http://127.0.0.1:{web}/?url=" in console, console
     tries = sorted(r["try"].split("**Try ")[1].split(":")[0] for r in recordings_in(saved))
     assert tries == ["1", "2"]

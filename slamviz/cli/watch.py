@@ -66,6 +66,7 @@ def main(args: argparse.Namespace) -> int:
                 name = f"{datetime.datetime.now():%H:%M:%S} " + (
                     "first try" if saved is None else f"{', '.join(p.name for p in saved)} saved")
                 previous = _try(args, url, name, tries, previous, stop, worker)
+                _end(worker)  # used by the try, or not (the data did not parse)
                 worker = _prepared(args)  # the next try's, ready while the student edits
                 saved = wait_for_change({p: before[p] if p in before else signature(p) for p in watched(args)},
                                         stop.requested)
@@ -74,8 +75,7 @@ def main(args: argparse.Namespace) -> int:
         except Stopped:
             pass  # Ctrl-C during a try: it was sent as far as it got
         finally:
-            if worker is not None:
-                worker.__exit__(None, None, None)
+            _end(worker)
     say(f"slamviz: stopped watching after {tries} {'try' if tries == 1 else 'tries'}")
     return 0
 
@@ -89,9 +89,15 @@ def _prepared(args: argparse.Namespace) -> StudentFilter | None:
     try:
         worker.prepare()
     except SlamvizError:
-        worker.__exit__(None, None, None)
+        _end(worker)
         return None
     return worker
+
+
+def _end(worker: StudentFilter | None) -> None:
+    """End a worker and its capture file (again, if the try ended them)."""
+    if worker is not None:
+        worker.__exit__(None, None, None)
 
 
 def watched(args: argparse.Namespace) -> list[Path]:
