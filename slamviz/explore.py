@@ -47,6 +47,7 @@ class Explorer:
             raise SlamvizError(f"slamviz.explore: {dataset.path} has no ground truth to evaluate against: "
                                "load it with truth=...")
         self.dataset, self.config, self.runs = dataset, config, 0
+        self._last: tuple[str, object] | None = None  # the previous run's settings and landmark errors
         slider = dict(base=10, step=0.01, continuous_update=False, readout_format=".3g",
                       style={"description_width": "88px"}, layout={"width": "330px"})
         start = config.sigmas.as_dict()
@@ -58,7 +59,7 @@ class Explorer:
         self.update = widgets.ToggleButtons(options=UPDATE_MODES, value=config.update, description="update",
                                             style={"description_width": "88px", "button_width": "100px"})
         self.step = widgets.IntSlider(value=len(dataset.records), min=0, max=len(dataset.records), description="step",
-                                      style={"description_width": "88px"}, layout={"width": "660px"})
+                                      style={"description_width": "88px"}, layout={"width": "95%", "max_width": "680px"})
         self.status = widgets.HTML()
         self.table = widgets.HTML()
         self.viewer = Viewer(width="auto", height=height)
@@ -85,7 +86,7 @@ class Explorer:
         rec = new_stream(recording_id)
         self.runs += 1
         rec.send_recording_name(f"run {self.runs}: " + ", ".join(f"{n}={v:.3g}" for n, v in sigmas.as_dict().items()))
-        self.viewer.add_recording(rec, blueprint=play_blueprint(self.dataset, config, compact=True))
+        self.viewer.add_recording(rec)  # the layout comes with the run's end: one per run (each costs threads)
         errors = record_run(rec, self.dataset, config,
                             refit=lambda bounds, tops: play_blueprint(self.dataset, config, bounds=bounds, tops=tops,
                                                                       compact=True))
@@ -93,8 +94,11 @@ class Explorer:
         self.viewer.set_active_recording(recording_id=recording_id)
         self._show_step(self.step.value)
         self.config = config
-        header = f"update {config.update}; " + ", ".join(f"{n}={v:g}" for n, v in sigmas.as_dict().items())
-        self.table.value = f"<pre class='slamviz-evaluation'>{html.escape(header)}\n{html.escape(errors_table(errors))}</pre>"
+        settings = f"update {config.update}; " + ", ".join(f"{n}={v:g}" for n, v in sigmas.as_dict().items())
+        text = f"{settings}\n{errors_table(errors)}\n{_against(self._last, errors)}"
+        self._last = settings, errors
+        self.table.value = (f"<pre class='slamviz-evaluation' style='white-space: pre; overflow-x: auto'>"
+                            f"{html.escape(text)}</pre>")
         self.status.value = f"<span class='slamviz-status'>run {self.runs}: {time.perf_counter() - began:.2f} s</span>"
 
     def _show_step(self, step: int) -> None:
@@ -106,6 +110,15 @@ class Explorer:
         display(self.controls)
         self.viewer.display()
         display(self.table)
+
+
+def _against(last: tuple[str, object] | None, errors) -> str:
+    """The run's mean errors beside the previous run's: what the change did to the map."""
+    if last is None:
+        return "(the final map, at the last step; change a slider to compare)"
+    settings, before = last
+    return (f"the final map; the run before ({settings}): mean euclidean {before.mean_euclidean:.4f} → "
+            f"{errors.mean_euclidean:.4f}, mean mahalanobis {before.mean_mahalanobis:.4f} → {errors.mean_mahalanobis:.4f}")
 
 
 def explore(dataset: Dataset, config: FilterConfig = FilterConfig(), *, height: int = HEIGHT) -> Explorer:

@@ -23,6 +23,7 @@ from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
 
 import slamviz as api
 from slamviz.errors import SlamvizError
+from slamviz.sinks.rerun.lifetime import end
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 WEBGL = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--no-sandbox"]
@@ -45,6 +46,8 @@ def test_the_sliders_run_the_filter_again_and_the_table_follows():
     slider.value = 0.2
     assert explorer.runs == 2 and explorer.config.sigmas.sigma_r == 0.2
     assert _table(explorer.table.value) == eval_table(0.2)
+    before, after = eval_table(0.08)[-1].split()[1], eval_table(0.2)[-1].split()[1]
+    assert f"sigma_r=0.08): mean euclidean {before} → {after}" in explorer.table.value
     explorer.update.value = "batch"
     assert explorer.runs == 3 and explorer.config.update == "batch"
     assert os.environ["RERUN_NOTEBOOK_ASSET"] == "inline"
@@ -60,7 +63,7 @@ def _table(value: str) -> list[str]:
     import html
 
     text = html.unescape(value.split(">", 1)[1].rsplit("</pre>", 1)[0])
-    return text.splitlines()[1:]
+    return text.splitlines()[1:-1]  # between the settings and the comparison with the run before
 
 
 # -- end to end ------------------------------------------------------------------------------------
@@ -93,23 +96,32 @@ def lab(tmp_path):
     env.pop("RERUN_NOTEBOOK_ASSET", None)  # explore's own default, inline, is what is tested
     server = subprocess.Popen(
         [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip", "127.0.0.1", f"--port={port}",
-         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root"],
+         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root",
+         "--LabApp.expose_app_in_browser=True"],
         cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
     deadline = time.monotonic() + 60
     while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
         assert server.poll() is None and time.monotonic() < deadline, "JupyterLab did not start"
         time.sleep(0.2)
-    yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
-    server.terminate()
-    server.wait(timeout=30)
+    try:
+        yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
+    finally:
+        end(server, grace=30)
+
+
+def _viewer_canvas(page):
+    """The viewer's canvas (the widest on the page), once it has its size."""
+    page.wait_for_function("Math.max(...[...document.querySelectorAll('canvas')].map(c => c.clientWidth), 0) > 400",
+                           timeout=120_000)
+    return max(page.query_selector_all("canvas"), key=lambda c: c.bounding_box()["width"] if c.bounding_box() else 0)
 
 
 def _history(page) -> np.ndarray:
     """The viewer's canvas as pixels, cut to its History view (the top left quarter, below the top bar)."""
     from PIL import Image
 
-    shot = np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("RGB"), dtype=np.int16)
+    shot = np.asarray(Image.open(io.BytesIO(_viewer_canvas(page).screenshot())).convert("RGB"), dtype=np.int16)
     height, width = shot.shape[:2]
     return shot[int(0.1 * height):int(0.55 * height), : width // 2]
 
@@ -124,7 +136,6 @@ def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
             page = browser.new_page(viewport={"width": 1280, "height": 1100})
             page.goto(lab)
             _run_the_cell(page)
-            page.wait_for_selector("canvas", timeout=120_000)
             before = _settled(page)
             readout = page.locator(".widget-slider", has_text="sigma_r").locator(".widget-readout")
             readout.click()
@@ -136,26 +147,28 @@ def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
             after = _settled(page)
         finally:
             browser.close()
-    assert table[0].endswith("sigma_r=0.2") and table[1:] == eval_table(0.2)
+    assert table[0].endswith("sigma_r=0.2") and table[1:-1] == eval_table(0.2)
     changed = np.abs(after - before).max(axis=2) > 40
     assert changed.mean() > 0.005, f"{changed.mean():.4%} of the History view's pixels changed"
 
 
-def _run_the_cell(page, tries: int = 3) -> None:
-    """Run the notebook's cell until its table shows: a Shift+Enter sent while JupyterLab is still
-    starting its kernel or its editor can be lost, and running the cell again is harmless."""
-    from playwright.sync_api import TimeoutError
-
-    page.wait_for_selector(".jp-Notebook .jp-Cell .jp-InputArea-editor", timeout=90_000)
-    for _ in range(tries):
-        page.click(".jp-Cell .jp-InputArea-editor")
-        page.keyboard.press("Shift+Enter")
-        try:
-            page.wait_for_selector("pre.slamviz-evaluation", timeout=60_000)
-            return
-        except TimeoutError:
-            continue
-    raise AssertionError(f"the explorer's table never showed: {page.inner_text('.jp-Notebook')[-2000:]}")
+def _run_the_cell(page) -> None:
+    """Run the notebook through JupyterLab's own command once its kernel is idle (a key press sent
+    while the page or the kernel still starts can be lost). JupyterLab may ask for the kernel when
+    it opens the notebook before it has read the kernels' list: its choice, Python 3, is taken;
+    any other dialog is named in the failure."""
+    page.wait_for_function("window.jupyterapp !== undefined && document.querySelector('.jp-Notebook') !== null",
+                           timeout=90_000)
+    deadline, started = time.monotonic() + 240, False
+    while not page.query_selector("pre.slamviz-evaluation"):
+        if (dialog := page.query_selector(".jp-Dialog")) is not None:
+            assert "Select Kernel" in dialog.inner_text(), f"JupyterLab asked: {dialog.inner_text()}"
+            dialog.query_selector(".jp-mod-accept").click()
+        elif not started and page.query_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']"):
+            page.evaluate("() => { window.jupyterapp.commands.execute('notebook:run-all-cells'); }")  # not awaited
+            started = True
+        assert time.monotonic() < deadline, f"the explorer's table never showed: {page.inner_text('.jp-Notebook')[-2000:]}"
+        time.sleep(0.5)
 
 
 def _settled(page, tries: int = 20) -> np.ndarray:

@@ -63,14 +63,27 @@ def test_a_state_without_variance_correlates_with_nothing_and_warns_nothing():
     assert colors(rho).dtype == np.uint8
 
 
-def logged_heatmap(M, names, log_scale):
+def logged_heatmap(M, names, log_scale, at_least=0.0):
     """What ``log_heatmap`` logs: {entity: archetype}."""
     from slamviz.sinks.rerun.heatmap_view import log_heatmap
 
     logged = {}
     log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", M, names, 1, "P (signed log scale)",
-                log_scale, {})
+                log_scale, {}, at_least)
     return logged
+
+
+def test_a_difference_within_the_tolerance_is_grey_and_one_beyond_it_is_coloured():
+    """A correct student's P - reference P is rounding (1e-15): at full colour it was a checkerboard
+    as loud as a wrong one's; with the tolerance as the scale's least top it is the grey of 0."""
+    from slamviz.sinks.rerun.heatmap_view import ANCHORS
+
+    noise = np.random.default_rng(0).normal(scale=1e-15, size=(15, 15))
+    for M, tolerance, grey in [(noise, 1e-6, True), (noise, 0.0, False), (noise + 1e-3 * np.eye(15), 1e-6, False)]:
+        cells = logged_heatmap(M, NAMES, True, tolerance)["heatmaps/P/cells"]
+        rgb = np.array(cells.buffer.as_arrow_array().to_pylist()[0], dtype=np.uint8).reshape(15, 15, 3)
+        off_grey = np.abs(rgb.astype(int) - ANCHORS[1]).max()
+        assert (off_grey <= 2) == grey, (tolerance, off_grey)
 
 
 def label_centres(points) -> np.ndarray:

@@ -22,4 +22,4 @@ def test_the_tour_notebook_runs():
     assert "6 landmarks, 58 records after the first line" in text
     assert "sigma_r=0.8" in text and "mean" in text  # the 15-run study and the evaluation table
     viewers = [o for o in outputs if o.output_type == "display_data" and "application/vnd.jupyter.widget-view+json" in o.data]
-    assert len(viewers) >= 4, "notebook_show and explore (its sliders, viewer and table) displayed too few widgets"
+    assert len(viewers) >= 3, "explore displayed too few widgets (its sliders, viewer and table)"

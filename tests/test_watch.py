@@ -3,6 +3,7 @@ end against a Rerun gRPC server that saves what reaches it (``rerun --serve-grpc
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import signal
@@ -87,12 +88,27 @@ def test_the_config_file_is_read_and_checked_line_by_line(tmp_path):
         ('sigma_r = 0.1\nupdate = "both"\n', 2, "expected one of 'sequential', 'batch'"),
         ("sigma_r = \n", 1, "not TOML"),
         ("sigma_r = true\n", 1, "expected a positive number"),
+        ("sigma_r = 1" + "0" * 400 + "\n", 1, "expected a positive number"),  # beyond a float
     ]:
         path.write_text(text)
         with pytest.raises(DataError) as error:
             read_config(str(path))
         assert error.value.line == line and words in str(error.value), (text, str(error.value))
         assert str(error.value).startswith(f"{path}:{line}: ")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder"])
+def test_a_config_that_is_no_regular_file_is_refused_before_it_is_read(tmp_path, kind):
+    path = tmp_path / "sigmas.toml"
+    os.mkfifo(path) if kind == "fifo" else path.mkdir()  # a pipe's read would block for good
+    with pytest.raises(DataError, match="expected a regular file|found a directory"):
+        read_config(str(path))
+
+
+def test_a_config_with_a_byte_order_mark_is_read(tmp_path):
+    path = tmp_path / "sigmas.toml"
+    path.write_bytes("\ufeffsigma_r = 0.2\n".encode())  # as Windows editors save
+    assert read_config(str(path)) == {"sigma_r": 0.2}
 
 
 def test_play_takes_the_config_file_over_the_flag_it_names(tmp_path, capsys):
@@ -119,6 +135,22 @@ def test_play_takes_the_config_file_over_the_flag_it_names(tmp_path, capsys):
 def test_watch_refuses_what_cannot_stay_open(capsys, flags, words, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--watch", *flags), words)
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--filter", "examples/student_ekf.py", "--heatmap-every", "5"], "--filter compares with the reference"),
+    (["--config", "."], "found a directory"),
+    (["--connect", "--url", "garbage"], "--url garbage: expected a viewer's gRPC address"),
+    (["--connect", "--url", "rerun+http://127.0.0.1:9/nope"], "rerun+http://HOST:PORT/proxy"),
+])
+def test_what_no_save_can_mend_stops_the_loop_before_it_starts(capsys, args, words, monkeypatch):
+    monkeypatch.chdir(BUNDLED_DATA.parents[1])
+    one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, *args, "--watch"), words)
+
+
+def test_a_named_dataset_alone_gives_nothing_to_watch(capsys):
+    pytest.importorskip("gtsam", reason="victoria-park-1k comes with gtsam")
+    one_line_error(*run_cli(capsys, "play", "victoria-park-1k", "--watch", "--connect"), "nothing to watch")
 
 
 def test_watch_without_a_display_or_a_viewer_says_where_to_look(capsys, monkeypatch):
@@ -298,7 +330,7 @@ def test_a_student_file_broken_and_fixed_twenty_times(tmp_path):
         elif kind == "crash":
             assert any("update: raised" in line for line in recording["log"]) and "update: stopped the run" in text
         elif kind == "wrong":
-            assert recording["last"] == LAST_STEP and "- predict: departs at step 3 (line 4)" in text
+            assert recording["last"] == LAST_STEP and "- predict: departs at step 3 (data line 4)" in text
         else:
             assert any("SystemExit" in line for line in recording["log"])
     assert "predict: follows the reference (was: departs at step 3" in console
@@ -333,7 +365,8 @@ def test_without_a_student_the_data_and_the_config_file_are_watched(tmp_path):
     assert "sigma_r: 0.3 (was: 0.08)" in texts[2]["try"] and "landmark error (mean)" in texts[2]["try"]
     assert texts[2]["name"].endswith("sigmas.toml saved") and texts[2]["last"] == LAST_STEP
     assert any("data.txt:60:" in line for line in texts[3]["log"]) and texts[3]["last"] == 0  # the error, at step 0: no run
-    assert texts[4]["last"] == LAST_STEP and "- error: none (was: " in texts[4]["try"]
+    assert "- error: data.txt:60:" in texts[3]["try"] and "none (was:" not in texts[3]["try"]  # no sigma "gone"
+    assert texts[4]["last"] == LAST_STEP and "Since the last try that ran: no verdict changed" in texts[4]["try"]
     assert "data.txt:60:" in console
 
 
@@ -368,3 +401,30 @@ def test_a_served_watch_keeps_every_try_for_viewers_that_come_later(tmp_path):
     assert code == 0 and f"open http://127.0.0.1:{web}/?url=" in console, console
     tries = sorted(r["try"].split("**Try ")[1].split(":")[0] for r in recordings_in(saved))
     assert tries == ["1", "2"]
+
+
+def test_ctrl_c_does_not_wait_out_a_student_file_that_hangs(tmp_path):
+    """A file that never finishes importing: Ctrl-C ends the loop at once, not after the import's
+    time limit (4 x --timeout)."""
+    folder = tmp_path / "hang"
+    folder.mkdir()
+    (folder / "student.py").write_text("import time\ntime.sleep(600)\n")
+    (folder / "data.txt").write_bytes(BUNDLED_DATA.read_bytes())
+    capture, watcher = Capture(tmp_path / "captured.rrd"), None
+    try:
+        watcher = Watcher(folder, "data.txt", "--filter", "student.py", "--connect", "--url", capture.url)
+        deadline = time.monotonic() + 30
+        while not any(line.startswith("slamviz: watching") for line in watcher.seen):
+            assert time.monotonic() < deadline and watcher.process.poll() is None, "".join(watcher.seen)
+            with contextlib.suppress(queue.Empty):
+                watcher.seen.append(watcher.lines.get(timeout=1))
+        time.sleep(1.0)  # inside the import
+        began = time.monotonic()
+        code, console = watcher.stop()
+        took = time.monotonic() - began
+    finally:
+        Watcher.end(watcher)
+        capture.close()
+    assert code == 0 and took < 5, (took, console)
+    assert "stopped watching after 1 try" in console and "Traceback" not in console
+    assert _workers_of(folder) == []

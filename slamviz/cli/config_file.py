@@ -15,10 +15,10 @@ import math
 import re
 import tomllib
 from dataclasses import fields
-from pathlib import Path
 
 from slamviz.core.filters import UPDATE_MODES
 from slamviz.core.models.course import Sigmas
+from slamviz.dataset.text import read_lines
 from slamviz.errors import DataError
 
 SIGMAS = tuple(f.name for f in fields(Sigmas))
@@ -28,12 +28,7 @@ TOML_WHERE = re.compile(r"\s*\(at line (\d+), column \d+\)$")  # how tomllib's e
 
 def read_config(path: str) -> dict[str, float | str]:
     """The settings of ``path``, each checked as its flag is; a ``DataError`` naming the line otherwise."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataError(path, None, "expected a TOML file of sigmas, found no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(path, None, f"expected a readable TOML file, found: {getattr(exc, 'strerror', None) or exc}") from None
+    text = "\n".join(read_lines(path))  # a regular text file of a sane size, or a DataError saying what it is
     try:
         table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -46,10 +41,23 @@ def read_config(path: str) -> dict[str, float | str]:
             raise DataError(path, line, f"unknown setting {key!r}: expected {', '.join(KEYS)}")
         if key == "update" and value not in UPDATE_MODES:
             raise DataError(path, line, f"update = {value!r}: expected one of {', '.join(map(repr, UPDATE_MODES))}")
-        if key in SIGMAS and not (isinstance(value, (int, float)) and not isinstance(value, bool)
-                                  and math.isfinite(value) and value > 0):
-            raise DataError(path, line, f"{key} = {value!r}: expected a positive number")
+        if key in SIGMAS and not (isinstance(value, (int, float)) and not isinstance(value, bool) and _positive(value)):
+            raise DataError(path, line, f"{key} = {_short(value)}: expected a positive number")
     return {key: float(value) if key in SIGMAS else value for key, value in table.items()}
+
+
+def _short(value: object) -> str:
+    """``value`` as TOML wrote it, cut where it is long (a 400-digit number)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:40]}... ({len(text)} characters)"
+
+
+def _positive(value: float) -> bool:
+    """A finite positive number (an integer too big for a float is not)."""
+    try:
+        return math.isfinite(float(value)) and value > 0
+    except OverflowError:
+        return False
 
 
 def _line_of(text: str, key: str) -> int | None:

@@ -74,6 +74,12 @@ def target_from_args(args: argparse.Namespace) -> Target:
                   args.port)
 
 
+def check_substeps(args: argparse.Namespace, config: FilterConfig) -> None:
+    """``play --substeps`` ticks the sequential update's corrections: refused with a batch update."""
+    if args.substeps and config.update != "sequential":
+        raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
+
+
 def add_study_outputs(parser: argparse.ArgumentParser) -> None:
     """Worker processes, --json and Rerun's sink flags, for the commands that run many filters."""
     add_executor_options(parser, "processes (default: one per core)")

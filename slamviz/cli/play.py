@@ -14,6 +14,7 @@ from slamviz.cli.options import (
     add_filter_options,
     add_python_option,
     add_sink_flags,
+    check_substeps,
     config_from_args,
     load_inputs,
     target_from_args,
@@ -125,8 +126,7 @@ def main(args: argparse.Namespace) -> int:
     args = with_config(args)
     dataset = load_inputs(args)  # all parsing before anything is recorded
     config = config_from_args(args, dataset)
-    if args.substeps and config.update != "sequential":
-        raise SlamvizError("play: --substeps shows the sequential update landmark by landmark; drop --update batch")
+    check_substeps(args, config)
     default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
     if args.filter:
         return _play_student(args, dataset, config, default_path)

@@ -15,6 +15,7 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks import drive
 from slamviz.sinks.base import Sink
 from slamviz.sinks.console import summary
+from slamviz.sinks.stopping import check_requests
 from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.difference import ReferenceDifference
 from slamviz.sinks.rerun.recorder import Recorder
@@ -25,20 +26,25 @@ from slamviz.teaching.student import StudentFailure, StudentFilter, explanation,
 JUDGED = ("init_landmarks", "predict", "update")
 
 
-def check_student_options(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) -> None:
-    """A ``SlamvizError`` for the options a student's run cannot take."""
-    if not dataset.identified or config.association.method not in ("auto", "known"):
-        raise SlamvizError("play: --filter runs a student's filter with the data's landmark ids; this run needs "
-                           "its own association (scans, or --association nn/jcbb): drop --filter")
+def check_student_flags(args: argparse.Namespace, update: str) -> None:
+    """A ``SlamvizError`` for the flags a student's run cannot take (``update``: the mode asked for)."""
     if args.tum_out:
         raise SlamvizError("play: --tum-out writes the reference filter's trajectories; drop it with --filter")
-    if (args.substeps or config.update != "sequential" or args.init_cross_cov not in (None, "zero")
-            or args.heatmap_every or args.ellipses_every or config.jacobians != "current" or args.smoother):
+    if (args.substeps or update != "sequential" or args.init_cross_cov not in (None, "zero")
+            or args.heatmap_every or args.ellipses_every or args.jacobians[0] != "current" or args.smoother):
         raise SlamvizError(
             "play: --filter compares with the reference in both update modes itself, with the course's "
             "zero initial cross-covariance and Jacobians, step by step; drop --update, --init-cross-cov, "
-            "--jacobians, --substeps, --heatmap-every, --ellipses-every and --smoother"
+            "--jacobians, --substeps, --heatmap-every, --ellipses-every and --smoother (and --config's update)"
         )
+
+
+def check_student_options(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) -> None:
+    """A ``SlamvizError`` for the options and the data a student's run cannot take."""
+    if not dataset.identified or config.association.method not in ("auto", "known"):
+        raise SlamvizError("play: --filter runs a student's filter with the data's landmark ids; this run needs "
+                           "its own association (scans, or --association nn/jcbb): drop --filter")
+    check_student_flags(args, config.update)
     if not dataset.course_layout:
         raise SlamvizError(f"play: --filter runs the course's functions, which take course-format data, not {dataset.path}")
 
@@ -61,10 +67,10 @@ class StudentTry:
         out = {"the file": "imports"} | {f: "follows the reference" if f in reached else "not reached" for f in JUDGED}
         for d in self.verdict.departures.values():
             name, s, r = d.entries[0]
-            out[d.function] = f"departs at step {d.step} (line {d.line}): {name} off by {s - r:+.3g}"
+            out[d.function] = f"departs at step {d.step} (data line {d.line}): {name} off by {s - r:+.3g}"
         if (failure := self.run.failure) is not None:
-            out[failure.function] = (f"stopped the run at step {len(self.run.steps)} (line {self.run.failed_record_line}): "
-                                     f"{failure.message}")
+            out[failure.function] = (f"stopped the run at step {len(self.run.steps)} (data line "
+                                     f"{self.run.failed_record_line}): {failure.message}")
         return out
 
     def report(self, total: int, written: str | None, errors: object = None, sent: bool = False) -> tuple[list[str], int]:
@@ -76,7 +82,7 @@ class StudentTry:
             outcome = "" if sent else "; nothing recorded"
             return [f"{name}: {failure.message}{outcome}" + explanation(failure.hint, failure.details)], 1
         run, verdict = self.run, self.verdict
-        lines = [f"{name} printed {self.printed} lines (not shown)"] if self.printed else []
+        lines = [f"{name} printed {self.printed} line{'s' * (self.printed > 1)} (not shown)"] if self.printed else []
         departed = sorted(verdict.departures.values(), key=lambda d: d.step)
         compared = f"compared with the reference in {verdict.mode} update mode (the closer of the two)"
         lines += [f"{name}, {compared}: {d.describe()}" for d in departed]
@@ -100,7 +106,8 @@ def try_student(
     """Start the student's file and run it over ``dataset``, then judge it; ``student``: its worker,
     prepared ahead (``StudentFilter.prepare``), ended here."""
     name = f"slamviz: student filter {args.filter}"
-    with student or StudentFilter(load_student_path(args.filter), args.timeout, args.python) as student:
+    path = load_student_path(args.filter)  # gone since the worker was prepared: said as such
+    with student or StudentFilter(path, args.timeout, args.python, poll=check_requests) as student:
         try:
             student.start()
         except StudentFailure as failure:
@@ -117,7 +124,7 @@ def record_student(
     """Log the student's run and its difference from the reference to ``rec``, the layout last (both
     runs in its frame: the student's may leave the reference's). Returns the landmark errors."""
     recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=ellipse_sigma)
-    difference = ReferenceDifference(rec, attempt.verdict.reference)
+    difference = ReferenceDifference(rec, attempt.verdict.reference, TOLERANCE)
     errors = drive(attempt.run.steps, dataset, [recorder, difference, *sinks])
     if (extent := recorder.extent()) is not None:
         bounds = with_margin(union(extent, difference.extent()))

@@ -15,19 +15,20 @@ from pathlib import Path
 import rerun as rr
 
 from slamviz.cli.config_file import SIGMAS, with_config
-from slamviz.cli.options import config_from_args, load_inputs, target_from_args
-from slamviz.cli.student_play import check_student_options, record_student, try_student
+from slamviz.cli.options import check_substeps, config_from_args, load_inputs, target_from_args
+from slamviz.cli.student_play import check_student_flags, check_student_options, record_student, try_student
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import filter_for
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.dataset.named import NAMED
+from slamviz.dataset.text import read_lines
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import run_notes, say, summary
 from slamviz.sinks.rerun.blueprint import failed_try_blueprint, play_blueprint
-from slamviz.sinks.rerun.live import live_stream, live_viewer
-from slamviz.sinks.rerun.output import answering
+from slamviz.sinks.rerun.live import live_stream, live_viewer, release_streams
+from slamviz.sinks.rerun.output import refused_at
 from slamviz.sinks.rerun.record import record_run
-from slamviz.sinks.stopping import Stopped, StopRequests
+from slamviz.sinks.stopping import Stopped, StopRequests, check_requests
 from slamviz.teaching.student import StudentFilter, explanation, load_student_path
 from slamviz.teaching.watch import Summary, changes, folder_modules, signature, signatures, try_document, wait_for_change
 
@@ -50,12 +51,9 @@ def add_watch_options(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Try, then wait for a save and try again, until SIGTERM or Ctrl-C (exit 0)."""
-    if args.tum_out or args.smoother:
-        raise SlamvizError("play --watch: --tum-out and --smoother are for one run; drop them")
-    if args.filter:
-        load_student_path(args.filter)
+    _check_once(args)
     target = target_from_args(args)
-    tries, previous, saved, worker = 0, None, None, None
+    tries, previous, saved, worker, failed = 0, None, None, None, False
     with StopRequests() as stop, live_viewer(target) as url:
         say(f"slamviz: watching {', '.join(_shown(p) for p in watched(args))}; each save sends a try to {url}; "
             "Ctrl-C stops")
@@ -65,8 +63,12 @@ def main(args: argparse.Namespace) -> int:
                 tries += 1
                 name = f"{datetime.datetime.now():%H:%M:%S} " + (
                     "first try" if saved is None else f"{', '.join(p.name for p in saved)} saved")
-                previous = _try(args, url, name, tries, previous, stop, worker)
+                verdicts = _try(args, url, name, tries, previous, stop, worker,
+                                "the last try that ran" if failed else "the last try")
+                failed = "error" in verdicts
+                previous = previous if failed else verdicts  # after an error: what changed since the last run
                 _end(worker)  # used by the try, or not (the data did not parse)
+                release_streams()  # the try's recording stream and its threads
                 worker = _prepared(args)  # the next try's, ready while the student edits
                 saved = wait_for_change({p: before[p] if p in before else signature(p) for p in watched(args)},
                                         stop.requested)
@@ -80,12 +82,26 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_once(args: argparse.Namespace) -> None:
+    """The errors no save can mend, in one line before the loop starts."""
+    if args.tum_out or args.smoother:
+        raise SlamvizError("play --watch: --tum-out and --smoother are for one run; drop them")
+    if args.filter:
+        load_student_path(args.filter)
+        check_student_flags(args, args.update)
+    if args.config and Path(args.config).exists():
+        read_lines(args.config)  # a directory or a pipe is refused (a broken TOML is a try's error)
+    if not watched(args):
+        raise SlamvizError(f"play --watch: nothing to watch: {args.data} is a named dataset, not a file; add "
+                           "--config FILE.toml (the sigmas) or --filter STUDENT.py")
+
+
 def _prepared(args: argparse.Namespace) -> StudentFilter | None:
     """With ``--filter``, a worker for the next try, started ahead of the save (``StudentFilter.prepare``);
     None where the file is gone (the next try says so) or the student's Python does not run."""
-    if not args.filter:
+    if not args.filter or not Path(args.filter).is_file():
         return None
-    worker = StudentFilter(args.filter, args.timeout, args.python)
+    worker = StudentFilter(args.filter, args.timeout, args.python, poll=check_requests)
     try:
         worker.prepare()
     except SlamvizError:
@@ -103,7 +119,7 @@ def _end(worker: StudentFilter | None) -> None:
 def watched(args: argparse.Namespace) -> list[Path]:
     """The files whose save starts a try (a named dataset is not one; a missing file is watched for)."""
     paths = [] if args.data in NAMED else [Path(args.data)]
-    if args.truth and Path(args.truth).is_file():
+    if args.truth and (Path(args.truth).exists() or not {",", ";"} & set(args.truth)):  # a file, not inline truth
         paths.append(Path(args.truth))
     if args.config:
         paths.append(Path(args.config))
@@ -120,21 +136,19 @@ def _shown(path: Path) -> str:
 
 
 def _try(args: argparse.Namespace, url: str, name: str, number: int, previous: Summary | None,
-         stop: StopRequests, worker: StudentFilter | None) -> Summary:
-    """One try, recorded as a new recording named ``name``; its verdicts. The console says what
-    changed since ``previous``. ``worker``: the student's, prepared ahead (or None)."""
-    try:
-        answering(url)
-    except SlamvizError as exc:  # the viewer's window was closed, or its server ended
-        raise SlamvizError(f"play --watch: the viewer at {url} no longer answers ({exc}); stopped watching") from None
-    with live_stream(url, name) as rec:
+         stop: StopRequests, worker: StudentFilter | None, before: str) -> Summary:
+    """One try, recorded as a new recording named by ``number`` and ``name``; its verdicts. The console says what
+    changed since ``previous`` (``before`` names that try). ``worker``: the student's, prepared ahead (or None)."""
+    if why := refused_at(url):  # the viewer's window was closed, or its server ended
+        raise SlamvizError(f"play --watch: the viewer at {url} no longer answers ({why}); stopped watching")
+    with live_stream(url, f"{number} · {name}") as rec:  # the number first: the viewer's list cuts long names
         verdicts, lines = _outcome(args, rec, stop, worker)
         since = None if previous is None else changes(previous, verdicts)
-        document = try_document(name, number, since, verdicts)
+        document = try_document(name, number, since, verdicts, before)
         rec.log("watch", rr.TextDocument(document, media_type=rr.MediaType.MARKDOWN), static=True)
     for line in lines:
         say(line)
-    news = "" if since is None else "; since the last try:" + ("".join(f"\n  {c}" for c in since) if since else " no verdict changed")
+    news = "" if since is None else f"; since {before}:" + ("".join(f"\n  {c}" for c in since) if since else " no verdict changed")
     say(f"slamviz: try {number} ({name}) sent to the viewer{news}")
     return verdicts
 
@@ -172,8 +186,9 @@ def _run(args: argparse.Namespace, rec: rr.RecordingStream, stop: StopRequests,
     config = config_from_args(args, dataset)
     sigmas = {name: f"{getattr(config.sigmas, name):g}" for name in SIGMAS}
     total = len(dataset.records) + 1
+    check_substeps(args, config)
+    # One layout per try, sent at its end (Rerun keeps two threads for every layout ever sent).
     if not args.filter:
-        rec.send_blueprint(play_blueprint(dataset, config, watching=True))
         engine = filter_for(dataset, config)
         errors = record_run(
             rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
@@ -187,7 +202,6 @@ def _run(args: argparse.Namespace, rec: rr.RecordingStream, stop: StopRequests,
     if (failure := attempt.start_failure) is not None:
         _failed(rec, f"{args.filter}: {failure.message}" + explanation(failure.hint, failure.details))
     else:
-        rec.send_blueprint(play_blueprint(dataset, config, comparison=True, watching=True))
         errors = record_student(rec, attempt, dataset, config, args.ellipse_sigma, [stop], watching=True)
         if (failure := attempt.run.failure) is not None:
             _log_error(rec, max(len(attempt.run.steps) - 1, 0),

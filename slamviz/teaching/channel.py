@@ -19,9 +19,11 @@ import select
 import socket
 import struct
 import time
+from collections.abc import Callable
 
 HEADER = struct.Struct(">I")
 MAX_MESSAGE = 64 * 2**20  # bytes: a course filter's arrays are kilobytes
+POLL_S = 0.1  # how often a waiting ``receive`` calls its ``poll``
 
 
 class MalformedMessage(ValueError):
@@ -34,14 +36,15 @@ def send(sock: socket.socket, message: object) -> None:
     sock.sendall(HEADER.pack(len(data)) + data)
 
 
-def receive(sock: socket.socket, deadline: float | None = None) -> object:
+def receive(sock: socket.socket, deadline: float | None = None, poll: Callable[[], None] | None = None) -> object:
     """The next message; ``TimeoutError`` once ``time.monotonic()`` passes ``deadline`` before
-    it is whole, ``EOFError`` when the peer has closed, ``MalformedMessage`` for anything else."""
-    (size,) = HEADER.unpack(_exactly(sock, HEADER.size, deadline))
+    it is whole, ``EOFError`` when the peer has closed, ``MalformedMessage`` for anything else.
+    ``poll`` is called every ``POLL_S`` while it waits (it may raise: a stop requested)."""
+    (size,) = HEADER.unpack(_exactly(sock, HEADER.size, deadline, poll))
     if size > MAX_MESSAGE:
         raise MalformedMessage(f"a message of {size} bytes (at most {MAX_MESSAGE})")
     try:
-        return arrays(json.loads(_exactly(sock, size, deadline).decode("utf-8")))
+        return arrays(json.loads(_exactly(sock, size, deadline, poll).decode("utf-8")))
     except (ValueError, TypeError, KeyError) as exc:
         raise MalformedMessage(f"not a message of the worker's channel ({type(exc).__name__}: {exc})") from None
 
@@ -78,14 +81,18 @@ def arrays(value: object) -> object:
     return {k: arrays(v) for k, v in value.items()}
 
 
-def _exactly(sock: socket.socket, n: int, deadline: float | None) -> bytes:
+def _exactly(sock: socket.socket, n: int, deadline: float | None, poll: Callable[[], None] | None) -> bytes:
     """``n`` bytes from ``sock``, however the peer splits them, within ``deadline``."""
     chunks, got = [], 0
     while got < n:
-        if deadline is not None:
+        while deadline is not None:
             left = deadline - time.monotonic()
-            if left <= 0 or not select.select([sock], [], [], left)[0]:
+            if left <= 0:
                 raise TimeoutError
+            if select.select([sock], [], [], left if poll is None else min(left, POLL_S))[0]:
+                break
+            if poll is not None:
+                poll()
         chunk = sock.recv(min(n - got, 2**20))
         if not chunk:
             raise EOFError

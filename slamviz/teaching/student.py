@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -59,9 +60,11 @@ class StudentFilter:
     """
 
     def __init__(
-        self, path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT, python: str | None = None
+        self, path: str | os.PathLike[str], timeout: float = DEFAULT_TIMEOUT, python: str | None = None,
+        poll: Callable[[], None] | None = None,
     ) -> None:
         self.path, self.timeout = str(path), timeout
+        self.poll = poll  # called while a reply is awaited; it may raise (Ctrl-C requested: play --watch)
         self.python = python or sys.executable  # the worker's interpreter: slamviz's, or a course's (numpy 1, say)
         self._captured = tempfile.TemporaryFile()
         self._process: subprocess.Popen[bytes] | None = None
@@ -174,7 +177,7 @@ class StudentFilter:
         partial one does not hold slamviz), else the worker is ended and the failure raised."""
         assert self._conn is not None and self._process is not None
         try:
-            kind, payload = channel.receive(self._conn, time.monotonic() + limit)
+            kind, payload = channel.receive(self._conn, time.monotonic() + limit, self.poll)
         except TimeoutError:
             _kill_group(self._process)
             raise self._failed(

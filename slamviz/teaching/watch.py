@@ -90,24 +90,22 @@ def wait_for_change(before: dict[Path, Signature], stopped: Callable[[], bool]) 
 
 
 def changes(before: Summary, after: Summary) -> list[str]:
-    """One line per entry whose verdict or value differs between two tries: ``what: now (was: then)``
-    (an entry one of them lacks, such as an error, is "none" there)."""
-    lines = []
-    for what in {**before, **after}:
-        now, then = after.get(what, "none"), before.get(what, "none")
-        if now != then:
-            lines.append(f"{what}: {now} (was: {then})")
-    return lines
+    """One line per entry of ``after`` whose verdict or value differs from ``before``'s: ``what: now
+    (was: then)``, where an entry ``before`` lacks (an error) was "none"."""
+    return [f"{what}: {now} (was: {before.get(what, 'none')})" for what, now in after.items() if before.get(what, "none") != now]
 
 
-def try_document(name: str, number: int, since: list[str] | None, summary: Summary) -> str:
+def try_document(name: str, number: int, since: list[str] | None, summary: Summary, before: str = "the last try") -> str:
     """The "This try" panel (Markdown): the try's name, what changed since the last try (``None``:
     the first), and every verdict."""
     if since is None:
         changed = "The first try: save a watched file to try again."
     elif since:
-        changed = "Since the last try:\n\n" + "\n".join(f"- {line}" for line in since)
+        changed = f"Since {before}:\n\n" + "\n".join(f"- {line}" for line in since)
     else:
-        changed = "Since the last try: no verdict changed."
-    now = "\n".join(f"- {what}: {verdict}" for what, verdict in summary.items())
-    return f"**Try {number}: {name}**\n\n{changed}\n\nThis try:\n\n{now}\n"
+        changed = f"Since {before}: no verdict changed."
+    verdicts = {what: v for what, v in summary.items() if not what.startswith("sigma_")}
+    sigmas = ", ".join(f"{what} {v}" for what, v in summary.items() if what.startswith("sigma_"))
+    now = "\n".join(f"- {what}: {verdict}" for what, verdict in verdicts.items())
+    ran = f"\n\nWith {sigmas}." if sigmas else ""
+    return f"**Try {number}: {name}**\n\n{changed}\n\nThis try:\n\n{now}{ran}\n"

@@ -20,8 +20,8 @@ class ReferenceDifference(Sink):
     (``heatmaps/P_difference``, named and with its colour bar), and the reference's path
     (``world/reference/trajectory``), given the reference's (x, P) after each step."""
 
-    def __init__(self, rec: rr.RecordingStream, reference: list[tuple[Vector, Matrix]]) -> None:
-        self.rec, self.reference = rec, reference
+    def __init__(self, rec: rr.RecordingStream, reference: list[tuple[Vector, Matrix]], tolerance: float) -> None:
+        self.rec, self.reference, self.tolerance = rec, reference, tolerance
         self._drawn: dict[str, object] = {}
 
     def step(self, index: int, step: Step, state: State, last: bool) -> None:
@@ -30,10 +30,14 @@ class ReferenceDifference(Sink):
         dx = state.x - x_ref
         self.rec.log("compare/position_error", rr.Scalars(float(np.abs(np.r_[dx[:2], dx[3:]]).max())))
         self.rec.log("compare/heading_error", rr.Scalars(abs(float(wrap(dx[2])))))
-        scale = max(float(np.abs(dP).max()), 1e-12)
+        # The grader's tolerance is the scale's least top: a P that follows the reference within it
+        # (rounding: 1e-15) is grey, not a checkerboard of noise at full colour.
+        tolerance = self.tolerance * (1.0 + float(np.abs(P_ref).max()))
+        scale = max(float(np.abs(dP).max()), tolerance)
         self.rec.log("compare/P_difference", rr.Tensor(dP, value_range=(-scale, scale)))
         log_heatmap(self.rec.log, "P_difference", dP, state_names(state.landmark_ids), 1,
-                    f"P - reference P, step {index} (signed log scale)", True, self._drawn)
+                    f"P - reference P, step {index} (signed log scale; grey: within {self.tolerance:g})", True,
+                    self._drawn, at_least=tolerance)
         if index > 0:
             segment = np.array([self.reference[index - 1][0][:2], x_ref[:2]])
             self.rec.log("world/reference/trajectory", rr.LineStrips2D(segment[None], colors=style.REFERENCE,

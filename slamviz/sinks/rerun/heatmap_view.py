@@ -47,18 +47,20 @@ def colors(u: Matrix) -> np.ndarray:
 
 
 def log_heatmap(
-    log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool, drawn: dict[str, object]
+    log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool, drawn: dict[str, object],
+    at_least: float = 0.0,
 ) -> None:
     """Draw ``M`` (pooled: each cell ``every`` states) at ``heatmaps/<path>/`` through ``log(path,
     archetype)``; ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
     colour bar. ``drawn`` remembers what each entity last showed (the caller keeps it from step to
     step): the parts that change only with the state's names (the names, the block lines, the
     cells' size) or never (the colour bar) are logged again only when they change, and the viewer's
-    latest-at shows them at the steps between."""
+    latest-at shows them at the steps between. ``at_least``: the colour scale's top is never below
+    it (a difference within a tolerance stays grey instead of filling the scale)."""
     M = np.asarray(M, dtype=np.float64)
     m = len(M)
     cell = SIDE / max(m, 1)
-    largest = float(np.abs(M).max()) if M.size else 0.0
+    largest = max(float(np.abs(M).max()) if M.size else 0.0, at_least)
     u = symlog(M, largest) if log_scale else M
     base = f"heatmaps/{path}"
 

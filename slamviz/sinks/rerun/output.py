@@ -93,16 +93,22 @@ def _exited(child: subprocess.Popen) -> bool:
 def answering(url: str) -> None:
     """A ``SlamvizError`` unless something accepts connections where ``url`` points (Rerun itself
     would drop every message and exit 0); a URL Rerun cannot read is left for it to name."""
+    if why := refused_at(url):
+        raise SlamvizError(f"--connect: nothing answers at {url} ({why}): start a viewer there (rerun), or "
+                           "record to a file with --save")
+
+
+def refused_at(url: str) -> str | None:
+    """Why nothing accepts connections where the gRPC ``url`` points, or None (also for a URL that
+    names no host and port: Rerun names what is wrong with it)."""
     parts = urllib.parse.urlsplit(url)
     try:
         host, port = parts.hostname, parts.port
     except ValueError:  # a port out of range: Rerun names it
-        return
+        return None
     if not parts.scheme.startswith("rerun") or host is None or port is None:
-        return
-    if why := refusal(host, port, CONNECT_S):
-        raise SlamvizError(f"--connect: nothing answers at {url} ({why}): start a viewer there (rerun), or "
-                           "record to a file with --save")
+        return None
+    return refusal(host, port, CONNECT_S)
 
 
 def rerun_binary() -> str | None:

@@ -22,7 +22,7 @@ import rerun.blueprint as rrb
 from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import say
-from slamviz.sinks.rerun.lifetime import dies_with_parent
+from slamviz.sinks.rerun.lifetime import dies_with_parent, end
 from slamviz.sinks.stopping import StopRequests
 
 LOCAL = "127.0.0.1"
@@ -134,12 +134,7 @@ def _web_viewer(rerun: list[str], where: Addresses, source: list[str], browser: 
             webbrowser.open(url)
         yield
     finally:
-        viewer.terminate()
-        try:
-            viewer.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            viewer.kill()
-            viewer.wait()
+        end(viewer, grace=5)
 
 
 def _reachable(bind: str) -> str:
