@@ -213,6 +213,14 @@ def recordings_in(path: Path) -> list[dict]:
     return out
 
 
+def _save(path: Path, text: str) -> None:
+    """Save as an editor that writes aside and renames does: the watcher never sees a half-written
+    file (a truncate then a write, far apart on a loaded machine, would be two tries)."""
+    aside = path.with_name(path.name + ".saving")
+    aside.write_text(text)
+    os.replace(aside, path)
+
+
 def _one(value: object) -> object:
     """A row's value: its batch's one element."""
     return value[0] if isinstance(value, list) else value
@@ -296,13 +304,13 @@ def test_a_student_file_broken_and_fixed_twenty_times(tmp_path):
         watcher.wait_for_try(1)
         for i in range(20):
             kind, text = breaks[(i // 2) % len(breaks)] if i % 2 == 0 else ("fixed", CORRECT)
-            student.write_text(text)
+            _save(student, text)
             watcher.wait_for_try(i + 2)
             assert len(_workers_of(folder)) <= 1  # the next try's, started ahead
         data = folder / "data.txt"
-        data.write_text("1 2 3\n")  # no run: the worker prepared for it is ended all the same
+        _save(data, "1 2 3\n")  # no run: the worker prepared for it is ended all the same
         watcher.wait_for_try(22)
-        data.write_bytes(BUNDLED_DATA.read_bytes())
+        _save(data, BUNDLED_DATA.read_text())
         watcher.wait_for_try(23)
         time.sleep(1.0)  # the next try's worker starts just after the try's line
         assert len(_workers_of(folder)) == 1
@@ -348,11 +356,11 @@ def test_without_a_student_the_data_and_the_config_file_are_watched(tmp_path):
         watcher = Watcher(folder, "data.txt", "--truth", str(BUNDLED_TRUTH), "--config", "sigmas.toml", "--connect",
                           "--url", capture.url)
         watcher.wait_for_try(1)
-        config.write_text("sigma_r = 0.3\n")
+        _save(config, "sigma_r = 0.3\n")
         watcher.wait_for_try(2)
-        data.write_text(BUNDLED_DATA.read_text() + "1 2 3\n")  # a line of three numbers: not a record
+        _save(data, BUNDLED_DATA.read_text() + "1 2 3\n")  # a line of three numbers: not a record
         watcher.wait_for_try(3)
-        data.write_bytes(BUNDLED_DATA.read_bytes())
+        _save(data, BUNDLED_DATA.read_text())
         watcher.wait_for_try(4)
         code, console = watcher.stop()
         time.sleep(0.5)
@@ -390,7 +398,7 @@ def test_a_served_watch_keeps_every_try_for_viewers_that_come_later(tmp_path):
         student = subprocess.Popen([*rerun_command(), f"rerun+http://127.0.0.1:{web + 1}/proxy", "--save", str(saved),
                                     "--port", str(_free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(2)
-        config.write_text("sigma_r = 0.2\n")
+        _save(config, "sigma_r = 0.2\n")
         watcher.wait_for_try(2)
         time.sleep(2)
         student.send_signal(signal.SIGINT)

@@ -187,8 +187,10 @@ def _run(args: argparse.Namespace, rec: rr.RecordingStream, stop: StopRequests,
     sigmas = {name: f"{getattr(config.sigmas, name):g}" for name in SIGMAS}
     total = len(dataset.records) + 1
     check_substeps(args, config)
-    # One layout per try, sent at its end (Rerun keeps two threads for every layout ever sent).
+    # The layout first, then the one fitted to the run at its end: a viewer left to lay out a
+    # recording itself takes longer to show it (Rerun keeps two threads for every layout sent).
     if not args.filter:
+        rec.send_blueprint(play_blueprint(dataset, config, watching=True))
         engine = filter_for(dataset, config)
         errors = record_run(
             rec, dataset, config, ellipse_sigma=args.ellipse_sigma, substeps=args.substeps,
@@ -202,6 +204,7 @@ def _run(args: argparse.Namespace, rec: rr.RecordingStream, stop: StopRequests,
     if (failure := attempt.start_failure) is not None:
         _failed(rec, f"{args.filter}: {failure.message}" + explanation(failure.hint, failure.details))
     else:
+        rec.send_blueprint(play_blueprint(dataset, config, comparison=True, watching=True))
         errors = record_student(rec, attempt, dataset, config, args.ellipse_sigma, [stop], watching=True)
         if (failure := attempt.run.failure) is not None:
             _log_error(rec, max(len(attempt.run.steps) - 1, 0),
