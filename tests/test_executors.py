@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import slamviz
+from conftest import free_port, slamviz
 from students import student_file
 
 from slamviz.errors import SlamvizError
@@ -46,12 +46,6 @@ def test_a_bad_executor_on_the_command_line_is_one_line():
     result = slamviz(*STUDY, "--executor", "spark://h:1")
     assert result.returncode == 2 and "expected local, dask://HOST:PORT or ray://HOST:PORT" in result.stderr
     assert "Traceback" not in result.stderr
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_an_unreachable_dask_scheduler_is_one_line():

@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, slamviz
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port, slamviz
 
 import slamviz as api
 from slamviz.errors import SlamvizError
@@ -67,12 +67,6 @@ def _table(value: str) -> list[str]:
 
 
 # -- end to end ------------------------------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 @pytest.fixture
 def lab(tmp_path):
     """JupyterLab serving ``tmp_path`` (with a notebook that explores the bundled data); its URL."""
@@ -90,7 +84,7 @@ def lab(tmp_path):
     settings = tmp_path / "settings" / "@jupyterlab" / "apputils-extension"
     settings.mkdir(parents=True)
     (settings / "notification.jupyterlab-settings").write_text(json.dumps({"fetchNews": "false", "checkForUpdates": False}))
-    port, token = _free_port(), "slamviz-test"
+    port, token = free_port(), "slamviz-test"
     env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(tmp_path / "settings"),
            "JUPYTERLAB_WORKSPACES_DIR": str(tmp_path / "workspaces"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime")}
     env.pop("RERUN_NOTEBOOK_ASSET", None)  # explore's own default, inline, is what is tested

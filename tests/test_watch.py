@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port
 from inprocess import one_line_error, run_cli
 from rerun.chunk import RrdReader
 from rrd import rows
@@ -157,23 +157,17 @@ def test_watch_without_a_display_or_a_viewer_says_where_to_look(capsys, monkeypa
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--watch"), "no display here", "--connect", "--serve")
-    port = _free_port()
+    port = free_port()
     one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--watch", "--connect", "--url",
                             f"rerun+http://127.0.0.1:{port}/proxy"), "nothing answers")
 
 
 # -- the loop, end to end --------------------------------------------------------------------------
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
 class Capture:
     """``rerun --serve-grpc --save FILE``: a gRPC sink that keeps every recording sent to it."""
 
     def __init__(self, path: Path) -> None:
-        self.path, self.port = path, _free_port()
+        self.path, self.port = path, free_port()
         self.url = f"rerun+http://127.0.0.1:{self.port}/proxy"
         self.process = subprocess.Popen([*rerun_command(), "--serve-grpc", "--port", str(self.port), "--save", str(path)],
                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -388,15 +382,15 @@ def test_a_served_watch_keeps_every_try_for_viewers_that_come_later(tmp_path):
     (folder / "data.txt").write_bytes(BUNDLED_DATA.read_bytes())
     config = folder / "sigmas.toml"
     config.write_text("sigma_r = 0.08\n")
-    web = _free_port()
+    web = free_port()
     while socket.socket().connect_ex(("127.0.0.1", web + 1)) == 0:
-        web = _free_port()
+        web = free_port()
     watcher = Watcher(folder, "data.txt", "--config", "sigmas.toml", "--serve", "--port", str(web))
     saved = tmp_path / "student.rrd"
     try:
         watcher.wait_for_try(1)
         student = subprocess.Popen([*rerun_command(), f"rerun+http://127.0.0.1:{web + 1}/proxy", "--save", str(saved),
-                                    "--port", str(_free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                    "--port", str(free_port())], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(2)
         _save(config, "sigma_r = 0.2\n")
         watcher.wait_for_try(2)

@@ -20,6 +20,7 @@ from slamviz.cli.student_play import check_student_flags, check_student_options,
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import filter_for
 from slamviz.core.numerics import Matrix, Vector
+from slamviz.dataset.course import is_inline_truth
 from slamviz.dataset.named import NAMED
 from slamviz.dataset.text import read_lines
 from slamviz.errors import SlamvizError
@@ -119,7 +120,7 @@ def _end(worker: StudentFilter | None) -> None:
 def watched(args: argparse.Namespace) -> list[Path]:
     """The files whose save starts a try (a named dataset is not one; a missing file is watched for)."""
     paths = [] if args.data in NAMED else [Path(args.data)]
-    if args.truth and (Path(args.truth).exists() or not {",", ";"} & set(args.truth)):  # a file, not inline truth
+    if args.truth and not is_inline_truth(args.truth):
         paths.append(Path(args.truth))
     if args.config:
         paths.append(Path(args.config))

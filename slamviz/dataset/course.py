@@ -70,10 +70,14 @@ def parse_course(path: str | os.PathLike[str], lines: list[str] | None = None) -
     return Dataset(name, "course", k, first, tuple(records), course_layout=True)
 
 
+def is_inline_truth(spec: str) -> bool:
+    """Whether ``--truth`` gives the landmarks inline (``"x,y;x,y"``) rather than naming a file."""
+    return not Path(spec).exists() and ("," in spec or ";" in spec)
+
+
 def parse_truth(spec: str, k: int) -> Truth:
     """Ground-truth landmarks 0..k-1 from a file of ``x y`` lines or an inline ``"x,y;x,y;..."``."""
-    inline = not Path(spec).exists() and ("," in spec or ";" in spec)
-    if inline:
+    if is_inline_truth(spec):
         name = "--truth"
         items = [item for item in spec.split(";") if item.strip()]
         rows = [(n, tokens_of(item.replace(",", " "))) for n, item in enumerate(items, start=1)]
