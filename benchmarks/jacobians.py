@@ -143,8 +143,8 @@ def main() -> None:
     if args.json:
         print(json.dumps(result))
         return
-    print(f"{args.runs} Monte Carlo runs per study, the same draws for every choice; course noise {Sigmas()}, "
-          f"moderate {MODERATE}")
+    print(f"{args.runs} Monte Carlo runs per study, the same draws for every choice; "
+          f"course noise {Sigmas().as_dict()}, moderate {MODERATE.as_dict()}")
     for name, rows in result["studies"].items():
         print(f"\n{name}")
         print(f"{'jacobians':28s}{'NEES in band':>14s}{'NIS in band':>13s}{'last NEES/dof':>15s}{'seconds':>9s}")

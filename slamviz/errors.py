@@ -1,14 +1,14 @@
 """The one exception family that reaches users as a message instead of a traceback.
 
-``SlamvizError`` and ``DivergenceError`` are defined in ``slamviz.core.errors`` (the filter raises
+``SlamvizError``, ``ConfigError`` and ``DivergenceError`` are defined in ``slamviz.core.errors`` (the filter raises
 them) and re-exported here with the data errors.
 """
 
 from __future__ import annotations
 
-from slamviz.core.errors import DivergenceError, SlamvizError
+from slamviz.core.errors import ConfigError, DivergenceError, SlamvizError
 
-__all__ = ["DataError", "DivergenceError", "SlamvizError"]
+__all__ = ["ConfigError", "DataError", "DivergenceError", "SlamvizError"]
 
 
 class DataError(SlamvizError):

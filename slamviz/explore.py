@@ -41,8 +41,8 @@ class Explorer:
             with contextlib.redirect_stdout(io.StringIO()):  # it prints that it inlines the viewer
                 from rerun.notebook import Viewer
         except ImportError as exc:
-            raise SlamvizError(f"slamviz.explore needs the notebook extra ({exc.name} is missing): in the "
-                               "clone, pip install -e '.[notebook]'") from None
+            raise SlamvizError(f"slamviz.explore needs the notebook extra ({exc.name} is missing): "
+                               "pip install 'rerun-sdk[notebook]==0.41.*'") from None
         if not dataset.truth or not dataset.truth.landmarks:
             raise SlamvizError(f"slamviz.explore: {dataset.path} has no ground truth to evaluate against: "
                                "load it with truth=...")

@@ -435,7 +435,7 @@ def test_a_sweep_run_without_pairings_shows_n_a(tmp_path, capsys):
 
 def test_a_swept_gate_beyond_the_other_is_one_line(tmp_path, capsys):
     one_line_error(*run_cli(capsys, "sweep", BUNDLED_DATA, "--param", "gate=0.5,0.99999", "--save", tmp_path / "x.rrd"),
-                   "gate=0.99999", "must be at least the pairing gate")
+                   "gate=0.99999", "new_landmark_gate: expected at least the pairing gate (0.99999), found 0.9999")
 
 
 def test_jcbb_pairs_a_scan_deeper_than_pythons_recursion_limit():

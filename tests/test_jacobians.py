@@ -177,17 +177,12 @@ def test_the_default_is_the_plain_ekf_unchanged():
     assert ours.jacobians.name == "current"
 
 
-@pytest.mark.parametrize(
-    "config, message",
-    [
-        (FilterConfig(jacobians="ideal"), "has no true trajectory"),
-        (FilterConfig(jacobians="sideways"), "unknown --jacobians 'sideways'"),
-    ],
-)
-def test_choices_that_cannot_apply_are_refused_in_one_line(config, message):
-    with pytest.raises(SlamvizError, match=message) as caught:
-        filter_for(load(BUNDLED_DATA), config)
+def test_choices_that_cannot_apply_are_refused_in_one_line():
+    with pytest.raises(SlamvizError, match="has no true trajectory") as caught:
+        filter_for(load(BUNDLED_DATA), FilterConfig(jacobians="ideal"))
     assert "\n" not in str(caught.value)
+    with pytest.raises(SlamvizError, match="FilterConfig.jacobians: expected one of 'current', .*, found 'sideways'"):
+        FilterConfig(jacobians="sideways")  # refused where it is set, before any filter is made
 
 
 def test_the_ideal_ekf_needs_the_datas_ids():

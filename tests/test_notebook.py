@@ -23,3 +23,6 @@ def test_the_tour_notebook_runs():
     assert "sigma_r=0.8" in text and "mean" in text  # the 15-run study and the evaluation table
     viewers = [o for o in outputs if o.output_type == "display_data" and "application/vnd.jupyter.widget-view+json" in o.data]
     assert len(viewers) >= 3, "explore displayed too few widgets (its sliders, viewer and table)"
+    pictures = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.data]
+    assert pictures or "no renderer available" in text, "the picture of the run for the saved notebook is missing"
+    assert "EkfSlam(landmarks=6, state=15" in text  # the filter's repr, before the table

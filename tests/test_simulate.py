@@ -224,5 +224,5 @@ def test_a_course_file_of_one_landmark_or_an_overflowing_run_is_refused(tmp_path
     line = one_line_error(*run_cli(capsys, "simulate", "loop", "--landmarks", "1", "--format", "course", "-o", tmp_path / "a.txt"))
     assert "the course format needs at least 2 landmarks" in line and "use --format log" in line
     line = one_line_error(*run_cli(capsys, "simulate", "loop", "--sim-sigma-x", "1e308", "-o", tmp_path / "b.txt"))
-    assert "the simulated run overflows double precision" in line
+    assert "sigma_x = 1e+308: its variance overflows in double precision" in line  # Sigmas refuses it
     assert list(tmp_path.iterdir()) == []

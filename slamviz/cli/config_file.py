@@ -11,11 +11,11 @@ their defaults) set the rest. For example::
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import tomllib
 from dataclasses import fields
 
+from slamviz.core.checks import is_positive
 from slamviz.core.filters import UPDATE_MODES
 from slamviz.core.models.course import Sigmas
 from slamviz.dataset.text import read_lines
@@ -41,7 +41,7 @@ def read_config(path: str) -> dict[str, float | str]:
             raise DataError(path, line, f"unknown setting {key!r}: expected {', '.join(KEYS)}")
         if key == "update" and value not in UPDATE_MODES:
             raise DataError(path, line, f"update = {value!r}: expected one of {', '.join(map(repr, UPDATE_MODES))}")
-        if key in SIGMAS and not (isinstance(value, (int, float)) and not isinstance(value, bool) and _positive(value)):
+        if key in SIGMAS and not is_positive(value):
             raise DataError(path, line, f"{key} = {_short(value)}: expected a positive number")
     return {key: float(value) if key in SIGMAS else value for key, value in table.items()}
 
@@ -50,14 +50,6 @@ def _short(value: object) -> str:
     """``value`` as TOML wrote it, cut where it is long (a 400-digit number)."""
     text = repr(value)
     return text if len(text) <= 40 else f"{text[:40]}... ({len(text)} characters)"
-
-
-def _positive(value: float) -> bool:
-    """A finite positive number (an integer too big for a float is not)."""
-    try:
-        return math.isfinite(float(value)) and value > 0
-    except OverflowError:
-        return False
 
 
 def _line_of(text: str, key: str) -> int | None:

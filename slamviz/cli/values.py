@@ -1,14 +1,16 @@
 """The value types of the command line (argparse ``type=``): each reads one text, or says in one
-line what it expected. Nothing here imports the filter, so any command can use them cheaply."""
+line what it expected. Nothing here imports the filter, so any command can use them cheaply. The
+rules shared with the settings' constructors are ``core.checks``' predicates, stated once there."""
 
 from __future__ import annotations
 
 import argparse
 import ipaddress
-import math
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+
+from slamviz.core.checks import is_count, is_nonnegative, is_open_probability, is_positive
 
 
 def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> float:
@@ -28,7 +30,7 @@ def _parsed(text: str, kind: type, ok: Callable[[float], bool], wanted: str) -> 
 
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0."""
-    return _parsed(text, float, lambda v: 0 < v < math.inf, "a positive number")
+    return _parsed(text, float, is_positive, "a positive number")
 
 
 TIMEOUT_S = (0.01, 86400.0)  # a call's time limit: from a hundredth of a second to a day
@@ -60,17 +62,17 @@ def number_to(high: float) -> Callable[[str], float]:
 
 def nonnegative_float(text: str) -> float:
     """An argparse type: a finite number >= 0."""
-    return _parsed(text, float, lambda v: 0 <= v < math.inf, "a finite number >= 0")
+    return _parsed(text, float, is_nonnegative, "a finite number >= 0")
 
 
 def positive_int(text: str) -> int:
     """An argparse type: a whole number >= 1."""
-    return _parsed(text, int, lambda v: v >= 1, "a whole number >= 1")
+    return _parsed(text, int, lambda v: is_count(v, 1), "a whole number >= 1")
 
 
 def whole_number(text: str) -> int:
     """An argparse type: a whole number >= 0."""
-    return _parsed(text, int, lambda v: v >= 0, "a whole number >= 0")
+    return _parsed(text, int, lambda v: is_count(v, 0), "a whole number >= 0")
 
 
 def probability(text: str) -> float:
@@ -83,10 +85,7 @@ def probability(text: str) -> float:
 
 def open_probability(text: str) -> float:
     """An argparse type: a number strictly between 0 and 1."""
-    value = positive_float(text)
-    if value >= 1:
-        raise argparse.ArgumentTypeError(f"expected a probability strictly between 0 and 1, found {text!r}")
-    return value
+    return _parsed(text, float, is_open_probability, "a probability strictly between 0 and 1")
 
 
 def port_number(text: str) -> int:

@@ -14,6 +14,12 @@ class SlamvizError(Exception):
     exit_code = 2
 
 
+class ConfigError(SlamvizError, ValueError):
+    """A setting outside what it takes (a negative sigma, an unknown update mode), raised by the
+    setting's constructor with the field and the value: a ``SlamvizError`` for the CLI to print,
+    a ``ValueError`` for Python code that catches those."""
+
+
 class DivergenceError(SlamvizError):
     """The filter's numbers broke: ``what`` broke and ``why``, located by ``at`` at a run's step.
 

@@ -25,6 +25,10 @@ class LandmarkErrors:
     mahalanobis: np.ndarray  # (m,)
     covariances: Matrix  # (m, 2, 2): each P_jj
 
+    def __repr__(self) -> str:
+        return (f"LandmarkErrors(landmarks={len(self.ids)}, mean_euclidean={self.mean_euclidean:.4g}, "
+                f"mean_mahalanobis={self.mean_mahalanobis:.4g})")
+
     @property
     def mean_euclidean(self) -> float:
         return float(np.mean(self.euclidean))

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from slamviz.core.reprs import ids_text, numbers_text, path_text
+
 
 @dataclass(frozen=True)
 class Control:
@@ -25,6 +27,9 @@ class Odometry:
     delta: npt.NDArray[np.float64] = field(repr=False)
     cov: npt.NDArray[np.float64] = field(repr=False)
     line: int
+
+    def __repr__(self) -> str:
+        return f"Odometry(delta={numbers_text(self.delta)}, line={self.line})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +55,10 @@ class Measurement:
         """Whether the data says which landmark each row observes."""
         return self.landmark_ids is not None
 
+    def __repr__(self) -> str:
+        ids = f"landmark_ids={ids_text(self.landmark_ids)}" if self.identified else f"scan of {len(self.z)} returns"
+        return f"Measurement({ids}, line={self.line})"
+
 
 Motion = Control | Odometry
 Record = Control | Odometry | Measurement
@@ -69,6 +78,10 @@ class Truth:
     def positions(self, ids: tuple[int, ...] | list[int]) -> npt.NDArray[np.float64]:
         """True positions (m, 2) of the landmarks ``ids``."""
         return np.array([self.landmarks[j] for j in ids]).reshape(-1, 2)
+
+    def __repr__(self) -> str:
+        poses = "" if self.poses is None else f", poses={len(self.poses)}"
+        return f"Truth(landmarks={len(self.landmarks)}{poses})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +107,12 @@ class Dataset:
     @property
     def controls(self) -> int:
         return sum(not isinstance(r, Measurement) for r in self.records)
+
+    def __repr__(self) -> str:
+        controls = self.controls
+        model = "" if self.model == "course" else f", model={self.model!r}"
+        return (f"Dataset({path_text(self.path)}, format={self.format!r}{model}, records={len(self.records)}, "
+                f"controls={controls}, measurements={len(self.records) - controls}, landmarks={self.k}, truth={self.truth!r})")
 
     @property
     def identified(self) -> bool:

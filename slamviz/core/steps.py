@@ -14,6 +14,7 @@ import numpy as np
 from slamviz.core.association.decisions import Association
 from slamviz.core.numerics import Matrix, Point2D, Pose, Vector, landmark_blocks
 from slamviz.core.records import Measurement, Motion
+from slamviz.core.reprs import ids_text, numbers_text
 
 
 def frozen(a: np.ndarray) -> np.ndarray:
@@ -29,6 +30,9 @@ class PoseBelief:
 
     mean: Pose
     cov: Matrix
+
+    def __repr__(self) -> str:
+        return f"PoseBelief(mean={numbers_text(self.mean)}, sd={numbers_text(np.sqrt(np.diagonal(self.cov)))})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +81,9 @@ class InitStep:
         """The pose after this step, as every step has it (initialisation leaves it as it was)."""
         return self.pose
 
+    def __repr__(self) -> str:
+        return f"InitStep(record={self.record!r}, landmarks={ids_text(self.landmarks)}, pose={numbers_text(self.pose.mean)})"
+
 
 @dataclass(frozen=True, eq=False)
 class PredictStep:
@@ -87,6 +94,9 @@ class PredictStep:
     posterior: PoseBelief
     kind: str = field(default="predict", init=False)
     association: None = field(default=None, init=False)  # a control has nothing to associate
+
+    def __repr__(self) -> str:
+        return f"PredictStep(record={self.record!r}, pose={moved(self.prior, self.posterior)})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +125,17 @@ class UpdateStep:
     def initialised(self) -> tuple[int, ...]:
         """The landmarks added after the correction."""
         return tuple(p.landmark for p in self.placements)
+
+    def __repr__(self) -> str:
+        forgotten = f", forgotten={ids_text(self.forgotten)}" if self.forgotten else ""
+        return (f"UpdateStep(record={self.record!r}, corrected={len(self.innovations)}, nis={self.nis:.4g}, "
+                f"dof={self.dof}, initialised={ids_text(self.initialised)}{forgotten}, "
+                f"pose={moved(self.prior, self.posterior)})")
+
+
+def moved(prior: PoseBelief, posterior: PoseBelief) -> str:
+    """``(x, y, theta) -> (x', y', theta')``: what a step did to the pose mean."""
+    return f"{numbers_text(prior.mean)} -> {numbers_text(posterior.mean)}"
 
 
 Step = InitStep | PredictStep | UpdateStep
@@ -166,6 +187,9 @@ class StateSnapshot:
     P: Matrix
     landmark_ids: tuple[int, ...]
     origins: dict[int, int | None] | None = None
+
+    def __repr__(self) -> str:
+        return f"StateSnapshot(landmarks={len(self.landmark_ids)}, state={len(self.x)}, pose={numbers_text(self.x[:3])})"
 
     def slot(self, landmark: int) -> int:
         return 3 + 2 * self.landmark_ids.index(landmark)

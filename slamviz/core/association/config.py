@@ -5,6 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from slamviz.core.checks import is_count, is_open_probability, require, require_choice
+from slamviz.core.reprs import changed
+
 Method = Literal["auto", "known", "nn", "jcbb"]
 #: auto: the data's own ids where it has them (``known``), else ``jcbb``.
 METHODS: tuple[Method, ...] = ("auto", "known", "nn", "jcbb")
@@ -51,13 +54,14 @@ class AssociationConfig:
     budget: int = JCBB_BUDGET
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f"association must be one of {METHODS}, not {self.method!r}")
-        if not 0 < self.gate < 1 or not 0 < self.new_landmark_gate < 1:
-            raise ValueError("the gates are probabilities strictly between 0 and 1")
-        if self.new_landmark_gate < self.gate:
-            raise ValueError(
-                f"the new-landmark gate ({self.new_landmark_gate:g}) must be at least the pairing gate ({self.gate:g})"
-            )
-        if self.confirm < 0 or self.budget < 1:
-            raise ValueError("confirm must be >= 0 and the budget >= 1")
+        require_choice("AssociationConfig.method", self.method, METHODS)
+        for name in ("gate", "new_landmark_gate"):
+            require(f"AssociationConfig.{name}", getattr(self, name), is_open_probability,
+                    "a probability strictly between 0 and 1")
+        require("AssociationConfig.new_landmark_gate", self.new_landmark_gate, lambda v: v >= self.gate,
+                f"at least the pairing gate ({self.gate:g})")
+        require("AssociationConfig.confirm", self.confirm, lambda v: is_count(v, 0), "a whole number >= 0")
+        require("AssociationConfig.budget", self.budget, lambda v: is_count(v, 1), "a whole number >= 1")
+
+    def __repr__(self) -> str:
+        return changed(self)

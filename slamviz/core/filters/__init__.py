@@ -20,7 +20,7 @@ from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
 from slamviz.core.filters.protocol import (
     CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped,
-    Settles, capability,
+    Settles, capability, unplaced,
 )
 from slamviz.core.models import Invertible, models_for
 from slamviz.core.records import Dataset, Measurement
@@ -87,13 +87,6 @@ def _check_scan_sizes(dataset: Dataset) -> None:
                 f"{dataset.path}:{record.line}: a scan of {len(record.z):,} returns; association (nn, jcbb) "
                 f"takes at most {MAX_SCAN_RETURNS:,} per scan"
             )
-
-
-def unplaced(filter: Filter) -> dict[int, int]:
-    """The landmarks ``filter`` observed but has not placed, with their observation counts (a
-    delayed initialiser's, ``core.models.delayed``); empty for one that places every landmark at once."""
-    places = capability(filter, Places)
-    return {} if places is None else dict(places.initialiser.waiting())
 
 
 def association_method(dataset: Dataset, config: FilterConfig) -> str:

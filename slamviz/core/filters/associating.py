@@ -44,6 +44,9 @@ class Associating(Layer):
         self.tally = Tally()
         self._next_id = 0
 
+    def __repr__(self) -> str:
+        return f"Associating({self.engine!r}, tentative={len(self.tentative)})"
+
     def snapshot(self) -> StateSnapshot:
         return dataclasses.replace(self.engine.snapshot(), origins=dict(self.origins))
 

@@ -33,7 +33,7 @@ from slamviz.core.filters.jacobians import Jacobians, jacobians_for
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
-from slamviz.core.filters.protocol import Correction, FilterConfig
+from slamviz.core.filters.protocol import Correction, FilterConfig, filter_repr
 from slamviz.core.models import Models
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block
@@ -74,6 +74,10 @@ class CompressedEkf:
         self._orders: tuple[np.ndarray, np.ndarray] | None = None  # see _indices
         self._b_changed = True  # B changed since the run loop last checked the state
         self._start_phase()
+
+    def __repr__(self) -> str:
+        region = f"region=(A {len(self.local.landmark_ids)}, B {len(self.b_ids)})"
+        return filter_repr(self, region, f"global_updates={len(self.updates)}")
 
     # -- the phase's bookkeeping ---------------------------------------------------------
     def _start_phase(self) -> None:

@@ -22,7 +22,7 @@ from slamviz.core.errors import SlamvizError
 from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.jacobians import Jacobians, jacobians_for
 from slamviz.core.filters.linearisation import Linearisation
-from slamviz.core.filters.protocol import Correction, FilterConfig
+from slamviz.core.filters.protocol import Correction, FilterConfig, filter_repr
 from slamviz.core.models import Initialiser, Models
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block, landmark_blocks, symmetric, wrap
@@ -51,6 +51,9 @@ class EkfSlam:
         self.initialiser = initialiser or self.models.measurement.initialiser()
         self.jacobians = jacobians or jacobians_for(config.jacobians, config.initial_pose)
         self.G: Matrix = np.eye(3)  # the motion Jacobian the last predict used (the compressed form's Phi takes it)
+
+    def __repr__(self) -> str:
+        return filter_repr(self)
 
     # -- read-only views for sinks -------------------------------------------------------
     @property

@@ -36,6 +36,9 @@ class Forgetful(Layer):
         self.forgotten: dict[int, np.ndarray] = {}  # landmark -> its mean when it was forgotten
         self._updates = 0
 
+    def __repr__(self) -> str:
+        return f"Forgetful({self.engine!r}, forgotten={len(self.forgotten)})"
+
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
         step = self.engine.update(measurement, on_correction)
         self._updates += 1

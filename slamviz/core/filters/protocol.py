@@ -3,19 +3,22 @@ and the sinks use."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol, TypeVar, runtime_checkable
 
 from slamviz.core.association.config import AssociationConfig
-from slamviz.core.errors import SlamvizError
-from slamviz.core.filters.jacobians import Jacobians
+from slamviz.core.checks import (
+    is_count, is_finite, is_positive, require, require_choice, require_kind, require_sigma, shown,
+)
+from slamviz.core.errors import ConfigError
+from slamviz.core.filters.jacobians import JACOBIANS, Jacobians
 from slamviz.core.filters.linearisation import Linearisation
 from slamviz.core.models import Initialiser, Models
 from slamviz.core.models.course import POSE_SIGMAS, Sigmas
 from slamviz.core.numerics import Matrix, Vector
 from slamviz.core.records import Measurement, Motion
+from slamviz.core.reprs import changed, numbers_text
 from slamviz.core.steps import InitStep, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
 T = TypeVar("T")
@@ -40,8 +43,11 @@ class Region:
     leave: float = 9.0
 
     def __post_init__(self) -> None:
-        if not (0 < self.leave < math.inf and 0 < self.radius < math.inf):
-            raise SlamvizError("the region's radius and leaving distance must be positive numbers")
+        require("Region.radius", self.radius, is_positive, "a positive number (m)")
+        require("Region.leave", self.leave, is_positive, "a positive number (m)")
+
+    def __repr__(self) -> str:
+        return changed(self)
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,15 @@ class Forgetting:
 
     beyond: float | None = None
     most: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.beyond is not None:
+            require("Forgetting.beyond", self.beyond, is_positive, "a positive number (m) or None")
+        if self.most is not None:
+            require("Forgetting.most", self.most, lambda v: is_count(v, 1), "a whole number >= 1 or None")
+
+    def __repr__(self) -> str:
+        return changed(self)
 
     @property
     def active(self) -> bool:
@@ -105,17 +120,30 @@ class FilterConfig:
         return self.form == "compressed" or self.forgetting.active
 
     def __post_init__(self) -> None:
-        if self.update not in UPDATE_MODES:
-            raise ValueError(f"update must be one of {UPDATE_MODES}, not {self.update!r}")
-        if self.form not in FORMS:
-            raise ValueError(f"form must be one of {FORMS}, not {self.form!r}")
-        if self.init_cross_cov not in CROSS_COV_MODES:
-            raise ValueError(f"init_cross_cov must be one of {CROSS_COV_MODES}")
-        pose = zip(("initial pose sigma " + axis for axis in ("x", "y", "theta")), self.initial_pose_sigmas)
-        for name, sigma in (*self.sigmas.as_dict().items(), *pose):
-            if sigma and not 0 < sigma * sigma < math.inf:  # R, Q and P hold the squares
-                how = "overflows" if sigma * sigma else "underflows to zero"
-                raise SlamvizError(f"{name} = {sigma:g}: its variance {how} in double precision")
+        for name, choices in (("update", UPDATE_MODES), ("init_cross_cov", CROSS_COV_MODES), ("form", FORMS),
+                              ("jacobians", JACOBIANS)):
+            require_choice(f"FilterConfig.{name}", getattr(self, name), choices)
+        for name, kind in (("sigmas", Sigmas), ("association", AssociationConfig), ("region", Region),
+                           ("forgetting", Forgetting)):
+            require_kind(f"FilterConfig.{name}", getattr(self, name), kind)
+        pose, sigmas = _triple("initial_pose", self.initial_pose), _triple("initial_pose_sigmas", self.initial_pose_sigmas)
+        for i, (value, sigma) in enumerate(zip(pose, sigmas)):
+            require(f"FilterConfig.initial_pose[{i}]", value, is_finite, "a finite number")
+            require_sigma(f"FilterConfig.initial_pose_sigmas[{i}]", sigma)
+
+    def __repr__(self) -> str:
+        return changed(self)
+
+
+def _triple(name: str, values: object) -> tuple:
+    """``values`` as a tuple of three (x, y, theta), or a ``ConfigError`` naming the field."""
+    try:
+        triple = tuple(values)
+    except TypeError:
+        triple = ()
+    if len(triple) != 3:
+        raise ConfigError(f"FilterConfig.{name}: expected three numbers (x, y, theta), found {shown(values)}")
+    return triple
 
 
 @runtime_checkable
@@ -189,6 +217,25 @@ def capability(filter: object, kind: type[T]) -> T | None:
             return filter
         filter = vars(filter).get("engine") if hasattr(filter, "__dict__") else None
     return None
+
+
+def unplaced(filter: Filter) -> dict[int, int]:
+    """The landmarks ``filter`` observed but has not placed, with their observation counts (a
+    delayed initialiser's, ``core.models.delayed``); empty for one that places every landmark at once."""
+    places = capability(filter, Places)
+    return {} if places is None else dict(places.initialiser.waiting())
+
+
+def filter_repr(filter: Filter, *details: str) -> str:
+    """``Name(landmarks=k, state=3+2k, pose=(x, y, theta), models=MOTION+MEASUREMENT, DETAILS,
+    config=...)``, with ``waiting=w`` for the landmarks seen but not yet placed: a filter form's
+    repr, one line whatever the map's size."""
+    k, waiting = len(filter.landmark_ids), len(unplaced(filter))
+    models = "+".join(type(model).__name__ for model in (filter.models.motion, filter.models.measurement))
+    parts = [f"landmarks={k}", *([f"waiting={waiting}"] if waiting else []), f"state={3 + 2 * k}",
+             f"pose={numbers_text(filter.pose_belief().mean)}", f"models={models}", *details,
+             f"config={filter.config!r}"]
+    return f"{type(filter).__name__}({', '.join(parts)})"
 
 
 #: Called after each correction with its ``Linearisation`` (S, W^T and the innovations filled in).
