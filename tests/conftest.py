@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import signal
 import socket
+import tempfile
 import subprocess
 import sys
 from pathlib import Path
@@ -32,6 +35,15 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+@contextlib.contextmanager
+def machine_lock(name: str):
+    """Held by one test at a time on this machine, across xdist's workers: Ray's daemons, its
+    default ports and ``ray stop`` are the machine's, not a test's."""
+    with open(Path(tempfile.gettempdir()) / f"slamviz-tests-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 def slamviz(*args: str, **kwargs) -> subprocess.CompletedProcess[str]:

@@ -4,22 +4,29 @@ one line."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import re
 import secrets
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
+import types
 from pathlib import Path
 
 import pytest
-from conftest import free_port, slamviz
+from conftest import free_port, machine_lock, slamviz
 from students import student_file
 
+from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
-from slamviz.studies.pool import LOCAL, Executor, executor_for
+from slamviz.studies import pool
+from slamviz.studies.pool import LOCAL, Executor, executor_for, parallel_map
 
 STUDY = ("consistency", "loop", "--landmarks", "8", "--steps", "12", "--runs", "4", "--json")
 
@@ -89,11 +96,109 @@ def test_nothing_listening_is_said_at_once_whatever_else_the_client_would_say(sc
     module, server = CLIENTS[scheme]
     pytest.importorskip(module)
     port = free_port()
-    result = slamviz(*STUDY, "--executor", f"{scheme}://127.0.0.1:{port}", timeout=60)
+    result = slamviz(*STUDY, "--executor", f"{scheme}://127.0.0.1:{port}", timeout=60, env=A_TOKEN)
     assert result.returncode == 2
     assert result.stderr.splitlines() == [
         f"slamviz: --executor {scheme}://127.0.0.1:{port}: no {server} answers there (Connection refused)"
     ]
+
+
+def test_nothing_listening_and_no_ray_token_says_that_a_head_does_not_start_without_one(tmp_path):
+    """Ray 2.61's `ray start --head` refuses to start without a token (its default is token
+    authentication); a user who ran it so saw only "no Ray client server answers"."""
+    ray = pytest.importorskip("ray")
+    if importlib.util.find_spec("ray._private.authentication") is None:
+        pytest.skip(f"Ray {ray.__version__} has no token authentication")
+    port = free_port()
+    tokenless = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH_")} | {"HOME": str(tmp_path)}
+    result = slamviz(*STUDY, "--executor", f"ray://127.0.0.1:{port}", timeout=60, env=tokenless)
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr
+    assert result.stderr.startswith(f"slamviz: --executor ray://127.0.0.1:{port}: no Ray client server answers there "
+                                    f"(Connection refused); this Ray ({ray.__version__}) requires a token and none is set")
+    assert "the same RAY_AUTH_TOKEN" in result.stderr and "RAY_AUTH_MODE=disabled" in result.stderr
+
+
+def test_a_dask_scheduler_whose_workers_are_gone_is_one_line(monkeypatch):
+    """It waited for ever, silently: at the start of a study, and when the last worker left mid-run."""
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(pool, "WORKERS_S", 1.0)
+    monkeypatch.setattr(pool, "POLL_S", 0.5)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        address = cluster.scheduler_address.removeprefix("tcp://")
+        dask = Executor("dask", address)
+        gone = f"--executor dask://{address}: the Dask scheduler there has no workers (none joined within 1 s)"
+        threading.Timer(1.0, cluster.scale, (0,)).start()  # mid-run: the task goes back to waiting
+        with pytest.raises(SlamvizError, match=re.escape(gone)):
+            list(parallel_map(time.sleep, [30], executor=dask))
+        with pytest.raises(SlamvizError, match=re.escape(gone)):  # and from the start
+            list(parallel_map(abs, [1], executor=dask))
+
+
+@pytest.fixture
+def dask_processes(tmp_path):
+    """A scheduler and a worker (with its nanny) in processes of their own: their address and the
+    scheduler's process, which a test may kill."""
+    dask = shutil.which("dask", path=str(Path(sys.executable).parent))
+    if dask is None or importlib.util.find_spec("distributed") is None:
+        pytest.skip("dask's distributed scheduler is not installed")
+    port = free_port()
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([dask, "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        for _ in range(300):  # the scheduler's port open (the first study waits for the worker itself)
+            if not refusal("127.0.0.1", port, 1.0):
+                break
+            time.sleep(0.1)
+        yield f"127.0.0.1:{port}", scheduler
+    finally:
+        scheduler.kill()
+        os.killpg(worker.pid, signal.SIGKILL)  # the nanny and the worker process it started
+        for process in (scheduler, worker):
+            process.wait(timeout=30)
+
+
+def test_a_killed_dask_worker_and_a_lost_scheduler_are_one_line_each(dask_processes):
+    """A task that kills every worker it runs on (KilledWorker) and a scheduler that dies mid-run
+    gave a traceback each, the second after the client's own traceback of its reconnection."""
+    address, scheduler = dask_processes
+    dask = Executor("dask", address)
+    # the worker up first: a task that kills it while its nanny is still starting it ends the nanny
+    # ("Nanny failed to start worker process"), and then no worker is left to name KilledWorker
+    assert list(parallel_map(abs, [-1], executor=dask)) == [1]
+    with pytest.raises(SlamvizError, match=re.escape(f"--executor dask://{address}: the workers running a task died "
+                                                     "(4 tries, KilledWorker")):
+        list(parallel_map(os._exit, [3], executor=dask))
+    assert list(parallel_map(abs, [-1], executor=dask)) == [1]  # the nanny has started a worker again
+    threading.Timer(1.0, scheduler.kill).start()
+    with pytest.raises(SlamvizError, match=re.escape(f"--executor dask://{address}: a task was cancelled "
+                                                     "(scheduler-connection-lost)")):
+        list(parallel_map(time.sleep, [30], executor=dask))
+
+
+def test_a_ray_failure_is_one_line(monkeypatch):
+    """A raylet that died gave a page of LocalRayletDiedError traceback; every error of Ray's own
+    (not a run's) is now one line. Ray's client is replaced by one whose every result is that error."""
+    ray = pytest.importorskip("ray")
+    monkeypatch.setattr(pool, "_connect_ray", lambda ray, address: None)
+    monkeypatch.setattr(ray, "remote", lambda fn: types.SimpleNamespace(remote=lambda *args: object()))
+    monkeypatch.setattr(ray, "cluster_resources", lambda: {"CPU": 2.0})
+    monkeypatch.setattr(ray, "shutdown", lambda: None)
+
+    def died(ref):
+        raise ray.exceptions.LocalRayletDiedError()
+
+    monkeypatch.setattr(ray, "get", died)
+    with pytest.raises(SlamvizError) as raised:
+        list(parallel_map(abs, [1], executor=Executor("ray", "127.0.0.1:10001")))
+    assert str(raised.value) == ("--executor ray://127.0.0.1:10001: Ray lost a run: The task's local raylet died. "
+                                 "Check raylet.out for more information.")
+
+
+def test_a_local_worker_process_that_dies_is_one_line():
+    with pytest.raises(SlamvizError, match=r"^a worker process died during a run \(killed by a signal, or out of memory\)$"):
+        list(parallel_map(os._exit, [3], workers=1))
 
 
 @pytest.fixture(scope="module")
@@ -128,6 +233,11 @@ def ray_cluster(tmp_path_factory):
     ray = shutil.which("ray", path=str(Path(sys.executable).parent))
     if ray is None:
         pytest.skip("the ray command is not installed")
+    with machine_lock("ray"):  # the docs' cluster recipe starts a head of its own and ends with ray stop
+        yield from _ray_cluster(ray, tmp_path_factory)
+
+
+def _ray_cluster(ray: str, tmp_path_factory):
     port, client_port = free_port(), 10001  # Ray's own client port: its helpers take ports near others
     with socket.socket() as probe:
         if probe.connect_ex(("127.0.0.1", client_port)) == 0:
@@ -164,3 +274,14 @@ def test_a_consistency_study_on_ray_equals_the_local_one(ray_cluster):
     remote = slamviz(*STUDY, "--executor", f"ray://{address}", env=token)
     assert local.returncode == remote.returncode == 0, remote.stderr[-2000:]
     assert json.loads(remote.stdout) == json.loads(local.stdout)
+
+
+@pytest.mark.slow  # the Ray cluster's start, then a task run on three workers in turn
+def test_a_ray_task_that_kills_its_workers_is_one_line(ray_cluster):
+    address, token = ray_cluster
+    code = ("import os\nfrom slamviz.errors import SlamvizError\nfrom slamviz.studies.pool import Executor, parallel_map\n"
+            "try:\n    list(parallel_map(os._exit, [3], executor=Executor('ray', %r)))\n"
+            "except SlamvizError as exc:\n    print(exc)" % address)
+    said = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=token).stdout
+    assert said == f"--executor ray://{address}: Ray lost a run: The worker died unexpectedly while executing this task. " \
+                   "Check python-core-worker-*.log files for more information.\n"

@@ -168,6 +168,19 @@ def test_the_class_table_fits_long_names(tmp_path):
     assert [line[column:].split()[0] for line in lines[1:3]] == ["passed", "failed"]
 
 
+def test_the_class_table_aligns_names_by_the_columns_a_terminal_gives_them(tmp_path):
+    """Padding counted characters: a CJK name (two columns a character) or a combining accent (none)
+    pushed its row's verdict off the column. A tab in a name, no glyph at all, is shown as ?."""
+    names = {"王小明": -3, "Jose\u0301": 1, "tab\there": 0}  # where the verdict stands, in characters, against its column
+    for name in names:
+        (tmp_path / name).mkdir()
+        student_file(tmp_path / name)
+    lines = slamviz("check", *(str(tmp_path / name) for name in names)).stdout.splitlines()
+    column = lines[0].index("verdict")
+    rows = {name: next(line for line in lines[1:] if f"/{name.replace(chr(9), '?')}/" in line) for name in names}
+    assert {name: row.index("passed") - column for name, row in rows.items()} == names, lines
+
+
 def test_an_unreadable_submission_is_a_row_of_its_own_and_exit_2(tmp_path):
     folder = tmp_path / "class"
     folder.mkdir()

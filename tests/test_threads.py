@@ -94,7 +94,7 @@ def test_pool_workers_run_on_one_thread_even_for_a_big_p(tmp_path):
     said = python(
         "import json, sys\nsys.path.insert(0, %r)\nfrom slamviz.studies.pool import parallel_map\n"
         "from blas_worker import worker_counts\n"
-        "if __name__ == '__main__':\n    print(json.dumps(parallel_map(worker_counts, range(2), workers=2)))" % str(tmp_path)
+        "if __name__ == '__main__':\n    print(json.dumps(list(parallel_map(worker_counts, range(2), workers=2))))" % str(tmp_path)
     )
     assert said == [[[1], [1], "1"], [[1], [1], "1"]]
 

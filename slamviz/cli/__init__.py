@@ -1,7 +1,10 @@
+# PYTHON_ARGCOMPLETE_OK (argcomplete's marker: its global completion completes slamviz)
 """The ``slamviz`` command: one module per subcommand, user errors turned into exit codes here.
 
 Only the chosen command's module is imported (``eval`` never loads Rerun); the others appear
-in ``slamviz --help`` by their one-line help.
+in ``slamviz --help`` by their one-line help. Shell completion (argcomplete, when the shell's
+hook sets _ARGCOMPLETE) builds the parser of the command on the line being completed, so it
+completes the command names and that command's options; argcomplete is imported only then.
 """
 
 from __future__ import annotations
@@ -10,15 +13,19 @@ import argparse
 import errno
 import importlib
 import io
+import logging
 import os
 import signal
 import stat
 import sys
+import time
 from typing import NoReturn
 
 from slamviz import __version__
 from slamviz.errors import SlamvizError
 from slamviz.sinks.stopping import Stopped
+
+LOG = logging.getLogger("slamviz")  # -q and -v set its level (see sinks.console)
 
 #: Rerun's log filter unless RUST_LOG is set: its own warnings, but not the ANSI-coloured lines
 #: of its file writer, which fails on a full disk, nor of the stream's flush and buffer after
@@ -40,10 +47,10 @@ COMMANDS = {
     "sweep": ("sweep", "a parameter study: runs with one filter setting changed at a time, side by side"),
     "simulate": ("simulate", "generate a data file with known ground truth"),
     "consistency": ("consistency", "Monte Carlo NEES / NIS of the filter on a simulated world, against their bands"),
-    "compare": ("compare", "the EKF against the batch optimum of the same problem (needs slamviz[datasets])"),
+    "compare": ("compare", "the EKF against the batch optimum of the same problem (needs gtsam: the datasets extra)"),
     "snapshot": ("snapshot", "render a recording's stored layout, or any of its views, to PNGs"),
     "figures": ("figures", "a write-up's figures from a recording, each a titled PNG, in one go"),
-    "fetch-path": ("fetch_path", "print the path of a named dataset (victoria-park, victoria-park-1k, city-trees-1k)"),
+    "fetch-path": ("fetch_path", "print where a named dataset's file is (course, victoria-park, plaza1, ...)"),
     "export-tum": ("export_tum", "write the estimated, true and dead-reckoned trajectories as TUM files for evo"),
     "export-g2o": ("export_g2o", "write a data file as a g2o graph (EDGE_SE2, EDGE_SE2_XY), readable by gtsam's readG2o"),
 }
@@ -64,20 +71,35 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         description="See how 2D landmark EKF-SLAM thinks: run the filter on a data file of "
         "controls and range-bearing measurements, evaluate it, record every step for Rerun.",
     )
-    parser.add_argument("--version", action="version", version=f"slamviz {__version__}")
+    parser.add_argument("-V", "--version", action="version", version=f"slamviz {__version__}")
+    add_verbosity_options(parser, logging.WARNING)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     chosen = next((a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")), None)
     for name, (module, help) in COMMANDS.items():
         if name == chosen:
             importlib.import_module(f"slamviz.cli.{module}").add_parser(sub, help)
+            add_verbosity_options(sub.choices[name], argparse.SUPPRESS)  # after the command too: the last one said wins
         else:
             sub.add_parser(name, help=help)
     return parser
 
 
+def add_verbosity_options(parser: argparse.ArgumentParser, default: object) -> None:
+    """-q and -v, as the level of the ``slamviz`` logger (``sinks.console``); a command's own
+    default is SUPPRESS, so that it keeps what was given before the command."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", dest="verbosity", action="store_const", const=logging.ERROR, default=default,
+                       help="results and errors only: no progress bar, no status line (what was written, processed)")
+    group.add_argument("-v", "--verbose", dest="verbosity", action="store_const", const=logging.INFO, default=default,
+                       help="also say where the runs execute (executor, workers) and how long each phase took")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv``, run the command; user errors print one line and give a non-zero exit code."""
+    began = time.perf_counter()
     os.environ.setdefault("RUST_LOG", RERUN_LOG)
+    if argv is None and "_ARGCOMPLETE" in os.environ:  # the shell asks for completions, and nothing else runs
+        _complete()
     if sys.stdout is None or sys.stderr is None:  # started with >&- (or 2>&-): nothing could say what happened
         if sys.stderr is not None:
             print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
@@ -86,7 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _stopped)  # a run's StopRequests take over while they are in place
     try:
         args = build_parser(argv).parse_args(argv)  # inside: Ctrl-C while the commands import is one line too
+        _say_at(args.verbosity)
+        started = time.perf_counter()
         code = args.handler(args)
+        LOG.info("%s: %.2f s, after %.2f s importing it and parsing its options", args.command,
+                 time.perf_counter() - started, started - began)
         sys.stdout.flush()  # a full disk behind stdout shows here, not at exit
         return code
     except SlamvizError as exc:
@@ -110,6 +136,35 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+class _ToStderr(logging.Handler):
+    """What slamviz logs, as ``slamviz: MESSAGE`` lines on the standard error of the moment."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"slamviz: {record.getMessage()}", file=sys.stderr, flush=True)
+
+
+def _say_at(level: int) -> None:
+    """Set the ``slamviz`` logger to ``level`` (-q ERROR, WARNING, -v INFO), its lines on stderr."""
+    LOG.setLevel(level)
+    LOG.propagate = False
+    if not any(isinstance(h, _ToStderr) for h in LOG.handlers):
+        LOG.addHandler(_ToStderr())
+
+
+def _complete() -> NoReturn:
+    """Print the completions of the line the shell's hook gives (COMP_LINE up to COMP_POINT) and
+    exit (``argcomplete.autocomplete`` does); exit 1, printing nothing, without argcomplete."""
+    try:
+        import argcomplete
+    except ImportError:
+        os._exit(1)
+    line = os.environ.get("COMP_LINE", "")
+    point = os.environ.get("COMP_POINT", "")
+    words = line[: int(point) if point.isdigit() else len(line)].split()
+    argcomplete.autocomplete(build_parser(words[int(os.environ["_ARGCOMPLETE"] or 1):]))
+    os._exit(1)  # not reached: autocomplete exits once it has answered
 
 
 def _stopped(signum: int, frame: object) -> NoReturn:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import unicodedata
 from collections import Counter
 from dataclasses import asdict
 from pathlib import Path
@@ -14,6 +15,7 @@ from slamviz.cli.options import add_executor_options, add_python_option
 from slamviz.cli.values import timeout_seconds
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
+from slamviz.sinks.console import Progress
 from slamviz.teaching.check import Finding
 from slamviz.teaching.gradescope import results
 from slamviz.teaching.grading import Report, grade_all, submissions
@@ -90,15 +92,18 @@ def main(args: argparse.Namespace) -> int:
     if gradescope and not paths[0].exists():
         raise SlamvizError(f"{paths[0]}: expected a Python file or a folder, found no such file")
     table = len(paths) > 1 and args.output_format == "text"
-    width = max([WIDTH, *(len(str(p)) for p in paths)])
+    width = max([WIDTH, *(_columns(_shown(str(p))) for p in paths)])
     stream = table and args.output is None  # the class table's rows as they come, on stdout
     if stream:
         print(_header(width), flush=True)
     reports = []
-    for report in grade_all(paths, args.timeout, args.workers, executor=args.executor, python=args.python):
-        reports.append(report)
-        if stream:
-            print(_row(report, width), flush=True)
+    with Progress(len(paths), "submissions") as bar:
+        for report in grade_all(paths, args.timeout, args.workers, executor=args.executor, python=args.python):
+            reports.append(report)
+            if stream:
+                bar.erase()  # the row, not after the bar where both streams are this terminal
+                print(_row(report, width), flush=True)
+            bar.update()
     text = _text(args.output_format, reports, width, rows=table and not stream)
     if args.output is None:
         sys.stdout.write(text)
@@ -157,11 +162,22 @@ def _header(width: int) -> str:
     return f"{'submission':<{width}} {'verdict':<19} failing functions"
 
 
+def _shown(path: str) -> str:
+    """``path`` as a table's cell shows it: a character that is no glyph (a tab, a newline) as ?."""
+    return "".join(c if c.isprintable() else "?" for c in path)
+
+
+def _columns(text: str) -> int:
+    """The terminal columns ``text`` takes: two for a wide character (CJK), none for a combining mark."""
+    return sum(0 if unicodedata.combining(c) else 2 if unicodedata.east_asian_width(c) in "WF" else 1 for c in text)
+
+
 def _row(report: Report, width: int) -> str:
     """One line of the class table: file, verdict, failing functions (or why it was not graded)."""
     stop = next((f.message for f in report.failed if f.function == "files"), "")
     detail = report.error or stop or ", ".join(report.failing_functions)
-    return f"{report.path:<{width}} {report.verdict:<19} {detail}"
+    shown = _shown(report.path)
+    return f"{shown}{' ' * (width - _columns(shown))} {report.verdict:<19} {detail}"
 
 
 def _json(report: Report) -> dict:

@@ -15,7 +15,7 @@ from slamviz.core.filters import FilterConfig
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Measurement
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import jacobians_said, say
+from slamviz.sinks.console import Progress, jacobians_said, say, status
 from slamviz.sinks.rerun.compare import compare_blueprint, log_comparison
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies.compare import CONSISTENT_MEAN_MAHALANOBIS, AgainstTruth, Comparison, compare
@@ -58,9 +58,10 @@ def main(args: argparse.Namespace) -> int:
     if config.association.method not in ("auto", "known"):
         raise SlamvizError("compare: the batch solution and the EKF are matched by the file's landmark ids; "
                            "drop --association (play or eval score an association against those ids)")
-    comparison = compare(dataset, config)
+    with Progress(2 * (len(dataset.records) + 1), "steps (EKF, then batch)") as bar:
+        comparison = compare(dataset, config, bar.update)
     dead_reckoning = family_of(dataset).make(config.sigmas).dead_reckoning(np.array(config.initial_pose), dataset.records)
-    default_path = Path("recordings") / f"{Path(dataset.path).stem}-compare.rrd"
+    default_path = Path("recordings") / f"{Path(args.data).stem}-compare.rrd"  # a named dataset: its name
     written = write_recording(
         options.target_from_args(args), compare_blueprint(comparison, dead_reckoning, args.ellipse_sigma), default_path,
         # the recording's table names the file, not the path it had here (a fetched dataset's is long and private)
@@ -74,7 +75,7 @@ def main(args: argparse.Namespace) -> int:
     out = sys.stderr if args.stdout else None
     say(text(table(dataset, config, comparison)), out)
     if written:
-        say(f"slamviz: wrote {written}", out)
+        status(f"slamviz: wrote {written}", out)
     return 0
 
 

@@ -21,7 +21,7 @@ from slamviz.cli.values import whole_number_to
 from slamviz.core.consistency import Averaged, dof_summary
 from slamviz.core.filters import filter_for
 from slamviz.errors import DivergenceError, SlamvizError
-from slamviz.sinks.console import say
+from slamviz.sinks.console import Progress, say, status
 from slamviz.sinks.rerun.consistency import consistency_blueprint, log_consistency
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.studies.montecarlo import Consistency, monte_carlo
@@ -63,7 +63,8 @@ def main(args: argparse.Namespace) -> int:
         raise SlamvizError(f"consistency: {exc}") from None
     for choice in args.jacobians:  # a choice the data can't take is refused before any study runs
         filter_for(first, dataclasses.replace(config, jacobians=choice))
-    studies = {choice: _study(scenario, config, choice, args) for choice in args.jacobians}
+    with Progress(args.runs * len(args.jacobians), "runs") as bar:
+        studies = {choice: _study(scenario, config, choice, args, bar) for choice in args.jacobians}
     results = {choice: r for choice, r in studies.items() if isinstance(r, Consistency)}
     if not results:
         choice, exc = next(iter(studies.items()))
@@ -78,15 +79,16 @@ def main(args: argparse.Namespace) -> int:
     else:
         say(summary, sys.stderr if args.stdout else None)
         if written:
-            say(f"slamviz: wrote {written}", sys.stderr if args.stdout else None)
+            status(f"slamviz: wrote {written}", sys.stderr if args.stdout else None)
     return 0 if len(results) == len(studies) else 1
 
 
-def _study(scenario, config, choice: str, args: argparse.Namespace) -> Consistency | DivergenceError:
-    """The Monte Carlo study of one Jacobian choice; with several, a divergence is that choice's
-    result (the others still run); with one, it is raised."""
+def _study(scenario, config, choice: str, args: argparse.Namespace, bar: Progress) -> Consistency | DivergenceError:
+    """The Monte Carlo study of one Jacobian choice, its runs counted on ``bar``; with several, a
+    divergence is that choice's result (the others still run); with one, it is raised."""
     try:
-        return monte_carlo(scenario, dataclasses.replace(config, jacobians=choice), args.runs, args.workers, args.executor)
+        return monte_carlo(scenario, dataclasses.replace(config, jacobians=choice), args.runs, args.workers, args.executor,
+                           bar.update)
     except DivergenceError as exc:
         if len(args.jacobians) == 1:
             raise

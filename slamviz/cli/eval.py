@@ -17,7 +17,7 @@ from slamviz.core.records import Dataset
 from slamviz.core.run import check_final_covariance
 from slamviz.core.steps import State, Step
 from slamviz.sinks import Sink, run_filter
-from slamviz.sinks.console import covariance_text, errors_table, estimates_table, run_header, run_notes
+from slamviz.sinks.console import Progress, covariance_text, errors_table, estimates_table, run_header, run_notes
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
@@ -53,7 +53,7 @@ def main(args: argparse.Namespace) -> int:
     engine = filter_for(dataset, config_from_args(args, dataset))
     tum = tum_sinks(args, dataset, engine.config)
     initial = InitialCovariance()
-    errors = run_filter(engine, dataset, [initial, *tum])
+    errors = run_filter(engine, dataset, [initial, *tum, Progress()])
     check_final_covariance(engine, dataset)  # the P reported must be a covariance
     initial_P = initial.P
     write_tum(tum, sys.stderr)

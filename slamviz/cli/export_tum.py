@@ -12,7 +12,7 @@ from slamviz.core.models import models_for
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
 from slamviz.sinks import run_filter
-from slamviz.sinks.console import say
+from slamviz.sinks.console import status
 from slamviz.sinks.stopping import StopRequests
 from slamviz.sinks.tum import TumTrajectories, check_folder
 
@@ -48,7 +48,7 @@ def tum_sinks(args: argparse.Namespace, dataset: Dataset, config: FilterConfig) 
 def write_tum(sinks: list[TumTrajectories], out: TextIO | None = None) -> None:
     """Write each sink's files (after the run and any recording are complete) and say where."""
     for sink in sinks:
-        say(f"slamviz: wrote {', '.join(str(p) for p in sink.write())}", out)
+        status(f"slamviz: wrote {', '.join(str(p) for p in sink.write())}", out)
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from slamviz.cli.values import path
-from slamviz.sinks.console import say
+from slamviz.sinks.console import status
 from slamviz.sinks.stopping import StopRequests
 
 
@@ -32,5 +32,5 @@ def main(args: argparse.Namespace) -> int:
     with StopRequests():  # SIGTERM as Ctrl-C: the viewers closed, nothing written
         lines = figures(args.recording, args.output)
     for line in lines:
-        say(f"slamviz: wrote {line}")
+        status(f"slamviz: wrote {line}")
     return 0

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import time
 from dataclasses import fields
 from typing import TYPE_CHECKING
 
@@ -30,6 +32,8 @@ from slamviz.studies.pool import LOCAL, Executor, executor_for
 
 if TYPE_CHECKING:
     from slamviz.sinks.rerun.output import Target
+
+LOG = logging.getLogger(__name__)  # -v: how long the data took to read
 
 SIGMA_HELP = {
     "sigma_x": "motion noise along the heading, robot frame (m)",
@@ -110,7 +114,7 @@ def add_executor_options(parser: argparse.ArgumentParser, workers_help: str) -> 
         metavar="E",
         help="where the runs execute: local worker processes (default), dask://HOST:PORT (a Dask "
         "distributed scheduler) or ray://HOST:PORT (a Ray cluster's client server); the workers there "
-        "need slamviz installed (pip install 'slamviz[cluster]' here)",
+        "need slamviz installed, and here the clients: pip install 'dask[distributed]' 'ray[client]'",
     )
 
 
@@ -309,4 +313,7 @@ def association_from_args(args: argparse.Namespace) -> AssociationConfig:
 
 def load_inputs(args: argparse.Namespace) -> Dataset:
     """Parse the data file (or named dataset) and its truth, all before any work is done."""
-    return load(args.data, args.truth)
+    began = time.perf_counter()
+    dataset = load(args.data, args.truth)
+    LOG.info("read %s: %d records in %.2f s", dataset.path, len(dataset.records) + 1, time.perf_counter() - began)
+    return dataset

@@ -24,7 +24,7 @@ from slamviz.cli.watch import add_watch_options
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import Progress, run_notes, say, summary
+from slamviz.sinks.console import Progress, run_notes, say, status, summary
 from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
@@ -127,7 +127,7 @@ def main(args: argparse.Namespace) -> int:
     dataset = load_inputs(args)  # all parsing before anything is recorded
     config = config_from_args(args, dataset)
     check_substeps(args, config)
-    default_path = DEFAULT_FOLDER / f"{Path(dataset.path).stem}.rrd"
+    default_path = DEFAULT_FOLDER / f"{Path(args.data).stem}.rrd"  # a named dataset: its name
     if args.filter:
         return _play_student(args, dataset, config, default_path)
     smoother = _smoother(args, dataset, config)  # before the recording opens: a missing gtsam is one line
@@ -150,11 +150,11 @@ def main(args: argparse.Namespace) -> int:
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
     out = sys.stderr if args.stdout else None
-    say(summary(len(dataset.records) + 1, written, errors), out)
+    status(summary(len(dataset.records) + 1, written, errors), out)
     for note in run_notes(engine):
-        say(note, out)
+        status(note, out)
     for view in views:
-        say(view.summary(engine), out)
+        status(view.summary(engine), out)
     return 0
 
 

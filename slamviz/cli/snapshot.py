@@ -6,7 +6,7 @@ import argparse
 
 from slamviz.cli.values import path, whole_number
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import say
+from slamviz.sinks.console import status
 from slamviz.sinks.stopping import StopRequests
 
 
@@ -47,5 +47,5 @@ def main(args: argparse.Namespace) -> int:
     with StopRequests():  # SIGTERM as Ctrl-C: the viewer closed, nothing written
         lines = snapshot(args.recording, args.output, views=args.view, timeline=timeline, at=at)
     for line in lines:
-        say(f"slamviz: wrote {line}")
+        status(f"slamviz: wrote {line}")
     return 0

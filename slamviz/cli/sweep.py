@@ -16,7 +16,7 @@ from slamviz.cli.values import positive_float
 from slamviz.core.models import family_of
 from slamviz.core.records import Dataset, Truth
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import say
+from slamviz.sinks.console import Progress, say, status
 from slamviz.sinks.rerun.blueprint import world_bounds
 from slamviz.sinks.rerun.output import write_recording
 from slamviz.sinks.rerun.sweep import log_sweep, sweep_blueprint
@@ -73,10 +73,11 @@ def main(args: argparse.Namespace) -> int:
             f"sweep: {dataset.path} is too big to sweep: every run keeps P at every step, "
             f"{need / 2**30:.0f} GiB for {len(runs)} runs (at most {MEMORY_LIMIT / 2**30:.0f}); use play for it"
         )
-    results = run_all(dataset, config, runs, args.workers, args.executor)
+    with Progress(len(runs), "runs") as bar:
+        results = run_all(dataset, config, runs, args.workers, args.executor, bar.update)
     table = comparison_table(results, dataset.truth)
     blueprint = sweep_blueprint(results, world_bounds(dataset, config), args.ellipse_sigma)
-    default_path = Path("recordings") / f"sweep-{Path(dataset.path).stem}.rrd"
+    default_path = Path("recordings") / f"sweep-{Path(args.data).stem}.rrd"  # a named dataset: its name
     written = write_recording(
         options.target_from_args(args), blueprint, default_path,
         lambda rec: log_sweep(rec, results, dataset, config, args.ellipse_sigma, table),
@@ -87,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
     else:
         say(table, out)
     if written:
-        say(f"slamviz: {len(results)} runs; wrote {written}", sys.stderr if args.json or args.stdout else None)
+        status(f"slamviz: {len(results)} runs; wrote {written}", sys.stderr if args.json or args.stdout else None)
     return 0
 
 

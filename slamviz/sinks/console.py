@@ -1,7 +1,14 @@
-"""The console: a progress bar for long runs (a sink), the one-line summary, plain-text tables."""
+"""The console: a progress bar for long runs (a sink), the one-line summary, plain-text tables.
+
+How much it says follows the level of the ``slamviz`` logger, which the command line's -q and -v
+set: at ERROR (-q) no bar is drawn and no status line said; at INFO (-v) the command line also
+prints what slamviz logs (where the runs execute, how long each phase took). Left unset, as in a
+program that uses slamviz, the bar and the status lines are as without -q.
+"""
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from types import TracebackType
@@ -22,16 +29,23 @@ from slamviz.sinks.base import Outcome, Sink
 DELAY_S = 1.0  # runs shorter than this show no bar
 REFRESH_S = 0.1
 WIDTH = 30
+LOG = logging.getLogger("slamviz")
+
+
+def quiet() -> bool:
+    """Whether -q asked for the results and errors only."""
+    return LOG.level >= logging.ERROR
 
 
 class Progress(Sink):
-    """``[#####.....] 120/500 steps`` on stderr, drawn only on a terminal and only once a run
-    has taken ``DELAY_S``; erased when the run ends."""
+    """``[#####.....] 120/500 steps`` on stderr, drawn only on a terminal (and not with -q) and
+    only once a run has taken ``DELAY_S``; erased when the run ends. ``erase`` also clears it for a
+    line printed meanwhile; the next ``update`` draws it again."""
 
     def __init__(self, total: int = 0, what: str = "steps", stream: TextIO | None = None) -> None:
         self.total, self.what = total, what
         self.stream = stream or sys.stderr
-        self.enabled = self.stream.isatty()
+        self.enabled = self.stream.isatty() and not quiet()
         self.done = 0
         self._start = time.monotonic()
         self._drawn_at = 0.0
@@ -138,6 +152,12 @@ def distance(m: float) -> str:
 
 def say(text: str, stream: TextIO | None = None) -> None:
     print(text, file=stream or sys.stdout, flush=True)
+
+
+def status(text: str, stream: TextIO | None = None) -> None:
+    """``say`` a line about what was done (records processed, files written), not a result: -q drops it."""
+    if not quiet():
+        say(text, stream)
 
 
 def run_header(dataset: Dataset, config: FilterConfig) -> str:

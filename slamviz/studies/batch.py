@@ -16,6 +16,7 @@ course's noise, whose heading drifts by a radian in a hundred steps, unless star
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,9 +54,12 @@ class Guess:
     landmarks: dict[int, Vector]
 
 
-def solve_batch(dataset: Dataset, config: FilterConfig, guess: Guess | None = None) -> BatchSolution:
+def solve_batch(
+    dataset: Dataset, config: FilterConfig, guess: Guess | None = None, tick: Callable[[], object] | None = None
+) -> BatchSolution:
     """Levenberg-Marquardt on the whole trajectory and map of ``dataset``, with ``config``'s
-    noise and prior, from ``guess`` where it has a value (see the module's docstring)."""
+    noise and prior, from ``guess`` where it has a value (see the module's docstring); ``tick()``
+    after each record is added (and the prefix up to it solved, every ``CHUNK`` poses)."""
     began = time.perf_counter()
     factors = Factors(dataset, config.sigmas, config.initial_pose, config.initial_pose_sigmas)
     gtsam = factors.gtsam
@@ -70,6 +74,8 @@ def solve_batch(dataset: Dataset, config: FilterConfig, guess: Guess | None = No
         if not isinstance(record, Measurement) and factors.k % CHUNK == 0:
             values, done = _levenberg_marquardt(gtsam, graph, values, dataset.path)
             iterations += done
+        if tick is not None:
+            tick()
     values, done = _levenberg_marquardt(gtsam, graph, values, dataset.path)
     ids = sorted(factors.placed)
     try:

@@ -10,6 +10,7 @@ each under its own covariance.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,13 +75,16 @@ class Comparison:
         return float(np.exp(np.mean(np.log(np.linalg.det(P) / np.linalg.det(Sigma))) / 4))
 
 
-def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
+def compare(dataset: Dataset, config: FilterConfig, tick: Callable[[], object] | None = None) -> Comparison:
     """Filter ``dataset`` (timed without any sink) and solve it in batch from the same prior,
-    started from the EKF's poses and map."""
+    started from the EKF's poses and map; ``tick()`` after each step of the EKF and each record
+    the batch solution adds (a progress bar's count: twice the steps in all)."""
     engine = filter_for(dataset, config)
     poses, steps = [], []  # each pose's filtered mean, and the step that left it
     began = time.perf_counter()
     for index, step in enumerate(run_steps(engine, dataset)):
+        if tick is not None:
+            tick()
         if isinstance(step, PredictStep) or not poses:
             poses.append(step.posterior.mean)  # a new pose
             steps.append(index)
@@ -90,7 +94,7 @@ def compare(dataset: Dataset, config: FilterConfig) -> Comparison:
     seconds = time.perf_counter() - began
     poses = np.array(poses)
     ekf_map = dict(zip(engine.landmark_ids, engine.landmark_means()))
-    batch = solve_batch(dataset, config, Guess(poses, ekf_map))
+    batch = solve_batch(dataset, config, Guess(poses, ekf_map), tick)
     errors = landmark_errors(engine, Truth(batch.landmarks))  # the Mahalanobis distance under the EKF's P_jj
     if errors is None:
         raise SlamvizError(f"compare: {dataset.path}: the EKF placed none of the landmarks the batch solution has "

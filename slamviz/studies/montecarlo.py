@@ -6,6 +6,7 @@ world (``Scenario.run``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import repeat
 
@@ -59,13 +60,15 @@ class Consistency:
 
 
 def monte_carlo(
-    scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None, executor: Executor = LOCAL
+    scenario: Scenario, config: FilterConfig, runs: int, workers: int | None = None, executor: Executor = LOCAL,
+    tick: Callable[[], object] | None = None,
 ) -> Consistency:
     """``runs`` filtered runs on ``executor`` (locally in ``workers`` processes, default one per
-    core), averaged per step."""
-    results = parallel_map(
-        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8), executor=executor
-    )
+    core), averaged per step; ``tick()`` as each run is done."""
+    results = list(parallel_map(
+        consistency_run, repeat(scenario), repeat(config), range(runs), workers=workers, chunksize=max(1, runs // 8),
+        executor=executor, tick=tick,
+    ))
     nees = np.stack([r.nees for r in results])
     nis = np.stack([r.nis for r in results])
     nis_dof = np.stack([r.nis_dof for r in results])

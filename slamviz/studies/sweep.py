@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from itertools import repeat
 
 import numpy as np
 
 from slamviz.core.association import METHODS
+from slamviz.core.checks import is_open_probability, is_positive
 from slamviz.core.consistency import pose_nees
 from slamviz.core.evaluation import LandmarkErrors, landmark_errors
 from slamviz.core.filters import CROSS_COV_MODES, JACOBIANS, UPDATE_MODES, Associates, FilterConfig, capability, filter_for
@@ -16,7 +18,7 @@ from slamviz.core.models.course import Sigmas
 from slamviz.core.records import Dataset, Truth
 from slamviz.core.run import run_steps
 from slamviz.core.steps import StateSnapshot, Step, UpdateStep
-from slamviz.errors import SlamvizError
+from slamviz.errors import ConfigError, SlamvizError
 from slamviz.studies.pool import LOCAL, Executor, parallel_map
 
 SIGMA_NAMES = tuple(f.name for f in fields(Sigmas))
@@ -58,8 +60,7 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
     name = name.strip().replace("-", "_")
     if not sep or not values.strip():
         raise ValueError(f"expected NAME=V1,V2,..., found {text!r}")
-    if name not in PARAMETERS:
-        raise ValueError(f"{name!r} is not a filter option; choose from {', '.join(PARAMETERS)}")
+    check_parameter(name)
     items = [v.strip() for v in values.split(",") if v.strip()]
     if name in CHOICES:
         allowed = CHOICES[name]
@@ -77,13 +78,19 @@ def parse_param(text: str) -> tuple[str, list[float | str]]:
         numbers = [float(v) for v in items]
     except ValueError:
         raise ValueError(f"{name} takes numbers, found {values!r}") from None
-    if any(not np.isfinite(v) or v <= 0 for v in numbers):
+    if not all(map(is_positive, numbers)):
         raise ValueError(f"{name} takes positive numbers, found {values!r}")
-    if name in ASSOCIATION_PARAMETERS and any(v >= 1 for v in numbers):
+    if name in ASSOCIATION_PARAMETERS and not all(map(is_open_probability, numbers)):
         raise ValueError(f"{name} takes probabilities strictly between 0 and 1, found {values!r}")
     if name == "pose_sigmas":
         return name, [tuple(numbers[i : i + 3]) for i in range(0, len(numbers), 3)]
     return name, numbers
+
+
+def check_parameter(name: str) -> None:
+    """A ``ConfigError`` (a ValueError) unless a study can vary the filter option ``name``."""
+    if name not in PARAMETERS:
+        raise ConfigError(f"{name!r} is not a filter option; choose from {', '.join(PARAMETERS)}")
 
 
 def plan(params: list[tuple[str, list]]) -> list[Run]:
@@ -110,6 +117,11 @@ class RunResult:
     steps: list[tuple[Step, StateSnapshot]]
     errors: LandmarkErrors | None
     association: dict | None = None  # ``Tally.as_dict`` when the filter associated the returns
+
+    def __repr__(self) -> str:
+        errors = "" if self.errors is None else (f", mean_euclidean={self.errors.mean_euclidean:.4g}, "
+                                                 f"mean_mahalanobis={self.errors.mean_mahalanobis:.4g}")
+        return f"RunResult({self.run.name!r}, steps={len(self.steps)}{errors})"
 
     @property
     def final(self) -> StateSnapshot:
@@ -142,7 +154,10 @@ def sweep_run(dataset: Dataset, config: FilterConfig, run: Run) -> RunResult:
 
 
 def run_all(
-    dataset: Dataset, config: FilterConfig, runs: list[Run], workers: int | None = None, executor: Executor = LOCAL
+    dataset: Dataset, config: FilterConfig, runs: list[Run], workers: int | None = None, executor: Executor = LOCAL,
+    tick: Callable[[], object] | None = None,
 ) -> list[RunResult]:
-    """Every run on ``executor`` (locally in spawned worker processes, default one per core), in the order given."""
-    return parallel_map(sweep_run, repeat(dataset), repeat(config), runs, workers=workers, executor=executor)
+    """Every run on ``executor`` (locally in spawned worker processes, default one per core), in the
+    order given; ``tick()`` as each is done."""
+    return list(parallel_map(sweep_run, repeat(dataset), repeat(config), runs, workers=workers, executor=executor,
+                             tick=tick))

@@ -10,6 +10,7 @@ of them has it.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from collections.abc import Iterator
@@ -32,6 +33,7 @@ NO_FILE, SEVERAL_FILES = ("files", "course functions"), ("files", "which file")
 VERDICTS = {NO_FILE: "no course functions", SEVERAL_FILES: "several files"}
 #: The checks whose failure ends the other checks of their function (or, of "import" and "files", every check).
 STOPS = ("call", "timeout", "import", NO_FILE[1], SEVERAL_FILES[1])
+LOG = logging.getLogger(__name__)  # -v: how many submissions are graded at once
 
 
 @dataclass(frozen=True)
@@ -197,7 +199,9 @@ def grade_all(
     if executor.scheme != "local":
         yield from parallel_map(grade, paths, repeat(timeout), repeat(sigmas), repeat(python), executor=executor)
         return
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    workers = workers or os.cpu_count() or 1
+    LOG.info("grades on local: %d submissions at once, each in a process of its own", workers)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
         yield from pool.map(lambda p: grade(p, timeout, sigmas, python), paths)
 
 
