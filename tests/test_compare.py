@@ -144,7 +144,7 @@ def test_without_gtsam_the_errors_say_how_to_install_it(monkeypatch):
     from slamviz.studies import factors
 
     monkeypatch.setitem(sys.modules, "gtsam", None)  # import gtsam now raises ImportError
-    with pytest.raises(SlamvizError, match=r"pip install 'slamviz\[datasets\]'"):
+    with pytest.raises(SlamvizError, match=r"pip install 'gtsam>=4.3'"):
         factors.import_gtsam()
     monkeypatch.setattr(datasets.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(SlamvizError, match=r"victoria-park comes with the optional gtsam package"):

@@ -112,7 +112,7 @@ def test_what_the_smoother_refuses(capsys, tmp_path, args, message):
 def test_without_gtsam_the_smoother_is_refused_naming_the_extra(capsys, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "gtsam", None)
     one_line_error(*run_cli(capsys, "play", BUNDLED_DATA, "--smoother", "isam2", "--save", tmp_path / "x.rrd"),
-                   "pip install 'slamviz[datasets]'")
+                   "pip install 'gtsam>=4.3'")
     assert not (tmp_path / "x.rrd").exists()
 
 

@@ -1,24 +1,38 @@
-"""``slamviz fetch-path``: print where a named dataset's file is, installed by an optional extra."""
+"""``slamviz fetch-path``: print where a named dataset's file is (generated into the user cache, or
+installed by an optional extra)."""
 
 from __future__ import annotations
 
 import argparse
 
-from slamviz.dataset.named import EXTRA, NAMED, dataset_path
+from slamviz.dataset.generated import GENERATED
+from slamviz.dataset.named import EXTRA, NAMED, dataset_path, truth_path
+from slamviz.errors import SlamvizError
 
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
+    generated = ", ".join(GENERATED)
     parser = sub.add_parser(
         "fetch-path",
         help=help,
-        description="Print the path of a named dataset's file. The datasets come with optional "
-        f"packages ({EXTRA}); every command that takes DATA also takes the name itself, e.g. "
-        "'slamviz play victoria-park'.",
+        description=f"Print the path of a named dataset's file. {generated}: made by slamviz itself and "
+        "written on first use into the user cache (~/.cache/slamviz; SLAMVIZ_CACHE or XDG_CACHE_HOME moves it); the others come with "
+        f"optional packages ({EXTRA}). Every command that takes DATA also takes the name itself, e.g. "
+        "'slamviz play course'.",
     )
-    parser.add_argument("name", choices=sorted(NAMED), help="the dataset")
+    parser.add_argument("name", choices=NAMED, help="the dataset")
+    parser.add_argument(
+        "--truth", action="store_true", help=f"print its ground-truth landmarks file instead ({generated})"
+    )
     parser.set_defaults(handler=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    print(dataset_path(args.name))
+    if not args.truth:
+        print(dataset_path(args.name))
+    elif (path := truth_path(args.name)) is not None:
+        print(path)
+    else:
+        generated = ", ".join(GENERATED)
+        raise SlamvizError(f"fetch-path: {args.name} carries its truth in its own files; --truth is for {generated}")
     return 0

@@ -16,7 +16,7 @@ from slamviz.dataset.course import format_course, format_truth, parse_course, pa
 from slamviz.dataset.g2o import format_g2o, is_g2o, parse_g2o
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
-from slamviz.dataset.named import dataset_path, is_named
+from slamviz.dataset.named import dataset_path, is_named, truth_path
 from slamviz.dataset.plaza import NAMES as PLAZA
 from slamviz.dataset.plaza import parse_plaza
 from slamviz.dataset.text import read_lines
@@ -29,7 +29,8 @@ __all__ = [
 
 
 def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
-    """Parse a data file, or a named dataset such as ``"victoria-park"`` (a file of that name wins).
+    """Parse a data file, or a named dataset such as ``"course"`` or ``"victoria-park"`` (a file of
+    that name wins).
 
     Parameters
     ----------
@@ -56,6 +57,10 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
         if truth is not None:
             raise SlamvizError(f"{data} carries its own truth; --truth is for course-format files")
         return parse_plaza(str(data), path)
+    if named and (own := truth_path(str(data))) is not None:
+        if truth is not None:
+            raise SlamvizError(f"{data} comes with its own truth; --truth is for course-format files")
+        truth = str(own)
     lines = read_lines(path)
     if is_log(lines):
         dataset = parse_log(path, lines)

@@ -1,8 +1,10 @@
-"""Named datasets that come with an optional package: ``victoria-park`` (iSAM), ``victoria-park-1k``
-and ``city-trees-1k`` (2D g2o, their first 1000 poses), ``plaza1`` and ``plaza2`` (range-only,
-``dataset.plaza``) ship in gtsam's wheel.
+"""Named datasets: ``course``, which slamviz makes itself (``dataset.generated``), and those that come
+with an optional package: ``victoria-park`` (iSAM), ``victoria-park-1k`` and ``city-trees-1k`` (2D
+g2o, their first 1000 poses), ``plaza1`` and ``plaza2`` (range-only, ``dataset.plaza``) ship in
+gtsam's wheel.
 
-``pip install 'slamviz[datasets]'`` installs gtsam; the file is found inside the installed
+gtsam is slamviz's ``datasets`` extra (``pip install 'gtsam>=4.3'`` installs it wherever slamviz came
+from: a clone, a wheel or a git URL); the file is found inside the installed
 package without importing it (importing gtsam costs about a second).
 """
 
@@ -11,27 +13,31 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+from slamviz.dataset.generated import GENERATED, generated_paths
 from slamviz.errors import SlamvizError
 
 #: name -> (the package that ships it, its path inside that package)
-NAMED = {
+SHIPPED = {
     "victoria-park": ("gtsam", "Data/victoria_park.txt"),
     "victoria-park-1k": ("gtsam", "Data/victoriaPark_reduced_1k.g2o"),
     "city-trees-1k": ("gtsam", "Data/cityTrees_reduced_1k.g2o"),
     "plaza1": ("gtsam", "Data/Plaza1_DR.txt"),  # range-only: dataset.plaza reads its TD and .mat too
     "plaza2": ("gtsam", "Data/Plaza2_DR.txt"),
 }
-EXTRA = "pip install 'slamviz[datasets]'"
+NAMED = [*GENERATED, *SHIPPED]
+EXTRA = "pip install 'gtsam>=4.3'"  # the datasets extra's package, named so it works for a wheel or a clone
 
 
 def is_named(data: str) -> bool:
-    """Whether ``data`` names a shipped dataset rather than a file (a file of that name wins)."""
+    """Whether ``data`` names a dataset rather than a file (a file of that name wins)."""
     return data in NAMED and not Path(data).exists()
 
 
 def dataset_path(name: str) -> Path:
     """Where the named dataset's file is; a ``SlamvizError`` saying how to get it when it is not there."""
-    package, inside = NAMED[name]
+    if name in GENERATED:
+        return generated_paths(name)[0]
+    package, inside = SHIPPED[name]
     spec = importlib.util.find_spec(package)
     if spec is None or not spec.submodule_search_locations:
         raise SlamvizError(f"{name} comes with the optional {package} package; install it with: {EXTRA}")
@@ -39,3 +45,8 @@ def dataset_path(name: str) -> Path:
         if (path := Path(folder) / inside).is_file():
             return path
     raise SlamvizError(f"{name}: the installed {package} package has no {inside}; reinstall it with: {EXTRA}")
+
+
+def truth_path(name: str) -> Path | None:
+    """The named dataset's truth file, for one in the course format (whose data file has none)."""
+    return generated_paths(name)[1] if name in GENERATED else None

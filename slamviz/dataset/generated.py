@@ -1,0 +1,66 @@
+"""Named datasets slamviz makes itself: ``course``, the course's world (6 landmarks, its 29-control
+loop) simulated with seed 16833, the same bytes as ``slamviz simulate course -o data.txt
+--truth-out truth.txt`` and as a clone's ``data/data.txt`` and ``data/truth.txt``.
+
+Wheel users have no clone: the files are written on first use into the user cache
+(``$SLAMVIZ_CACHE``, else ``$XDG_CACHE_HOME/slamviz``, else ``~/.cache/slamviz``), and written again
+whenever they differ from what this version of the simulator makes (a stale or damaged cache heals).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from slamviz.dataset.course import format_truth
+from slamviz.errors import SlamvizError
+
+#: name -> what it is, for ``fetch-path`` and the DATA help
+GENERATED = {"course": "the course's 6 landmarks and 29-control loop, simulated (seed 16833), with its truth"}
+DATA, TRUTH = "data.txt", "truth.txt"
+
+
+def cache_folder() -> Path:
+    """Where generated datasets are kept: ``$SLAMVIZ_CACHE``, ``$XDG_CACHE_HOME/slamviz`` or ``~/.cache/slamviz``."""
+    if folder := os.environ.get("SLAMVIZ_CACHE"):
+        return Path(folder)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slamviz"
+
+
+def generated_paths(name: str) -> tuple[Path, Path]:
+    """The named dataset's data file and its truth file, written into the cache if missing or stale."""
+    texts = _texts(name)
+    folder = cache_folder() / name
+    paths = folder / DATA, folder / TRUTH
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for path, text in zip(paths, texts):
+            if not path.is_file() or path.read_text() != text:
+                _write(path, text)
+    except OSError as exc:
+        raise SlamvizError(
+            f"{name}: cannot write its files into {folder} ({exc.strerror}); set SLAMVIZ_CACHE to a writable folder"
+        ) from None
+    return paths
+
+
+def _texts(name: str) -> tuple[str, str]:
+    """The data and truth files' text, simulated now (milliseconds for the course)."""
+    from slamviz.dataset.simulate import Scenario, simulation_text  # the simulator only when asked
+
+    scenario = Scenario(name)
+    sim = scenario.run()
+    return simulation_text(sim, scenario, "course"), format_truth(sim.truth.positions(sorted(sim.truth.landmarks)))
+
+
+def _write(path: Path, text: str) -> None:
+    """Write ``text`` beside ``path`` and rename it into place: a reader never sees half a file."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "w") as out:
+            out.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
