@@ -1,5 +1,5 @@
 """The package's shape: layers that import only downward, no cycles, a light core, one home for
-format knowledge, small modules, and the README's Python API example as written."""
+format knowledge, small modules (the Python API example is docs/api.md's, run by test_docs)."""
 
 from __future__ import annotations
 
@@ -131,13 +131,3 @@ def test_only_the_dataset_package_compares_format_names():
 def test_no_module_is_over_400_lines():
     long = {str(p.relative_to(ROOT)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
     assert long == {}
-
-
-def test_the_readme_python_api_example_runs_as_written(tmp_path):
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = readme[readme.index("## Python API"):]
-    example = re.search(r"```python\n(.*?)```", section, re.S).group(1)
-    result = subprocess.run([sys.executable, "-c", example], capture_output=True, text=True, cwd=ROOT)
-    assert result.returncode == 0, result.stderr
-    lines = result.stdout.strip().splitlines()
-    assert lines[0] == "59 steps; mean landmark error 0.2222 m"
