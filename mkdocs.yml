@@ -18,6 +18,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The course homework: course.md
+  - The model: model.md
   - Teaching and grading: teaching.md
   - The tour notebook: tour.ipynb
   - Recordings: recordings.md

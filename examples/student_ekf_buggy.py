@@ -2,7 +2,7 @@
 
 The same filter as student_ekf.py except for one typical slip somewhere, left for slamviz to find.
 The four functions of the course's skeleton: dense matrices, one batch update of every landmark a
-measurement line observes. The model is the one in slamviz's MODEL.md:
+measurement line observes. The model is the one in slamviz's docs/model.md:
 
     state       X = [x, y, theta, l1x, l1y, ..., lkx, lky]^T                      (3+2k, 1)
     motion      x += d cos(theta), y += d sin(theta), theta += alpha               u = (d, alpha)
@@ -26,7 +26,7 @@ def warp2pi(angle_rad):
 
 
 def init_landmarks(init_measure, init_measure_cov, init_pose, init_pose_cov):
-    """Initialise landmarks from the first measurement line (MODEL.md "Landmark initialisation").
+    """Initialise landmarks from the first measurement line (docs/model.md "Landmark initialisation").
 
     :param init_measure: (2k, 1) [beta_1, r_1, ..., beta_k, r_k]^T.
     :param init_measure_cov: (2, 2) Q = diag(sigma_beta^2, sigma_r^2).
@@ -67,7 +67,7 @@ def init_landmarks(init_measure, init_measure_cov, init_pose, init_pose_cov):
 
 
 def predict(X, P, control, control_cov, k):
-    """EKF prediction with the control u = (d, alpha) (MODEL.md "Motion").
+    """EKF prediction with the control u = (d, alpha) (docs/model.md "Motion").
 
     :param X: (3+2k, 1) state [x, y, theta, l1x, l1y, ...]^T.
     :param P: (3+2k, 3+2k) covariance of X.
@@ -109,7 +109,7 @@ def predict(X, P, control, control_cov, k):
 
 
 def update(X_pre, P_pre, measure, measure_cov, k):
-    """EKF correction with a measurement line of all k landmarks, in one batch (MODEL.md "Update").
+    """EKF correction with a measurement line of all k landmarks, in one batch (docs/model.md "Update").
 
     :param X_pre: (3+2k, 1) predicted state.
     :param P_pre: (3+2k, 3+2k) predicted covariance.

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from slamviz.core.checks import is_positive, require
+from slamviz.core.errors import ConfigError
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Filter, FilterConfig, filter_for
 from slamviz.core.records import Dataset
@@ -134,15 +135,23 @@ def sweep(
     Raises
     ------
     ConfigError
-        An option no study varies, or a value its setting refuses (before any run starts).
+        An option no study varies, no values for one, or a value its setting refuses (before any
+        run starts).
+
+    Notes
+    -----
+    From a script, call it under ``if __name__ == "__main__":``: each worker process starts by
+    importing the script (Python's ``spawn``), and a call at its top level would run again there.
     """
     from slamviz.studies.sweep import check_parameter, plan, run_all, sigma_study
 
     if parameters is None:
         runs = sigma_study(config.sigmas)
     else:
-        for name in parameters:
+        for name, values in parameters.items():
             check_parameter(name)
+            if not len(values):
+                raise ConfigError(f"sweep: {name} has no values to run")
         runs = plan([(name, list(values)) for name, values in parameters.items()])
     for planned in runs:
         planned.config(config)  # a value its setting refuses: a ConfigError here, in this process

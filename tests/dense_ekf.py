@@ -1,4 +1,4 @@
-"""A textbook dense EKF-SLAM written straight from MODEL.md, to check the block engine against.
+"""A textbook dense EKF-SLAM written straight from docs/model.md, to check the block engine against.
 
 Full (3+2k)x(3+2k) G, full H, inv(S), (I - K H) P: slow, obvious, independent of slamviz.engine.
 """

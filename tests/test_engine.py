@@ -1,4 +1,4 @@
-"""The block engine against MODEL.md: hand-derived numbers, dense formulas, invariants."""
+"""The block engine against docs/model.md: hand-derived numbers, dense formulas, invariants."""
 
 from __future__ import annotations
 

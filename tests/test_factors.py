@@ -41,7 +41,7 @@ def test_the_control_residual_and_its_jacobians(seed):
     rng = np.random.default_rng(seed)
     pose, d, alpha = rng.normal(scale=[3, 3, 2]), rng.uniform(0.1, 2), rng.normal(scale=0.5)
     w = rng.normal(scale=[0.25, 0.1, 0.1])
-    moved = course.motion(pose, d, alpha) + course.rotation(pose[2]) @ w  # MODEL.md "Motion" with noise w
+    moved = course.motion(pose, d, alpha) + course.rotation(pose[2]) @ w  # docs/model.md "Motion" with noise w
     e, H_pose, H_moved = control_error(pose, moved, d, alpha)
     np.testing.assert_allclose(e, w, atol=1e-12)  # the residual is the robot-frame noise itself
     np.testing.assert_allclose(H_pose, numeric_tangent_jacobian(lambda p: control_error(p, moved, d, alpha)[0], pose), atol=1e-7)
@@ -81,7 +81,7 @@ def step_factors(folder, z, pose, landmark):
 
 
 def test_a_sighting_residual_is_the_filters_innovation(tmp_path):
-    """The bearing-range factor's error at (pose, l) is -nu, nu = z - z_hat (MODEL.md "Measurement"),
+    """The bearing-range factor's error at (pose, l) is -nu, nu = z - z_hat (docs/model.md "Measurement"),
     the bearing wrapped across +-pi too."""
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -95,9 +95,9 @@ def test_a_sighting_residual_is_the_filters_innovation(tmp_path):
 
 def course_problem(dataset, x):
     """(r, J, n, ids): the whitened residuals of the course problem at x = (poses (n, 3), landmarks
-    (m, 2)) flat and their Jacobian in those (world-frame) coordinates, written from MODEL.md alone:
+    (m, 2)) flat and their Jacobian in those (world-frame) coordinates, written from docs/model.md alone:
     the prior in the world frame, each control's robot-frame noise Rot(theta)^T (p' - motion(p, u)),
-    each sighting's innovation z - h(p, l) (with H, MODEL.md "Measurement")."""
+    each sighting's innovation z - h(p, l) (with H, docs/model.md "Measurement")."""
     s = CONFIG.sigmas
     ids = sorted({j for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) for j in r.landmark_ids})
     n = sum(isinstance(r, Control) for r in dataset.records) + 1

@@ -38,6 +38,15 @@ def test_fetch_path_prints_the_data_and_the_truth_files(cache, capsys):
     assert code == 0 and open(out.strip(), "rb").read() == BUNDLED_TRUTH.read_bytes()
 
 
+def test_the_files_get_the_umasks_mode_as_every_output_does(cache):
+    previous = os.umask(0o022)
+    try:
+        load("course")
+    finally:
+        os.umask(previous)
+    assert {oct((cache / "course" / name).stat().st_mode & 0o777) for name in ("data.txt", "truth.txt")} == {"0o644"}
+
+
 def test_a_damaged_or_stale_cache_is_written_again(cache):
     load("course")
     (cache / "course" / "data.txt").write_text("0.1 2.0\n")  # a half-written file of an older version

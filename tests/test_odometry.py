@@ -38,7 +38,7 @@ def test_compose_maps_the_delta_noise_through_the_rotation(pose):
 
 @pytest.mark.parametrize("pose", POSES)
 def test_the_course_motion_is_composition_with_no_sideways_step(pose):
-    """u = (d, alpha) of MODEL.md is the relative pose (d, 0, alpha): an identity across models."""
+    """u = (d, alpha) of docs/model.md is the relative pose (d, 0, alpha): an identity across models."""
     np.testing.assert_allclose(odometry.compose(pose, [2.0, 0.0, 0.3]), models.motion(pose, 2.0, 0.3), atol=1e-15)
 
 

@@ -4,6 +4,7 @@ the module docstring, ``dir`` and the type-checking imports, and the verbs the t
 from __future__ import annotations
 
 import ast
+import os
 import pydoc
 import subprocess
 import sys
@@ -66,3 +67,25 @@ def test_errors_table_is_eval_s_table(course):
     table = slamviz.errors_table(slamviz.landmark_errors(ekf, course.truth)).splitlines()
     assert table[0].startswith("landmark   estimate (x, y)") and len(table) == 8
     assert table[-1].startswith("mean") and "0.2222" in table[-1]
+
+
+def test_a_sweep_at_a_scripts_top_level_says_how_to_guard_it(tmp_path):
+    """Each spawned worker imports the script first; an unguarded call fails there, and the
+    parent's line said only that a worker died (out of memory?)."""
+    script = tmp_path / "study.py"
+    script.write_text('import slamviz\nslamviz.sweep(slamviz.load("course"), {"sigma_r": [0.04, 0.08]}, workers=1)\n')
+    result = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, cwd=tmp_path,
+                            env=dict(os.environ, SLAMVIZ_CACHE=str(tmp_path / "cache")), timeout=120)
+    assert result.returncode == 1
+    assert 'from a script such as study.py, call slamviz under if __name__ == "__main__"' in result.stderr.splitlines()[-1]
+    guarded = script.read_text().replace("slamviz.sweep", 'if __name__ == "__main__":\n    slamviz.sweep')
+    script.write_text(guarded)
+    assert subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                          env=dict(os.environ, SLAMVIZ_CACHE=str(tmp_path / "cache")), timeout=120).returncode == 0
+
+
+def test_a_sweep_of_a_setting_without_values_is_refused():
+    from slamviz.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="sigma_r has no values"):
+        slamviz.sweep(slamviz.load(BUNDLED_DATA), {"sigma_r": []})

@@ -38,7 +38,7 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", choices=SCENARIOS, help=SCENARIO_HELP)
     group = parser.add_argument_group("simulated world")
     group.add_argument("--landmarks", type=whole_number_to(MAX_LANDMARKS), metavar="N",
-                       help=f"landmark count (loop, random; at most {MAX_LANDMARKS:,})")
+                       help=f"landmark count (every scenario but course, whose 6 are fixed; at most {MAX_LANDMARKS:,})")
     group.add_argument("--steps", type=whole_number_to(MAX_STEPS), metavar="N",
                        help=f"controls to drive (at most {MAX_STEPS:,})")
     group.add_argument(
@@ -96,7 +96,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser = sub.add_parser(
         "simulate",
         help=help,
-        description="Simulate a run with the models of MODEL.md and write it in the course format "
+        description="Simulate a run with the models of docs/model.md and write it in the course format "
         "(only when every landmark is seen at every update) or as a slamviz log (landmark ids per "
         "observation, true poses and landmarks, the settings). The same seed gives the same bytes.",
     )
@@ -104,7 +104,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
     parser.add_argument("-o", "--output", required=True, metavar="FILE", help="data file to write")
     parser.add_argument(
         "--format", choices=FORMATS,
-        help="course or log (the slamviz log format, see the README); default: course when every "
+        help="course or log (the slamviz log format: docs/datasets.md); default: course when every "
         "landmark is seen at every update (what that format holds), else log",
     )
     parser.add_argument(

@@ -88,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
     else:
         say(table, out)
     if written:
-        status(f"slamviz: {len(results)} runs; wrote {written}", sys.stderr if args.json or args.stdout else None)
+        status(f"slamviz: {len(results)} run{'s' * (len(results) != 1)}; wrote {written}", sys.stderr if args.json or args.stdout else None)
     return 0
 
 

@@ -26,7 +26,7 @@ from slamviz.dataset.text import read_lines
 from slamviz.errors import SlamvizError
 from slamviz.sinks.console import run_notes, say, summary
 from slamviz.sinks.rerun.blueprint import failed_try_blueprint, play_blueprint
-from slamviz.sinks.rerun.live import live_stream, live_viewer, release_streams
+from slamviz.sinks.rerun.live import live_stream, live_viewer, refuse_files, release_streams
 from slamviz.sinks.rerun.output import refused_at
 from slamviz.sinks.rerun.record import record_run
 from slamviz.sinks.stopping import Stopped, StopRequests, check_requests
@@ -52,8 +52,9 @@ def add_watch_options(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Try, then wait for a save and try again, until SIGTERM or Ctrl-C (exit 0)."""
-    _check_once(args)
     target = target_from_args(args)
+    refuse_files(target)  # before the other refusals: the first flag to drop is the one said
+    _check_once(args)
     tries, previous, saved, worker, failed = 0, None, None, None, False
     with StopRequests() as stop, live_viewer(target) as url:
         say(f"slamviz: watching {', '.join(_shown(p) for p in watched(args))}; each save sends a try to {url}; "

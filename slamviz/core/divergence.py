@@ -58,7 +58,7 @@ def check_blocks(state: State, pose: PoseBelief) -> None:
 
 def check_pose(state: State, pose: PoseBelief) -> None:
     """After a predict: the pose's mean, variances and 3x3 block sound. A predict changes nothing
-    else (MODEL.md "Motion": the pose entries of x and the pose rows and columns of P), and
+    else (docs/model.md "Motion": the pose entries of x and the pose rows and columns of P), and
     reading x and P's diagonal again would cost a cache miss per state it never touched."""
     mean, cov = pose.mean.tolist(), pose.cov.tolist()  # plain floats test faster than numpy calls
     if not all(math.isfinite(v) for v in mean):

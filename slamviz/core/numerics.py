@@ -20,7 +20,7 @@ MANY = 100
 
 
 def wrap(angle: float | Vector) -> float | Vector:
-    """Map angles into [-pi, pi) (MODEL.md: ``wrap``)."""
+    """Map angles into [-pi, pi) (docs/model.md: ``wrap``)."""
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
 
 

@@ -12,7 +12,7 @@ from slamviz.core.reprs import ids_text, numbers_text, path_text
 
 @dataclass(frozen=True)
 class Control:
-    """Odometry u = (d, alpha): drive d along the heading, then turn alpha (MODEL.md "Motion")."""
+    """Odometry u = (d, alpha): drive d along the heading, then turn alpha (docs/model.md "Motion")."""
 
     d: float
     alpha: float
@@ -22,7 +22,7 @@ class Control:
 @dataclass(frozen=True, eq=False)
 class Odometry:
     """A relative pose delta = (dx, dy, dtheta) in the robot frame, composed with the pose,
-    and its covariance ``cov`` (3x3) (README, "The Victoria Park model")."""
+    and its covariance ``cov`` (3x3) (docs/datasets.md, "Victoria Park")."""
 
     delta: npt.NDArray[np.float64] = field(repr=False)
     cov: npt.NDArray[np.float64] = field(repr=False)

@@ -24,7 +24,7 @@ def run_steps(filter: Filter, dataset: Dataset, on_correction: Innovations | Non
 
     The state is checked after every correction and step (``slamviz.core.divergence``): where it
     breaks, a ``DivergenceError`` names the step, the source line and what broke, and nothing of
-    that step is yielded. A predict changes the pose rows and columns only (MODEL.md "Motion"),
+    that step is yielded. A predict changes the pose rows and columns only (docs/model.md "Motion"),
     so only those are checked then. Floating-point warnings are silenced inside the filter's
     operations: the checks say what they would have meant. A filter with ``settle`` (the
     compressed form) is settled after the last record, before its step is yielded."""

@@ -37,7 +37,7 @@ class PoseBelief:
 
 @dataclass(frozen=True, eq=False)
 class Placement:
-    """A landmark entering the state (MODEL.md "Landmark initialisation"), from the current pose
+    """A landmark entering the state (docs/model.md "Landmark initialisation"), from the current pose
     p: mean l, P_ll = L_p P_pp L_p^T + ``noise`` and cross-covariances L_p P[pose, :]."""
 
     landmark: int
@@ -68,7 +68,7 @@ class Innovation:
 
 @dataclass(frozen=True, eq=False)
 class InitStep:
-    """Landmarks initialised from a measurement (MODEL.md "Landmark initialisation")."""
+    """Landmarks initialised from a measurement (docs/model.md "Landmark initialisation")."""
 
     record: Measurement
     landmarks: tuple[int, ...]
@@ -87,7 +87,7 @@ class InitStep:
 
 @dataclass(frozen=True, eq=False)
 class PredictStep:
-    """The pose before and after applying a control (MODEL.md "Motion")."""
+    """The pose before and after applying a control (docs/model.md "Motion")."""
 
     record: Motion
     prior: PoseBelief

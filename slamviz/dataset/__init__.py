@@ -59,7 +59,7 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
         return parse_plaza(str(data), path)
     if named and (own := truth_path(str(data))) is not None:
         if truth is not None:
-            raise SlamvizError(f"{data} comes with its own truth; --truth is for course-format files")
+            raise SlamvizError(f"{data} comes with its own truth; --truth is for a data file of your own")
         truth = str(own)
     lines = read_lines(path)
     if is_log(lines):

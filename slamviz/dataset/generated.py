@@ -55,11 +55,15 @@ def _texts(name: str) -> tuple[str, str]:
 
 
 def _write(path: Path, text: str) -> None:
-    """Write ``text`` beside ``path`` and rename it into place: a reader never sees half a file."""
+    """Write ``text`` beside ``path`` and rename it into place: a reader never sees half a file. The
+    file gets 0666 less the umask, as any other (mkstemp's 0600 would keep a shared cache private)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "w") as out:
             out.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         os.unlink(tmp)

@@ -1,4 +1,4 @@
-"""Worlds with full ground truth, simulated with the models of ../shared/MODEL.md.
+"""Worlds with full ground truth, simulated with the models of ../shared/docs/model.md.
 
 The true robot follows the motion model with noise drawn from R (robot frame, rotated into the
 world); every measurement is the measurement model of the true state plus noise drawn from Q,
@@ -26,7 +26,7 @@ from slamviz.dataset.course import format_course
 from slamviz.dataset.log import BEARING, format_log
 from slamviz.dataset.world import World
 
-#: The course's ground-truth landmarks (MODEL.md "Evaluation").
+#: The course's ground-truth landmarks (docs/model.md "Evaluation").
 COURSE_LANDMARKS = ((3.0, 6.0), (3.0, 12.0), (7.0, 8.0), (7.0, 14.0), (11.0, 6.0), (11.0, 12.0))
 DEFAULT_SEED = 16833
 SCENARIOS = ("course", "loop", "random", "grid", "city")
@@ -34,7 +34,7 @@ FORMATS = ("course", "log")
 
 
 def true_measure(pose: np.ndarray, landmark: np.ndarray) -> tuple[float, float]:
-    """(wrap(atan2(dy, dx) - theta), sqrt(dx^2 + dy^2)): MODEL.md "Measurement", as ``models.measure``.
+    """(wrap(atan2(dy, dx) - theta), sqrt(dx^2 + dy^2)): docs/model.md "Measurement", as ``models.measure``.
 
     The simulator evaluates the models in scalar libm arithmetic (``math``) rather than numpy's
     vector kernels, which pick other instructions on other CPUs: the files it writes are then the
@@ -44,7 +44,7 @@ def true_measure(pose: np.ndarray, landmark: np.ndarray) -> tuple[float, float]:
 
 
 def true_move(pose: np.ndarray, d: float, alpha: float, noise: np.ndarray = np.zeros(3)) -> np.ndarray:
-    """The motion of MODEL.md plus robot-frame ``noise`` rotated by Rot(theta), theta before the
+    """The motion of docs/model.md plus robot-frame ``noise`` rotated by Rot(theta), theta before the
     move (the heading left unwrapped); scalar libm arithmetic as in ``true_measure``."""
     x, y, theta = (float(v) for v in pose)
     c, s = math.cos(theta), math.sin(theta)

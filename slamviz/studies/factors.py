@@ -8,7 +8,7 @@ Every pose x_k and landmark l_j is a variable; the factors are the filter's dens
   pose's own frame: the same only when theta_bar = 0, and then to first order);
 - a control u = (d, alpha): e = Rot(theta_k)^T (x_k+1 - motion(x_k, u)), heading wrapped, with
   (sigma_x, sigma_y, sigma_alpha): the course's x_k+1 = motion(x_k, u) + Rot(theta_k) w,
-  w ~ N(0, R) (MODEL.md "Motion"). A ``BetweenFactorPose2`` on (d, 0, alpha) is this only to
+  w ~ N(0, R) (docs/model.md "Motion"). A ``BetweenFactorPose2`` on (d, 0, alpha) is this only to
   first order: it whitens Pose2's Logmap of the error, in the frame after the turn;
 - an odometry delta (iSAM, g2o): ``BetweenFactorPose2`` with the record's covariance;
 - a sighting with the model's own noise Q: (beta, r) ``BearingRangeFactor2D``, beta
@@ -70,7 +70,7 @@ def prior_error(mean: Pose, pose: Pose) -> tuple[Vector, Matrix]:
 
 def control_error(pose: Pose, moved: Pose, d: float, alpha: float) -> tuple[Vector, Matrix, Matrix]:
     """(e, de/dv_k, de/dv_k+1) for e = Rot(theta_k)^T (x_k+1 - motion(x_k, (d, alpha))), heading
-    wrapped (MODEL.md "Motion"; the tangents v as in ``prior_error``)."""
+    wrapped (docs/model.md "Motion"; the tangents v as in ``prior_error``)."""
     pose, moved = np.asarray(pose, dtype=np.float64), np.asarray(moved, dtype=np.float64)
     delta = moved - motion(pose, d, alpha)
     delta[2] = wrap(delta[2])

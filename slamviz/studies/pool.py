@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import sys
 import threading
 import time
 import warnings
@@ -99,7 +100,17 @@ def _on_processes(fn: Callable[..., T], iterables: tuple[Iterable, ...], workers
         try:
             yield from pool.map(fn, *iterables, chunksize=chunksize)
         except BrokenProcessPool:
-            raise SlamvizError("a worker process died during a run (killed by a signal, or out of memory)") from None
+            raise SlamvizError(f"a worker process died during a run (killed by a signal, or out of memory{_unguarded()})") from None
+
+
+def _unguarded() -> str:
+    """A hint for a run started from a script, whose workers each import it first (spawn): a
+    call at the script's top level, not under ``if __name__ == "__main__":``, fails there."""
+    main = sys.modules.get("__main__")
+    if getattr(main, "__file__", None) is None or getattr(main, "__spec__", None) is not None:
+        return ""  # an interactive session, a notebook, python -m: not a script imported again
+    return (f"; from a script such as {os.path.basename(main.__file__)}, call slamviz under "
+            "if __name__ == \"__main__\": each worker process imports the script first")
 
 
 def _pinned_call(fn: Callable[..., T], *args) -> T:

@@ -1,4 +1,4 @@
-"""The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/MODEL.md.
+"""The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/docs/model.md.
 
 Block operations only, in place: predict touches the 3 pose rows/columns of P (O(k)); a
 correction forms H P = (P H^T)^T from the pose and observed landmark rows (O(k m)), factorises S
@@ -32,7 +32,7 @@ from slamviz.core.steps import InitStep, Innovation, Placement, PoseBelief, Pred
 POSE = slice(0, 3)
 
 class EkfSlam:
-    """2D landmark EKF-SLAM with known correspondences (MODEL.md), in the motion and measurement
+    """2D landmark EKF-SLAM with known correspondences (docs/model.md), in the motion and measurement
     ``models`` of the data (``core.models.models_for``; default: the course's, with the
     config's sigmas), its Jacobians where ``jacobians`` says (default: ``config.jacobians``'s
     points, ``filters.jacobians``). It follows the ``Filter`` protocol."""
@@ -155,7 +155,7 @@ class EkfSlam:
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
-        """Add the measured landmarks to the state (MODEL.md "Landmark initialisation"), those the
+        """Add the measured landmarks to the state (docs/model.md "Landmark initialisation"), those the
         model's initialiser places now (all of them for a model a single observation inverts).
 
         Each placed landmark l_i gets the block L_p,i P_pose L_p,i^T + N_i (N_i its placement's
@@ -210,7 +210,7 @@ class EkfSlam:
         return placements
 
     def predict(self, control: Motion) -> PredictStep:
-        """Apply the control (MODEL.md "Motion"), touching only the pose rows/columns of P.
+        """Apply the control (docs/model.md "Motion"), touching only the pose rows/columns of P.
 
         P_pose,pose' = G P_pose,pose G^T + Rot(theta) R Rot(theta)^T; P_pose,map' = G P_pose,map;
         P_map,map is not touched. G is the model's, or the one ``jacobians`` puts in its place.
@@ -226,7 +226,7 @@ class EkfSlam:
         return PredictStep(control, prior, self.pose_belief())
 
     def update(self, measurement: Measurement, on_correction: Correction | None = None) -> UpdateStep:
-        """Correct with every known landmark the measurement observes (MODEL.md "Update"), then
+        """Correct with every known landmark the measurement observes (docs/model.md "Update"), then
         add the ones the initialiser places, with exact cross-covariances, from the corrected pose.
 
         ``sequential``: one landmark after the other in file order, re-linearising in between;

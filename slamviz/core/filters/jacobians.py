@@ -113,12 +113,12 @@ class Jacobians(Protocol):
 
     def describe(self, landmark: int) -> str:
         """Where the H of the latest correction of ``landmark`` was evaluated, in words ("" for
-        the plain EKF, whose H is MODEL.md's)."""
+        the plain EKF, whose H is docs/model.md's)."""
         ...
 
 
 class Current:
-    """The plain EKF: every Jacobian at the latest estimate (MODEL.md)."""
+    """The plain EKF: every Jacobian at the latest estimate (docs/model.md)."""
 
     name = "current"
 

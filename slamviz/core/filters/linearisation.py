@@ -1,5 +1,5 @@
 """One correction's linearisation, public: formed once by the engine, consumed by the covariance
-update, the compressed form's accumulation and any variant (MODEL.md "Update").
+update, the compressed form's accumulation and any variant (docs/model.md "Update").
 
 For m landmarks observed with d-component measurements (d = ``len(model.components)``):
 H is zero but for each landmark's blocks H_p (d x 3, the pose) and H_l (d x 2, the landmark);

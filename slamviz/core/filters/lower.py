@@ -3,7 +3,7 @@
 The EKF keeps only P's lower triangle current (syrk writes one triangle; mirroring the other
 would cost more than the update). These functions read and write that storage: the symmetric
 matrix built tile by tile, a landmark's 2x2 blocks, triangular solves and the symmetric
-downdate (MODEL.md "Update": P - W W^T).
+downdate (docs/model.md "Update": P - W W^T).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def solve_lower(L: Matrix, B: Matrix) -> Matrix:
 
 
 def downdate_lower(P: Matrix, W_t: Matrix) -> None:
-    """P -= W W^T on (at least) the lower triangle of C-ordered P, in place, given W^T (MODEL.md
+    """P -= W W^T on (at least) the lower triangle of C-ordered P, in place, given W^T (docs/model.md
     "Update": (I - K H) P = P - K S K^T = P - W W^T)."""
     if len(P) < SCALE_FROM:
         P -= W_t.T @ W_t

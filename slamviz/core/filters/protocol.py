@@ -75,7 +75,7 @@ class Forgetting:
 
 @dataclass(frozen=True)
 class FilterConfig:
-    """Everything that defines a run of the filter; defaults are the course's (MODEL.md "State").
+    """Everything that defines a run of the filter; defaults are the course's (docs/model.md "State").
 
     Parameters
     ----------
@@ -243,7 +243,7 @@ Correction = Callable[[Linearisation], None]
 
 
 class Filter(State, Protocol):
-    """A landmark SLAM filter: the three operations of MODEL.md, each returning an immutable step
+    """A landmark SLAM filter: the three operations of docs/model.md, each returning an immutable step
     result, and read-only views of its state (``State``) for sinks."""
 
     config: FilterConfig

@@ -25,7 +25,7 @@ from slamviz.core.steps import Placement
 
 def measure_bearing(pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
     """(z_hat, H_p, H_l) for landmarks (m, 2): the bearing row of the range-bearing model
-    (MODEL.md "Measurement"), (m, 1), (m, 1, 3), (m, 1, 2)."""
+    (docs/model.md "Measurement"), (m, 1), (m, 1, 3), (m, 1, 2)."""
     landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)
     H_pose, H_landmark = measurement_jacobians(pose, landmarks)
     return measure(pose, landmarks)[:, :1], H_pose[:, :1], H_landmark[:, :1]

@@ -1,6 +1,6 @@
-"""The course's model (../shared/MODEL.md): drive-then-turn controls, range-bearing measurements.
+"""The course's model (../shared/docs/model.md): drive-then-turn controls, range-bearing measurements.
 
-Plain functions of plain arrays, named as in MODEL.md, so each can be read beside its equation
+Plain functions of plain arrays, named as in docs/model.md, so each can be read beside its equation
 and tested against finite differences; then the two model objects the filter calls, with R and Q
 from the filter's ``Sigmas``. Pose p = (x, y, theta); landmark l = (lx, ly); measurement z = (beta, r).
 """
@@ -19,7 +19,7 @@ from slamviz.core.records import Control, Measurement
 
 
 def motion(pose: Pose, d: float, alpha: float) -> Pose:
-    """x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha (MODEL.md "Motion").
+    """x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha (docs/model.md "Motion").
 
     The heading is left unwrapped here and wrapped by the caller that stores it.
     """
@@ -28,7 +28,7 @@ def motion(pose: Pose, d: float, alpha: float) -> Pose:
 
 
 def motion_jacobian(pose: Pose, d: float) -> Matrix:
-    """G = d motion / d pose, 3x3 (MODEL.md "Motion")."""
+    """G = d motion / d pose, 3x3 (docs/model.md "Motion")."""
     theta = pose[2]
     return np.array(
         [[1.0, 0.0, -d * np.sin(theta)], [0.0, 1.0, d * np.cos(theta)], [0.0, 0.0, 1.0]]
@@ -48,7 +48,7 @@ def motion_noise_world(theta: float, R: Matrix) -> Matrix:
 
 
 def measure(pose: Pose, landmark: Point2D) -> Point2D:
-    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (MODEL.md "Measurement").
+    """z_hat = (wrap(atan2(dy, dx) - theta), sqrt(q)) (docs/model.md "Measurement").
 
     ``landmark`` (2,) gives (2,); landmarks (m, 2) give (m, 2)."""
     dx, dy = _offsets(pose, landmark)
@@ -56,7 +56,7 @@ def measure(pose: Pose, landmark: Point2D) -> Point2D:
 
 
 def measurement_jacobians(pose: Pose, landmark: Point2D) -> tuple[Matrix, Matrix]:
-    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (MODEL.md "Measurement").
+    """(H_p, H_l): d z_hat / d pose (2x3) and d z_hat / d landmark (2x2) (docs/model.md "Measurement").
 
     Landmarks (m, 2) give stacks (m, 2, 3) and (m, 2, 2)."""
     dx, dy = _offsets(pose, landmark)
@@ -75,21 +75,21 @@ def _offsets(pose: Pose, landmark: Point2D) -> tuple[Vector, Vector]:
 
 
 def innovation(z: Point2D, z_hat: Point2D) -> Point2D:
-    """nu = z - z_hat with the bearing part wrapped (MODEL.md "Measurement"); (2,) or (m, 2)."""
+    """nu = z - z_hat with the bearing part wrapped (docs/model.md "Measurement"); (2,) or (m, 2)."""
     nu = np.asarray(z, dtype=np.float64) - z_hat
     nu[..., 0] = wrap(nu[..., 0])
     return nu
 
 
 def inverse_measure(pose: Pose, z: Point2D) -> Point2D:
-    """l = (x + r cos(theta + beta), y + r sin(theta + beta)) (MODEL.md "Landmark initialisation")."""
+    """l = (x + r cos(theta + beta), y + r sin(theta + beta)) (docs/model.md "Landmark initialisation")."""
     beta, r = z
     phi = pose[2] + beta
     return np.array([pose[0] + r * np.cos(phi), pose[1] + r * np.sin(phi)])
 
 
 def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
-    """(L_p, L_z): d l / d pose (2x3) and d l / d z (2x2) (MODEL.md "Landmark initialisation")."""
+    """(L_p, L_z): d l / d pose (2x3) and d l / d z (2x2) (docs/model.md "Landmark initialisation")."""
     beta, r = z
     phi = pose[2] + beta
     c, s = np.cos(phi), np.sin(phi)
@@ -98,13 +98,13 @@ def inverse_measure_jacobians(pose: Pose, z: Point2D) -> tuple[Matrix, Matrix]:
     return L_pose, L_z
 
 
-#: The course's initial pose sigmas (MODEL.md "State").
+#: The course's initial pose sigmas (docs/model.md "State").
 POSE_SIGMAS = (0.02, 0.02, 0.1)
 
 
 @dataclass(frozen=True)
 class DriveTurn:
-    """u = (d, alpha) with robot-frame noise R (MODEL.md "Motion")."""
+    """u = (d, alpha) with robot-frame noise R (docs/model.md "Motion")."""
 
     R: Matrix
 
@@ -118,7 +118,7 @@ class DriveTurn:
 
 @dataclass(frozen=True)
 class RangeBearing:
-    """z = (beta, r) with noise Q per landmark (MODEL.md "Measurement")."""
+    """z = (beta, r) with noise Q per landmark (docs/model.md "Measurement")."""
 
     Q: Matrix
     components = (("bearing", True), ("range", False))  # (name, is an angle) of z's entries

@@ -16,7 +16,7 @@ observation measures from the observation now, with their noise, the others from
 its variance (a range's direction, a bearing's depth); the two taken as independent, and the
 observations used to place it are not used again as corrections. This is first order and ignores
 that landmarks placed together share the odometry between their observations: the price shows in
-the bearing-only NEES (benchmarks/bearing_only.py; the README's notes).
+the bearing-only NEES (benchmarks/bearing_only.py; docs/models.md).
 
 A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
 quantile ``CONSISTENT`` of d K - 2 degrees (else the oldest observation is dropped and the
@@ -63,7 +63,7 @@ def polar_placement(
     landmark: int, t: Vector, phi: float, rho: float, var_phi: float, var_rho: float, turns_with_heading: bool
 ) -> Placement:
     """l = t + rho (cos phi, sin phi), phi and rho independent with variances var_phi, var_rho: the
-    course model's landmark initialisation (MODEL.md) from a range rho and a bearing phi - theta,
+    course model's landmark initialisation (docs/model.md) from a range rho and a bearing phi - theta,
     noise L_z diag(var_phi, var_rho) L_z^T; L_p as there when phi is measured from the heading (a
     bearing), without its heading column when phi is a direction in the world (a range's)."""
     heading = t[2] if turns_with_heading else 0.0

@@ -8,7 +8,7 @@ from slamviz.core.steps import Placement, PoseBelief
 
 
 class Inverting:
-    """l = g(p, z), L_p = d g / d p, noise L_z Q L_z^T with L_z = d g / d z (MODEL.md "Landmark
+    """l = g(p, z), L_p = d g / d p, noise L_z Q L_z^T with L_z = d g / d z (docs/model.md "Landmark
     initialisation"), ``g`` the model's ``initialise``."""
 
     def __init__(self, model: Invertible) -> None:

@@ -23,7 +23,7 @@ from slamviz.core.steps import Placement
 
 
 def measure_range(pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
-    """(z_hat, H_p, H_l) for landmarks (m, 2): the range row of the range-bearing model (MODEL.md
+    """(z_hat, H_p, H_l) for landmarks (m, 2): the range row of the range-bearing model (docs/model.md
     "Measurement"), r = |l - t| with H_p = [-(l - t)^T / r, 0] and H_l = (l - t)^T / r:
     (m, 1), (m, 1, 3), (m, 1, 2)."""
     landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 2)

@@ -1,6 +1,6 @@
 """The Victoria Park model: relative-pose odometry and robot-frame point observations.
 
-The model of iSAM-format data such as Victoria Park (README, "The Victoria Park model"):
+The model of iSAM-format data such as Victoria Park (docs/datasets.md, "Victoria Park"):
 a control is a relative pose delta = (dx, dy, dtheta) in the robot frame, composed with the pose
 (p' = p (+) delta); a landmark is observed at z = (zx, zy) = Rot(theta)^T (l - t) in the robot
 frame, t = (x, y). Plain functions of plain arrays, tested against finite differences; then the

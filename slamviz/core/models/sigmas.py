@@ -1,4 +1,4 @@
-"""The filter's noise standard deviations (MODEL.md "Motion", "Measurement"): what a model family
+"""The filter's noise standard deviations (docs/model.md "Motion", "Measurement"): what a model family
 builds its R and Q from when the records do not carry their own noise."""
 
 from __future__ import annotations

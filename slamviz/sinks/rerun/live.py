@@ -24,15 +24,20 @@ from slamviz.sinks.rerun.output import (
 from slamviz.sinks.rerun.serve import GRPC_PORT, serving_proxy
 
 
+def refuse_files(target: Target) -> None:
+    """A ``SlamvizError`` for a sink that is one file or one stream: the loop's tries go to a viewer."""
+    if target.save or target.stdout or target.headless:
+        flag = "--save" if target.save else "--stdout" if target.stdout else "--headless"
+        raise SlamvizError(f"play --watch sends every try to a viewer that stays open: drop {flag} (the viewer is "
+                           "spawned on this display, or give --connect or --serve)")
+
+
 @contextlib.contextmanager
 def live_viewer(target: Target) -> Iterator[str]:
     """The gRPC URL of the viewer ``target`` names: ``--connect``'s (one already running), a
     ``--serve``d web viewer (ended with the block), or a viewer spawned on this display (left
     open: it is the user's window)."""
-    if target.save or target.stdout or target.headless:
-        flag = "--save" if target.save else "--stdout" if target.stdout else "--headless"
-        raise SlamvizError(f"play --watch sends every try to a viewer that stays open: drop {flag} (the viewer is "
-                           "spawned on this display, or give --connect or --serve)")
+    refuse_files(target)
     if target.connect:
         url = target.url or DEFAULT_URL
         _check_url(url)

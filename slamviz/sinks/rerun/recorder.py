@@ -1,6 +1,6 @@
 """The Rerun sink: each step result becomes entities on the ``step`` and ``t`` timelines.
 
-Entity paths are the recording's public interface (README, "The recording"). The recorder is
+Entity paths are the recording's public interface (docs/recordings.md, "The recording"). The recorder is
 a ``slamviz.sinks.Sink``: it reads the state views it is handed and never changes the filter.
 """
 

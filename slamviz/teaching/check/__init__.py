@@ -1,20 +1,20 @@
-"""``slamviz check``: a student's course functions run on small generated cases, compared with MODEL.md.
+"""``slamviz check``: a student's course functions run on small generated cases, compared with docs/model.md.
 
 The student's functions return means and covariances only, so their Jacobians are inferred from
 how the outputs answer chosen inputs, then compared entry by entry with central finite differences
 of the model (``slamviz.models``):
 
-- predict: P_pre[pose, map] = G P[pose, map] (MODEL.md "Motion"), so G = P_pre[pose, map] C^+ for a
+- predict: P_pre[pose, map] = G P[pose, map] (docs/model.md "Motion"), so G = P_pre[pose, map] C^+ for a
   cross block C of full row rank; with P's pose rows and columns zero, P_pre[pose, pose] is the
   motion noise alone, which must be Rot(theta) R Rot(theta)^T.
-- update: with P_pre = eps I the correction is linear and S = Q + O(eps) (MODEL.md "Update"), so
+- update: with P_pre = eps I the correction is linear and S = Q + O(eps) (docs/model.md "Update"), so
   dX/dz = eps H^T Q^-1: H = Q (dX/dz)^T / eps column by column, and X - X_pre = eps H^T Q^-1 nu gives
   the innovation, hence the student's z_hat. Batch and sequential updates agree to this order.
   Then, at a full P_pre and the student's own z_hat (zero innovation, so sequential equals batch),
   dX/dz must be K = P_pre H^T S^-1 and P = P_pre - K S K^T with the student's own H: the gain and
   covariance formulas are checked apart from H and z_hat, so one bug fails one check.
 - init_landmarks: with one nonzero pose (sensor) variance s^2 at a time, a landmark's block is
-  s^2 c c^T for the column c of L_p (L_z) (MODEL.md "Landmark initialisation"); probes with two
+  s^2 c c^T for the column c of L_p (L_z) (docs/model.md "Landmark initialisation"); probes with two
   variables at once fix the columns' relative signs (the overall sign shows in no covariance).
 
 Each function is probed in the course's own setting first (k = 6, diagonal noise, single angles,

@@ -1,4 +1,4 @@
-"""init_landmarks: the landmarks and their covariance, L_p and L_z inferred from it (MODEL.md "Landmark initialisation")."""
+"""init_landmarks: the landmarks and their covariance, L_p and L_z inferred from it (docs/model.md "Landmark initialisation")."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         "landmark means",
         problems,
         "k and the landmarks match l = (x + r cos(theta + beta), y + r sin(theta + beta))",
-        'l = (x + r cos(theta + beta), y + r sin(theta + beta)), landmark i from measure[2i], measure[2i+1] (MODEL.md "Landmark initialisation")',
+        'l = (x + r cos(theta + beta), y + r sin(theta + beta)), landmark i from measure[2i], measure[2i+1] (docs/model.md "Landmark initialisation")',
     )
 
     L_p = [jacobian(lambda p, z=z: inverse_measure(p, z), INIT_POSE) for z in zs]
@@ -111,7 +111,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
             f"Jacobian {label}",
             problems,
             f"Jacobian {label} (inferred from the landmark covariance) matches finite differences",
-            f'{text} (MODEL.md "Landmark initialisation"); inferred up to an overall sign, which no covariance shows',
+            f'{text} (docs/model.md "Landmark initialisation"); inferred up to an overall sign, which no covariance shows',
         )
 
     problems = []
@@ -135,7 +135,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         problems,
         "covariances between landmarks are "
         + (chosen[kinds.pop()] if kinds in ({"zero"}, {"exact"}) else "each zero or exact"),
-        'between landmarks i and j: zero (the course) or L_p,i P_pose L_p,j^T (MODEL.md "Landmark initialisation")',
+        'between landmarks i and j: zero (the course) or L_p,i P_pose L_p,j^T (docs/model.md "Landmark initialisation")',
     )
     yield _block_finding(cov, yours["L_p"], yours["L_z"], constant, setting)
     yield from probes.covariance_findings(
@@ -181,7 +181,7 @@ def _constant_text(constant: list[Matrix]) -> str:
 
 def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], constant: list[Matrix],
                    setting: probes.Setting) -> Finding:
-    """Each landmark's block is L_p P_pose L_p^T + L_z Q L_z^T (MODEL.md "Landmark initialisation")
+    """Each landmark's block is L_p P_pose L_p^T + L_z Q L_z^T (docs/model.md "Landmark initialisation")
     with the student's own L_p and L_z (inferred, each column up to its sign), so that a wrong
     Jacobian fails its own check only; with correlated P_pose or Q, a block that uses only their
     diagonals, or a Jacobian column of the wrong sign (which diagonal noise cannot show), is named,
@@ -224,7 +224,7 @@ def _block_finding(cov: Matrix, L_p: list[Matrix], L_z: list[Matrix], constant: 
         "landmark covariance",
         problems,
         "each landmark's covariance is L_p P_pose L_p^T + L_z Q L_z^T (with your L_p and L_z)",
-        f'each block L_p P_pose L_p^T + L_z Q L_z^T with the whole matrices, {L_P_TEXT}, {L_Z_TEXT} (MODEL.md "Landmark initialisation")',
+        f'each block L_p P_pose L_p^T + L_z Q L_z^T with the whole matrices, {L_P_TEXT}, {L_Z_TEXT} (docs/model.md "Landmark initialisation")',
     )
 
 

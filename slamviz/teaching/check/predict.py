@@ -1,4 +1,4 @@
-"""predict: the pose, G inferred from the pose-map covariance, the rotated motion noise (MODEL.md "Motion")."""
+"""predict: the pose, G inferred from the pose-map covariance, the rotated motion noise (docs/model.md "Motion")."""
 
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         "X_pre moves the pose by x += d cos(theta), y += d sin(theta), theta += alpha and keeps the landmarks",
         "predict moves the pose only, never a landmark"
         if (wrong >= 3).any()
-        else "x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha, with theta before the move (MODEL.md \"Motion\")",
+        else "x' = x + d cos(theta), y' = y + d sin(theta), theta' = theta + alpha, with theta before the move (docs/model.md \"Motion\")",
     )
 
     G = P_pre[:3, 3:] @ np.linalg.pinv(P[:3, 3:])
@@ -75,7 +75,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         "motion Jacobian G",
         problems,
         "motion Jacobian G (inferred from P_pre[pose, map] = G P[pose, map]) matches finite differences",
-        f'{G_TEXT}; P_pre[pose, map] = G P[pose, map] (MODEL.md "Motion")',
+        f'{G_TEXT}; P_pre[pose, map] = G P[pose, map] (docs/model.md "Motion")',
     )
 
     yield _noise_finding(P_noise[:3, :3], x[2], alpha, names, setting)
@@ -93,7 +93,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         "pose covariance",
         problems,
         "P_pre[pose, pose] = G P[pose, pose] G^T + motion noise (with your noise)",
-        'P_pre[pose, pose] = G P[pose, pose] G^T + R_world: G on both sides (MODEL.md "Motion")',
+        'P_pre[pose, pose] = G P[pose, pose] G^T + R_world: G on both sides (docs/model.md "Motion")',
     )
 
     unchanged = P_pre.copy()
@@ -119,7 +119,7 @@ notes = notes_beyond(checks)
 
 
 def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], setting: probes.Setting) -> Finding:
-    """With P's pose rows and columns zero, P_pre[pose, pose] = Rot(theta) R Rot(theta)^T (MODEL.md "Motion")."""
+    """With P's pose rows and columns zero, P_pre[pose, pose] = Rot(theta) R Rot(theta)^T (docs/model.md "Motion")."""
     expected = rotation(theta) @ setting.R @ rotation(theta).T
     tol = 1e-9 * np.abs(expected).max()
 
@@ -146,5 +146,5 @@ def _noise_finding(noise: Matrix, theta: float, alpha: float, names: list[str], 
         problems,
         "motion noise is R rotated into the world frame, Rot(theta) R Rot(theta)^T",
         "R_world = Rot(theta) R Rot(theta)^T, Rot(theta) = [[c, -s, 0], [s, c, 0], [0, 0, 1]], "
-        'theta before the move, added to the pose block only (MODEL.md "Motion")',
+        'theta before the move, added to the pose block only (docs/model.md "Motion")',
     )

@@ -25,7 +25,7 @@ COURSE_BEARING = 2.89  # rad: the largest |bearing| measured in the course's dat
 @dataclass(frozen=True)
 class Setting:
     """What the student's functions are probed with: ``k`` landmarks, R and Q of ``sigmas`` and the
-    initial pose covariance of ``pose_sigmas`` (default: the course's, MODEL.md "State"), diagonal
+    initial pose covariance of ``pose_sigmas`` (default: the course's, docs/model.md "State"), diagonal
     as in the course or, ``correlated``, with every correlation ``CORRELATION``; measured bearings
     within ``COURSE_BEARING`` as in the course's data or, ``bearings_near_pi``, just inside +-pi."""
 
@@ -103,7 +103,7 @@ def measurement_difference(a: Vector, b: Vector) -> Vector:
 
 
 def measure_all(x: Vector, k: int) -> Vector:
-    """The stacked z_hat = (beta_hat_j, r_hat_j) of all k landmarks (MODEL.md "Measurement")."""
+    """The stacked z_hat = (beta_hat_j, r_hat_j) of all k landmarks (docs/model.md "Measurement")."""
     return np.concatenate([measure(x[:3], x[3 + 2 * j : 5 + 2 * j]) for j in range(k)])
 
 
@@ -140,7 +140,7 @@ def cov_names(names: list[str]) -> Callable[[int, int], str]:
 
 def covariance_findings(function: str, label: str, P: Matrix, names: list[str], hint: str) -> Iterator[Finding]:
     """P = P^T to 1e-9 of its largest entry, and no eigenvalue of (P + P^T)/2 below -1e-9 of the largest
-    (MODEL.md "State": P is symmetric positive semi-definite)."""
+    (docs/model.md "State": P is symmetric positive semi-definite)."""
     scale = max(np.abs(P).max(), 1e-300)
     i, j = np.unravel_index(np.argmax(np.abs(P - P.T)), P.shape)
     problems = []

@@ -1,4 +1,4 @@
-"""update: H inferred at a tiny P_pre, then the gain and the covariance update with the student's own H (MODEL.md "Update")."""
+"""update: H inferred at a tiny P_pre, then the gain and the covariance update with the student's own H (docs/model.md "Update")."""
 
 from __future__ import annotations
 
@@ -97,7 +97,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
                 f"(the correction at P_pre = {EPS:g} I with a nonzero innovation matches that H)"
             ],
             "",
-            'H = dh/dX at X_pre: dx = l_x - x, dy = l_y - y from X_pre, never from measure (MODEL.md "Update")',
+            'H = dh/dX at X_pre: dx = l_x - x, dy = l_y - y from X_pre, never from measure (docs/model.md "Update")',
         )
     else:
         h_finding = _jacobian_finding(H, H_model, names, z_names)
@@ -108,7 +108,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
             f"your update leaves X_pre as it is for every measurement (dX/dz = 0 at P_pre = {EPS:g} I): the "
             "innovation z - z_hat is always zero: is z_hat taken from the measurement instead of from X_pre?"
         ]
-        hint = 'z_hat = h(X_pre), the landmark estimates seen from the pose (MODEL.md "Measurement")'
+        hint = 'z_hat = h(X_pre), the landmark estimates seen from the pose (docs/model.md "Measurement")'
     elif np.linalg.matrix_rank(M, tol=1e-6 * np.abs(M).max()) < 2 * k:
         z_hat = z_model
         problems = ["cannot be inferred: your correction does not tell the 2k measurement components apart (see H)"]
@@ -121,7 +121,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         problems = [f"z_hat[{i}] ({z_names[i]}) is {shown[i]:+.4f}, expected {z_model[i]:+.4f}" for i in wrong]
         hint = (
             "beta_hat = wrap(atan2(dy, dx) - theta), r_hat = sqrt(dx^2 + dy^2), dx = l_x - x, dy = l_y - y "
-            '(MODEL.md "Measurement")'
+            '(docs/model.md "Measurement")'
         )
         added = _added_noise(offset, setting)
         if problems and added:
@@ -171,7 +171,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         problems,
         "Kalman gain K = P_pre H^T S^-1 (inferred as dX/dz, with your H) holds for a full P_pre",
         "X = X_pre + K nu, K = P_pre H^T S^-1, S = H P_pre H^T + Q (one Q per landmark); landmark by "
-        'landmark, each innovation is taken at the state the previous update left (MODEL.md "Update")',
+        'landmark, each innovation is taken at the state the previous update left (docs/model.md "Update")',
     )
     expected = P_full - K @ S @ K.T
     problems = probes.entry_problems("P", P_post, expected, probes.cov_names(names), 1e-5 * np.abs(P_full).max(), 1e-4)
@@ -181,7 +181,7 @@ def checks(student: StudentFilter, setting: probes.Setting) -> Iterator[Finding]
         problems,
         "covariance update P = (I - K H) P_pre (with your H) holds for a full P_pre",
         "P = (I - K H) P_pre, K = P_pre H^T S^-1, S = H P_pre H^T + Q; "
-        'landmark by landmark, each update starts from the P the previous one left (MODEL.md "Update")',
+        'landmark by landmark, each update starts from the P the previous one left (docs/model.md "Update")',
     )
     yield from probes.covariance_findings(
         "update", "P", P_post, names, "P = its transpose: P_pre - K S K^T is symmetric by construction"
@@ -194,7 +194,7 @@ notes = notes_beyond(checks)
 def _stale_gain(P: Matrix, H: Matrix, Q: Matrix, k: int) -> Matrix:
     """dX/dz at zero innovation of a sequential update whose every innovation is z_i - h_i(X_pre):
     landmark i's columns are its own gain K_i = P_(i-1) H_i^T S_i^-1, without the H_i dX/dz of the
-    corrections before it that re-taking z_hat at the current state brings (MODEL.md "Update")."""
+    corrections before it that re-taking z_hat at the current state brings (docs/model.md "Update")."""
     gain, P = np.zeros((len(P), 2 * k)), P.copy()
     for i in range(k):
         H_i = H[2 * i : 2 * i + 2]
@@ -206,13 +206,13 @@ def _stale_gain(P: Matrix, H: Matrix, Q: Matrix, k: int) -> Matrix:
 
 
 def _measurement_jacobian(x: Vector, k: int) -> Matrix:
-    """dh/dX of the stacked z_hat at ``x``, by finite differences (MODEL.md "Measurement")."""
+    """dh/dX of the stacked z_hat at ``x``, by finite differences (docs/model.md "Measurement")."""
     return jacobian(lambda s: probes.measure_all(s, k), x, probes.measurement_difference)
 
 
 def _at_measurement(x: Vector, z: Vector, k: int) -> Matrix:
     """H with each landmark's rows taken where its measurement puts it (the landmark
-    initialisation of MODEL.md applied to z), the mistake of linearising at the measurement."""
+    initialisation of docs/model.md applied to z), the mistake of linearising at the measurement."""
     H = np.zeros((2 * k, len(x)))
     for j in range(k):
         moved = x.copy()
@@ -251,18 +251,18 @@ def _jacobian_finding(H: Matrix, expected: Matrix, names: list[str], z_names: li
             f"your correction at P_pre = {EPS:g} I is {too_large:.3g} times too large for the "
             "model's H (there dX/dz = P_pre H^T Q^-1): is measure_cov missing from S?"
         ]
-        hint = 'S = H P_pre H^T + Q, one Q per landmark (MODEL.md "Update")'
+        hint = 'S = H P_pre H^T + Q, one Q per landmark (docs/model.md "Update")'
     elif problems and not probes.entry_problems("H", -H, expected, entry, 1e-5, 1e-4):
         problems = [
             f"every entry of H has the wrong sign ({problems[0]}): is your innovation z_hat - z instead of z - z_hat?"
         ]
-        hint = 'nu = z - z_hat, bearing wrapped; X = X_pre + K nu (MODEL.md "Update")'
+        hint = 'nu = z - z_hat, bearing wrapped; X = X_pre + K nu (docs/model.md "Update")'
     elif problems:
         i, m = np.argwhere(np.abs(H - expected) > 1e-5 + 1e-4 * np.abs(expected))[0]
         j, kind = i // 2, z_names[i].split()[0]
         part = "pose" if m < 3 else "landmark" if (m - 3) // 2 == j else None
         hint = (
-            f'{H_HINTS[kind, part]}, with dx = l_x - x, dy = l_y - y, q = dx^2 + dy^2 (MODEL.md "Measurement")'
+            f'{H_HINTS[kind, part]}, with dx = l_x - x, dy = l_y - y, q = dx^2 + dy^2 (docs/model.md "Measurement")'
             if part
             else f"landmark {j}'s rows of H are zero outside the pose columns and its own columns {3 + 2 * j}, {4 + 2 * j}"
         )
@@ -279,7 +279,7 @@ def _heading_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Findin
     """The course's setting: at a heading near pi, atan2(dy, dx) - theta is 2 pi off for the
     landmarks whose direction has wrapped; wrapping it, or the innovation, keeps the correction of
     a measurement equal to the prediction (bearings in [-pi, pi], as the sensor gives them) as small
-    as the same measurement's seen at a heading where nothing wraps (MODEL.md "Measurement")."""
+    as the same measurement's seen at a heading where nothing wraps (docs/model.md "Measurement")."""
     moves = []
     for heading in (UPDATE_POSE[2], HEADING_NEAR_PI):
         x = probes.state_of(np.array([*UPDATE_POSE[:2], heading]), k)
@@ -302,13 +302,13 @@ def _heading_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Findin
         problems,
         f"bearings are wrapped (at a heading of {HEADING_NEAR_PI:+.2f} rad, a measurement equal to the prediction "
         "corrects nothing)",
-        'wrap the predicted bearing, beta_hat = warp2pi(atan2(dy, dx) - theta) (MODEL.md "Measurement"), '
+        'wrap the predicted bearing, beta_hat = warp2pi(atan2(dy, dx) - theta) (docs/model.md "Measurement"), '
         "or the bearing innovations, nu[0::2] = warp2pi(nu[0::2])",
     )
 
 
 def _across_pi_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Finding:
-    """Beyond the course (bearings near +-pi): bearing innovations are wrapped (MODEL.md "Update"):
+    """Beyond the course (bearings near +-pi): bearing innovations are wrapped (docs/model.md "Update"):
     stepping a measured bearing across +-pi must change the correction as much as the same step
     away from it (the update is affine in z)."""
     x = _wrap_case(k)
@@ -344,5 +344,5 @@ def _across_pi_finding(correct: Callable[..., tuple], P: Matrix, k: int) -> Find
         "bearing wrapping",
         problems,
         "bearing innovations are wrapped (a measurement across +-pi from the prediction corrects a little)",
-        'wrap the bearing of every innovation: nu[0::2] = warp2pi(nu[0::2]) (MODEL.md "Update")',
+        'wrap the bearing of every innovation: nu[0::2] = warp2pi(nu[0::2]) (docs/model.md "Update")',
     )
