@@ -4,6 +4,7 @@ completion that stays off the start-up path."""
 
 from __future__ import annotations
 
+import ctypes.util
 import io
 import os
 import re
@@ -86,6 +87,18 @@ def test_a_long_run_draws_its_bar_on_a_terminal_and_erases_it(command, tmp_path,
     assert code in (0, 1), err
     assert BAR.search(err) and f"] {count}" in err, err[-300:]
     assert not any(BAR.search(line) for line in screen(err)), screen(err)  # what is left on the screen
+
+
+@pytest.mark.skipif(ctypes.util.find_library("vulkan") is None, reason="no Vulkan loader installed")
+def test_figures_count_their_figures_on_the_bar(tmp_path, monkeypatch, at_once):
+    """figures renders for seconds (7 s for the course's twelve): its bar counts them."""
+    recording = tmp_path / "run.rrd"
+    assert slamviz("play", BUNDLED_DATA, "--save", recording).returncode == 0
+    terminal = Terminal()
+    code, _, err = run(monkeypatch, ("figures", recording, "-o", tmp_path / "figures"), stderr=terminal)
+    assert code == 0, err
+    made = len(list((tmp_path / "figures").iterdir()))
+    assert f"] {made}/{made} figures" in err and not any(BAR.search(line) for line in screen(err)), screen(err)
 
 
 def test_the_class_table_streams_its_rows_under_the_bar_on_one_terminal(tmp_path, monkeypatch, at_once):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from slamviz.cli.values import path
-from slamviz.sinks.console import status
+from slamviz.sinks.console import Progress, status
 from slamviz.sinks.stopping import StopRequests
 
 
@@ -29,8 +29,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 def main(args: argparse.Namespace) -> int:
     from slamviz.sinks.rerun.figures import figures
 
-    with StopRequests():  # SIGTERM as Ctrl-C: the viewers closed, nothing written
-        lines = figures(args.recording, args.output)
+    with StopRequests(), Progress(what="figures") as bar:  # SIGTERM as Ctrl-C: the viewers closed, nothing written
+        lines = figures(args.recording, args.output, bar)
     for line in lines:
         status(f"slamviz: wrote {line}")
     return 0

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
+from slamviz.sinks.console import Progress
 from slamviz.sinks.rerun.snapshot import check_output, make_folder, slug, stem_of
 from slamviz.sinks.rerun.viewer import READ_ERRORS, SPACER_SHARE, HeadlessViewer, ViewInfo, damaged
 
@@ -101,10 +102,12 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
     return figures
 
 
-def figures(recording: Path, folder: Path) -> list[str]:
+def figures(recording: Path, folder: Path, progress: Progress | None = None) -> list[str]:
     """Every figure of ``recording`` into ``folder`` (made if need be), all written once all are
     made; returns a line per file. The documents are shot in a second viewer whose window is as
-    tall as the longest of them needs (a table of 150 landmarks is not cut at the 20th)."""
+    tall as the longest of them needs (a table of 150 landmarks is not cut at the 20th).
+    ``progress`` counts the figures as they are shot."""
+    progress = progress or Progress(stream=io.StringIO())  # not a terminal: nothing drawn
     if folder.exists() and not folder.is_dir():
         raise SlamvizError(f"{folder}: figures are written to a folder, and this is a file")
     check_output(folder, recording)
@@ -122,12 +125,13 @@ def figures(recording: Path, folder: Path) -> list[str]:
         timeline = viewer.main_timeline
         first, last = viewer.timelines[timeline]
         texts = [f for f in todo if all(v.kind == "TextDocument" for v in f.views)]
-        made = {f: shot(viewer, f, timeline, first, last) for f in todo if f not in texts}
+        progress.total = len(todo)
+        made = {f: shot(viewer, f, timeline, first, last, progress) for f in todo if f not in texts}
     if texts:
         lines = max(document_lines(recording, v.origin) for f in texts for v in f.views)
         window = (FIGURE_WINDOW[0], max(FIGURE_WINDOW[1], min(MAX_HEIGHT, int((TEXT_TOP + TEXT_ROW * lines) / (1 - SPACER_SHARE)))))
         with HeadlessViewer(recording, window=window, zoom=FIGURE_ZOOM, read=True) as tall:
-            made |= {f: shot(tall, f, timeline, first, last) for f in texts}
+            made |= {f: shot(tall, f, timeline, first, last, progress) for f in texts}
     made = [(f, *made[f]) for f in todo]
     make_folder(folder)
     targets = [folder / f"{figure.stem}.png" for figure, _, _ in made]
@@ -137,11 +141,13 @@ def figures(recording: Path, folder: Path) -> list[str]:
     return [f"{target} ({figure.title.split(':')[0]}, {timeline} {at})" for target, (figure, at, _) in zip(targets, made)]
 
 
-def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last: int) -> tuple[int, bytes]:
+def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last: int,
+         progress: Progress) -> tuple[int, bytes]:
     """(the time shown, the figure's PNG)."""
     at = first if figure.when == "first" else last
     panels = viewer.shoot(list(figure.views), timeline, at)
     captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
+    progress.update()
     return at, compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")
 
 
