@@ -60,6 +60,8 @@ def blocks(page: Path) -> list[Block]:
     while i < len(lines):
         if directive := DIRECTIVE.match(lines[i]):
             pending.append((directive["what"], directive["arg"]))
+        elif re.search(r"<!--\s*test\b", lines[i]):  # a misspelt directive would silently not apply
+            raise ValueError(f"{page.name}:{i + 1}: a test directive this parser does not read: {lines[i].strip()}")
         elif fence := FENCE.match(lines[i]):
             start, indent = i, len(fence["indent"])
             i += 1
@@ -77,6 +79,8 @@ def blocks(page: Path) -> list[Block]:
 
 def _with(block: Block, directives: list[tuple[str, str]]) -> Block:
     for what, arg in directives:
+        if block.lang in ("python", "pycon") and what in ("interrupt", "exit"):
+            raise ValueError(f"{block.where}: {what} is for shell blocks; a Python block must run through")
         if what == "setup":
             block.setup.append(arg)
         elif what == "replace":

@@ -1,14 +1,16 @@
 """A page's Python session for the docs test: reads one JSON request a line on stdin (a ``python``
 block to execute, or a ``pycon`` block to run as doctest examples), all in one namespace, and
-answers each with one JSON line on stdout: ``{"ok": bool, "output": str}``."""
+answers each with one JSON line: ``{"ok": bool, "output": str}``. The answers go to a copy of
+the original stdout; descriptors 1 and 2 point at the capture file meanwhile, so what a block or
+a process it starts writes there is output, never a broken answer."""
 
 from __future__ import annotations
 
-import contextlib
 import doctest
-import io
 import json
+import os
 import sys
+import tempfile
 import traceback
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
@@ -16,14 +18,20 @@ FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 def main() -> None:
     namespace: dict = {"__name__": "__main__"}
-    answers = sys.stdout
-    for line in sys.stdin:
-        request = json.loads(line)
-        captured = io.StringIO()
-        with contextlib.redirect_stdout(captured), contextlib.redirect_stderr(captured):
+    answers = os.fdopen(os.dup(1), "w")
+    with tempfile.TemporaryFile("w+") as capture:
+        for fd in (1, 2):
+            os.dup2(capture.fileno(), fd)
+        for line in sys.stdin:
+            request = json.loads(line)
+            capture.seek(0)
+            capture.truncate()
             ok = (_pycon if request["lang"] == "pycon" else _python)(request["text"], request["where"], namespace)
-        answers.write(json.dumps({"ok": ok, "output": captured.getvalue()}) + "\n")
-        answers.flush()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            capture.seek(0)
+            answers.write(json.dumps({"ok": ok, "output": capture.read()}) + "\n")
+            answers.flush()
 
 
 def _python(text: str, where: str, namespace: dict) -> bool:

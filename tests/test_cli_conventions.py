@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import BUNDLED_DATA, ROOT, slamviz
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, ROOT, slamviz
 from students import student_file
 
 from slamviz import __version__
@@ -159,6 +159,16 @@ def test_q_says_nothing_but_the_results_and_errors(where, tmp_path):
     assert quiet.returncode == 0 and (quiet.stdout, quiet.stderr) == ("", "") and saved.stat().st_size > 0
     missing = slamviz("-q", "eval", str(tmp_path / "none.txt"))
     assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "none.txt" in missing.stderr
+
+
+def test_q_keeps_a_plays_result_and_its_warnings(tmp_path):
+    """With truth the mean errors are the run's result; a landmark never placed is a warning."""
+    quiet = slamviz("-q", "play", str(BUNDLED_DATA), "--truth", str(BUNDLED_TRUTH), "--save", str(tmp_path / "a.rrd"))
+    assert quiet.returncode == 0 and quiet.stdout == "slamviz: landmark error mean: Euclidean 0.2222 m, Mahalanobis 0.8070\n"
+    log = tmp_path / "bearings.log"  # one bearing of a landmark: never placed, the pose is dead reckoning
+    log.write_text("slamviz-log 1\nsetting sensor bearing\nobserve 0 0.5\ncontrol 1.0 0.0\n")
+    warned = slamviz("-q", "play", str(log), "--save", str(tmp_path / "b.rrd"))
+    assert warned.returncode == 0 and "never placed" in warned.stdout + warned.stderr, warned
 
 
 def test_v_says_where_the_runs_execute_and_how_long_each_phase_took():

@@ -1,116 +1,24 @@
 """The documentation site: it builds with ``mkdocs build --strict``, and every shell and Python
-block of every page runs as a reader would run it, its shown output checked (tests/docs_blocks.py
-says how a page marks what a reader does around a block)."""
+block of its quick pages runs as a reader would run it, its shown output checked (tests/docs_blocks.py
+says how a page marks what a reader does around a block; test_docs_slow.py runs the slow pages)."""
 
 from __future__ import annotations
 
-import contextlib
-import doctest
-import json
 import os
-import signal
+import re
 import subprocess
 import sys
-import tempfile
-from pathlib import Path
 
 import pytest
+from conftest import ROOT
 
-from conftest import ROOT, machine_lock
-from docs_blocks import RUN, Block, blocks, console_commands
-
-DOCS = ROOT / "docs"
-SESSION = Path(__file__).with_name("docs_session.py")
-#: pages whose blocks install venvs, start clusters or run Victoria Park: minutes, not seconds
-SLOW = {"getting-started.md", "datasets.md", "interop.md", "smoother.md", "consistency.md", "models.md", "scale.md"}
-#: pages that start a Ray head and end with ``ray stop``, which stops every Ray on the machine
-RAY = {"interop.md"}
-PAGES = [
-    pytest.param(p, id=str(p.relative_to(DOCS)), marks=[pytest.mark.slow] if p.name in SLOW else [])
-    for p in sorted(DOCS.rglob("*.md"))
-    if any(b.lang in RUN for b in blocks(p))
-]
+from docs_blocks import blocks
+from docs_run import DOCS, SLOW, pages, run_page, run_page_as_a_reader
 
 
-def reader_env(folder: Path) -> dict[str, str]:
-    """A reader's shell: this venv's commands first on PATH, the page's folder as home (``~`` and
-    slamviz's cache in it; pip's cache kept warm), no display."""
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    pip_cache = os.environ.get("PIP_CACHE_DIR", str(Path.home() / ".cache" / "pip"))
-    env.update(HOME=str(folder), PIP_CACHE_DIR=pip_cache, REPO=str(ROOT), MPLBACKEND="Agg")
-    env.pop("SLAMVIZ_CACHE", None)
-    env.pop("XDG_CACHE_HOME", None)
-    env.pop("DISPLAY", None)
-    return env
-
-
-def run_shell(script: str, block: Block, folder: Path, env: dict[str, str]) -> tuple[int, str]:
-    """``script`` in bash from ``folder``, its own process group (killed after: a server it left in
-    the background), Ctrl-C if asked. The output goes to a file, not a pipe, whose end a background
-    server that inherited it would hold back."""
-    with tempfile.TemporaryFile("w+") as out:
-        process = subprocess.Popen(["bash", "-euo", "pipefail", "-c", script], cwd=folder, env=env, text=True,
-                                   stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
-        try:
-            if block.interrupt is not None:
-                try:
-                    process.wait(timeout=block.interrupt)  # ended before the Ctrl-C: the exit code says so
-                except subprocess.TimeoutExpired:
-                    os.killpg(process.pid, signal.SIGINT)
-            process.wait(timeout=block.timeout)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"{block.where}: still running after {block.timeout:g} s", pytrace=False)
-        finally:
-            try:
-                os.killpg(process.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-            process.wait()
-        out.seek(0)
-        return process.returncode, out.read()
-
-
-def check_console(block: Block, folder: Path, env: dict[str, str]) -> None:
-    checker = doctest.OutputChecker()
-    for command, shown in console_commands(block.script()):
-        code, out = run_shell(command, block, folder, env)
-        if code != block.exit:
-            pytest.fail(f"{block.where}: {command!r} exited {code}, not {block.exit}:\n{out}", pytrace=False)
-        if shown and not checker.check_output(shown, out, doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE):
-            pytest.fail(f"{block.where}: {command!r} printed\n{out}\nwhere the page shows\n{shown}", pytrace=False)
-
-
-@pytest.mark.parametrize("page", PAGES)
+@pytest.mark.parametrize("page", pages(SLOW, slow=False))
 def test_every_block_of_the_page_runs_as_written(page, tmp_path):
-    with machine_lock("ray") if page.name in RAY else contextlib.nullcontext():
-        run_page(page, tmp_path)
-
-
-def run_page(page: Path, tmp_path: Path) -> None:
-    """Each runnable block of ``page`` in order, in ``tmp_path``, as a reader runs them."""
-    env = reader_env(tmp_path)
-    session = subprocess.Popen(
-        [sys.executable, str(SESSION)], cwd=tmp_path, env=env, text=True, stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-    )
-    try:
-        for block in (b for b in blocks(page) if b.lang in RUN):
-            for setup in block.setup:
-                code, out = run_shell(setup, block, tmp_path, env)
-                assert code == 0, f"{block.where}: its setup {setup!r} failed:\n{out}"
-            if block.lang in ("python", "pycon"):
-                session.stdin.write(json.dumps({"lang": block.lang, "text": block.script(), "where": block.where}) + "\n")
-                session.stdin.flush()
-                answer = json.loads(session.stdout.readline())
-                assert answer["ok"], f"{block.where}:\n{answer['output']}"
-            elif block.lang == "console":
-                check_console(block, tmp_path, env)
-            else:
-                code, out = run_shell(block.script(), block, tmp_path, env)
-                assert code == block.exit, f"{block.where}: exited {code}, not {block.exit}:\n{out}"
-    finally:
-        session.stdin.close()
-        session.wait(timeout=60)
+    run_page_as_a_reader(page, tmp_path)
 
 
 def test_the_site_builds_strictly(tmp_path):
@@ -121,3 +29,36 @@ def test_the_site_builds_strictly(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "site" / "index.html").is_file()
+
+
+@pytest.mark.parametrize("text, says", [
+    ("```console\n$ echo one\ntwo\n```\n", "printed\none"),
+    ("```console\n$ false\n```\n", "exited 1, not 0"),
+    ("```sh\nexit 3\n```\n", "exited 3, not 0"),
+    ("```python\nraise ValueError('a broken example')\n```\n", "a broken example"),
+    ("```python\nx = 2\n```\n\n```pycon\n>>> x + 1\n4\n```\n", "Expected:\n    4\nGot:\n    3"),
+])
+def test_a_page_whose_block_fails_or_prints_otherwise_fails(text, says, tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text(text)
+    with pytest.raises(pytest.fail.Exception, match=re.escape(says)):
+        run_page(page, tmp_path)
+
+
+@pytest.mark.parametrize("directive, says", [
+    ("<!-- test: time-out 5 -->", "unknown test directive 'time'"),
+    ("<!--test: timeout 5-->", "a test directive this parser does not read"),
+])
+def test_a_misspelt_directive_is_an_error_not_ignored(directive, says, tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text(f"{directive}\n```sh\ntrue\n```\n")
+    with pytest.raises(ValueError, match=says):
+        blocks(page)
+
+
+def test_the_readmes_main_command_is_the_one_getting_started_runs():
+    """The README's first command is run, as written, by the getting-started page's block."""
+    readme = (ROOT / "README.md").read_text()
+    command = re.search(r"<!-- main-command -->\n```sh\n(.*?)\n```", readme, re.S)[1]
+    page = next(b for b in blocks(DOCS / "getting-started.md") if b.lang == "sh")
+    assert command in page.text.splitlines()

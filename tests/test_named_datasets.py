@@ -49,7 +49,7 @@ def test_the_files_get_the_umasks_mode_as_every_output_does(cache):
 
 def test_a_damaged_or_stale_cache_is_written_again(cache):
     load("course")
-    (cache / "course" / "data.txt").write_text("0.1 2.0\n")  # a half-written file of an older version
+    (cache / "course" / "data.txt").write_bytes(b"\xff\xfe\x00garbage")  # damaged: not even UTF-8
     (cache / "course" / "truth.txt").unlink()
     load("course")
     assert (cache / "course" / "data.txt").read_bytes() == BUNDLED_DATA.read_bytes()
@@ -74,6 +74,12 @@ def test_the_xdg_cache_is_used_without_slamviz_cache(tmp_path, monkeypatch):
 def test_its_truth_is_its_own(cache, capsys):
     one_line_error(*run_cli(capsys, "eval", "course", "--truth", "3,6;3,12;7,8;7,14;11,6;11,12"), "its own truth")
     one_line_error(*run_cli(capsys, "fetch-path", "plaza1", "--truth"), "--truth is for course")
+
+
+def test_a_folder_named_course_does_not_hide_the_dataset(cache, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "course").mkdir()  # a student's course folder
+    assert load("course").k == 6
 
 
 def test_a_file_named_course_wins(cache, tmp_path, monkeypatch, capsys):

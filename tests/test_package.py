@@ -74,7 +74,7 @@ def test_twine_accepts_both(dists):
 def test_the_sdist_holds_its_tests_data_docs_and_license(dists):
     with tarfile.open(dists[0]) as sdist:
         names = {n.split("/", 1)[1] for n in sdist.getnames() if "/" in n}
-    assert {"LICENSE", "mkdocs.yml", "data/data.txt", "data/truth.txt", "examples/tour.ipynb", "docs/index.md",
+    assert {"LICENSE", "mkdocs.yml", "docs_hooks/cli_reference.py", "data/data.txt", "data/truth.txt", "examples/tour.ipynb", "docs/index.md",
             "tests/conftest.py", "tests/students.py", "tests/inprocess.py", "tests/rrd.py"} <= names
     assert not [n for n in names if "__pycache__" in n or n.startswith(("recordings/", ".venv/"))]
 

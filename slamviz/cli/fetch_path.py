@@ -12,10 +12,11 @@ from slamviz.errors import SlamvizError
 
 def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None:
     generated = ", ".join(GENERATED)
+    made = "; ".join(f"{name}: {what}" for name, what in GENERATED.items())
     parser = sub.add_parser(
         "fetch-path",
         help=help,
-        description=f"Print the path of a named dataset's file. {generated}: made by slamviz itself and "
+        description=f"Print the path of a named dataset's file. {made}. {generated}: made by slamviz itself and "
         "written on first use into the user cache (~/.cache/slamviz; SLAMVIZ_CACHE or XDG_CACHE_HOME moves it); the others come with "
         f"optional packages ({EXTRA}). Every command that takes DATA also takes the name itself, e.g. "
         "'slamviz play course'.",
@@ -34,5 +35,6 @@ def main(args: argparse.Namespace) -> int:
         print(path)
     else:
         generated = ", ".join(GENERATED)
-        raise SlamvizError(f"fetch-path: {args.name} carries its truth in its own files; --truth is for {generated}")
+        raise SlamvizError(f"fetch-path: {args.name} has no truth file of its own (a log or Plaza carries it inside, "
+                           f"iSAM and g2o files have none); --truth is for {generated}")
     return 0

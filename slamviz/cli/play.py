@@ -24,7 +24,7 @@ from slamviz.cli.watch import add_watch_options
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.records import Dataset
 from slamviz.errors import SlamvizError
-from slamviz.sinks.console import Progress, run_notes, say, status, summary
+from slamviz.sinks.console import Progress, error_means, quiet, run_notes, say, status, summary
 from slamviz.sinks.rerun.blueprint import play_blueprint
 from slamviz.sinks.rerun.output import open_recording
 from slamviz.sinks.rerun.record import record_run
@@ -151,10 +151,12 @@ def main(args: argparse.Namespace) -> int:
         write_tum(tum, sys.stderr if args.stdout else None)
     out = sys.stderr if args.stdout else None
     status(summary(len(dataset.records) + 1, written, errors), out)
-    for note in run_notes(engine):
-        status(note, out)
+    if quiet() and errors is not None:  # -q drops what was done, not the result
+        say(f"slamviz: {error_means(errors)}", out)
+    for note in run_notes(engine):  # warnings (landmarks never placed) and association's scores: kept by -q
+        say(note, out)
     for view in views:
-        status(view.summary(engine), out)
+        say(view.summary(engine), out)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Landmark errors against ground truth (../shared/docs/model.md "Evaluation")."""
+"""Landmark errors against ground truth (docs/model.md "Evaluation")."""
 
 from __future__ import annotations
 

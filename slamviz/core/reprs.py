@@ -33,7 +33,7 @@ def _is_default(value: object, default: object) -> bool:
 
 
 def ids_text(ids: tuple[int, ...] | list[int]) -> str:
-    """``ids`` as a tuple, its middle cut beyond ``IDS_SHOWN``: ``(0, 1, 2, ..., 199: 200 ids)``."""
+    """``ids`` as a tuple, its middle cut beyond ``IDS_SHOWN``: ``(0, 1, 2, 3, 4, 5, ..., 199: 200 ids)``."""
     if len(ids) <= IDS_SHOWN:
         return repr(tuple(ids))
     head = ", ".join(map(str, ids[: IDS_SHOWN - 2]))

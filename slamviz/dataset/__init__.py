@@ -16,7 +16,7 @@ from slamviz.dataset.course import format_course, format_truth, parse_course, pa
 from slamviz.dataset.g2o import format_g2o, is_g2o, parse_g2o
 from slamviz.dataset.isam import is_isam, parse_isam
 from slamviz.dataset.log import format_log, is_log, parse_log
-from slamviz.dataset.named import dataset_path, is_named, truth_path
+from slamviz.dataset.named import is_named, named_files
 from slamviz.dataset.plaza import NAMES as PLAZA
 from slamviz.dataset.plaza import parse_plaza
 from slamviz.dataset.text import read_lines
@@ -52,12 +52,12 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
         A bad file, located as ``FILE:LINE``.
     """
     named = is_named(str(data))
-    path = dataset_path(str(data)) if named else data
+    path, own = named_files(str(data)) if named else (data, None)
     if named and str(data) in PLAZA:
         if truth is not None:
             raise SlamvizError(f"{data} carries its own truth; --truth is for course-format files")
         return parse_plaza(str(data), path)
-    if named and (own := truth_path(str(data))) is not None:
+    if own is not None:
         if truth is not None:
             raise SlamvizError(f"{data} comes with its own truth; --truth is for a data file of your own")
         truth = str(own)

@@ -1,4 +1,4 @@
-"""The course format (../shared/docs/model.md, "Data file") and its truth files, read and written.
+"""The course format (docs/model.md, "Data file") and its truth files, read and written.
 
 A first line of 2k numbers measures all k landmarks; later lines are controls (2 numbers) or
 measurements of all k landmarks in the same order (2k numbers).

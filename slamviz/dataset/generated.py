@@ -10,13 +10,13 @@ whenever they differ from what this version of the simulator makes (a stale or d
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 from slamviz.dataset.course import format_truth
 from slamviz.errors import SlamvizError
 
-#: name -> what it is, for ``fetch-path`` and the DATA help
+#: name -> what it is (``fetch-path --help`` says it)
 GENERATED = {"course": "the course's 6 landmarks and 29-control loop, simulated (seed 16833), with its truth"}
 DATA, TRUTH = "data.txt", "truth.txt"
 
@@ -36,8 +36,8 @@ def generated_paths(name: str) -> tuple[Path, Path]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for path, text in zip(paths, texts):
-            if not path.is_file() or path.read_text() != text:
-                _write(path, text)
+            if not path.is_file() or path.read_bytes() != text.encode():  # bytes: a damaged file need not decode
+                _write(path, text.encode())
     except OSError as exc:
         raise SlamvizError(
             f"{name}: cannot write its files into {folder} ({exc.strerror}); set SLAMVIZ_CACHE to a writable folder"
@@ -54,17 +54,15 @@ def _texts(name: str) -> tuple[str, str]:
     return simulation_text(sim, scenario, "course"), format_truth(sim.truth.positions(sorted(sim.truth.landmarks)))
 
 
-def _write(path: Path, text: str) -> None:
-    """Write ``text`` beside ``path`` and rename it into place: a reader never sees half a file. The
+def _write(path: Path, data: bytes) -> None:
+    """Write ``data`` beside ``path`` and rename it into place: a reader never sees half a file. The
     file gets 0666 less the umask, as any other (mkstemp's 0600 would keep a shared cache private)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        with os.fdopen(fd, "w") as out:
-            out.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        with os.fdopen(fd, "wb") as out:
+            out.write(data)
         os.replace(tmp, path)
     except BaseException:
-        os.unlink(tmp)
+        tmp.unlink(missing_ok=True)
         raise

@@ -30,7 +30,7 @@ EXTRA = "pip install 'gtsam>=4.3'"  # the datasets extra's package, named so it 
 
 def is_named(data: str) -> bool:
     """Whether ``data`` names a dataset rather than a file (a file of that name wins)."""
-    return data in NAMED and not Path(data).exists()
+    return data in NAMED and not Path(data).is_file()  # a folder named course is not the data
 
 
 def dataset_path(name: str) -> Path:
@@ -50,3 +50,8 @@ def dataset_path(name: str) -> Path:
 def truth_path(name: str) -> Path | None:
     """The named dataset's truth file, for one in the course format (whose data file has none)."""
     return generated_paths(name)[1] if name in GENERATED else None
+
+
+def named_files(name: str) -> tuple[Path, Path | None]:
+    """The named dataset's file and its truth file (None for one whose truth is inside, or none)."""
+    return generated_paths(name) if name in GENERATED else (dataset_path(name), None)

@@ -1,4 +1,4 @@
-"""Worlds with full ground truth, simulated with the models of ../shared/docs/model.md.
+"""Worlds with full ground truth, simulated with the models of docs/model.md.
 
 The true robot follows the motion model with noise drawn from R (robot frame, rotated into the
 world); every measurement is the measurement model of the true state plus noise drawn from Q,

@@ -93,12 +93,16 @@ def summary(records: int, written: str | None, errors: LandmarkErrors | None) ->
     if written is not None:
         parts.append(f"wrote {written}")
     if errors is not None:
-        parts.append(
-            f"landmark error mean: Euclidean {errors.mean_euclidean:.4f} m, "
-            f"Mahalanobis {distance(errors.mean_mahalanobis)}"
-            + (f" ({errors.undefined} landmarks without one: P_jj not positive definite)" if errors.undefined else "")
-        )
+        parts.append(error_means(errors))
     return "slamviz: " + "; ".join(parts)
+
+
+def error_means(errors: LandmarkErrors) -> str:
+    """The mean landmark errors, a run's result (``-q`` keeps it)."""
+    return (
+        f"landmark error mean: Euclidean {errors.mean_euclidean:.4f} m, Mahalanobis {distance(errors.mean_mahalanobis)}"
+        + (f" ({errors.undefined} landmarks without one: P_jj not positive definite)" if errors.undefined else "")
+    )
 
 
 def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:

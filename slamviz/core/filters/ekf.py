@@ -1,4 +1,4 @@
-"""The EKF-SLAM filter: state x, covariance P and the three operations of ../shared/docs/model.md.
+"""The EKF-SLAM filter: state x, covariance P and the three operations of docs/model.md.
 
 Block operations only, in place: predict touches the 3 pose rows/columns of P (O(k)); a
 correction forms H P = (P H^T)^T from the pose and observed landmark rows (O(k m)), factorises S

@@ -1,4 +1,4 @@
-"""The course's model (../shared/docs/model.md): drive-then-turn controls, range-bearing measurements.
+"""The course's model (docs/model.md): drive-then-turn controls, range-bearing measurements.
 
 Plain functions of plain arrays, named as in docs/model.md, so each can be read beside its equation
 and tested against finite differences; then the two model objects the filter calls, with R and Q
