@@ -217,3 +217,9 @@ def test_help_does_not_import_argcomplete():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout
     assert out.strip().splitlines()[-1] == "False"
+
+
+def test_an_unknown_option_is_the_commands_error_pointing_at_its_help():
+    result = slamviz("play", str(BUNDLED_DATA), "--bogus")
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr == "slamviz play: unrecognized arguments: --bogus (see slamviz play --help)\n"

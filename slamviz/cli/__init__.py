@@ -60,8 +60,18 @@ class Parser(argparse.ArgumentParser):
     """argparse's parser (also each command's: subparsers take their parent's class), its usage
     errors one line like every other error instead of the usage block and the message."""
 
+    commands: dict[str, argparse.ArgumentParser] = {}  # the top parser's: each command's own parser
+
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+    def parse_args(self, args=None, namespace=None) -> argparse.Namespace:
+        """argparse's, but an option no parser knows is the command's error (``slamviz play: ...``,
+        pointing at ``slamviz play --help``), not the top parser's."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.commands.get(getattr(parsed, "command", None), self).error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -81,6 +91,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
             add_verbosity_options(sub.choices[name], argparse.SUPPRESS)  # after the command too: the last one said wins
         else:
             sub.add_parser(name, help=help)
+    parser.commands = sub.choices
     return parser
 
 
