@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from slamviz.core.checks import is_positive, require
-from slamviz.core.errors import ConfigError
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Filter, FilterConfig, filter_for
 from slamviz.core.records import Dataset
@@ -148,10 +147,8 @@ def sweep(
     if parameters is None:
         runs = sigma_study(config.sigmas)
     else:
-        for name, values in parameters.items():
+        for name in parameters:
             check_parameter(name)
-            if not len(values):
-                raise ConfigError(f"sweep: {name} has no values to run")
         runs = plan([(name, list(values)) for name, values in parameters.items()])
     for planned in runs:
         planned.config(config)  # a value its setting refuses: a ConfigError here, in this process

@@ -15,7 +15,7 @@ import re
 import tomllib
 from dataclasses import fields
 
-from slamviz.core.checks import is_positive
+from slamviz.core.checks import is_positive, shown
 from slamviz.core.filters import UPDATE_MODES
 from slamviz.core.models.course import Sigmas
 from slamviz.dataset.text import read_lines
@@ -42,14 +42,8 @@ def read_config(path: str) -> dict[str, float | str]:
         if key == "update" and value not in UPDATE_MODES:
             raise DataError(path, line, f"update = {value!r}: expected one of {', '.join(map(repr, UPDATE_MODES))}")
         if key in SIGMAS and not is_positive(value):
-            raise DataError(path, line, f"{key} = {_short(value)}: expected a positive number")
+            raise DataError(path, line, f"{key} = {shown(value)}: expected a positive number")
     return {key: float(value) if key in SIGMAS else value for key, value in table.items()}
-
-
-def _short(value: object) -> str:
-    """``value`` as TOML wrote it, cut where it is long (a 400-digit number)."""
-    text = repr(value)
-    return text if len(text) <= 40 else f"{text[:40]}... ({len(text)} characters)"
 
 
 def _line_of(text: str, key: str) -> int | None:

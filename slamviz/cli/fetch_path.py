@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from slamviz.dataset.generated import GENERATED
-from slamviz.dataset.named import EXTRA, NAMED, dataset_path, truth_path
+from slamviz.dataset.named import EXTRA, NAMED, named_files
 from slamviz.errors import SlamvizError
 
 
@@ -29,12 +29,10 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
 
 
 def main(args: argparse.Namespace) -> int:
-    if not args.truth:
-        print(dataset_path(args.name))
-    elif (path := truth_path(args.name)) is not None:
-        print(path)
-    else:
+    if args.truth and args.name not in GENERATED:
         generated = ", ".join(GENERATED)
         raise SlamvizError(f"fetch-path: {args.name} has no truth file of its own (a log or Plaza carries it inside, "
                            f"iSAM and g2o files have none); --truth is for {generated}")
+    path, truth = named_files(args.name)
+    print(truth if args.truth else path)
     return 0

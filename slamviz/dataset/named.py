@@ -34,9 +34,7 @@ def is_named(data: str) -> bool:
 
 
 def dataset_path(name: str) -> Path:
-    """Where the named dataset's file is; a ``SlamvizError`` saying how to get it when it is not there."""
-    if name in GENERATED:
-        return generated_paths(name)[0]
+    """Where a shipped dataset's file is; a ``SlamvizError`` saying how to get it when it is not there."""
     package, inside = SHIPPED[name]
     spec = importlib.util.find_spec(package)
     if spec is None or not spec.submodule_search_locations:
@@ -45,11 +43,6 @@ def dataset_path(name: str) -> Path:
         if (path := Path(folder) / inside).is_file():
             return path
     raise SlamvizError(f"{name}: the installed {package} package has no {inside}; reinstall it with: {EXTRA}")
-
-
-def truth_path(name: str) -> Path | None:
-    """The named dataset's truth file, for one in the course format (whose data file has none)."""
-    return generated_paths(name)[1] if name in GENERATED else None
 
 
 def named_files(name: str) -> tuple[Path, Path | None]:

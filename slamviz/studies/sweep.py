@@ -94,7 +94,11 @@ def check_parameter(name: str) -> None:
 
 
 def plan(params: list[tuple[str, list]]) -> list[Run]:
-    """One run per value of each parameter (one parameter changed at a time)."""
+    """One run per value of each parameter (one parameter changed at a time); a ``ConfigError``
+    for a parameter with no values (a study that would silently run nothing of it)."""
+    for name, values in params:
+        if not values:
+            raise ConfigError(f"sweep: {name} has no values to run")
     return [Run(f"{name}={_text(value)}", name, value) for name, values in params for value in values]
 
 
