@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from slamviz.core.checks import is_positive, require
+from slamviz.core.checks import is_count, is_positive, require, shown
+from slamviz.core.errors import ConfigError
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Filter, FilterConfig, filter_for
 from slamviz.core.records import Dataset
@@ -147,9 +148,13 @@ def sweep(
     if parameters is None:
         runs = sigma_study(config.sigmas)
     else:
-        for name in parameters:
+        for name, values in parameters.items():
             check_parameter(name)
+            if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+                raise ConfigError(f"sweep: {name}: expected a list of values, found {shown(values)}")
         runs = plan([(name, list(values)) for name, values in parameters.items()])
+    if workers is not None:
+        require("sweep: workers", workers, lambda v: is_count(v, 1), "a whole number >= 1")
     for planned in runs:
         planned.config(config)  # a value its setting refuses: a ConfigError here, in this process
     return run_all(dataset, config, runs, workers=workers)

@@ -209,6 +209,19 @@ def test_completion_offers_the_commands_and_the_chosen_commands_options(tmp_path
     assert {"--executor", "--quiet", "--verbose"} <= set(complete("slamviz check --", tmp_path))
 
 
+@pytest.mark.parametrize("hook", [
+    {"_ARGCOMPLETE": "abc", "COMP_LINE": "slamviz e", "COMP_POINT": "9"},
+    {"_ARGCOMPLETE": "", "COMP_LINE": "slamviz e", "COMP_POINT": "9"},
+    {"_ARGCOMPLETE": "1"},  # no COMP_LINE
+    {"_ARGCOMPLETE": "1", "COMP_LINE": "slamviz e", "COMP_POINT": "\u00b2"},  # isdigit, yet no int
+])
+def test_a_hook_whose_variables_are_not_argcompletes_prints_nothing(hook):
+    pytest.importorskip("argcomplete")
+    env = {k: v for k, v in os.environ.items() if k not in ("COMP_LINE", "COMP_POINT")}
+    done = subprocess.run([sys.executable, "-m", "slamviz"], env={**env, **hook}, capture_output=True)
+    assert (done.returncode, done.stdout, done.stderr) == (1, b"", b"")
+
+
 def test_help_does_not_import_argcomplete():
     code = (
         "import sys, runpy\nsys.argv = ['slamviz', '--help']\n"

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import BUNDLED_DATA, BUNDLED_TRUTH, assert_same_records
 from inprocess import one_line_error, run_cli
-from slamviz.dataset import load
+from slamviz.dataset import generated, load
 
 
 @pytest.fixture
@@ -69,6 +69,27 @@ def test_the_xdg_cache_is_used_without_slamviz_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     load("course")
     assert (tmp_path / "xdg" / "slamviz" / "course" / "data.txt").is_file()
+
+
+def test_a_relative_xdg_cache_is_ignored_as_the_spec_says(tmp_path, monkeypatch):
+    monkeypatch.delenv("SLAMVIZ_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(tmp_path)
+    load("course")
+    assert (tmp_path / "home" / ".cache" / "slamviz" / "course" / "data.txt").is_file()
+    assert not (tmp_path / "relative").exists()
+
+
+def test_no_home_folder_is_one_line_naming_slamviz_cache(tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("SLAMVIZ_CACHE", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def homeless():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(generated.Path, "home", staticmethod(homeless))
+    one_line_error(*run_cli(capsys, "fetch-path", "course"), "no home folder", "set SLAMVIZ_CACHE")
 
 
 def test_its_truth_is_its_own(cache, capsys):

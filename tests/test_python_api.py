@@ -6,6 +6,7 @@ from __future__ import annotations
 import ast
 import os
 import pydoc
+import re
 import subprocess
 import sys
 
@@ -84,8 +85,27 @@ def test_a_sweep_at_a_scripts_top_level_says_how_to_guard_it(tmp_path):
                           env=dict(os.environ, SLAMVIZ_CACHE=str(tmp_path / "cache")), timeout=120).returncode == 0
 
 
-def test_a_sweep_of_a_setting_without_values_is_refused():
+@pytest.mark.parametrize("parameters, workers, says", [
+    ({"sigma_r": []}, None, "sigma_r has no values"),
+    ({}, None, "no setting to vary"),
+    ({"sigma_r": "abc"}, None, "sigma_r: expected a list of values, found 'abc'"),
+    ({"update": "batch"}, None, "update: expected a list of values, found 'batch'"),
+    ({"sigma_r": None}, None, "sigma_r: expected a list of values, found None"),
+    ({"sigma_r": [True]}, None, "Sigmas.sigma_r: expected a finite number >= 0, found True"),
+    ({"sigma_r": [10**400]}, None, "Sigmas.sigma_r"),
+    ({"sigma_r": [0.1]}, 0, "sweep: workers: expected a whole number >= 1, found 0"),
+])
+def test_a_sweep_refuses_what_it_cannot_run_as_a_config_error(parameters, workers, says):
     from slamviz.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="sigma_r has no values"):
-        slamviz.sweep(slamviz.load(BUNDLED_DATA), {"sigma_r": []})
+    with pytest.raises(ConfigError, match=re.escape(says)):
+        slamviz.sweep(slamviz.load(BUNDLED_DATA), parameters, workers=workers)
+
+
+def test_low_precision_sigmas_are_squared_in_doubles():
+    """is_sigma checks the square in doubles; R and Q squared in float32 overflowed to inf."""
+    import numpy as np
+
+    sigmas = slamviz.Sigmas(sigma_x=np.float32(1e20), sigma_r=np.float16(1e3))
+    assert np.isfinite(sigmas.R).all() and sigmas.R[0, 0] == pytest.approx(1e40, rel=1e-6)
+    assert sigmas.Q[1, 1] == pytest.approx(1e6, rel=1e-3)

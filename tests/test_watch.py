@@ -89,12 +89,21 @@ def test_the_config_file_is_read_and_checked_line_by_line(tmp_path):
         ("sigma_r = \n", 1, "not TOML"),
         ("sigma_r = true\n", 1, "expected a positive number"),
         ("sigma_r = 1" + "0" * 400 + "\n", 1, "expected a positive number"),  # beyond a float
+        ("sigma_r = 1e200\n", 1, "whose square a double holds"),  # R would hold inf
     ]:
         path.write_text(text)
         with pytest.raises(DataError) as error:
             read_config(str(path))
         assert error.value.line == line and words in str(error.value), (text, str(error.value))
         assert str(error.value).startswith(f"{path}:{line}: ")
+
+
+@pytest.mark.parametrize("nested", ["a = " + "[" * 5000 + "]" * 5000, "a = " + "{b = " * 2000 + "1" + "}" * 2000])
+def test_a_config_nested_thousands_deep_is_one_line_not_a_recursion_error(tmp_path, nested):
+    path = tmp_path / "deep.toml"
+    path.write_text(nested + "\n")
+    with pytest.raises(DataError, match="nest too deeply"):
+        read_config(str(path))
 
 
 @pytest.mark.parametrize("kind", ["fifo", "folder"])

@@ -166,16 +166,16 @@ def _say_at(level: int) -> None:
 
 def _complete() -> NoReturn:
     """Print the completions of the line the shell's hook gives (COMP_LINE up to COMP_POINT) and
-    exit (``argcomplete.autocomplete`` does); exit 1, printing nothing, without argcomplete."""
+    exit (``argcomplete.autocomplete`` does). Exit 1, printing nothing, without argcomplete or
+    where the hook's variables are not argcomplete's (a Tab never shows a traceback)."""
     try:
         import argcomplete
-    except ImportError:
-        os._exit(1)
-    line = os.environ.get("COMP_LINE", "")
-    point = os.environ.get("COMP_POINT", "")
-    words = line[: int(point) if point.isdigit() else len(line)].split()
-    argcomplete.autocomplete(build_parser(words[int(os.environ["_ARGCOMPLETE"] or 1):]))
-    os._exit(1)  # not reached: autocomplete exits once it has answered
+
+        line, point, skip = os.environ["COMP_LINE"], int(os.environ["COMP_POINT"]), int(os.environ["_ARGCOMPLETE"])
+        argcomplete.autocomplete(build_parser(line[: max(point, 0)].split()[skip:]))
+    except (ImportError, KeyError, ValueError):
+        pass
+    os._exit(1)  # autocomplete exits itself once it has answered
 
 
 def _stopped(signum: int, frame: object) -> NoReturn:

@@ -15,7 +15,7 @@ import re
 import tomllib
 from dataclasses import fields
 
-from slamviz.core.checks import is_positive, shown
+from slamviz.core.checks import is_positive, is_sigma, shown
 from slamviz.core.filters import UPDATE_MODES
 from slamviz.core.models.course import Sigmas
 from slamviz.dataset.text import read_lines
@@ -31,6 +31,8 @@ def read_config(path: str) -> dict[str, float | str]:
     text = "\n".join(read_lines(path))  # a regular text file of a sane size, or a DataError saying what it is
     try:
         table = tomllib.loads(text)
+    except RecursionError:  # tomllib recurses into nested arrays and tables: a few thousand deep is a stack
+        raise DataError(path, None, "not TOML slamviz reads: its arrays or tables nest too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         where = TOML_WHERE.search(message)
@@ -41,8 +43,8 @@ def read_config(path: str) -> dict[str, float | str]:
             raise DataError(path, line, f"unknown setting {key!r}: expected {', '.join(KEYS)}")
         if key == "update" and value not in UPDATE_MODES:
             raise DataError(path, line, f"update = {value!r}: expected one of {', '.join(map(repr, UPDATE_MODES))}")
-        if key in SIGMAS and not is_positive(value):
-            raise DataError(path, line, f"{key} = {shown(value)}: expected a positive number")
+        if key in SIGMAS and not (is_positive(value) and is_sigma(value)):
+            raise DataError(path, line, f"{key} = {shown(value)}: expected a positive number whose square a double holds")
     return {key: float(value) if key in SIGMAS else value for key, value in table.items()}
 
 

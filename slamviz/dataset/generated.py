@@ -25,7 +25,12 @@ def cache_folder() -> Path:
     """Where generated datasets are kept: ``$SLAMVIZ_CACHE``, ``$XDG_CACHE_HOME/slamviz`` or ``~/.cache/slamviz``."""
     if folder := os.environ.get("SLAMVIZ_CACHE"):
         return Path(folder)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "slamviz"
+    if (xdg := os.environ.get("XDG_CACHE_HOME", "")) and os.path.isabs(xdg):  # a relative one is ignored (XDG)
+        return Path(xdg) / "slamviz"
+    try:
+        return Path.home() / ".cache" / "slamviz"
+    except RuntimeError:  # no HOME and no passwd entry (a container's arbitrary uid)
+        raise SlamvizError("no home folder to keep the named datasets in: set SLAMVIZ_CACHE to a writable folder") from None
 
 
 def generated_paths(name: str) -> tuple[Path, Path]:
@@ -36,8 +41,9 @@ def generated_paths(name: str) -> tuple[Path, Path]:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         for path, text in zip(paths, texts):
-            if not path.is_file() or path.read_bytes() != text.encode():  # bytes: a damaged file need not decode
-                _write(path, text.encode())
+            data = text.encode()  # compared as bytes (a damaged file need not decode), the size first (nor fit memory)
+            if not path.is_file() or path.stat().st_size != len(data) or path.read_bytes() != data:
+                _write(path, data)
     except OSError as exc:
         raise SlamvizError(
             f"{name}: cannot write its files into {folder} ({exc.strerror}); set SLAMVIZ_CACHE to a writable folder"

@@ -44,7 +44,7 @@ class Run:
 
     def config(self, base: FilterConfig) -> FilterConfig:
         if self.parameter in SIGMA_NAMES:
-            return dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, **{self.parameter: float(self.value)}))
+            return dataclasses.replace(base, sigmas=dataclasses.replace(base.sigmas, **{self.parameter: self.value}))
         if self.parameter == "pose_sigmas":
             return dataclasses.replace(base, initial_pose_sigmas=self.value)
         if self.parameter in ASSOCIATION_PARAMETERS:
@@ -96,6 +96,8 @@ def check_parameter(name: str) -> None:
 def plan(params: list[tuple[str, list]]) -> list[Run]:
     """One run per value of each parameter (one parameter changed at a time); a ``ConfigError``
     for a parameter with no values (a study that would silently run nothing of it)."""
+    if not params:
+        raise ConfigError("sweep: no setting to vary")
     for name, values in params:
         if not values:
             raise ConfigError(f"sweep: {name} has no values to run")

@@ -36,12 +36,12 @@ class Sigmas:
     @property
     def R(self) -> Matrix:
         """Motion noise R = diag(sigma_x^2, sigma_y^2, sigma_alpha^2), robot frame."""
-        return np.diag([self.sigma_x, self.sigma_y, self.sigma_alpha]) ** 2
+        return np.diag(np.array([self.sigma_x, self.sigma_y, self.sigma_alpha], dtype=np.float64)) ** 2  # squared in doubles, as checked
 
     @property
     def Q(self) -> Matrix:
         """Sensor noise Q = diag(sigma_beta^2, sigma_r^2) for one landmark's (beta, r)."""
-        return np.diag([self.sigma_beta, self.sigma_r]) ** 2
+        return np.diag(np.array([self.sigma_beta, self.sigma_r], dtype=np.float64)) ** 2
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
