@@ -105,9 +105,19 @@ def lab(tmp_path):
 
 
 def _viewer_canvas(page):
-    """The viewer's canvas (the widest on the page), once it has its size."""
-    page.wait_for_function("Math.max(...[...document.querySelectorAll('canvas')].map(c => c.clientWidth), 0) > 400",
-                           timeout=120_000)
+    """The viewer's canvas (the widest on the page), once it has its size; if it never comes, what
+    the page said (its console, the cell's output, the canvases there are) is the failure."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        page.wait_for_function("Math.max(...[...document.querySelectorAll('canvas')].map(c => c.clientWidth), 0) > 400",
+                               timeout=120_000)
+    except PlaywrightTimeout:
+        canvases = page.evaluate("[...document.querySelectorAll('canvas')].map(c => [c.clientWidth, c.clientHeight])")
+        output = page.inner_text(".jp-OutputArea") if page.query_selector(".jp-OutputArea") else "(no output area)"
+        said = "\n".join(page.said[-25:])
+        raise AssertionError(f"the viewer's canvas never came in 120 s; canvases {canvases}; the cell's output:\n"
+                             f"{output[-1500:]}\nthe page's console (last 25):\n{said}") from None
     return max(page.query_selector_all("canvas"), key=lambda c: c.bounding_box()["width"] if c.bounding_box() else 0)
 
 
@@ -128,6 +138,10 @@ def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
         browser = playwright.chromium.launch(executable_path=CHROMIUM, headless=True, args=WEBGL)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 1100})
+            page.said = []  # the console's messages and the page's errors, for a failure to show
+            page.on("console", lambda message: message.type in ("error", "warning", "info", "log")
+                    and page.said.append(f"{message.type}: {message.text[:300]}"))  # not the viewer's debug chatter
+            page.on("pageerror", lambda error: page.said.append(f"page error: {str(error)[:300]}"))
             page.goto(lab)
             _run_the_cell(page)
             before = _settled(page)
