@@ -38,11 +38,13 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def machine_lock(name: str):
-    """Held by one test at a time on this machine, across xdist's workers: Ray's daemons, its
-    default ports and ``ray stop`` are the machine's, not a test's."""
+def machine_lock(name: str, shared: bool = False):
+    """Held by one test at a time on this machine, across xdist's workers (``shared``: by any number
+    of tests at once, but not beside an exclusive holder). "ray": Ray's daemons, its default ports
+    and ``ray stop`` are the machine's, not a test's. "quiet": the browser test, whose software-
+    rendered viewer starved beside the docs' slow pages (studies on every core, gtsam's threads)."""
     with open(Path(tempfile.gettempdir()) / f"slamviz-tests-{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+        fcntl.flock(lock, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         yield
 
 

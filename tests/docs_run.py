@@ -39,8 +39,10 @@ def pages(names: set[str], slow: bool) -> list:
 
 
 def run_page_as_a_reader(page: Path, tmp_path: Path) -> None:
-    """``run_page``, holding the machine's Ray lock for a page that starts Ray, and its ``ray stop`` after."""
-    with machine_lock("ray") if page.name in RAY else contextlib.nullcontext():
+    """``run_page``, holding the machine's Ray lock for a page that starts Ray, and its ``ray stop``
+    after; a slow page holds the "quiet" lock shared, so the browser test does not run beside it."""
+    with (machine_lock("ray") if page.name in RAY else contextlib.nullcontext(),
+          machine_lock("quiet", shared=True) if page.name in SLOW else contextlib.nullcontext()):
         try:
             run_page(page, tmp_path)
         finally:

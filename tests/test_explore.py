@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port, slamviz
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port, machine_lock, slamviz
 
 import slamviz as api
 from slamviz.errors import SlamvizError
@@ -84,24 +84,26 @@ def lab(tmp_path):
     settings = tmp_path / "settings" / "@jupyterlab" / "apputils-extension"
     settings.mkdir(parents=True)
     (settings / "notification.jupyterlab-settings").write_text(json.dumps({"fetchNews": "false", "checkForUpdates": False}))
-    port, token = free_port(), "slamviz-test"
+    token = "slamviz-test"
     env = {**os.environ, "JUPYTERLAB_SETTINGS_DIR": str(tmp_path / "settings"),
            "JUPYTERLAB_WORKSPACES_DIR": str(tmp_path / "workspaces"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime")}
     env.pop("RERUN_NOTEBOOK_ASSET", None)  # explore's own default, inline, is what is tested
-    server = subprocess.Popen(
-        [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip", "127.0.0.1", f"--port={port}",
-         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root",
-         "--LabApp.expose_app_in_browser=True"],
-        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 60
-    while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
-        assert server.poll() is None and time.monotonic() < deadline, "JupyterLab did not start"
-        time.sleep(0.2)
-    try:
-        yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
-    finally:
-        end(server, grace=30)
+    with machine_lock("quiet"):  # not beside the docs' slow pages: see conftest.machine_lock
+        port = free_port()
+        server = subprocess.Popen(
+            [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip", "127.0.0.1", f"--port={port}",
+             f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root",
+             "--LabApp.expose_app_in_browser=True"],
+            cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+        try:
+            deadline = time.monotonic() + 60
+            while socket.socket().connect_ex(("127.0.0.1", port)) != 0:
+                assert server.poll() is None and time.monotonic() < deadline, "JupyterLab did not start"
+                time.sleep(0.2)
+            yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
+        finally:
+            end(server, grace=30)
 
 
 def _viewer_canvas(page):
@@ -125,7 +127,11 @@ def _history(page) -> np.ndarray:
     """The viewer's canvas as pixels, cut to its History view (the top left quarter, below the top bar)."""
     from PIL import Image
 
-    shot = np.asarray(Image.open(io.BytesIO(_viewer_canvas(page).screenshot())).convert("RGB"), dtype=np.int16)
+    # The page's pixels in the canvas's box: an element screenshot waits for the element to hold
+    # still over two animation frames, which a starved software renderer did not give in 30 s;
+    # _settled compares looks itself.
+    box = _viewer_canvas(page).bounding_box()
+    shot = np.asarray(Image.open(io.BytesIO(page.screenshot(clip=box))).convert("RGB"), dtype=np.int16)
     height, width = shot.shape[:2]
     return shot[int(0.1 * height):int(0.55 * height), : width // 2]
 
