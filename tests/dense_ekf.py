@@ -30,8 +30,8 @@ def dense_predict(x, P, d, alpha, R):
     return x, P
 
 
-def dense_update(x, P, slots, zs, Q):
-    """One stacked update with landmarks at x[slots[i]:slots[i]+2] measured as zs[i] = (beta, r)."""
+def dense_linearisation(x, slots, zs):
+    """Full H (2m x n) and the innovation for landmarks at x[slots[i]:slots[i]+2] measured as zs[i] = (beta, r)."""
     n, m = len(x), len(slots)
     H = np.zeros((2 * m, n))
     nu = np.zeros(2 * m)
@@ -43,11 +43,17 @@ def dense_update(x, P, slots, zs, Q):
         H[2 * i + 1, [0, 1, 2, s, s + 1]] = [-dx / r, -dy / r, 0, dx / r, dy / r]
         nu[2 * i] = _wrap(z[0] - _wrap(np.arctan2(dy, dx) - x[2]))
         nu[2 * i + 1] = z[1] - r
-    S = H @ P @ H.T + np.kron(np.eye(m), Q)
+    return H, nu
+
+
+def dense_update(x, P, slots, zs, Q):
+    """One stacked update (``dense_linearisation``), P as (I - K H) P."""
+    H, nu = dense_linearisation(x, slots, zs)
+    S = H @ P @ H.T + np.kron(np.eye(len(slots)), Q)
     K = P @ H.T @ np.linalg.inv(S)
     x = x + K @ nu
     x[2] = _wrap(x[2])
-    P = (np.eye(n) - K @ H) @ P
+    P = (np.eye(len(x)) - K @ H) @ P
     return x, P
 
 

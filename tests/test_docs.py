@@ -62,3 +62,10 @@ def test_the_readmes_main_command_is_the_one_getting_started_runs():
     command = re.search(r"<!-- main-command -->\n```sh\n(.*?)\n```", readme, re.S)[1]
     page = next(b for b in blocks(DOCS / "getting-started.md") if b.lang == "sh")
     assert command in page.text.splitlines()
+
+
+def test_the_filter_variant_the_architecture_page_shows_is_the_shipped_one():
+    """docs/architecture.md's complete variant is slamviz/core/filters/joseph.py, word for word."""
+    shipped = (ROOT / "slamviz" / "core" / "filters" / "joseph.py").read_text()
+    shown = [b.text for b in blocks(DOCS / "architecture.md") if b.lang == "python"]
+    assert shipped.strip() in [text.strip() for text in shown]

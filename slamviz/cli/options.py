@@ -256,7 +256,8 @@ def add_scale_options(parser: argparse.ArgumentParser) -> None:
         "--form", choices=FORMS, default="full",
         help="full: every update downdates all of P, O(n^2) per step (default); compressed: only the region "
         "around the robot, with one global update of the rest when the robot leaves it (Guivant & Nebot): "
-        "the same x and P, cheaper where the region is small against the map",
+        "the same x and P, cheaper where the region is small against the map; joseph: the full form with P "
+        "written as (I - K H) P (I - K H)^T + K Q K^T, PSD for any gain, O(n^2 m) more per update (for teaching the two forms)",
     )
     group.add_argument(
         "--region-radius", type=positive_float, default=region.radius, metavar="M",

@@ -18,6 +18,7 @@ from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
+from slamviz.core.filters.joseph import JosephEkf
 from slamviz.core.filters.protocol import (
     CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped,
     Settles, capability, unplaced,
@@ -27,11 +28,11 @@ from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
     "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
-    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "JosephEkf", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles",
     "association_method", "capability", "filter_for",
 ]
 
-FILTERS = {"full": EkfSlam, "compressed": CompressedEkf}
+FILTERS = {"full": EkfSlam, "compressed": CompressedEkf, "joseph": JosephEkf}
 MAX_SCAN_RETURNS = 2000  # a scan's returns that association takes (a lidar's landmarks per scan: tens)
 
 

@@ -299,8 +299,21 @@ class EkfSlam:
         prior_blocks = landmark_blocks(P, starts)
         x += white @ W_t
         x[2] = wrap(x[2])
-        downdate_lower(P, W_t)
-        return lin.corrected(S, L, W_t, white, self._innovations(lin, S, prior_blocks, scale))
+        done = lin.corrected(S, L, W_t, white)
+        self.update_covariance(done)
+        return done.corrected(S, L, W_t, white, self._innovations(lin, S, prior_blocks, scale))
+
+    def update_covariance(self, lin: Linearisation) -> None:
+        """P -= W W^T (= (I - K H) P), in place on the stored lower triangle (BLAS syrk), for the
+        corrected ``lin`` (its W^T = L^-1 H P, S = L L^T, H's blocks and Q). What a variant overrides
+        to write P another way (``joseph.py``), through ``P`` and ``set_covariance``."""
+        downdate_lower(self._P, lin.W_t)
+
+    def set_covariance(self, P: Matrix) -> None:
+        """Make ``P`` (n x n, symmetric, the state's order) the state's covariance."""
+        if np.shape(P) != self._P.shape:
+            raise ValueError(f"a covariance of shape {np.shape(P)} for a state of {len(self._x)} entries")
+        self._P[...] = P
 
     def _innovations(self, lin: Linearisation, S: Matrix, prior_blocks: Matrix, scale) -> tuple[Innovation, ...]:
         """The per-landmark results of a correction, sharing read-only arrays."""

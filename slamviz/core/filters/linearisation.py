@@ -61,6 +61,7 @@ class Linearisation:
         out += np.matmul(self.H_landmark, landmark_rows).reshape(d * m, -1)
         return out
 
-    def corrected(self, S: Matrix, L: Matrix, W_t: Matrix, white: Vector, innovations: tuple[Innovation, ...]) -> Linearisation:
-        """This linearisation with what its correction computed."""
+    def corrected(self, S: Matrix, L: Matrix, W_t: Matrix, white: Vector,
+                  innovations: tuple[Innovation, ...] = ()) -> Linearisation:
+        """This linearisation with what its correction computed (the innovations once P is updated)."""
         return dataclasses.replace(self, S=S, L=L, W_t=W_t, white=white, innovations=innovations)

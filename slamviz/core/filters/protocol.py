@@ -22,8 +22,8 @@ from slamviz.core.reprs import changed, numbers_text
 from slamviz.core.steps import InitStep, PoseBelief, PredictStep, State, StateSnapshot, UpdateStep
 
 T = TypeVar("T")
-Form = Literal["full", "compressed"]
-FORMS: tuple[Form, ...] = ("full", "compressed")
+Form = Literal["full", "compressed", "joseph"]
+FORMS: tuple[Form, ...] = ("full", "compressed", "joseph")
 UpdateMode = Literal["sequential", "batch"]
 CrossCov = Literal["zero", "exact"]
 UPDATE_MODES: tuple[UpdateMode, ...] = ("sequential", "batch")
