@@ -65,8 +65,12 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
                              ["play", "TMP/g.log", "--save", "REC"]], {
         "history-all-past-steps": "60 landmarks without ids, one clutter return per scan, JCBB, 300 steps: the true "
         "landmarks' T<n> names around the edge where they fit, the map's few L<n> names apart, no carpet of names. "
-        "The interior is a tangle of 300 steps' ellipses, and the association itself (pairings, mistakes) does not "
-        "show at this scale: a scan view is still to come (#24 item 3).",
+        "The interior is a tangle of 300 steps' ellipses: the association itself (pairings, mistakes) does not "
+        "show at this scale, which is what the Scan view is for.",
+        "scan": "The Scan tab at the last step: a window 10 m either side of the robot (blue ellipse, white heading) that "
+        "follows it, with each return's pairing line (turquoise), the gates it was judged against (olive), two "
+        "clutter returns that started landmarks (lilac, labelled) and the true landmarks' crosses beside the map's: "
+        "the association reads at this scale. No pairing is wrong at this step (a wrong one is a crimson line with a cross).",
     }),
     "city-compressed": ([["simulate", "city", "--landmarks", "2000", "--steps", "400", "--format", "log", "-o", "TMP/c.log"],
                          ["play", "TMP/c.log", "--form", "compressed", "--forget-beyond", "30", "--save", "REC"]], {
@@ -75,7 +79,7 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
         "region and the forgotten landmarks' rings are too small to make out at this scale.",
     }),
     "compare-victoria-park": ([["compare", "victoria-park", "--save", "REC"]], {
-        "ekf-white-thick-batch-optimum-gold-dead-reckoning-violet": "Victoria Park: the EKF's map (white path and "
+        "ekf-white-green-ellipses-batch-optimum-gold-its-marginals-dead-reckoning-violet": "Victoria Park: the EKF's map (white path and "
         "points) against gtsam's batch optimum (gold) on a metric grid, the dead reckoning (violet) far off; at this "
         "width the x numbers run into each other.",
     }),

@@ -341,8 +341,53 @@ def test_every_wrong_pairing_is_drawn_where_it_was_made(tmp_path, capsys):
     assert code == 0, err
     _, stdout, _ = run_cli(capsys, "eval", data, "--association", "nn", "--json")
     verdicts = json.loads(stdout)["association"]["verdicts"]
-    mistakes = sum(len(row["LineStrips2D:strips"] or []) for _, row in rrd.rows(out, "/world/association/mistakes"))
-    assert mistakes == verdicts["wrong"] + verdicts["spurious"] > 0
+    lines = 0
+    for _, row in rrd.rows(out, "/world/association/mistakes"):
+        strips = np.array(row["LineStrips2D:strips"] or [], dtype=np.float64).reshape(-1, 2, 2)
+        k = len(strips) // 3  # k pairing lines, then a cross of two strokes on each
+        assert len(strips) == 3 * k
+        middles, crosses = strips[:k].mean(axis=1), strips[k:].reshape(k, 2, 2, 2)  # (line, stroke, end, xy)
+        np.testing.assert_allclose(crosses.mean(axis=2), np.stack([middles, middles], axis=1), atol=1e-4)
+        lines += k
+    assert lines == verdicts["wrong"] + verdicts["spurious"] > 0
+
+
+def test_the_scan_view_follows_the_robot_through_the_run(scan_log, tmp_path, capsys):
+    """Its origin, world/scan, sits at each scan's predicted pose (where the returns were placed
+    from), y flipped as the world is; its window is the farthest return plus a quarter."""
+    out = tmp_path / "scan.rrd"
+    code, _, err = run_cli(capsys, "play", scan_log, "--save", out, *FILTER)
+    assert code == 0, err
+    data = load(scan_log)
+    config = FilterConfig(sigmas=Sigmas(sigma_x=0.1, sigma_y=0.05, sigma_alpha=0.03))
+    priors = {k: (step.prior if hasattr(step, "prior") else step.pose).mean  # the first scan's: the start
+              for k, step in enumerate(run_steps(filter_for(data, config), data))
+              if getattr(step, "association", None) is not None}
+    frames = {step: row for step, row in rrd.rows(out, "/world/scan") if step is not None}
+    assert set(frames) == set(priors) and len(frames) > 10
+    for step, row in frames.items():
+        np.testing.assert_allclose(row["Transform3D:translation"][0][:2], priors[step][:2], atol=1e-5)
+        assert row["Transform3D:scale"][0] == [1.0, -1.0, 1.0]
+    reach = 1.25 * max(float(r.z[:, 1].max()) for r in (data.first, *data.records) if isinstance(r, Measurement))
+    bounds = rrd.view_bounds(out)["Scan (around the robot)"]
+    np.testing.assert_allclose([bounds["x_range"], bounds["y_range"]], [[-reach, reach]] * 2, rtol=1e-6)
+    assert rrd.blueprint_views(out)["Scan (around the robot)"] == "2D"
+
+
+def test_a_run_with_the_datas_ids_has_no_scan_view(tmp_path, capsys):
+    out = tmp_path / "known.rrd"
+    code, _, err = run_cli(capsys, "play", BUNDLED_DATA, "--save", out)
+    assert code == 0, err
+    assert "Scan (around the robot)" not in rrd.blueprint_views(out) and "/world/scan" not in rrd.entities(out)
+
+
+def test_the_association_palette_is_its_own():
+    """No verdict is drawn in a course colour (each of those means something else in the same view)."""
+    from slamviz.sinks.rerun import style
+    from slamviz.sinks.rerun.association import COLORS
+
+    course = {style.PREDICTED, style.UPDATED, style.NEW_LANDMARK, style.UPDATED_LANDMARK, style.TRUTH, style.ESTIMATE}
+    assert not course & {tuple(color[:3]) for color in COLORS.values()}
 
 
 def test_known_association_on_scans_is_one_clear_line(scan_log, capsys):

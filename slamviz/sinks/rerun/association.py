@@ -8,7 +8,9 @@ set of landmark positions whose predicted return is inside the gate: the ellipse
 of C_j = H_j P H_j^T + Q mapped into the world through H_landmark^-1); ``metrics/association/``
 ``per_scan/{correct,wrong,spurious,missed}``, ``so_far/{precision,recall}`` (with truth),
 ``map/{landmarks,true_landmarks_seen}`` and ``jcbb_nodes``; with truth also
-``world/association/mistakes``, each wrong or clutter pairing, which History keeps.
+``world/association/mistakes``, each wrong or clutter pairing crossed, which History keeps. And
+``world/scan``: a frame at the predicted pose (translated there, y flipped as the world is), the
+origin of the Scan view, which follows the robot with it.
 """
 
 from __future__ import annotations
@@ -25,18 +27,20 @@ from slamviz.core.steps import State
 from slamviz.sinks.rerun import style
 
 GREY = (150, 150, 150)
-#: Colours by verdict against the truth, and by decision where the truth is not known.
+#: Colours by verdict against the truth, and by decision where the truth is not known: a palette of
+#: the association's own (none is a course colour: magenta, blue, red, green, gold, white), the
+#: mistakes the hot ones, and marked with a cross as well.
 COLORS = {
-    "correct": style.UPDATED_LANDMARK,
-    "wrong": style.NEW_LANDMARK,
-    "spurious": (255, 60, 160),
-    "missed": style.HEADING,
+    "correct": (60, 200, 200),  # turquoise
+    "wrong": (255, 0, 110),  # crimson
+    "spurious": (200, 120, 255),  # lilac: clutter paired with a landmark
+    "missed": style.HEADING,  # orange (the association's alone)
     "duplicate": style.HEADING,
-    "new": style.TRUTH,
-    "clutter-new": (255, 60, 160),
+    "new": (255, 180, 220),  # pale pink
+    "clutter-new": (200, 120, 255),
     "discarded": GREY,
     "clutter-discarded": GREY,
-    "paired": style.UPDATED,
+    "paired": (60, 200, 200),
 }
 GATE = (200, 200, 120, 150)
 METRICS = ("correct", "wrong", "spurious", "missed")
@@ -49,6 +53,15 @@ def gate_ellipses(association: Association) -> Matrix:
     if not len(association.gate_ids):
         return np.zeros((0, 2, 2))
     return ellipse_points(association.gate_centres, association.gate_covariances, np.sqrt(association.gate_threshold))
+
+
+def mistake_crosses(lines: Matrix) -> Matrix:
+    """A cross (two strokes, (2k, 2, 2)) at the middle of each of the k lines (k, 2, 2), each
+    stroke a fifth of its line's length: a wrong pairing marked by its shape as well as its colour."""
+    middle = lines.mean(axis=1)[:, None]  # (k, 1, 2)
+    half = 0.1 * np.maximum(np.linalg.norm(lines[:, 1] - lines[:, 0], axis=1), 1e-3)  # (k,)
+    offsets = half[:, None, None] * (np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2))[None]  # (k, 2 strokes, 2)
+    return np.stack([middle - offsets, middle + offsets], axis=2).reshape(-1, 2, 2)
 
 
 def log_association(recorder, association: Association, pose: np.ndarray, state: State, models: Models) -> None:
@@ -68,15 +81,20 @@ def log_association(recorder, association: Association, pose: np.ndarray, state:
         if r.decision == "paired" and r.landmark in ids
     ]
     strips = np.array([[a, b] for a, b, _ in pairs]).reshape(-1, 2, 2)
+    wrong = np.array([r.verdict in MISTAKES for r in association.returns if r.decision == "paired" and r.landmark in ids],
+                     dtype=bool)
+    crosses = mistake_crosses(strips[wrong])
+    colors = [c for _, _, c in pairs] + [COLORS["wrong"]] * len(crosses)
     recorder.gather(
-        "world/association/pairs", rr.LineStrips2D, strips=strips, colors=[c for _, _, c in pairs] or [GREY], radii=[style.LINE]
+        "world/association/pairs", rr.LineStrips2D, strips=np.concatenate([strips, crosses]), colors=colors or [GREY],
+        radii=[style.LINE],
     )
-    if association.labelled:  # every wrong pairing stays in History: where the map was damaged
-        wrong = [r.verdict in MISTAKES for r in association.returns if r.decision == "paired" and r.landmark in ids]
+    if association.labelled:  # every wrong pairing stays in History, crossed: where the map was damaged
         recorder.gather(
-            "world/association/mistakes", rr.LineStrips2D, strips=strips[np.array(wrong, dtype=bool)],
+            "world/association/mistakes", rr.LineStrips2D, strips=np.concatenate([strips[wrong], crosses]),
             colors=[COLORS["wrong"]], radii=[style.LINE],
         )
+    recorder.gather("world/scan", rr.Transform3D, translation=[[pose[0], pose[1], 0.0]], scale=[[1.0, -1.0, 1.0]])
     recorder.gather(
         "world/association/gates", rr.LineStrips2D, strips=gate_ellipses(association), colors=[GATE], radii=[style.THIN]
     )

@@ -48,24 +48,37 @@ def last_of_every(every: int) -> rrb.VisibleTimeRanges:
     ])
 
 
+def sightings(dataset: Dataset, config: FilterConfig):
+    """(dead-reckoned position (2,), the points it sees (k, 2)) for each measurement, and each
+    pose of the dead-reckoned path with no points: what the views must hold, before the run."""
+    models = models_for(dataset, config.sigmas)
+    pose = np.array(config.initial_pose, dtype=np.float64)
+    yield pose[:2], np.zeros((0, 2))
+    for record in (dataset.first, *dataset.records):
+        if isinstance(record, Measurement):
+            yield pose[:2], models.points(pose, record)
+        else:
+            pose = models.motion.move(pose, record)[0]
+            yield pose[:2], np.zeros((0, 2))
+
+
 def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
     seen from it and the dataset's truth, with a margin: known before the filter runs."""
     truth = dataset.truth
-    models = models_for(dataset, config.sigmas)
-    pose = np.array(config.initial_pose, dtype=np.float64)
-    points = [pose[None, :2]]
-    for record in (dataset.first, *dataset.records):  # the dead-reckoned path and what it sees
-        if isinstance(record, Measurement):
-            points.append(models.points(pose, record))
-        else:
-            pose = models.motion.move(pose, record)[0]
-            points.append(pose[None, :2])
+    points = [np.vstack([position[None], seen]) for position, seen in sightings(dataset, config)]
     if truth is not None:
         points.append(truth.positions(sorted(truth.landmarks)))
         if truth.poses is not None:
             points.append(truth.poses[:, :2])
     return bounds_of(np.vstack(points))
+
+
+def scan_reach(dataset: Dataset, config: FilterConfig) -> float:
+    """The Scan view's half-width: the farthest return from the robot in the data, plus a quarter."""
+    far = max((float(np.max(np.linalg.norm(seen - position, axis=1), initial=0.0))
+               for position, seen in sightings(dataset, config)), default=0.0)
+    return 1.25 * far if np.isfinite(far) and far > 0 else 10.0
 
 
 def play_blueprint(
@@ -81,43 +94,34 @@ def play_blueprint(
     ``play --watch``, its "This try" panel first among the documents; ``compact``: for a notebook
     cell's width (``slamviz.explore``)."""
     poses = dataset.truth is not None and dataset.truth.poses is not None
-    associated = association_method(dataset, config) != "known"
+    reach = scan_reach(dataset, config) if association_method(dataset, config) != "known" else None
     return default_blueprint(
-        world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, association=associated,
+        world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, scan=reach,
         scale=config.at_scale, tops=tops, smoother_every=smoother_every, watching=watching, compact=compact,
     )
 
 
 def default_blueprint(
-    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, association: bool = False, scale: bool = False,
+    bounds: Matrix, pose_truth: bool = False, comparison: bool = False, scan: float | None = None, scale: bool = False,
     tops: dict[str, float] | None = None, smoother_every: int | None = None, watching: bool = False,
     compact: bool = False,
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
-    difference from the reference (P difference heatmap, largest state error); with
-    ``association`` the association's metrics (its returns, pairs and gates show at each update);
+    difference from the reference (P difference heatmap, largest state error); with ``scan`` (the
+    association's runs: a half-width in metres) the Scan view, a window that follows the robot, in
+    front of the current step's, and the association's metrics (returns, pairs and gates show at each update);
     with ``scale`` the state's size, each step's and each global update's cost; with
     ``smoother_every`` the EKF's distance from the smoother first and the smoother's sigmas named;
     ``watching``: with a "This try" panel first among the documents; ``compact``: the world views above,
     the metrics, heatmaps, and the legend and documents in a row below (a notebook cell is 800 to 1000 px wide)."""
     visual_bounds = y_up_bounds(bounds)
     history = history_view("History (all past steps)", "", visual_bounds, smoother_every)
-    current = rrb.Spatial2DView(
-        name="Current step",
-        origin="/",
-        contents=[
-            "+ /world/**", "- /world/robot/covariance/predicted", "- /world/robot/covariance/updated",
-            "- /world/landmarks/covariance/history",
-        ],
-        visual_bounds=visual_bounds,
-        overrides={
-            "/world/measurements": NOW_ONLY,
-            "/world/robot/trajectory": PATH_SO_FAR,
-            "/world/reference/trajectory": PATH_SO_FAR,
-            **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
-        },
-    )
+    current = current_view("Current step", "/", visual_bounds)
+    if scan is not None:
+        current = rrb.Tabs(current_view("Scan (around the robot)", "/world/scan",
+                                        rrb.VisualBounds2D(x_range=[-scan, scan], y_range=[-scan, scan]), SCAN_LEAVES),
+                           current)
     tensors = [heatmap_view("P", "/heatmaps/P"), heatmap_view("Correlation", "/heatmaps/correlation")]
     tensors.append(rrb.TensorView(
         name="P (values)",
@@ -162,7 +166,7 @@ def default_blueprint(
         parts = {"state_size": "state size", "step_ms": "filter ms per step", "global_update_s": "global updates (s)"}
         views = [plot(name, f"/metrics/scale/{path}") for path, name in parts.items()]
         series.insert(0, rrb.Horizontal(*views, name="Scale"))
-    if association:
+    if scan is not None:
         parts = {"per_scan": "per scan", "so_far": "precision, recall", "map": "map vs truth", "jcbb_nodes": "JCBB nodes"}
         views = [rrb.TimeSeriesView(name=name, origin=f"/metrics/association/{path}") for path, name in parts.items()]
         series.insert(0, rrb.Horizontal(*views, name="Association"))
@@ -226,6 +230,33 @@ def y_up_bounds(bounds: Matrix) -> rrb.VisualBounds2D:
     y-flip (Transform3D at .../world), so the view's y is -y."""
     (x_min, x_max), (y_min, y_max) = bounds
     return rrb.VisualBounds2D(x_range=[x_min, x_max], y_range=[-y_max, -y_min])
+
+
+#: What the Scan view leaves out of the current step's: the paths across the whole world, the rays
+#: (the returns and their pairing lines say it) and the estimate-to-truth lines.
+SCAN_LEAVES = ("/world/robot/trajectory", "/world/robot/truth/trajectory", "/world/robot/dead_reckoning",
+               "/world/measurements", "/world/landmarks/errors")
+
+
+def current_view(name: str, origin: str, visual_bounds: rrb.VisualBounds2D, leave: tuple[str, ...] = ()) -> rrb.Spatial2DView:
+    """The world at the cursor's step only (no past ellipses), seen from ``origin``'s frame: the
+    root (the world's bounds) or ``/world/scan``, which the association logs at the robot; without
+    the entities ``leave``."""
+    return rrb.Spatial2DView(
+        name=name,
+        origin=origin,
+        contents=[
+            "+ /world/**", "- /world/robot/covariance/predicted", "- /world/robot/covariance/updated",
+            "- /world/landmarks/covariance/history", *(f"- {path}" for path in leave),
+        ],
+        visual_bounds=visual_bounds,
+        overrides={
+            "/world/measurements": NOW_ONLY,
+            "/world/robot/trajectory": PATH_SO_FAR,
+            "/world/reference/trajectory": PATH_SO_FAR,
+            **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
+        },
+    )
 
 
 def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D,

@@ -24,6 +24,8 @@ CAPTIONS = {
     "blue updated pose; red new, green updated landmarks)",
     "Current step": "The current step: the pose, what each measurement says of its landmark (a ray, a ring or a "
     "line of sight: see the legend) and the landmark estimates",
+    "Scan (around the robot)": "The last scan, in a window that follows the robot: each return, the gates it was "
+    "judged against, its pairing (crossed where the truth says it is wrong) and the map around it",
     "P": "The covariance P",
     "Correlation": "The correlations of P",
     "Legend": "What the colours of the world views mean",

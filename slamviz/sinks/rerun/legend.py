@@ -11,7 +11,7 @@ from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
 from slamviz.core.records import Dataset
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.association import COLORS
+from slamviz.sinks.rerun.association import COLORS, GATE
 
 #: (colour, words) of what every play recording draws.
 ALWAYS = [
@@ -39,7 +39,10 @@ def legend_entries(
     entries = [*ALWAYS, (style.RAY, models.sighting)]
     entries += TRUTH if truth else []
     entries += POSE_TRUTH if pose_truth else []
-    entries += [(color, f"return: {verdict}") for verdict, color in (association or {}).items()]
+    if association:
+        entries += [(color, f"return: {verdict}") for verdict, color in association.items()]
+        entries += [(association["wrong"], "crossed line: a wrong or clutter pairing"),
+                    (GATE, "gate: where a landmark's return may fall")]
     entries += SCALE if scale else []
     return entries
 
