@@ -156,3 +156,20 @@ def test_a_huge_token_is_echoed_cut_with_its_length(tmp_path, capsys, content, s
     line = one_line_error(*run_cli(capsys, "eval", tmp_path / "d.txt"))
     assert len(line) < 250, line[:300]
     assert f"found {shown[:SHOWN]!r}... ({len(shown)} characters)" in line
+
+
+@pytest.mark.parametrize("name, text, line", [
+    ("course.txt", "0.0 5.0 0.2 4.0\n1.0 0.0\n1e308 5.0 0.2 4.0\n", 3),
+    ("course.txt", "0.0 5.0 -2e6 4.0\n", 1),
+    ("b.log", "slamviz-log 1\nsetting sensor bearing\nobserve 0 0.2\ncontrol 1.0 0.1\nobserve 0 -3e7\n", 5),
+])
+def test_a_bearing_beyond_any_angle_is_refused_at_its_line(tmp_path, capsys, name, text, line):
+    """Wrapping 1e308 rad returns noise (the map had a landmark at (-9.3, -6.8) from it)."""
+    (tmp_path / name).write_text(text)
+    one_line_error(*run_cli(capsys, "eval", tmp_path / name), f"{name}:{line}: a bearing of", "rad")
+
+
+def test_a_bearing_of_a_few_turns_is_read_as_its_angle(tmp_path):
+    (tmp_path / "turns.txt").write_text(f"{0.3 + 4 * np.pi!r} 5.0 0.2 4.0\n1.0 0.0\n0.3 5.0 0.2 4.0\n")
+    data = load(tmp_path / "turns.txt")
+    assert data.first.z[0, 0] == pytest.approx(0.3 + 4 * np.pi)

@@ -11,7 +11,11 @@ from __future__ import annotations
 import dataclasses
 import os
 
-from slamviz.core.records import Dataset
+import numpy as np
+
+from slamviz.core.models import models_for
+from slamviz.core.models.sigmas import Sigmas
+from slamviz.core.records import Dataset, Measurement
 from slamviz.dataset.course import format_course, format_truth, parse_course, parse_truth
 from slamviz.dataset.g2o import format_g2o, is_g2o, parse_g2o
 from slamviz.dataset.isam import is_isam, parse_isam
@@ -20,12 +24,17 @@ from slamviz.dataset.named import is_named, named_files
 from slamviz.dataset.plaza import NAMES as PLAZA
 from slamviz.dataset.plaza import parse_plaza
 from slamviz.dataset.text import read_lines
-from slamviz.errors import SlamvizError
+from slamviz.core.checks import shown
+from slamviz.errors import DataError, SlamvizError
 
 __all__ = [
     "format_course", "format_g2o", "format_log", "format_truth", "load", "parse_course", "parse_g2o", "parse_isam",
     "parse_log", "parse_truth",
 ]
+
+#: rad: a bearing beyond this is no angle a sensor gives (a double holds it to worse than 1e-10
+#: rad, and at 1e16 not at all: wrapping returns noise); within it, any number of turns is read.
+MAX_ANGLE = 1e6
 
 
 def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
@@ -68,6 +77,7 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
         dataset = parse_g2o(path, lines)
     else:
         dataset = parse_isam(path, lines) if is_isam(lines) else parse_course(path, lines)
+    _check_angles(dataset)
     if truth is None:
         return dataset
     if dataset.format == "log":
@@ -77,3 +87,18 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
             f"{dataset.path}: --truth lists landmarks in measurement order, which iSAM files do not have, nor g2o files"
         )
     return dataclasses.replace(dataset, truth=parse_truth(truth, dataset.k))
+
+
+def _check_angles(dataset: Dataset) -> None:
+    """``FILE:LINE`` of the first measured angle (a bearing: the model's angle components) beyond
+    ``MAX_ANGLE`` in magnitude."""
+    components = models_for(dataset, Sigmas()).measurement.components
+    angles = [i for i, (_, is_angle) in enumerate(components) if is_angle]
+    seen = [r for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) and len(r.z)]
+    if not angles or not seen or np.abs(np.concatenate([r.z[:, angles] for r in seen])).max() <= MAX_ANGLE:
+        return
+    record = next(r for r in seen if np.abs(r.z[:, angles]).max() > MAX_ANGLE)
+    value = float(record.z[:, angles].flat[np.abs(record.z[:, angles]).argmax()])
+    raise DataError(dataset.path, record.line, f"a bearing of {shown(value)} rad: beyond {MAX_ANGLE:g} rad in "
+                    "magnitude an angle is lost in rounding (bearings are radians, a few turns at most)")
+
