@@ -79,9 +79,9 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
         "region and the forgotten landmarks' rings are too small to make out at this scale.",
     }),
     "compare-victoria-park": ([["compare", "victoria-park", "--save", "REC"]], {
-        "ekf-white-green-ellipses-batch-optimum-gold-its-marginals-dead-reckoning-violet": "Victoria Park: the EKF's map (white path and "
-        "points) against gtsam's batch optimum (gold) on a metric grid, the dead reckoning (violet) far off; at this "
-        "width the x numbers run into each other.",
+        "ekf-white-green-ellipses-batch-optimum-gold-its-marginals-dead-reckoning-violet": "Victoria Park: the EKF's map "
+        "(white path and points) against gtsam's batch optimum (gold) on a metric grid, the dead reckoning (violet) far "
+        "off; the x numbers every second line (100 m), so that they keep apart at this width.",
     }),
     "student-bug": ([["play", str(DATA), "--truth", str(TRUTH), "--filter", str(STUDENT), "--save", "REC"]], {
         "history-all-past-steps": "A student's update with a bug: the frame holds both runs, the reference's cyan "

@@ -424,3 +424,25 @@ def test_the_sigma_plots_run_from_zero_in_the_layout_sent_at_the_end(recording):
         top = max(v for _, row in rrd.rows(recording, entity) for v in row.get("Scalars:scalars") or [])
         low, high = refit[name]
         assert low == 0.0 and top <= high <= 1.1 * top
+
+
+@pytest.mark.parametrize("bounds, every", [
+    ([[-3.0, 15.0], [-3.0, 17.0]], 1),  # the course: "14 m" fits between two lines
+    ([[-230.0, 290.0], [-170.0, 310.0]], 2),  # Victoria Park: "-150 m" does not, at 50 m lines
+])
+def test_the_x_grid_numbers_never_run_together(bounds, every):
+    """At the narrowest a world view is drawn (VIEW_PX), neighbouring x numbers keep apart by the
+    widest one's width and a gap; the y numbers, stacked, are all kept."""
+    from slamviz.sinks.rerun.world import CHAR_PX, GAP_PX, VIEW_PX, grid_spacing, log_grid, span
+
+    logged = {}
+    log_grid(lambda path, archetype, **_: logged.setdefault(path, archetype), np.array(bounds))
+    numbers = logged["world/grid/numbers"]
+    where = np.array(numbers.positions.as_arrow_array().to_pylist())
+    labels = numbers.labels.as_arrow_array().to_pylist()
+    xs = np.sort(where[where[:, 1] == where[:, 1].min()][:, 0])
+    step = grid_spacing(span(np.array(bounds)))
+    assert len(xs) >= 3 and np.allclose(np.diff(xs), every * step)
+    metres_per_px = (bounds[0][1] - bounds[0][0]) / VIEW_PX
+    assert every * step / metres_per_px >= max(map(len, labels)) * CHAR_PX + GAP_PX
+    assert (where[:, 0] == where[:, 0].min()).sum() >= 3  # the y column

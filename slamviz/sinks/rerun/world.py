@@ -20,6 +20,9 @@ MARK = 0.012  # a truth cross's half arm, as a share of the span
 NEIGHBOUR_SHARE = 0.3  # ... and at most this share of the true landmarks' typical spacing
 HEADING = 0.05  # the heading arrow's length, as a share of the span
 NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edges, as a share of the span
+#: The narrowest a world view is drawn (px: a figure's half, the layout's History), a grid number's
+#: character and the gap between two numbers there: the x numbers are thinned to fit it.
+VIEW_PX, CHAR_PX, GAP_PX = 600, 8, 16
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
 OUTLINE = (0, 0, 0, 200)
@@ -72,9 +75,22 @@ def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
     inside = NUMBER_INSET * span(view)  # on an edge the viewer clips them
     # Clear of the corner where the two rows of numbers meet ("-5 m" on "-5 m"; "-10 m" cut to "10 m").
     xs, ys = xs[(vx0 + 2 * inside <= xs) & (xs <= vx1)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
+    xs = xs[np.round(xs / step) % x_number_every(xs, step, vx1 - vx0) == 0]
     where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
-    text = [f"{0.0 if abs(v) < step * 1e-9 else v:g} m" for v in (*xs, *ys)]
+    text = [grid_number(v, step) for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
+
+
+def grid_number(value: float, step: float) -> str:
+    return f"{0.0 if abs(value) < step * 1e-9 else value:g} m"
+
+
+def x_number_every(xs: Matrix, step: float, width: float) -> int:
+    """Number every k-th vertical line (1, 2, 5 or 10): the fewest that keep the widest number and
+    a gap inside each interval at ``VIEW_PX`` across ``width`` metres (the y numbers are stacked
+    and need none; "-150 m-100 m" ran together on Victoria Park's compare)."""
+    needed = max((len(grid_number(x, step)) for x in xs), default=0) * CHAR_PX + GAP_PX
+    return next((k for k in (1, 2, 5) if k * step * VIEW_PX / width >= needed), 10)
 
 
 def crosses(points: Matrix, arm: float) -> np.ndarray:
