@@ -59,6 +59,14 @@ def test_the_bundled_run_equals_the_short_form(update):
     np.testing.assert_allclose(P_joseph, P_short, atol=1e-12)
 
 
+def test_form_joseph_builds_the_joseph_variant_behind_its_layers():
+    from slamviz.core.filters import Forgetting, capability
+
+    config = FilterConfig(form="joseph", forgetting=Forgetting(beyond=10.0))
+    engine = filter_for(parse_course(BUNDLED_DATA), config)
+    assert capability(engine, JosephEkf) is not None and not isinstance(filter_for(parse_course(BUNDLED_DATA)), JosephEkf)
+
+
 def test_a_covariance_of_another_shape_is_refused():
     engine = JosephEkf()
     with pytest.raises(ValueError, match=r"a covariance of shape \(4, 4\) for a state of 3 entries"):

@@ -25,7 +25,7 @@ REFUSED = [
     (lambda: slamviz.Sigmas(sigma_x=1e200), "Sigmas.sigma_x = 1e+200: its variance overflows in double precision"),
     (lambda: FilterConfig(update="bach"), "FilterConfig.update: expected one of 'sequential', 'batch', found 'bach'"),
     (lambda: FilterConfig(init_cross_cov="full"), "FilterConfig.init_cross_cov: expected one of 'zero', 'exact', found 'full'"),
-    (lambda: FilterConfig(form="sparse"), "FilterConfig.form: expected one of 'full', 'compressed', found 'sparse'"),
+    (lambda: FilterConfig(form="sparse"), "FilterConfig.form: expected one of 'full', 'compressed', 'joseph', found 'sparse'"),
     (lambda: FilterConfig(jacobians="fej"), "FilterConfig.jacobians: expected one of 'current', 'first-estimate', "),
     (lambda: FilterConfig(sigmas=(0.1, 0.1)), "FilterConfig.sigmas: expected a Sigmas, found (0.1, 0.1)"),
     (lambda: FilterConfig(initial_pose=(0, math.inf, 0)), "FilterConfig.initial_pose[1]: expected a finite number, found inf"),

@@ -90,8 +90,8 @@ def load(data: str | os.PathLike[str], truth: str | None = None) -> Dataset:
 
 
 def _check_angles(dataset: Dataset) -> None:
-    """``FILE:LINE`` of the first measured angle (a bearing: the model's angle components) beyond
-    ``MAX_ANGLE`` in magnitude."""
+    """A DataError at the first measured angle (a bearing: the model's angle components) beyond
+    ``MAX_ANGLE`` in magnitude, naming its file and line."""
     components = models_for(dataset, Sigmas()).measurement.components
     angles = [i for i, (_, is_angle) in enumerate(components) if is_angle]
     seen = [r for r in (dataset.first, *dataset.records) if isinstance(r, Measurement) and len(r.z)]
@@ -99,6 +99,6 @@ def _check_angles(dataset: Dataset) -> None:
         return
     record = next(r for r in seen if np.abs(r.z[:, angles]).max() > MAX_ANGLE)
     value = float(record.z[:, angles].flat[np.abs(record.z[:, angles]).argmax()])
-    raise DataError(dataset.path, record.line, f"a bearing of {shown(value)} rad: beyond {MAX_ANGLE:g} rad in "
+    raise DataError(dataset.path, record.line, f"a bearing of {shown(value)} rad: beyond {MAX_ANGLE:,.0f} rad in "
                     "magnitude an angle is lost in rounding (bearings are radians, a few turns at most)")
 

@@ -51,7 +51,7 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
     if method != "known" and config.form == "compressed":
         raise SlamvizError(
             "--form compressed takes the data's landmark ids for now: its gating would need B's covariances "
-            "exact during a phase; use --form full with --association nn or jcbb"
+            "exact during a phase; use --form full (or joseph) with --association nn or jcbb"
         )
     models = models_for(dataset, config.sigmas)
     if method != "known" and not isinstance(models.measurement, Invertible):

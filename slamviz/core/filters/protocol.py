@@ -92,9 +92,10 @@ class FilterConfig:
         first-order cross-covariances.
     association : AssociationConfig
         Which landmark each return observes: the data's ids, or decided by the filter.
-    form : "full" or "compressed"
+    form : "full", "compressed" or "joseph"
         Every update touching all of P, or only the region around the robot (exactly the same
-        result, ``compressed.CompressedEkf``), with its ``region`` policy.
+        result, ``compressed.CompressedEkf``), with its ``region`` policy, or the full form with P
+        written in Joseph form (``joseph.JosephEkf``).
     forgetting : Forgetting
         Landmarks removed from the state as the robot moves on.
     jacobians : a ``filters.jacobians.JACOBIANS`` entry
