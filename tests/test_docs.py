@@ -64,8 +64,9 @@ def test_the_readmes_main_command_is_the_one_getting_started_runs():
     assert command in page.text.splitlines()
 
 
-def test_the_filter_variant_the_architecture_page_shows_is_the_shipped_one():
-    """docs/architecture.md's complete variant is slamviz/core/filters/joseph.py, word for word."""
-    shipped = (ROOT / "slamviz" / "core" / "filters" / "joseph.py").read_text()
+@pytest.mark.parametrize("shipped", ["core/models/bearing_only.py", "core/filters/joseph.py", "teaching/check/warp2pi.py"])
+def test_the_extensions_the_architecture_page_shows_are_the_shipped_ones(shipped):
+    """docs/architecture.md's complete model, filter variant and check are the package's files, word for word."""
+    text = (ROOT / "slamviz" / shipped).read_text()
     shown = [b.text for b in blocks(DOCS / "architecture.md") if b.lang == "python"]
-    assert shipped.strip() in [text.strip() for text in shown]
+    assert text.strip() in [block.strip() for block in shown]
