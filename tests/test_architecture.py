@@ -94,14 +94,20 @@ def test_the_core_imports_neither_rerun_nor_argparse():
     assert out.strip() == "[]"
 
 
-def test_eval_does_not_import_rerun():
-    code = (
-        "import sys, runpy\nsys.argv = ['slamviz', 'eval', r'%s']\n"
-        "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
-        "print('rerun' in sys.modules)" % (ROOT / "data" / "data.txt")
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip().splitlines()[-1] == "False"
+def test_eval_imports_neither_rerun_nor_the_forms_it_does_not_run():
+    """The course's eval: no viewer, and neither the association layer nor the compressed form
+    (about 45 ms of its start-up, benchmarks/startup.py); eval --form compressed imports its own."""
+    def imported(*args: str) -> str:
+        code = (
+            "import sys, runpy\nsys.argv = ['slamviz', 'eval', *%r]\n"
+            "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('rerun', 'slamviz.core.filters.associating', 'slamviz.core.filters.compressed', "
+            "'slamviz.core.association.jcbb') if m in sys.modules))" % ([str(ROOT / "data" / "data.txt"), *args],)
+        )
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+
+    assert imported() == "[]"
+    assert imported("--form", "compressed") == "['slamviz.core.filters.compressed']"
 
 
 def test_snapshot_imports_neither_the_recorder_nor_the_filter_options(tmp_path):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from conftest import BUNDLED_DATA
 
-from slamviz.core.filters import CompressedEkf, EkfSlam, FilterConfig, Forgetting, Region, filter_for
+from slamviz.core.filters import EkfSlam, FilterConfig, Forgetting, Region, filter_for
+from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.models import family_of, models_for
 from slamviz.core.models.course import Sigmas
 from slamviz.core.records import measurement

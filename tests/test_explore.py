@@ -107,19 +107,30 @@ def lab(tmp_path):
 
 
 def _viewer_canvas(page):
-    """The viewer's canvas (the widest on the page), once it has its size; if it never comes, what
-    the page said (its console, the cell's output, the canvases there are) is the failure."""
+    """The viewer's canvas (the widest on the page), once it has its size. In a CI run it stayed at
+    the browser's default 200 x 200 for 120 s while no other heavy test ran (the "quiet" lock was
+    held), the cell's output complete: the viewer never took its cell's width. What a reader would
+    do then, resize the window, is done once after 60 s (a pixel and back), since the viewer lays
+    itself out on a resize; whether that cures it is for the next CI runs to show: the failure says
+    it came after a resize. Then what the page said (its console, the cell's output, the canvases
+    there are) is the failure."""
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
+    sized = "Math.max(...[...document.querySelectorAll('canvas')].map(c => c.clientWidth), 0) > 400"
     try:
-        page.wait_for_function("Math.max(...[...document.querySelectorAll('canvas')].map(c => c.clientWidth), 0) > 400",
-                               timeout=120_000)
+        page.wait_for_function(sized, timeout=60_000)
     except PlaywrightTimeout:
-        canvases = page.evaluate("[...document.querySelectorAll('canvas')].map(c => [c.clientWidth, c.clientHeight])")
-        output = page.inner_text(".jp-OutputArea") if page.query_selector(".jp-OutputArea") else "(no output area)"
-        said = "\n".join(page.said[-25:])
-        raise AssertionError(f"the viewer's canvas never came in 120 s; canvases {canvases}; the cell's output:\n"
-                             f"{output[-1500:]}\nthe page's console (last 25):\n{said}") from None
+        width, height = page.viewport_size["width"], page.viewport_size["height"]
+        page.set_viewport_size({"width": width + 1, "height": height})
+        page.set_viewport_size({"width": width, "height": height})
+        try:
+            page.wait_for_function(sized, timeout=90_000)
+        except PlaywrightTimeout:
+            canvases = page.evaluate("[...document.querySelectorAll('canvas')].map(c => [c.clientWidth, c.clientHeight])")
+            output = page.inner_text(".jp-OutputArea") if page.query_selector(".jp-OutputArea") else "(no output area)"
+            said = "\n".join(page.said[-25:])
+            raise AssertionError(f"the viewer's canvas never came in 150 s, a resize between; canvases {canvases}; the cell's "
+                                 f"output:\n{output[-1500:]}\nthe page's console (last 25):\n{said}") from None
     return max(page.query_selector_all("canvas"), key=lambda c: c.bounding_box()["width"] if c.bounding_box() else 0)
 
 

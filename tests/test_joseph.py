@@ -10,7 +10,8 @@ from conftest import BUNDLED_DATA, slamviz
 from dense_ekf import dense_linearisation
 from test_engine import measurement
 
-from slamviz.core.filters import EkfSlam, FilterConfig, JosephEkf, filter_for
+from slamviz.core.filters import EkfSlam, FilterConfig, filter_for
+from slamviz.core.filters.joseph import JosephEkf
 from slamviz.core.models.course import Sigmas, measure
 from slamviz.core.records import Control
 from slamviz.core.run import run_steps

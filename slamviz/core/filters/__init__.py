@@ -11,14 +11,12 @@ forgetting are not variants but layers in front of any of them (``associating.As
 from __future__ import annotations
 
 import dataclasses
+import importlib
 
 from slamviz.core.errors import SlamvizError
-from slamviz.core.filters.associating import Associating
-from slamviz.core.filters.compressed import CompressedEkf
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
-from slamviz.core.filters.joseph import JosephEkf
 from slamviz.core.filters.protocol import (
     CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped,
     Settles, capability, unplaced,
@@ -27,12 +25,18 @@ from slamviz.core.models import Invertible, models_for
 from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
-    "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "Associating", "CompressedEkf", "EkfSlam",
-    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "JosephEkf", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles",
-    "association_method", "capability", "filter_for",
+    "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "EkfSlam",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles",
+    "association_method", "capability", "filter_class", "filter_for",
 ]
 
-FILTERS = {"full": EkfSlam, "compressed": CompressedEkf, "joseph": JosephEkf}
+#: The variants by name, each "module:class": a run imports only its own (the compressed form's
+#: partitioned storage, like the association layer, is not imported by a run that does not use it).
+FILTERS = {
+    "full": "slamviz.core.filters.ekf:EkfSlam",
+    "compressed": "slamviz.core.filters.compressed:CompressedEkf",
+    "joseph": "slamviz.core.filters.joseph:JosephEkf",
+}
 MAX_SCAN_RETURNS = 2000  # a scan's returns that association takes (a lidar's landmarks per scan: tens)
 
 
@@ -61,13 +65,21 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
             "so it can't pair a return by itself: use the data's ids (--association known)"
         )
     _check_jacobians(config, method)
-    engine = FILTERS[config.form](config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
+    engine = filter_class(config.form)(config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
     if method != "known":
+        from slamviz.core.filters.associating import Associating
+
         _check_scan_sizes(dataset)
         engine = Associating(engine, dataclasses.replace(config.association, method=method))
     if config.forgetting.active:
         engine = Forgetful(engine, config.forgetting)
     return engine
+
+
+def filter_class(form: str) -> type:
+    """The class ``FILTERS`` names for ``form``, imported now."""
+    module, name = FILTERS[form].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def _check_jacobians(config: FilterConfig, method: str) -> None:
