@@ -86,9 +86,10 @@ def test_capabilities_are_found_behind_layers_and_nothing_is_forwarded_implicitl
     """Each capability protocol names what its filter really has (a renamed attribute fails here),
     ``capability`` finds it behind any layers, and a layer forwards nothing it does not define."""
     from slamviz.core.filters import (
-        Associates, Associating, CompressedEkf, FilterConfig, Forgetful, Forgets, Forgetting, Regional, Scoped, Settles,
-        capability,
+        Associates, FilterConfig, Forgetful, Forgets, Forgetting, Regional, Scoped, Settles, capability,
     )
+    from slamviz.core.filters.associating import Associating
+    from slamviz.core.filters.compressed import CompressedEkf
     from slamviz.core.association import AssociationConfig
     from slamviz.dataset.simulate import Scenario, Sensor
 
