@@ -108,7 +108,7 @@ def lab(tmp_path):
 
 def _viewer_canvas(page):
     """The viewer's canvas (the widest on the page), once it has its size. In a CI run it stayed at
-    the browser's default 200 x 200 for 120 s while no other heavy test ran (the "quiet" lock was
+    200 x 200 for 120 s while no other heavy test ran (the "quiet" lock was
     held), the cell's output complete: the viewer never took its cell's width. What a reader would
     do then, resize the window, is done once after 60 s (a pixel and back), since the viewer lays
     itself out on a resize; whether that cures it is for the next CI runs to show: the failure says
