@@ -13,6 +13,7 @@ import os
 
 import numpy as np
 
+from slamviz.core.checks import shown
 from slamviz.core.models import models_for
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Dataset, Measurement
@@ -24,7 +25,6 @@ from slamviz.dataset.named import is_named, named_files
 from slamviz.dataset.plaza import NAMES as PLAZA
 from slamviz.dataset.plaza import parse_plaza
 from slamviz.dataset.text import read_lines
-from slamviz.core.checks import shown
 from slamviz.errors import DataError, SlamvizError
 
 __all__ = [
@@ -101,4 +101,3 @@ def _check_angles(dataset: Dataset) -> None:
     value = float(record.z[:, angles].flat[np.abs(record.z[:, angles]).argmax()])
     raise DataError(dataset.path, record.line, f"a bearing of {shown(value)} rad: beyond {MAX_ANGLE:,.0f} rad in "
                     "magnitude an angle is lost in rounding (bearings are radians, a few turns at most)")
-

@@ -12,6 +12,7 @@ readers. Which state slots belong to which landmark is kept in one place (``_slo
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -301,7 +302,7 @@ class EkfSlam:
         x[2] = wrap(x[2])
         done = lin.corrected(S, L, W_t, white)
         self.update_covariance(done)
-        return done.corrected(S, L, W_t, white, self._innovations(lin, S, prior_blocks, scale))
+        return dataclasses.replace(done, innovations=self._innovations(lin, S, prior_blocks, scale))
 
     def update_covariance(self, lin: Linearisation) -> None:
         """P -= W W^T (= (I - K H) P), in place on the stored lower triangle (BLAS syrk), for the

@@ -75,14 +75,11 @@ def log_association(recorder, association: Association, pose: np.ndarray, state:
         "world/association/returns", rr.Points2D, positions=points, colors=colors, labels=labels, radii=[style.POINT]
     )
     ids = set(state.landmark_ids)
-    pairs = [
-        (points[r.index], state.landmark_means()[(state.slot(r.landmark) - 3) // 2], COLORS[r.verdict or "paired"])
-        for r in association.returns
-        if r.decision == "paired" and r.landmark in ids
-    ]
+    paired = [r for r in association.returns if r.decision == "paired" and r.landmark in ids]
+    pairs = [(points[r.index], state.landmark_means()[(state.slot(r.landmark) - 3) // 2], COLORS[r.verdict or "paired"])
+             for r in paired]
     strips = np.array([[a, b] for a, b, _ in pairs]).reshape(-1, 2, 2)
-    wrong = np.array([r.verdict in MISTAKES for r in association.returns if r.decision == "paired" and r.landmark in ids],
-                     dtype=bool)
+    wrong = np.array([r.verdict in MISTAKES for r in paired], dtype=bool)
     crosses = mistake_crosses(strips[wrong])
     colors = [c for _, _, c in pairs] + [COLORS["wrong"]] * len(crosses)
     recorder.gather(
