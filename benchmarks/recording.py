@@ -7,10 +7,13 @@ start; each later one keeps the 20 nearest (partial observations by id).
   recording_s    play's recording of the same run to a file (heatmaps at the default cadence),
                  including the final flush and the verification
   rrd_mib        the recording's size
-Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB (idle). Both figures again
-with ``--load N`` busy processes beside them; slamviz's default configuration throughout.
+Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB (idle). Each state measures
+``--pairs`` pairs (filter, then recording) one after the other and prints the median of their
+ratios and times: a shared machine's memory bandwidth varies by 2x from one minute to the next,
+and a pair's two runs see the same minute. Both figures again with ``--load N`` busy processes
+beside them; slamviz's default configuration throughout.
 
-    python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--load 2] [--json]
+    python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--pairs 3] [--load 2] [--json]
 """
 
 from __future__ import annotations
@@ -46,7 +49,14 @@ def nearest(m: Measurement, count: int) -> Measurement:
     return measurement(tuple(m.landmark_ids[i] for i in keep), m.z[keep], m.line)
 
 
-def measure(data: Dataset) -> dict[str, float]:
+def measure(data: Dataset, pairs: int) -> dict[str, float]:
+    """The median of ``pairs`` pairs' figures (``pair``)."""
+    runs = [pair(data) for _ in range(pairs)]
+    return {key: float(np.median([r[key] for r in runs])) if isinstance(value, float) else value
+            for key, value in runs[0].items()}
+
+
+def pair(data: Dataset) -> dict[str, float]:
     """The filter alone, then play's recording of the same run to a file."""
     config = FilterConfig()
     start = time.perf_counter()
@@ -68,13 +78,14 @@ def main() -> None:
     parser = benchmark_parser(__doc__)
     parser.add_argument("--landmarks", type=int, default=1000)
     parser.add_argument("--controls", type=int, default=250)
+    parser.add_argument("--pairs", type=int, default=3, help="pairs measured in each state (default 3)")
     args = parser.parse_args()
     data = scenario(args.landmarks, args.controls)
     seen = [len(r.landmark_ids) for r in data.records if hasattr(r, "landmark_ids")]
-    result = {"steps": len(data.records) + 1, "observed_per_update": float(np.mean(seen)), "idle": measure(data)}
+    result = {"steps": len(data.records) + 1, "observed_per_update": float(np.mean(seen)), "idle": measure(data, args.pairs)}
     if args.load:
         with busy(args.load):
-            result[f"load {args.load}"] = measure(data)
+            result[f"load {args.load}"] = measure(data, args.pairs)
     if args.json:
         print(json.dumps(result))
         return
@@ -84,7 +95,7 @@ def main() -> None:
         r = result[state]
         goal = " (goal: at most 1.3)" if state == "idle" else ""
         print(f"{state:>7}: filter only {r['filter_only_s']:6.2f} s, recording {r['recording_s']:6.2f} s, "
-              f"ratio {r['ratio']:.2f}{goal}, rrd {r['rrd_mib']:.1f} MiB (goal: at most 200)")
+              f"ratio {r['ratio']:.2f}{goal} (medians of {args.pairs} pairs), rrd {r['rrd_mib']:.1f} MiB (goal: at most 200)")
 
 
 if __name__ == "__main__":

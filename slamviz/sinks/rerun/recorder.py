@@ -36,11 +36,6 @@ NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
 
 
-def _scaled(state: State) -> bool:
-    """Whether the filter is one of those built for scale (the compressed form, forgetting)."""
-    return capability(state, Regional) is not None or capability(state, Forgets) is not None
-
-
 class Recorder(Sink):
     """Logs every step of a run to ``rec`` (a file, a live viewer or a stream): a sink.
 
@@ -90,6 +85,14 @@ class Recorder(Sink):
         self.tally = Tally()  # the associations so far, when the filter decides them
         self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
         self._drawn: dict = {}  # what the heatmaps' seldom-changing parts show (``log_heatmap``)
+        self._at_scale: bool | None = None  # whether the filter is built for scale, known at the first step
+
+    def _scaled(self, state: State) -> bool:
+        """Whether the filter is one of those built for scale (the compressed form, forgetting),
+        asked of the first ``state`` only: a run's filter keeps its layers."""
+        if self._at_scale is None:
+            self._at_scale = capability(state, Regional) is not None or capability(state, Forgets) is not None
+        return self._at_scale
 
     def log(self, path: str, *args: object, **kwargs: object) -> None:
         """``rec.log`` under this run's prefix (what the helper modules log through)."""
@@ -229,7 +232,7 @@ class Recorder(Sink):
         if step.association is not None and step.association.budget_spent:
             text = f"step {index}: JCBB ran out of its node budget (--jcbb-budget); this scan fell back to nearest neighbour"
             self.gather("log", rr.TextLog, text=[text], level=[rr.TextLogLevel.WARN])
-        events = self._scale.log(self, index, step, state) if _scaled(state) else []
+        events = self._scale.log(self, index, step, state) if self._scaled(state) else []
         for event in events:
             self.gather("log", rr.TextLog, text=[f"step {index}: {event}"], level=[rr.TextLogLevel.INFO])
         self._log_narration(index, step, state, [e for e in events if not e.startswith("Global update (read)")])
@@ -287,10 +290,14 @@ class Recorder(Sink):
         self.gather("world/measurements", rr.LineStrips2D, strips=strips, colors=[style.RAY], radii=[style.THIN])
 
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
-        """The estimates at every step, the ellipses at their cadence."""
+        """The estimates and their names at every update, the ellipses at their cadence. A predict
+        moves no landmark and leaves their blocks of P as they were, so what the last update logged
+        stands (the names of the landmarks it observed, at scale), except for the ``last`` step's ellipses."""
+        if isinstance(step, PredictStep):
+            if last:
+                self._log_landmark_ellipses(state, last)
+            return
         self._log_estimates(state, tuple(inn.landmark for inn in step.innovations) if isinstance(step, UpdateStep) else ())
-        if isinstance(step, PredictStep) and not last:
-            return  # predict leaves every landmark's block as it was
         if isinstance(step, UpdateStep):
             self._updated.update(set(step.record.landmark_ids) - set(step.initialised))
             self._updates += 1
@@ -302,10 +309,10 @@ class Recorder(Sink):
         """The landmark means and their names beside their ellipses where they fit (``names.place``;
         past NAMED landmarks, only the ``observed`` ones'; the compressed form's region alone: B's
         are drawn at each global update, ``ScaleView``)."""
-        ids, means = self._scale.estimates(state) if _scaled(state) else (state.landmark_ids, state.landmark_means())
+        ids, means = self._scale.estimates(state) if self._scaled(state) else (state.landmark_ids, state.landmark_means())
         self.log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
         labels = self._landmark_labels(ids)
-        half = np.zeros_like(means) if _scaled(state) else extents(state.variances()[3:], self.ellipse_sigma)
+        half = np.zeros_like(means) if self._scaled(state) else extents(state.variances()[3:], self.ellipse_sigma)
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
             keep = np.flatnonzero(np.isin(np.asarray(ids), np.asarray(observed, dtype=np.int64)))
             means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
