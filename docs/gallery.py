@@ -78,6 +78,15 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
         "crosses sized to the trees' spacing, so the explored streets and their ellipses read over them; the teal "
         "region and the forgotten landmarks' rings are too small to make out at this scale.",
     }),
+    "victoria-park": ([["play", "victoria-park", "--save", "REC"]], {
+        "history-all-past-steps": "Victoria Park, 10300 steps (every 35th pose ellipse): the map's green ellipses "
+        "along the park's tracks, the dead reckoning (violet) whole in the frame beside them, the y numbers on the "
+        "left edge.",
+        "nis": "Each step's NIS drawn as the 2-dof NIS of the same tail probability (a step corrects with one known tree or "
+        "two: 2 or 4 dof), so the 95% band is one pair of grey lines; the steps beyond 4 are marked at the top.",
+        "correlation-final": "The final correlations of 151 trees: names apart on both axes; the cells are under 3 px, "
+        "and the title under them says to zoom in (x and y of opposite signs blend to green when the image is shrunk).",
+    }),
     "compare-victoria-park": ([["compare", "victoria-park", "--save", "REC"]], {
         "ekf-white-green-ellipses-batch-optimum-gold-its-marginals-dead-reckoning-violet": "Victoria Park: the EKF's map "
         "(white path and points) against gtsam's batch optimum (gold) on a metric grid, the dead reckoning (violet) far "

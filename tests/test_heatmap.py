@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -123,3 +125,42 @@ def test_colour_bar_numbers_never_overlap_and_stay_in_the_view(log_scale):
     assert len(ticks) >= 3 and (np.diff(np.sort(ticks[:, 1])) >= TICK_SPACING - 1e-9).all()
     assert ticks[:, 1].min() >= 0.0 and ticks[:, 1].max() <= SIDE  # each beside the bar, the ends included
     assert SIDE < title[1] <= 1.07 * SIDE  # inside the view's bounds (to 1.1 SIDE), a label's half height to spare
+
+
+@pytest.mark.parametrize("landmarks", [6, 30, 151, 1000])
+def test_no_two_state_names_overlap_at_any_map_size(landmarks):
+    """Victoria Park's correlations (151 landmarks) had "pose" under "L5" and column names run
+    together ("L140L316L584"). Each name's box, as a figure draws it (the heatmap's SIDE across
+    520 px; measured on a rendered figure: 8 px a character plus 10 px of chip, 20 px tall), is
+    clear of the next one's on both axes."""
+    from slamviz.sinks.rerun.heatmap import heatmap, pooling
+    from slamviz.sinks.rerun.heatmap_view import SIDE, log_heatmap
+
+    n = 3 + 2 * landmarks
+    names = ["x", "y", "theta", *(f"L{j}.{a}" for j in range(1000, 1000 + 7 * landmarks, 7) for a in "xy")]
+    logged = {}
+    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", heatmap(np.eye(n)), names,
+                pooling(n), "P", False, {})
+    unit_px = 520 / SIDE
+    for part, axis, size in (("rows", 1, lambda text: 20.0), ("columns", 0, lambda text: 8.0 * len(text) + 10.0)):
+        points = logged[f"heatmaps/P/{part}"]
+        text = points.labels.as_arrow_array().to_pylist()
+        at = label_centres(points)[:, axis] * unit_px
+        assert len(text) >= min(6, landmarks)  # still named
+        order = np.argsort(at)
+        for a, b in itertools.pairwise(order):
+            assert at[b] - at[a] >= (size(text[a]) + size(text[b])) / 2, (part, text[a], text[b])
+
+
+def test_a_heatmap_too_fine_to_read_says_so_under_its_cells():
+    """Victoria Park's 305 states at 1.7 px a cell: yellow and cyan side by side read as green, a
+    colour not on the bar. The title under the cells says to zoom in; the course's does not."""
+    from slamviz.sinks.rerun.heatmap_view import FINE_CELLS
+
+    def title(n):
+        ticks = logged_heatmap(np.eye(n), ["x", "y", "theta", *(f"L{j}.{a}" for j in range((n - 3) // 2) for a in "xy")],
+                               False)["heatmaps/P/scale/ticks"]
+        return ticks.labels.as_arrow_array().to_pylist()[-1]
+
+    assert title(305).endswith(FINE_CELLS) and "zoom in" in title(305)
+    assert "zoom" not in title(15) and "zoom" not in title(171)

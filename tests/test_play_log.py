@@ -65,14 +65,38 @@ def test_true_path_dead_reckoning_and_nees_are_recorded(run):
     assert len(error_x) == len(expected) and all(e[1] == -e[2] > 0 for e in error_x)
 
 
-def test_nis_band_follows_the_landmarks_seen(run):
+def test_where_the_dof_vary_the_nis_is_drawn_at_two_dof_inside_one_band(run):
+    """Victoria Park's band jumped with each step's dof, a fence. Where the landmarks seen vary,
+    each NIS is drawn as the 2-dof NIS of its tail probability: -ln P(chi2(dof) > NIS), checked
+    against scipy, in one band, with the series named so."""
+    from scipy.stats import chi2
+
     data, out = run
-    engine = EkfSlam()
-    dofs = {i: step.dof for i, step in enumerate(run_steps(engine, data)) if step.kind == "update" and step.dof}
-    bands = {s: r["Scalars:scalars"] for s, r in rrd.rows(out, "metrics/nis/band") if s is not None}
-    assert bands.keys() == dofs.keys() and len(set(dofs.values())) > 1
-    for step, dof in dofs.items():
-        np.testing.assert_allclose(bands[step], np.array(band(dof)) / dof)  # per degree of freedom, as the NIS
+    steps = {i: step for i, step in enumerate(run_steps(EkfSlam(), data)) if step.kind == "update" and step.dof}
+    assert len({step.dof for step in steps.values()}) > 1
+    nis = {s: r["Scalars:scalars"][0] for s, r in rrd.rows(out, "metrics/nis") if s is not None}
+    bands = {s: tuple(r["Scalars:scalars"]) for s, r in rrd.rows(out, "metrics/nis/band") if s is not None}
+    assert nis.keys() == bands.keys() == steps.keys()
+    expected = [-chi2.logsf(step.nis, step.dof) for step in steps.values()]
+    np.testing.assert_allclose([nis[i] for i in steps], expected, rtol=1e-9)
+    two = [step for step in steps.values() if step.dof == 2]
+    assert two and all(np.isclose(nis[i], s.nis / 2) for i, s in steps.items() if s.dof == 2)  # itself at 2 dof
+    (only,) = set(bands.values())
+    np.testing.assert_allclose(only, [chi2.ppf(0.025, 2) / 2, chi2.ppf(0.975, 2) / 2])
+    (names,) = [row["SeriesLines:names"] for step, row in rrd.rows(out, "metrics/nis") if step is None]
+    assert "2-dof NIS of the same tail probability" in names[0]
+
+
+def test_the_course_keeps_its_nis_per_dof_and_its_own_band():
+    """Every course update sees the 6 landmarks again: one dof throughout, nothing mapped."""
+    from conftest import BUNDLED_DATA
+
+    from slamviz.core.filters import FilterConfig
+    from slamviz.core.models import models_for
+    from slamviz.sinks.rerun.metrics import dofs_vary
+
+    data, config = load(BUNDLED_DATA), FilterConfig()
+    assert not dofs_vary(data, models_for(data, config.sigmas), config)
 
 
 def test_truth_crosses_stay_apart_in_a_dense_world(tmp_path):

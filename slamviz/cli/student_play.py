@@ -126,7 +126,7 @@ def record_student(
     recorder = Recorder(rec, course_models(config.sigmas), config, ellipse_sigma=ellipse_sigma)
     difference = ReferenceDifference(rec, attempt.verdict.reference, TOLERANCE)
     errors = drive(attempt.run.steps, dataset, [recorder, difference, *sinks])
-    if (extent := recorder.extent()) is not None:
+    if (extent := recorder.seen.extent()) is not None:
         bounds = with_margin(union(extent, difference.extent()))
         rec.send_blueprint(play_blueprint(dataset, config, comparison=True, bounds=bounds, tops=recorder.tops,
                                           watching=watching))

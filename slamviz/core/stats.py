@@ -31,6 +31,27 @@ def chi2_cdf(x: float, dof: int) -> float:
     return min(1.0, max(0.0, head - tail))
 
 
+def chi2_log_survival(x: float, dof: int) -> float:
+    """ln P(X > x) for X ~ chi-square with integer ``dof`` >= 1, without underflow however far in
+    the tail: 1 - F of the closed forms above, summed in log space,
+        even n:  exp(-x/2) sum_{i<n/2} (x/2)^i / i!
+        odd n:   erfc(sqrt(x/2)) + exp(-x/2) sum_{i<(n-1)/2} (x/2)^(i+1/2) / Gamma(i+3/2)
+    (ln erfc(z) from its asymptotic series once erfc underflows, z > 26)."""
+    if dof < 1:
+        raise ValueError("dof must be a positive integer")
+    if x <= 0:
+        return 0.0
+    h = x / 2
+    first_power, count = (0.0, dof // 2) if dof % 2 == 0 else (0.5, (dof - 1) // 2)
+    logs = [-h + (i + first_power) * math.log(h) - math.lgamma(i + first_power + 1) for i in range(count)]
+    if dof % 2:
+        z = math.sqrt(h)
+        tail = math.erfc(z)
+        logs.append(math.log(tail) if tail > 0 else -h - math.log(z * math.sqrt(math.pi)) + math.log1p(-0.5 / h))
+    top = max(logs)
+    return min(0.0, top + math.log(sum(math.exp(v - top) for v in logs)))
+
+
 def chi2_quantile(p: float, dof: int) -> float:
     """The x with chi2_cdf(x, dof) = p, 0 < p < 1, by bisection to double precision."""
     if not 0 < p < 1:

@@ -12,7 +12,7 @@ from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks.rerun.association import NOW
 from slamviz.sinks.rerun.heatmap_view import SIDE
-from slamviz.sinks.rerun.metrics import CONSISTENCY_TOP
+from slamviz.sinks.rerun.metrics import CONSISTENCY_TOP, MAPPED_NIS_VIEW, dofs_vary
 from slamviz.sinks.rerun.world import bounds_of
 
 
@@ -98,13 +98,14 @@ def play_blueprint(
     return default_blueprint(
         world_bounds(dataset, config) if bounds is None else bounds, pose_truth=poses and not comparison, comparison=comparison, scan=reach,
         scale=config.at_scale, tops=tops, smoother_every=smoother_every, watching=watching, compact=compact,
+        nis_mapped=dofs_vary(dataset, models_for(dataset, config.sigmas), config),
     )
 
 
 def default_blueprint(
     bounds: Matrix, pose_truth: bool = False, comparison: bool = False, scan: float | None = None, scale: bool = False,
     tops: dict[str, float] | None = None, smoother_every: int | None = None, watching: bool = False,
-    compact: bool = False,
+    compact: bool = False, nis_mapped: bool = False,
 ) -> rrb.Blueprint:
     """The layout: the world twice (all past steps / the current step), P, metrics, documents;
     with ``pose_truth`` also the NEES and the per-axis errors; with ``comparison`` a student's
@@ -114,7 +115,8 @@ def default_blueprint(
     with ``scale`` the state's size, each step's and each global update's cost; with
     ``smoother_every`` the EKF's distance from the smoother first and the smoother's sigmas named;
     ``watching``: with a "This try" panel first among the documents; ``compact``: the world views above,
-    the metrics, heatmaps, and the legend and documents in a row below (a notebook cell is 800 to 1000 px wide)."""
+    the metrics, heatmaps, and the legend and documents in a row below (a notebook cell is 800 to 1000 px wide);
+    ``nis_mapped``: the run's NIS is drawn at 2 dof, its view named so (``metrics.dofs_vary``)."""
     visual_bounds = y_up_bounds(bounds)
     history = history_view("History (all past steps)", "", visual_bounds, smoother_every)
     current = current_view("Current step", "/", visual_bounds)
@@ -143,7 +145,7 @@ def default_blueprint(
         plot(f"Pose sigma (m): x red, y blue{smoothed}", "/metrics/pose_sigma", from_zero(tops, "metrics/pose_sigma")),
         plot("Heading sigma (deg)" + ("" if smoother_every is None else ": EKF cyan, smoother chartreuse"),
              "/metrics/pose_sigma_theta", from_zero(tops, "metrics/pose_sigma_theta")),
-        plot("NIS per dof, 95% band grey", "/metrics/nis", CONSISTENCY_RANGE),
+        plot(MAPPED_NIS_VIEW if nis_mapped else "NIS per dof, 95% band grey", "/metrics/nis", CONSISTENCY_RANGE),
         plot("log10 total landmark variance (m^2)", "/metrics/landmark_variance"),
     ]
     if pose_truth:

@@ -18,7 +18,14 @@ from slamviz.core.numerics import Matrix
 
 SIDE = 100.0  # the cells' square, in view units
 DECADES = 4
-MAX_ROWS, MAX_COLUMNS = 24, 12  # names per axis: past that, every k-th landmark's (names are wider than tall)
+#: A name's size in pixels where SIDE is drawn across SIDE_PX (a figure's heatmap): each
+#: character's width with the label chip's padding, and its height, each with a gap to the next.
+SIDE_PX, CHAR_PX, CHIP_PX, NAME_HEIGHT_PX = 520.0, 8.0, 14.0, 22.0
+#: Cells narrower than this (at SIDE_PX) are said to be in the title: a fine pattern of opposite
+#: signs (Victoria Park's x and y correlations) blends, on any smaller display, into colours that
+#: are not on the bar (yellow and cyan into green).
+MIN_CELL_PX = 3.0
+FINE_CELLS = " · cells under 3 px: zoom in (opposite signs side by side blend to green)"
 #: The diverging colours at -1, 0 and +1 (cyan, dark grey, yellow: the viewer's own CyanToYellow ends).
 ANCHORS = np.array([[0, 190, 255], [38, 38, 38], [255, 220, 0]], dtype=np.float64)
 LINE = (120, 120, 120, 160)
@@ -79,14 +86,15 @@ def log_heatmap(
     if changed("bar", True):
         log(f"{base}/scale/bar", rr.Transform3D(translation=[BAR[0], 0.0, 0.0], scale=[BAR[1], SIDE / 256, 1.0]))
         log(f"{base}/scale/bar", rr.Image(colors(np.linspace(1.0, -1.0, 256)[:, None])))
-    _log_scale(log, base, largest, title, log_scale)
+    _log_scale(log, base, largest, title + (FINE_CELLS if SIDE_PX / max(m, 1) < MIN_CELL_PX else ""), log_scale)
 
 
 def _log_names(log, base: str, names: list[str], every: int, cell: float) -> None:
     """The states' names on both axes and the lines between the pose's block and each landmark's."""
-    rows, columns = _named(names, MAX_ROWS), _named(names, MAX_COLUMNS)
+    rows = _named(names, every, cell, lambda text: NAME_HEIGHT_PX)
+    columns = _named(names, every, cell, lambda text: len(text) * CHAR_PX + CHIP_PX)
     for part, (starts, text) in (("rows", rows), ("columns", columns)):
-        at = np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell  # a block's middle
+        at = _middles(starts, every, cell)
         gap = np.full(len(at), -LABEL_GAP)
         where = np.c_[gap, at] if part == "rows" else np.c_[at, gap - LABEL_GAP]  # names above the top row
         where[:, 1] -= LABEL_DROP
@@ -96,15 +104,29 @@ def _log_names(log, base: str, names: list[str], every: int, cell: float) -> Non
     log(f"{base}/blocks", rr.LineStrips2D(np.array(lines).reshape(-1, 2, 2), colors=LINE, radii=rr.Radius.ui_points(0.5)))
 
 
-def _named(names: list[str], most: int) -> tuple[list[int], list[str]]:
-    """(state index, name) of what an axis names: x, y, θ and each landmark (L<id>), every k-th
-    landmark past ``most`` names; the pose as one "pose" past ``most`` landmarks."""
+def _middles(starts: list[int], every: int, cell: float) -> np.ndarray:
+    """Where each named block's middle lies along an axis, in view units: a landmark's two
+    states, or one pose state (the pose's y, when it stands for the whole pose)."""
+    return np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell
+
+
+def _named(names: list[str], every: int, cell: float, size_px) -> tuple[list[int], list[str]]:
+    """(state index, name) of what an axis names: x, y, θ and each landmark (L<id>) while every
+    name fits beside the next (``size_px(name)``, its extent along the axis, at SIDE_PX); else the
+    pose as one "pose" and every k-th landmark, the fewest k that keep the names apart, with none
+    so near the pose that they would cover its name."""
+    unit_px = SIDE_PX / SIDE
     landmarks = list(range(3, len(names), 2))
-    landmarks = landmarks[:: max(1, -(-len(landmarks) // most))]
     text = [names[s].split(".")[0] for s in landmarks]
-    if len(landmarks) > most // 2:
-        return [1, *landmarks], ["pose", *text]
-    return [0, 1, 2, *landmarks], ["x", "y", "θ", *text]
+    widest = max((size_px(t) for t in ["pose", *text]), default=0.0) / unit_px
+    spacing = 2 * cell / every  # between two landmarks' middles, in view units
+    if spacing >= widest and cell / every >= size_px("θ") / unit_px:
+        return [0, 1, 2, *landmarks], ["x", "y", "θ", *text]
+    k = max(1, int(np.ceil(widest / spacing)))
+    pose = _middles([1], every, cell)[0]
+    kept = [i for i in range(0, len(landmarks), k)
+            if _middles([landmarks[i]], every, cell)[0] - pose >= (size_px("pose") + size_px(text[i])) / 2 / unit_px]
+    return [1, *(landmarks[i] for i in kept)], ["pose", *(text[i] for i in kept)]
 
 
 def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:

@@ -14,7 +14,6 @@ from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks import Sink, run_filter
 from slamviz.sinks.rerun.recorder import Recorder
-from slamviz.sinks.rerun.world import with_margin
 
 HEATMAPS_AT_SCALE = 10
 HEATMAP_CHEAP_LANDMARKS = 1000
@@ -100,6 +99,6 @@ def record_run(
         landmark_history_every=default_landmark_history_every(dataset, ellipses_every),
     )
     errors = run_filter(filter, dataset, [recorder, *sinks])
-    if refit is not None and (extent := recorder.extent()) is not None:
-        rec.send_blueprint(refit(with_margin(extent), recorder.tops))
+    if refit is not None and (frame := recorder.seen.frame()) is not None:
+        rec.send_blueprint(refit(frame, recorder.tops))
     return errors

@@ -16,7 +16,6 @@ from slamviz.core.filters import FilterConfig, Forgets, Regional, association_me
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
 from slamviz.core.records import Dataset, Measurement, Truth
-from slamviz.core.stats import band
 from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
 from slamviz.sinks.base import Outcome, Sink
 from slamviz.sinks.rerun import style
@@ -26,11 +25,11 @@ from slamviz.sinks.rerun.documents import description, evaluation, log_line
 from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, pooling
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import log_legend, play_legend
-from slamviz.sinks.rerun.metrics import AXES, beyond, log_series_names
+from slamviz.sinks.rerun.metrics import AXES, dofs_vary, log_nis, log_per_dof, log_series_names
 from slamviz.sinks.rerun.narration import correlations_created, jacobians_of, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 from slamviz.sinks.rerun.names import extents, place
-from slamviz.sinks.rerun.world import HEADING, error_lines, log_grid, log_truth_landmarks, span, union, with_margin
+from slamviz.sinks.rerun.world import HEADING, Seen, error_lines, log_grid, log_truth_landmarks, span, union
 
 NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
@@ -69,7 +68,7 @@ class Recorder(Sink):
         self._span = 1.0  # the world's larger side (m), known at ``start``: marks and names scale with it
         self.tops: dict[str, float] = {}  # each metric's largest value so far (the refit layout's ranges)
         self._bounds = np.array([[-1.0, 1.0], [-1.0, 1.0]])  # the world's bounds at ``start``
-        self._low, self._high = np.full(2, np.inf), np.full(2, -np.inf)  # the estimate's and truth's so far
+        self.seen = Seen()  # where the estimate and the truth were: the world views' final frame
         self._updates = 0
         self.prefix = prefix  # e.g. "runs/sigma_x=0.025/": one run of several in one recording
         self.substeps, self.ellipse_sigma = substeps, ellipse_sigma
@@ -85,11 +84,11 @@ class Recorder(Sink):
         self.tally = Tally()  # the associations so far, when the filter decides them
         self._scale = ScaleView()  # the compressed form's region and global updates, forgetting
         self._drawn: dict = {}  # what the heatmaps' seldom-changing parts show (``log_heatmap``)
+        self._nis_mapped = False  # whether the updates' dof vary (``dofs_vary``), known at ``start``
         self._at_scale: bool | None = None  # whether the filter is built for scale, known at the first step
 
     def _scaled(self, state: State) -> bool:
-        """Whether the filter is one of those built for scale (the compressed form, forgetting),
-        asked of the first ``state`` only: a run's filter keeps its layers."""
+        """Whether the filter is built for scale (the compressed form, forgetting); asked of the first ``state``."""
         if self._at_scale is None:
             self._at_scale = capability(state, Regional) is not None or capability(state, Forgets) is not None
         return self._at_scale
@@ -108,18 +107,6 @@ class Recorder(Sink):
         self.tops[path] = max([self.tops.get(path, -np.inf), *values[np.isfinite(values)]])
         self.gather(path, rr.Scalars, scalars=values)
 
-    def extent(self) -> Matrix | None:
-        """[[x_min, x_max], [y_min, y_max]] of the estimate (poses, landmarks) and the truth so far."""
-        return np.stack([self._low, self._high], axis=1) if np.isfinite(self._low).all() else None
-
-    def _widen(self, points: Matrix) -> None:
-        """The extent grown to hold ``points`` (n, 2) that are finite."""
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        points = points[np.isfinite(points).all(axis=1)]
-        if len(points):
-            self._low = np.minimum(self._low, points.min(axis=0))
-            self._high = np.maximum(self._high, points.max(axis=0))
-
     @property
     def true_poses(self) -> Matrix | None:
         return None if self.truth is None else self.truth.poses
@@ -132,8 +119,10 @@ class Recorder(Sink):
         self.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         text = description(dataset, self.config, self.ellipse_sigma)
         self.log("description", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-        log_series_names(self.log, self.true_poses is not None, self.ellipse_sigma)
+        self._nis_mapped = dofs_vary(dataset, self.models, self.config)
+        log_series_names(self.log, self.true_poses is not None, self.ellipse_sigma, self._nis_mapped)
         path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
+        self.seen.reckoned = np.stack([path[:, :2].min(axis=0), path[:, :2].max(axis=0)], axis=1)
         self.log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),
@@ -151,7 +140,7 @@ class Recorder(Sink):
             return
         ids = sorted(self.truth.landmarks)
         positions = self.truth.positions(ids)
-        self._widen(positions)
+        self.seen.widen(positions)
         named = pose_truth and len(ids) <= MANY  # a simulation's truth: its own names (a course truth file is in id order)
         letter = "T" if associated else "L"  # without ids the map's L<n> are other landmarks than the truth's
         log_truth_landmarks(self.log, positions, [f"{letter}{j}" for j in ids] if named else None, bounds)
@@ -173,8 +162,8 @@ class Recorder(Sink):
         """Send what is still gathered (a live viewer gets every row logged, even when a run is
         stopped); the evaluation when the run completed with truth."""
         self._columns.flush()
-        if (extent := self.extent()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
-            log_grid(self.log, union(self._bounds, with_margin(extent)), with_margin(extent))  # the refit views' bounds
+        if (frame := self.seen.frame()) is not None:  # the grid over the estimate too (the start knew the dead reckoning)
+            log_grid(self.log, union(self._bounds, frame), frame)  # numbered on the refit views' edges
         if outcome.errors is not None:
             self.log_evaluation(evaluation(outcome.errors))
 
@@ -252,7 +241,7 @@ class Recorder(Sink):
             "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
         )
         self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated", self._in_history)
-        self._widen(xy)
+        self.seen.widen(xy)
         heading = HEADING * self._span * np.array([np.cos(theta), np.sin(theta)])
         self.gather(
             "world/robot/pose/heading", rr.Arrows2D,
@@ -337,7 +326,7 @@ class Recorder(Sink):
         self._ellipse_sets += 1
         for path in ("world/landmarks/covariance/current", *(["world/landmarks/covariance/history"] if history else [])):
             self.log(path, ellipses)
-        self._widen(means)
+        self.seen.widen(means)
         if self.truth is not None and self.truth.landmarks:
             rows, true_ids = truth_pairs(state, self.truth)
             lines = error_lines(means[rows], self.truth.positions(true_ids)) if rows else np.zeros((0, 2, 2))
@@ -383,10 +372,7 @@ class Recorder(Sink):
         total = variances[3:].sum()
         self.scalar("metrics/landmark_variance", np.log10(total) if total > 0 else np.nan)
         if isinstance(step, UpdateStep) and step.dof:
-            self.scalar("metrics/nis", step.nis / step.dof)
-            self.scalar("metrics/nis/band", np.array(band(step.dof)) / step.dof)
-            if (mark := beyond(step.nis / step.dof)) is not None:
-                self.scalar("metrics/nis/beyond", mark)
+            log_nis(self.scalar, step.nis, step.dof, self._nis_mapped)
         if (association := step.association) is not None:
             self.tally.add(association)
             log_association_metrics(self, association, self.tally)
@@ -395,11 +381,7 @@ class Recorder(Sink):
         """Pose NEES per dof with its 3-dof band, and each axis's error with its +-n sigma bounds
         (theta's in degrees)."""
         belief = step.posterior
-        nees = pose_nees(belief, true_pose) / POSE_DOF
-        self.scalar("metrics/nees", nees)
-        self.scalar("metrics/nees/band", np.array(band(POSE_DOF)) / POSE_DOF)
-        if (mark := beyond(nees)) is not None:
-            self.scalar("metrics/nees/beyond", mark)
+        log_per_dof(self.scalar, "metrics/nees", pose_nees(belief, true_pose) / POSE_DOF, POSE_DOF)
         bound = self.ellipse_sigma * np.sqrt(np.diagonal(belief.cov))
         self.gather("world/robot/truth/pose", rr.Points2D, positions=true_pose[None, :2], colors=[style.TRUE_POSE], radii=[style.POINT])
         for axis, e, b in zip(AXES, pose_error(belief, true_pose), bound):

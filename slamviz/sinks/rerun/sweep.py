@@ -12,21 +12,22 @@ from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
 from slamviz.sinks import drive
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.blueprint import history_view, panels, y_up_bounds
+from slamviz.sinks.rerun.blueprint import history_view, panels, world_bounds, y_up_bounds
 from slamviz.sinks.rerun.names import extents
 from slamviz.sinks.rerun.recorder import Recorder
-from slamviz.sinks.rerun.world import union
+from slamviz.sinks.rerun.world import log_grid, union
 from slamviz.studies.sweep import RunResult
 
 
 PAD = 0.05  # beyond the ellipses' extent, a share of its larger side
+PANEL_PX = 450  # a run's panel, three abreast in a figure: its x numbers are thinned to fit it
 
 
 def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
     """One tab per parameter: its runs' history views in a grid with the same bounds, ``bounds``
     widened to hold every run's ellipses; the landmark variance of every run in one plot; the
     comparison table."""
-    visual_bounds = y_up_bounds(union(bounds, ellipses_extent(results, ellipse_sigma)))
+    visual_bounds = y_up_bounds(shared_bounds(results, bounds, ellipse_sigma))
     groups = by_parameter(results)
     tabs = []
     for parameter, group in groups.items():
@@ -82,6 +83,11 @@ def run_colors(results: list[RunResult]) -> dict[str, tuple[int, int, int]]:
     return colors
 
 
+def shared_bounds(results: list[RunResult], bounds: Matrix, sigma: float) -> Matrix:
+    """What every run's panel shows: ``bounds`` (``world_bounds``) widened to hold every run's ellipses."""
+    return union(bounds, ellipses_extent(results, sigma))
+
+
 def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] of every pose and landmark ``sigma`` ellipse of every run
     at every step: each mean +- sigma sqrt of its variances (the ellipse's bounding box)."""
@@ -99,13 +105,16 @@ def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
 def log_sweep(
     rec: rr.RecordingStream, results: list[RunResult], dataset: Dataset, config: FilterConfig, ellipse_sigma: float, table: str
 ) -> None:
-    """Every run with play's entities under its prefix, then the comparison table."""
+    """Every run with play's entities under its prefix, then the comparison table; ``config``:
+    the study's own (``sweep_blueprint``'s bounds are its ``world_bounds``)."""
     colors = run_colors(results)
+    shared = shared_bounds(results, world_bounds(dataset, config), ellipse_sigma)
     for result in results:
         run_config = result.run.config(config)
         prefix = f"runs/{result.run.path}/"
         recorder = Recorder(rec, models_for(dataset, run_config.sigmas), run_config, ellipse_sigma=ellipse_sigma, prefix=prefix)
         drive(result.steps, dataset, [recorder])
+        log_grid(recorder.log, shared, view_px=PANEL_PX)  # on the panels' shared edges, not on this run's frame
         # after the recorder's own series names (static: the last logged wins): the run's, in its colour
         series = rr.SeriesLines(names=[result.run.name], colors=[colors[result.run.name]])
         rec.log(f"{prefix}metrics/landmark_variance", series, static=True)

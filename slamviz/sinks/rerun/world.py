@@ -23,6 +23,11 @@ NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edg
 #: The narrowest a world view is drawn (px: a figure's half, the layout's History), a grid number's
 #: character and the gap between two numbers there: the x numbers are thinned to fit it.
 VIEW_PX, CHAR_PX, GAP_PX = 600, 8, 16
+#: A figure's world view, width over height (``slamviz figures``: about 1025 x 640 px).
+VIEW_ASPECT = 1.6
+#: The dead-reckoned path is kept in the final frame while the frame it needs spans at most this
+#: many times the estimate's and the truth's (Victoria Park's left it); one drifting further is clipped.
+DEAD_RECKONING_SHARE = 2.0
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
 OUTLINE = (0, 0, 0, 200)
@@ -43,6 +48,45 @@ def with_margin(extent: Matrix) -> Matrix:
     return extent + np.array([-margin, margin])
 
 
+def with_aspect(bounds: Matrix, aspect: float = VIEW_ASPECT) -> Matrix:
+    """``bounds`` widened about their middle, along x or y, to ``aspect`` (width / height): a view
+    of that shape then shows them without a blank band of its own, and the grid numbers set on
+    their left and bottom edges sit on the view's (Victoria Park's y numbers stood mid-plot)."""
+    (x0, x1), (y0, y1) = bounds
+    width, height = x1 - x0, y1 - y0
+    grow = np.array([max(0.0, aspect * height - width), max(0.0, width / aspect - height)]) / 2
+    return np.asarray(bounds, dtype=np.float64) + np.c_[-grow, grow]
+
+
+class Seen:
+    """Where a run's estimate (poses, landmarks) and truth have been, and the frame that shows them."""
+
+    def __init__(self) -> None:
+        self.low, self.high = np.full(2, np.inf), np.full(2, -np.inf)
+        self.reckoned: Matrix | None = None  # the dead-reckoned path's extent, where known
+
+    def widen(self, points: Matrix) -> None:
+        """The extent grown to hold ``points`` (n, 2) that are finite."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        points = points[np.isfinite(points).all(axis=1)]
+        if len(points):
+            self.low, self.high = np.minimum(self.low, points.min(axis=0)), np.maximum(self.high, points.max(axis=0))
+
+    def extent(self) -> Matrix | None:
+        """[[x_min, x_max], [y_min, y_max]] of what was seen, None before anything was."""
+        return np.stack([self.low, self.high], axis=1) if np.isfinite(self.low).all() else None
+
+    def frame(self) -> Matrix | None:
+        """The bounds the world views show at the end: the extent, with the dead-reckoned path's
+        where it stays near (``DEAD_RECKONING_SHARE``), with a margin and at the views' aspect
+        (``with_aspect``)."""
+        if (extent := self.extent()) is None:
+            return None
+        if self.reckoned is not None and span(union(extent, self.reckoned)) <= DEAD_RECKONING_SHARE * span(extent):
+            extent = union(extent, self.reckoned)
+        return with_aspect(with_margin(extent))
+
+
 def bounds_of(points: Matrix) -> Matrix:
     """``with_margin`` of the extent of ``points`` (n, 2)."""
     points = np.asarray(points, dtype=np.float64)
@@ -61,9 +105,10 @@ def grid_spacing(width: float) -> float:
     return float(min((k * power for k in (1, 2, 5, 10)), key=lambda step: abs(step - raw)))
 
 
-def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
+def log_grid(log, bounds: Matrix, view: Matrix | None = None, view_px: int = VIEW_PX) -> None:
     """``world/grid``: lines every round number of metres over ``bounds``, numbered along the left
-    and bottom edges of ``view`` (default ``bounds``), the bounds the world views show."""
+    and bottom edges of ``view`` (default ``bounds``), the bounds the world views show, as many x
+    numbers as keep apart across ``view_px``; none so near the right edge that it would be cut."""
     step = grid_spacing(span(bounds))
     (x0, x1), (y0, y1) = bounds
     xs = np.arange(np.ceil(x0 / step) * step, x1, step)
@@ -74,8 +119,8 @@ def log_grid(log, bounds: Matrix, view: Matrix | None = None) -> None:
     (vx0, vx1), (vy0, vy1) = view
     inside = NUMBER_INSET * span(view)  # on an edge the viewer clips them
     # Clear of the corner where the two rows of numbers meet ("-5 m" on "-5 m"; "-10 m" cut to "10 m").
-    xs, ys = xs[(vx0 + 2 * inside <= xs) & (xs <= vx1)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
-    xs = xs[np.round(xs / step) % x_number_every(xs, step, vx1 - vx0) == 0]
+    xs, ys = xs[(vx0 + 2 * inside <= xs) & (xs <= vx1 - inside)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
+    xs = xs[np.round(xs / step) % x_number_every(xs, step, vx1 - vx0, view_px) == 0]
     where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
     text = [grid_number(v, step) for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
@@ -85,12 +130,12 @@ def grid_number(value: float, step: float) -> str:
     return f"{0.0 if abs(value) < step * 1e-9 else value:g} m"
 
 
-def x_number_every(xs: Matrix, step: float, width: float) -> int:
+def x_number_every(xs: Matrix, step: float, width: float, view_px: int = VIEW_PX) -> int:
     """Number every k-th vertical line (1, 2, 5 or 10): the fewest that keep the widest number and
-    a gap inside each interval at ``VIEW_PX`` across ``width`` metres (the y numbers are stacked
+    a gap inside each interval at ``view_px`` across ``width`` metres (the y numbers are stacked
     and need none; "-150 m-100 m" ran together on Victoria Park's compare)."""
     needed = max((len(grid_number(x, step)) for x in xs), default=0) * CHAR_PX + GAP_PX
-    return next((k for k in (1, 2, 5) if k * step * VIEW_PX / width >= needed), 10)
+    return next((k for k in (1, 2, 5) if k * step * view_px / width >= needed), 10)
 
 
 def crosses(points: Matrix, arm: float) -> np.ndarray:
