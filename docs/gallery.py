@@ -40,6 +40,8 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
     "substeps": ([["play", str(DATA), "--substeps", "--save", "REC"]], {
         "current-step": "The same run recorded with every sequential correction on the substep timeline; at the "
         "last step the current pose, its rays and the landmarks.",
+        "current-step-substeps": "The first update's six corrections, one per panel (substeps 3-8): each turns "
+        "one more landmark green, L0 to L5 in the file's order, and adds its ray from the pose corrected so far.",
     }),
     "handout-sequential": ([["play", str(HANDOUT), "--truth", HANDOUT_TRUTH, "--update", "sequential", "--save", "REC"]], {
         "history-all-past-steps": "The 2019+ handout, sequential update: a pentagon path (the bundled data's is a "
@@ -84,8 +86,9 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
         "left edge.",
         "nis": "Each step's NIS drawn as the 2-dof NIS of the same tail probability (a step corrects with one known tree or "
         "two: 2 or 4 dof), so the 95% band is one pair of grey lines; the steps beyond 4 are marked at the top.",
-        "correlation-final": "The final correlations of 151 trees: names apart on both axes; the cells are under 3 px, "
-        "and the title under them says to zoom in (x and y of opposite signs blend to green when the image is shrunk).",
+        "correlation-final": "The final correlations of 151 trees, one cell per tree (its x-y block drawn as its "
+        "largest |correlation|, so x beside y of opposite signs no longer blends to green): the trees seen together are "
+        "strongly correlated (yellow) or anti-correlated (cyan) in blocks; names apart on both axes.",
     }),
     "compare-victoria-park": ([["compare", "victoria-park", "--save", "REC"]], {
         "ekf-white-green-ellipses-batch-optimum-gold-its-marginals-dead-reckoning-violet": "Victoria Park: the EKF's map "

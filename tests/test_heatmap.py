@@ -11,49 +11,54 @@ from slamviz.sinks.rerun.heatmap import compact, correlation, pooled
 from slamviz.sinks.rerun.heatmap_view import colors
 
 
-def test_pooling_keeps_the_max_abs_entry_of_each_block():
+def groups(n: int, head: int, width: int) -> list[slice]:
+    """The blocks ``pooled(M, head, width)`` reduces, written out: the head, then every width."""
+    return [slice(0, head), *(slice(s, min(s + width, n)) for s in range(head, n, width))]
+
+
+def test_pooling_keeps_the_max_abs_entry_of_each_block_of_whole_landmarks():
+    """The pose's 3 states one cell, then b = 2 landmarks (4 states) a cell, the last one partial
+    (the old pooling ran blocks of states from 0, mixing one landmark's y with the next's x)."""
     rng = np.random.default_rng(4)
-    n, limit = 1203, 512  # blocks of 3, the last one partial
+    n = 3 + 2 * 601  # 601 landmarks: 300 cells of two and a last of one
     M = rng.normal(size=(n, n))
     M[700, 5] = -50.0  # a strong negative entry must survive as itself
-    small = pooled(M, limit)
-    b = 3
-    assert small.shape == (401, 401) and small.shape[0] <= limit
-    for i, j in [(0, 0), (233, 1), (400, 400), (700 // b, 5 // b)]:
-        block = M[i * b : (i + 1) * b, j * b : (j + 1) * b]
-        assert small[i, j] == block.flat[np.abs(block).argmax()]
-    assert small[700 // b, 5 // b] == -50.0
+    small = pooled(M, 3, 4)
+    blocks = groups(n, 3, 4)
+    assert small.shape == (len(blocks), len(blocks)) == (302, 302)
+    for i, j in [(0, 0), (0, 5), (233, 1), (301, 301), (301, 0), ((700 - 3) // 4 + 1, (5 - 3) // 4 + 1)]:
+        block = M[blocks[i], blocks[j]]
+        assert small[i, j] == block.flat[np.abs(block).argmax()], (i, j)
+    assert small[(700 - 3) // 4 + 1, 1] == -50.0
 
 
-def test_a_partial_last_block_and_a_negative_maximum_survive():
-    rng = np.random.default_rng(5)
-    M = rng.uniform(-1, 1, size=(1205, 1205))  # blocks of 3: 401 whole ones and a last of 2
-    M[1204, 1204] = -9.0
-    M[1203, 0] = 7.0
-    small = pooled(M, 512)
-    assert small.shape == (402, 402)
-    assert small[401, 401] == -9.0 and small[401, 0] == 7.0
-    for i, j in [(401, 200), (13, 401), (5, 9)]:
-        block = M[i * 3 : (i + 1) * 3, j * 3 : (j + 1) * 3]
-        assert small[i, j] == block.flat[np.abs(block).argmax()]
+def test_a_pooled_matrix_pools_again_by_its_cells_and_a_positive_tie_wins():
+    M = np.zeros((7, 7))
+    M[1:3, 1:3] = [[2.0, -2.0], [0.5, 1.0]]  # a +-2 tie in the first cell after the head
+    M[6, 6] = -9.0
+    again = pooled(M, 1, 2)
+    assert again.shape == (4, 4) and again[1, 1] == 2.0 and again[3, 3] == -9.0 and again[0, 0] == 0.0
 
 
 def test_small_matrices_pass_through_and_float16_only_where_safe():
+    from slamviz.sinks.rerun.heatmap import heatmap, pooling
+
     M = np.arange(16.0).reshape(4, 4)
-    assert pooled(M) is M or np.array_equal(pooled(M), M)
+    assert pooling(4) == 0 and heatmap(M, 0) is M
     assert compact(M).dtype == np.float16
     assert compact(M * 1e-6).dtype == np.float32  # float16 would flush these to zero
     np.testing.assert_allclose(compact(M).astype(float), M, rtol=1e-3)
 
 
-def test_what_is_logged_is_exact_when_small_and_pooled_when_large():
-    from slamviz.sinks.rerun.heatmap import LIMIT, heatmap
+def test_what_is_logged_is_exact_when_small_and_pooled_by_landmarks_when_large():
+    from slamviz.sinks.rerun.heatmap import LIMIT, heatmap, pooling
 
     small = np.random.default_rng(1).normal(size=(LIMIT, LIMIT))
-    assert heatmap(small).dtype == np.float64 and np.array_equal(heatmap(small), small)
-    large = np.random.default_rng(2).normal(size=(LIMIT + 1, LIMIT + 1))
-    logged = heatmap(large)
-    assert logged.shape == (257, 257) and logged.dtype == np.float16
+    assert pooling(LIMIT) == 0 and heatmap(small, 0).dtype == np.float64 and np.array_equal(heatmap(small, 0), small)
+    n = 3 + 2 * 2000  # 2000 landmarks: 4 a cell leave 500 cells and the pose's
+    assert pooling(n) == 4
+    logged = heatmap(np.random.default_rng(2).normal(size=(n, n)), pooling(n))
+    assert logged.shape == (501, 501) and logged.shape[0] <= LIMIT and logged.dtype == np.float16
 
 
 @pytest.mark.filterwarnings("error")  # a RuntimeWarning of slamviz's own would reach a student's stderr
@@ -70,7 +75,7 @@ def logged_heatmap(M, names, log_scale, at_least=0.0):
     from slamviz.sinks.rerun.heatmap_view import log_heatmap
 
     logged = {}
-    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", M, names, 1, "P (signed log scale)",
+    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", M, names, 0, "P (signed log scale)",
                 log_scale, {}, at_least)
     return logged
 
@@ -131,7 +136,7 @@ def test_colour_bar_numbers_never_overlap_and_stay_in_the_view(log_scale):
 def test_no_two_state_names_overlap_at_any_map_size(landmarks):
     """Victoria Park's correlations (151 landmarks) had "pose" under "L5" and column names run
     together ("L140L316L584"). Each name's box, as a figure draws it (the heatmap's SIDE across
-    520 px; measured on a rendered figure: 8 px a character plus 10 px of chip, 20 px tall), is
+    520 px; measured on a rendered figure: 10 px a character plus 10 px of chip, 20 px tall), is
     clear of the next one's on both axes."""
     from slamviz.sinks.rerun.heatmap import heatmap, pooling
     from slamviz.sinks.rerun.heatmap_view import SIDE, log_heatmap
@@ -139,10 +144,10 @@ def test_no_two_state_names_overlap_at_any_map_size(landmarks):
     n = 3 + 2 * landmarks
     names = ["x", "y", "theta", *(f"L{j}.{a}" for j in range(1000, 1000 + 7 * landmarks, 7) for a in "xy")]
     logged = {}
-    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", heatmap(np.eye(n)), names,
+    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", heatmap(np.eye(n), pooling(n)), names,
                 pooling(n), "P", False, {})
     unit_px = 520 / SIDE
-    for part, axis, size in (("rows", 1, lambda text: 20.0), ("columns", 0, lambda text: 8.0 * len(text) + 10.0)):
+    for part, axis, size in (("rows", 1, lambda text: 20.0), ("columns", 0, lambda text: 10.0 * len(text) + 10.0)):
         points = logged[f"heatmaps/P/{part}"]
         text = points.labels.as_arrow_array().to_pylist()
         at = label_centres(points)[:, axis] * unit_px
@@ -152,15 +157,20 @@ def test_no_two_state_names_overlap_at_any_map_size(landmarks):
             assert at[b] - at[a] >= (size(text[a]) + size(text[b])) / 2, (part, text[a], text[b])
 
 
-def test_a_heatmap_too_fine_to_read_says_so_under_its_cells():
-    """Victoria Park's 305 states at 1.7 px a cell: yellow and cyan side by side read as green, a
-    colour not on the bar. The title under the cells says to zoom in; the course's does not."""
-    from slamviz.sinks.rerun.heatmap_view import FINE_CELLS
+def test_a_heatmap_too_fine_to_read_is_drawn_by_whole_landmarks_at_three_pixels_a_cell_or_more():
+    """Victoria Park's 305 states were drawn at 1.7 px a cell: x and y correlations of opposite
+    signs side by side, which any smaller display blends to green, a colour not on the bar. Past
+    MAX_CELLS a side each drawn cell is whole landmarks, its colour the block's largest |entry|."""
+    from slamviz.sinks.rerun.heatmap import heatmap, pooling
+    from slamviz.sinks.rerun.heatmap_view import MAX_CELLS, SIDE_PX, colors, drawable
 
-    def title(n):
-        ticks = logged_heatmap(np.eye(n), ["x", "y", "theta", *(f"L{j}.{a}" for j in range((n - 3) // 2) for a in "xy")],
-                               False)["heatmaps/P/scale/ticks"]
-        return ticks.labels.as_arrow_array().to_pylist()[-1]
-
-    assert title(305).endswith(FINE_CELLS) and "zoom in" in title(305)
-    assert "zoom" not in title(15) and "zoom" not in title(171)
+    n = 3 + 2 * 151
+    checker = np.fromfunction(lambda i, j: np.where((i + j) % 2, -0.9, 0.9), (n, n))  # x/y of opposite signs
+    drawn, per_cell = drawable(checker, 0)
+    assert per_cell == 1 and len(drawn) == 152 and SIDE_PX / len(drawn) >= 3.0
+    assert (drawn[1:, 1:] == 0.9).all()  # each landmark's 2 x 2 block one cell: no checkerboard left
+    n = 3 + 2 * 2000
+    logged = heatmap(np.eye(n), pooling(n))
+    drawn, per_cell = drawable(logged, pooling(n))
+    assert len(drawn) <= MAX_CELLS and per_cell == pooling(n) * -(-(len(logged) - 1) // (MAX_CELLS - 1))
+    assert np.diagonal(drawn).min() == 1.0 and colors(drawn).shape == (len(drawn), len(drawn), 3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes.util
 import hashlib
+import itertools
 import os
 import signal
 import struct
@@ -175,6 +176,23 @@ def test_the_history_title_names_the_truth_only_when_the_recording_holds_it():
     for truth in (False, True):
         (figure,) = plan([(None, views)], lambda view: True, truth)
         assert ("gold crosses the truth" in figure.title) == truth
+
+
+def test_the_world_views_titles_say_the_update_mode_the_description_states():
+    """The update mode appeared in no title: a sequential and a batch figure looked alike."""
+    from slamviz.core.filters import FilterConfig
+    from slamviz.dataset import load
+    from slamviz.sinks.rerun.documents import description, update_mode
+
+    data = load(BUNDLED_DATA)
+    for mode in ("sequential", "batch"):
+        assert update_mode(description(data, FilterConfig(update=mode), 3.0)) == mode
+    assert update_mode("# Evaluation\n\nno mode here") is None
+    views = [ViewInfo("h", "History (all past steps)", "2D", "/world"), ViewInfo("n", "NIS", "TimeSeries", "/metrics/nis")]
+    history, nis = plan([(None, views[:1]), (None, views[1:])], lambda view: True, False, "batch")
+    assert history.title.startswith("The run (batch update): ") and "update" not in nis.title
+    (plain,) = plan([(None, views[:1])], lambda view: True)
+    assert "update)" not in plain.title
 
 
 def test_views_that_show_the_same_data_get_files_by_their_names():
@@ -351,3 +369,46 @@ def gold_marks(path) -> int:
     labels, count = ndimage.label(ndimage.binary_dilation(gold, iterations=4))
     sizes = ndimage.sum(gold, labels, index=np.arange(1, count + 1))  # the gold pixels in each joined mark
     return int((sizes >= 40).sum())
+
+
+@pytest.fixture(scope="module")
+def substeps(tmp_path_factory):
+    out = tmp_path_factory.mktemp("substeps") / "substeps.rrd"
+    assert slamviz("play", str(BUNDLED_DATA), "--substeps", "--save", str(out)).returncode == 0
+    return out
+
+
+def test_the_first_updates_corrections_are_found_on_the_substep_timeline(substeps):
+    """The course's first update corrects its 6 landmarks one at a time: substeps 3 to 8 (1 is
+    the initialisation, 2 the first predict; the last correction shares its step's tick)."""
+    from slamviz.core.filters import EkfSlam
+    from slamviz.core.run import run_steps
+    from slamviz.dataset import load
+    from slamviz.sinks.rerun.figures import first_corrections
+
+    steps = list(run_steps(EkfSlam(), load(BUNDLED_DATA)))
+    first_update = next(step for step in steps if step.kind == "update" and step.innovations)
+    assert len(first_update.innovations) == 6 and [s.kind for s in steps[:3]] == ["init", "predict", "update"]
+    assert first_corrections(substeps) == (3, 4, 5, 6, 7, 8)
+
+
+@needs_vulkan
+@pytest.mark.slow
+def test_figures_of_a_substeps_recording_draw_each_correction_of_the_first_update(substeps, tmp_path):
+    """`figures` drew a --substeps recording at its last step only, as any other. Now one more
+    figure shows the first update's corrections one per panel: each turns one more landmark's
+    ellipse green, so the green grows from panel to panel."""
+    from PIL import Image
+
+    folder = tmp_path / "figures"
+    result = slamviz("figures", str(substeps), "-o", str(folder), timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "current-step-substeps.png (The first update, one sequential correction at a time, substeps 3-8)" in result.stdout
+    image = np.asarray(Image.open(folder / "current-step-substeps.png").convert("RGB"), dtype=np.int16)
+    height, width, _ = image.shape
+    top = int(0.06 * height)  # the title's line
+    middle = (height + top) // 2
+    green = (image[..., 1] > image[..., 0] + 60) & (image[..., 1] > image[..., 2] + 40)
+    panels = [green[y0:y1, c * width // 3 : (c + 1) * width // 3].sum() for y0, y1 in ((top, middle), (middle, height))
+              for c in range(3)]
+    assert all(a < b for a, b in itertools.pairwise(panels)) and panels[0] > 0, panels

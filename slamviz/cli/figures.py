@@ -16,7 +16,8 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         description="Render every figure of REC.rrd into DIR, each a PNG under its title, in one "
         "headless viewer session: for a play recording the history at the last step (the course's "
         "Figures 1-2), P and the correlations initial and final, the pose sigmas, NIS, NEES and "
-        "the pose errors where there is truth, the evaluation table; for a sweep one PNG per "
+        "the pose errors where there is truth, the evaluation table, and with --substeps the first "
+        "update's corrections one per panel; for a sweep one PNG per "
         "parameter with its runs side by side (Figures 3-7), the variance plot and the table; for "
         "consistency and compare their plots, maps and tables. Needs a Vulkan driver; on Debian "
         "a CPU one comes with: apt-get install libvulkan1 mesa-vulkan-drivers.",

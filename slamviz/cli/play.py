@@ -79,7 +79,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         help="log the P and correlation heatmaps every N steps and at the last (default: every "
         "step up to 100 landmarks, else about 10 times per run up to 1000, fewer as k^2 above: "
         "at 5000 the first step and the last); above 512 states they are "
-        "max-abs pooled to 512 x 512 and stored as float16",
+        "max-abs pooled by whole landmarks to at most 512 x 512 and stored as float16",
     )
     parser.add_argument(
         "--ellipses-every",

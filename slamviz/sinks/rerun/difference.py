@@ -35,7 +35,7 @@ class ReferenceDifference(Sink):
         tolerance = self.tolerance * (1.0 + float(np.abs(P_ref).max()))
         scale = max(float(np.abs(dP).max()), tolerance)
         self.rec.log("compare/P_difference", rr.Tensor(dP, value_range=(-scale, scale)))
-        log_heatmap(self.rec.log, "P_difference", dP, state_names(state.landmark_ids), 1,
+        log_heatmap(self.rec.log, "P_difference", dP, state_names(state.landmark_ids), 0,
                     f"P - reference P, step {index} (signed log scale; grey: within {self.tolerance:g})", True,
                     self._drawn, at_least=tolerance)
         if index > 0:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from slamviz.core.evaluation import LandmarkErrors
@@ -45,6 +47,12 @@ keeps them apart); **Current step** shows only the present state.
 [correlation](recording://covariance/correlation) the same normalised to [-1, 1]: watch
 predict spread correlation along the pose rows and updates weave landmarks together.
 """
+
+
+def update_mode(text: str) -> str | None:
+    """The update mode a ``description`` states ("sequential", "batch"), None in another text."""
+    found = re.search(r"Update mode\s+\*\*(\w+)\*\*", text)
+    return None if found is None else found.group(1)
 
 
 def evaluation(errors: LandmarkErrors) -> str:

@@ -1,8 +1,9 @@
 """A write-up's figures from any slamviz recording, in one headless viewer session: each view
 that holds data (in the layout's order) or each named group of views (a sweep's runs of one
 parameter, the pose errors) shown on its own at the main timeline's last time, the heatmaps at
-the first time too, each composed into a PNG under a title (Pillow: decoding, laying out and
-lettering PNGs is its job)."""
+the first time too, and for a --substeps recording the first update's corrections one per panel
+(on the substep timeline), each composed into a PNG under a title (Pillow: decoding, laying out
+and lettering PNGs is its job)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from pathlib import Path
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
 from slamviz.sinks.console import Progress
+from slamviz.sinks.rerun.documents import update_mode
 from slamviz.sinks.rerun.snapshot import check_output, make_folder, slug, stem_of
 from slamviz.sinks.rerun.viewer import READ_ERRORS, SPACER_SHARE, HeadlessViewer, ViewInfo, damaged
 
@@ -41,14 +43,22 @@ MARGIN = 16  # pixels of background kept round a panel's content
 TEXT_TOP, TEXT_ROW, MAX_HEIGHT = 220, 40, 6000  # a document's height: its heading, a line (zoomed), at most
 
 
+#: A --substeps recording's corrections drawn one by one (``first_corrections``): at most this many.
+SUBSTEP_PANELS = 6
+SUBSTEPS_TITLE = ("The first update, one sequential correction at a time: after each, the pose, the rays to the "
+                  "points corrected so far and the landmarks")
+
+
 @dataclass(frozen=True)
 class Figure:
-    """One PNG: its file stem, title, the views shown together and when ("first" or "last")."""
+    """One PNG: its file stem, title, the views shown together and when: "first" or "last" on the
+    main timeline, or the ``substeps`` of the substep timeline, one panel each."""
 
     stem: str
     title: str
     views: tuple[ViewInfo, ...]
     when: str = "last"
+    substeps: tuple[int, ...] = ()
 
 
 def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, list[ViewInfo]]]:
@@ -80,9 +90,15 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
     return out
 
 
-def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool = False) -> list[Figure]:
+#: The world views whose titles say the run's update mode (``plan``).
+WORLD_VIEWS = ("History (all past steps)", "Current step", "Scan (around the robot)")
+
+
+def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool = False,
+         mode: str | None = None) -> list[Figure]:
     """The figures: each group with data, a heatmap at the first time and the last; ``truth``:
-    the recording holds the true landmarks, which the History title then names."""
+    the recording holds the true landmarks, which the History title then names; ``mode``: the
+    run's update mode (its description's), which the world views' titles say."""
     figures = []
     for name, views in groups:
         views = [v for v in views if v.kind not in NOT_FIGURES and v.name not in NOT_FIGURE_NAMES and has_data(v)]
@@ -95,6 +111,8 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
         title = CAPTIONS.get(view.name, view.name)
         if truth and view.name.startswith("History"):
             title = title[:-1] + TRUTH_CLAUSE + ")"
+        if mode and view.name in WORLD_VIEWS:
+            title = title.replace(":", f" ({mode} update):", 1)
         stem = stem_of(view)
         if view.origin.startswith("/heatmaps/"):
             figures.append(Figure(f"{stem}-initial", f"{title}, initial", (view,), "first"))
@@ -121,9 +139,12 @@ def figures(recording: Path, folder: Path, progress: Progress | None = None) -> 
             return any((e + "/").startswith(origin) for e in entities)
 
         truth = any(e == TRUTH_ENTITY or e.startswith(TRUTH_ENTITY + "/") for e in entities)
-        todo = plan(layout(viewer.blueprint, viewer.views), has_data, truth)
+        todo = plan(layout(viewer.blueprint, viewer.views), has_data, truth, update_mode(document(recording, "/description")))
         if not todo:
             raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
+        current = [v for v in viewer.views if v.name == "Current step"]
+        if "substep" in viewer.timelines and current and len(substeps := first_corrections(recording)) >= 2:
+            todo.append(Figure("current-step-substeps", SUBSTEPS_TITLE, tuple(current), "substeps", substeps))
         timeline = viewer.main_timeline
         first, last = viewer.timelines[timeline]
         texts = [f for f in todo if all(v.kind == "TextDocument" for v in f.views)]
@@ -140,33 +161,70 @@ def figures(recording: Path, folder: Path, progress: Progress | None = None) -> 
     with atomic_paths(targets) as temporaries:
         for (_, _, png), tmp in zip(made, temporaries):
             tmp.write_bytes(png)
-    return [f"{target} ({figure.title.split(':')[0]}, {timeline} {at})" for target, (figure, at, _) in zip(targets, made)]
+    return [f"{target} ({figure.title.split(':')[0]}, {at})" for target, (figure, at, _) in zip(targets, made)]
 
 
 def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last: int,
-         progress: Progress) -> tuple[int, bytes]:
-    """(the time shown, the figure's PNG)."""
+         progress: Progress) -> tuple[str, bytes]:
+    """(the time shown, as "step 58", the figure's PNG)."""
+    if figure.when == "substeps":
+        panels = [viewer.shoot(list(figure.views), "substep", at)[0] for at in figure.substeps]
+        shown = f"substeps {figure.substeps[0]}-{figure.substeps[-1]}"
+        progress.update()
+        return shown, compose(panels, [f"substep {at}" for at in figure.substeps], f"{figure.title}. {shown.capitalize()}.")
     at = first if figure.when == "first" else last
     panels = viewer.shoot(list(figure.views), timeline, at)
     captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
     progress.update()
-    return at, compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")
+    return f"{timeline} {at}", compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")
+
+
+def first_corrections(recording: Path) -> tuple[int, ...]:
+    """The substeps of the recording's first update with two corrections or more, at most
+    SUBSTEP_PANELS (play --substeps): the narration's rows on the substep timeline alone, one per
+    correction but the last, then the one after them, the update's own tick (its last correction)."""
+    from rerun.chunk import RrdReader
+
+    alone: set[int] = set()
+    try:
+        for chunk in RrdReader(str(recording)).stream().filter(content="/narration"):
+            batch = chunk.to_record_batch()
+            if "substep" in batch.schema.names:
+                steps = batch.column("step").to_pylist() if "step" in batch.schema.names else None
+                alone.update(s for i, s in enumerate(batch.column("substep").to_pylist()) if not steps or steps[i] is None)
+    except READ_ERRORS as exc:
+        raise damaged(recording, exc) from None
+    run: list[int] = []
+    for substep in sorted(alone):
+        if run and substep != run[-1] + 1:
+            break
+        run.append(substep)
+    return tuple([*run, run[-1] + 1][:SUBSTEP_PANELS]) if run else ()
 
 
 def document_lines(recording: Path, origin: str) -> int:
     """The most lines any TextDocument at ``origin`` holds in the recording."""
+    return max((text.count("\n") + 1 for text in documents(recording, origin)), default=0)
+
+
+def document(recording: Path, origin: str) -> str:
+    """The last TextDocument at ``origin`` ("" where there is none)."""
+    return ([""] + documents(recording, origin))[-1]
+
+
+def documents(recording: Path, origin: str) -> list[str]:
+    """Every TextDocument's text at ``origin``, in the recording's order."""
     from rerun.chunk import RrdReader
 
-    most = 0
+    out: list[str] = []
     try:
         for chunk in RrdReader(str(recording)).stream().filter(content=origin):
             batch = chunk.to_record_batch()
             if "TextDocument:text" in batch.schema.names:
-                for text in batch.column("TextDocument:text").to_pylist():
-                    most = max(most, *(t.count("\n") + 1 for t in (text or [""])))
+                out += [t for texts in batch.column("TextDocument:text").to_pylist() for t in (texts or [""])]
     except READ_ERRORS as exc:
         raise damaged(recording, exc) from None
-    return most
+    return out
 
 
 def compose(panels: list[bytes], captions: list[str], title: str) -> bytes:

@@ -1,4 +1,5 @@
-"""Covariance heatmaps that stay small: max-abs pooling to at most 512 x 512, float16 when safe."""
+"""Covariance heatmaps that stay small: max-abs pooling by whole landmarks to at most 512 x 512,
+float16 when safe."""
 
 from __future__ import annotations
 
@@ -11,34 +12,25 @@ FLOAT16_RANGE = (1e-2, 6e4)  # |values| whose float16 rounding (1e-3 relative) a
 
 
 def pooling(n: int, limit: int = LIMIT) -> int:
-    """The side b of the blocks an n x n matrix is pooled by: ceil(n / limit)."""
-    return -(-n // limit)
+    """The landmarks b each cell of a heatmap of a state of n = 3 + 2k entries holds: 0 (one state
+    a cell, M itself) up to ``limit`` rows; else the fewest that leave at most ``limit`` cells, the
+    pose's among them: ceil(k / (limit - 1))."""
+    if n <= limit:
+        return 0
+    return -(-((n - 3) // 2) // (limit - 1))
 
 
-def pooled(M: Matrix, limit: int = LIMIT) -> Matrix:
-    """M reduced by blocks of b x b (b = ceil(n / limit), the last ones partial) to the entry of
-    largest |value| in each block, sign kept (the positive one of a +-v tie), so strong
-    correlations stay visible; M itself where it is small enough."""
+def pooled(M: Matrix, head: int, width: int) -> Matrix:
+    """M reduced to one cell for its first ``head`` rows and columns and one for each ``width``
+    after them (the last one partial): (3, 2b) pools a state's P by its pose and b landmarks at a
+    time, (1, c) a matrix pooled so already by c of its cells. Each cell is the block's entry of
+    largest |value|, sign kept (the positive one of a +-v tie), so strong correlations stay
+    visible, and a landmark's x and y are never split between two cells."""
     M = np.asarray(M)
-    b = pooling(len(M), limit)
-    if b == 1:
-        return M
-    high, low = _block_reduce(M, b, np.maximum), _block_reduce(M, b, np.minimum)
+    starts = np.r_[0, np.arange(head, len(M), width)] if len(M) > head else np.array([0])
+    high = np.maximum.reduceat(np.maximum.reduceat(M, starts, axis=0), starts, axis=1)
+    low = np.minimum.reduceat(np.minimum.reduceat(M, starts, axis=0), starts, axis=1)
     return np.where(high >= -low, high, low)
-
-
-def _block_reduce(M: Matrix, b: int, op: np.ufunc) -> Matrix:
-    """``op`` (np.maximum or np.minimum) over each b x b block of M: over every b-th row first
-    (whole rows at a time, in place), then over every b-th column of that b times smaller result."""
-    rows = M[::b].copy()
-    for i in range(1, b):
-        part = M[i::b]
-        op(rows[: len(part)], part, out=rows[: len(part)])
-    out = rows[:, ::b].copy()
-    for j in range(1, b):
-        part = rows[:, j::b]
-        op(out[:, : part.shape[1]], part, out=out[:, : part.shape[1]])
-    return out
 
 
 def compact(M: Matrix) -> Matrix:
@@ -48,9 +40,10 @@ def compact(M: Matrix) -> Matrix:
     return M.astype(np.float16 if low <= scale <= high else np.float32)
 
 
-def heatmap(M: Matrix) -> Matrix:
-    """What a heatmap logs: M itself up to LIMIT rows (exact); pooled and compacted above."""
-    return np.asarray(M) if len(M) <= LIMIT else compact(pooled(M))
+def heatmap(M: Matrix, b: int) -> Matrix:
+    """What a heatmap logs of a state's M: M itself for ``b`` = 0 (``pooling``: exact), else pooled
+    by its pose and ``b`` landmarks a cell, and compacted."""
+    return np.asarray(M) if b == 0 else compact(pooled(M, 3, 2 * b))
 
 
 def max_abs(M: Matrix) -> float:

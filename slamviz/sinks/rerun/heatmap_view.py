@@ -15,17 +15,18 @@ import numpy as np
 import rerun as rr
 
 from slamviz.core.numerics import Matrix
+from slamviz.sinks.rerun.heatmap import pooled
 
 SIDE = 100.0  # the cells' square, in view units
 DECADES = 4
 #: A name's size in pixels where SIDE is drawn across SIDE_PX (a figure's heatmap): each
 #: character's width with the label chip's padding, and its height, each with a gap to the next.
-SIDE_PX, CHAR_PX, CHIP_PX, NAME_HEIGHT_PX = 520.0, 8.0, 14.0, 22.0
-#: Cells narrower than this (at SIDE_PX) are said to be in the title: a fine pattern of opposite
-#: signs (Victoria Park's x and y correlations) blends, on any smaller display, into colours that
-#: are not on the bar (yellow and cyan into green).
+SIDE_PX, CHAR_PX, CHIP_PX, NAME_HEIGHT_PX = 520.0, 10.0, 18.0, 26.0
+#: The narrowest a drawn cell is (at SIDE_PX): past MAX_CELLS a side, cells are pooled by whole
+#: landmarks (``drawable``). Victoria Park's 305 states at 1.7 px a cell showed x and y correlations
+#: of opposite signs side by side, which any smaller display blends into green, off the bar.
 MIN_CELL_PX = 3.0
-FINE_CELLS = " · cells under 3 px: zoom in (opposite signs side by side blend to green)"
+MAX_CELLS = int(SIDE_PX // MIN_CELL_PX)
 #: The diverging colours at -1, 0 and +1 (cyan, dark grey, yellow: the viewer's own CyanToYellow ends).
 ANCHORS = np.array([[0, 190, 255], [38, 38, 38], [255, 220, 0]], dtype=np.float64)
 LINE = (120, 120, 120, 160)
@@ -53,18 +54,32 @@ def colors(u: Matrix) -> np.ndarray:
     return out
 
 
+def drawable(M: Matrix, b: int) -> tuple[Matrix, int]:
+    """(M as drawn, the landmarks each drawn cell holds: 0 for one state a cell) for ``M`` logged
+    with ``b`` landmarks a cell (``heatmap.pooling``): M itself while it has at most MAX_CELLS a
+    side, else pooled by whole landmarks (``heatmap.pooled``) to at most MAX_CELLS."""
+    if len(M) <= MAX_CELLS:
+        return M, b
+    if b == 0:
+        c = -(-((len(M) - 3) // 2) // (MAX_CELLS - 1))
+        return pooled(M, 3, 2 * c), c
+    c = -(-(len(M) - 1) // (MAX_CELLS - 1))
+    return pooled(M, 1, c), b * c
+
+
 def log_heatmap(
-    log, path: str, M: Matrix, names: list[str], every: int, title: str, log_scale: bool, drawn: dict[str, object],
+    log, path: str, M: Matrix, names: list[str], b: int, title: str, log_scale: bool, drawn: dict[str, object],
     at_least: float = 0.0,
 ) -> None:
-    """Draw ``M`` (pooled: each cell ``every`` states) at ``heatmaps/<path>/`` through ``log(path,
+    """Draw ``M`` (its cells ``b`` landmarks each, 0: one state each; pooled further by ``drawable``)
+    at ``heatmaps/<path>/`` through ``log(path,
     archetype)``; ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
     colour bar. ``drawn`` remembers what each entity last showed (the caller keeps it from step to
     step): the parts that change only with the state's names (the names, the block lines, the
     cells' size) or never (the colour bar) are logged again only when they change, and the viewer's
     latest-at shows them at the steps between. ``at_least``: the colour scale's top is never below
     it (a difference within a tolerance stays grey instead of filling the scale)."""
-    M = np.asarray(M, dtype=np.float64)
+    M, per_cell = drawable(np.asarray(M, dtype=np.float64), b)
     m = len(M)
     cell = SIDE / max(m, 1)
     largest = max(float(np.abs(M).max()) if M.size else 0.0, at_least)
@@ -78,55 +93,64 @@ def log_heatmap(
         drawn[(base, part)] = key
         return True
 
-    layout = (m, every, tuple(names))
+    layout = (m, per_cell, tuple(names))
     if changed("layout", layout):
         log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
-        _log_names(log, base, names, every, cell)
+        _log_names(log, base, names, per_cell, cell)
     log(f"{base}/cells", rr.Image(colors(u)))
     if changed("bar", True):
         log(f"{base}/scale/bar", rr.Transform3D(translation=[BAR[0], 0.0, 0.0], scale=[BAR[1], SIDE / 256, 1.0]))
         log(f"{base}/scale/bar", rr.Image(colors(np.linspace(1.0, -1.0, 256)[:, None])))
-    _log_scale(log, base, largest, title + (FINE_CELLS if SIDE_PX / max(m, 1) < MIN_CELL_PX else ""), log_scale)
+    _log_scale(log, base, largest, title, log_scale)
 
 
-def _log_names(log, base: str, names: list[str], every: int, cell: float) -> None:
+def _log_names(log, base: str, names: list[str], per_cell: int, cell: float) -> None:
     """The states' names on both axes and the lines between the pose's block and each landmark's."""
-    rows = _named(names, every, cell, lambda text: NAME_HEIGHT_PX)
-    columns = _named(names, every, cell, lambda text: len(text) * CHAR_PX + CHIP_PX)
-    for part, (starts, text) in (("rows", rows), ("columns", columns)):
-        at = _middles(starts, every, cell)
+    pose, marks = _slots(names, per_cell, cell)
+    rows = _named(pose, marks, per_cell == 0, lambda text: NAME_HEIGHT_PX)
+    columns = _named(pose, marks, per_cell == 0, lambda text: len(text) * CHAR_PX + CHIP_PX)
+    for part, slots in (("rows", rows), ("columns", columns)):
+        at = np.array([middle for middle, _, _ in slots])
         gap = np.full(len(at), -LABEL_GAP)
         where = np.c_[gap, at] if part == "rows" else np.c_[at, gap - LABEL_GAP]  # names above the top row
         where[:, 1] -= LABEL_DROP
-        log(f"{base}/{part}", rr.Points2D(where, labels=text, radii=0.01, colors=LABEL_COLOR))
-    edges = np.array([s / every for s in rows[0] if s >= 3]) * cell
+        log(f"{base}/{part}", rr.Points2D(where, labels=[text for _, text, _ in slots], radii=0.01, colors=LABEL_COLOR))
+    edges = [start for _, text, start in rows if text not in POSE_NAMES]
     lines = [[[0.0, e], [SIDE, e]] for e in edges] + [[[e, 0.0], [e, SIDE]] for e in edges]
     log(f"{base}/blocks", rr.LineStrips2D(np.array(lines).reshape(-1, 2, 2), colors=LINE, radii=rr.Radius.ui_points(0.5)))
 
 
-def _middles(starts: list[int], every: int, cell: float) -> np.ndarray:
-    """Where each named block's middle lies along an axis, in view units: a landmark's two
-    states, or one pose state (the pose's y, when it stands for the whole pose)."""
-    return np.array([(s + (2 if s >= 3 else 1) / 2) / every for s in starts]) * cell
+POSE_NAMES = ("x", "y", "θ", "pose")
+Slot = tuple[float, str, float]  # along an axis, in view units: a block's middle, its name, where it starts
 
 
-def _named(names: list[str], every: int, cell: float, size_px) -> tuple[list[int], list[str]]:
-    """(state index, name) of what an axis names: x, y, θ and each landmark (L<id>) while every
-    name fits beside the next (``size_px(name)``, its extent along the axis, at SIDE_PX); else the
-    pose as one "pose" and every k-th landmark, the fewest k that keep the names apart, with none
-    so near the pose that they would cover its name."""
+def _slots(names: list[str], per_cell: int, cell: float) -> tuple[list[Slot], list[Slot]]:
+    """The pose's states and the landmarks' blocks along an axis: x, y, θ and each landmark's
+    two states while a state has a cell (``per_cell`` 0); else "pose" and each drawn cell of
+    ``per_cell`` landmarks, named by its first."""
+    if per_cell == 0:
+        pose = [((s + 0.5) * cell, name, s * cell) for s, name in enumerate(["x", "y", "θ"])]
+        marks = [((s + 1) * cell, names[s].split(".")[0], s * cell) for s in range(3, len(names), 2)]
+        return pose, marks
+    cells = -(-((len(names) - 3) // 2) // per_cell)
+    marks = [((i + 1.5) * cell, names[3 + 2 * i * per_cell].split(".")[0], (i + 1) * cell) for i in range(cells)]
+    return [(0.5 * cell, "pose", 0.0)], marks
+
+
+def _named(pose: list[Slot], marks: list[Slot], per_state: bool, size_px) -> list[Slot]:
+    """What an axis names: x, y, θ and every landmark while each name fits beside the next
+    (``size_px(name)``, its extent along the axis, at SIDE_PX); else the pose as one "pose" and
+    every k-th landmark block or cell, the fewest k that keep the names apart, with none so near
+    the pose that it would cover its name."""
     unit_px = SIDE_PX / SIDE
-    landmarks = list(range(3, len(names), 2))
-    text = [names[s].split(".")[0] for s in landmarks]
-    widest = max((size_px(t) for t in ["pose", *text]), default=0.0) / unit_px
-    spacing = 2 * cell / every  # between two landmarks' middles, in view units
-    if spacing >= widest and cell / every >= size_px("θ") / unit_px:
-        return [0, 1, 2, *landmarks], ["x", "y", "θ", *text]
+    widest = max(size_px(text) for _, text, _ in [(0.0, "pose", 0.0), *marks]) / unit_px
+    spacing = marks[1][0] - marks[0][0] if len(marks) > 1 else float("inf")
+    if per_state and spacing >= widest and pose[1][0] - pose[0][0] >= size_px("θ") / unit_px:
+        return [*pose, *marks]
+    whole = (pose[len(pose) // 2][0], "pose", 0.0)  # the pose's middle state
     k = max(1, int(np.ceil(widest / spacing)))
-    pose = _middles([1], every, cell)[0]
-    kept = [i for i in range(0, len(landmarks), k)
-            if _middles([landmarks[i]], every, cell)[0] - pose >= (size_px("pose") + size_px(text[i])) / 2 / unit_px]
-    return [1, *(landmarks[i] for i in kept)], ["pose", *(text[i] for i in kept)]
+    clear = [m for m in marks[::k] if m[0] - whole[0] >= (size_px("pose") + size_px(m[1])) / 2 / unit_px]
+    return [whole, *clear]
 
 
 def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:

@@ -357,13 +357,13 @@ class Recorder(Sink):
         if len(P) > LIMIT:
             P = P.astype(np.float32)
         scale = max_abs(P)
-        every = pooling(len(P))
+        b = pooling(len(P))
         names = state_names(landmark_ids)
-        pooled_P, pooled_rho = heatmap(P), heatmap(correlation(P))
+        pooled_P, pooled_rho = heatmap(P, b), heatmap(correlation(P), b)
         self.log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
         self.log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
-        log_heatmap(self.log, "P", pooled_P, names, every, f"P, step {index} (signed log scale)", True, self._drawn)
-        log_heatmap(self.log, "correlation", pooled_rho, names, every, f"correlation, step {index}", False, self._drawn)
+        log_heatmap(self.log, "P", pooled_P, names, b, f"P, step {index} (signed log scale)", True, self._drawn)
+        log_heatmap(self.log, "correlation", pooled_rho, names, b, f"correlation, step {index}", False, self._drawn)
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()

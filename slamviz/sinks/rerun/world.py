@@ -118,10 +118,14 @@ def log_grid(log, bounds: Matrix, view: Matrix | None = None, view_px: int = VIE
     view = bounds if view is None else view
     (vx0, vx1), (vy0, vy1) = view
     inside = NUMBER_INSET * span(view)  # on an edge the viewer clips them
+    # The y numbers' column: the widest one's chip from the edge, with room for a figure's larger
+    # text (3/4 of its width at ``view_px``; a sweep's narrow panels cut the chips at the left).
+    widest = max((len(grid_number(y, step)) for y in ys), default=0) * CHAR_PX + GAP_PX
+    column = max(inside, 0.75 * widest * (vx1 - vx0) / view_px)
     # Clear of the corner where the two rows of numbers meet ("-5 m" on "-5 m"; "-10 m" cut to "10 m").
-    xs, ys = xs[(vx0 + 2 * inside <= xs) & (xs <= vx1 - inside)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
+    xs, ys = xs[(vx0 + 2 * column <= xs) & (xs <= vx1 - inside)], ys[(vy0 + 2 * inside <= ys) & (ys <= vy1)]
     xs = xs[np.round(xs / step) % x_number_every(xs, step, vx1 - vx0, view_px) == 0]
-    where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + inside), ys]])
+    where = np.vstack([np.c_[xs, np.full(len(xs), vy0 + inside)], np.c_[np.full(len(ys), vx0 + column), ys]])
     text = [grid_number(v, step) for v in (*xs, *ys)]
     log("world/grid/numbers", rr.Points2D(where, labels=text, radii=0.0, colors=GRID_TEXT, show_labels=True), static=True)
 
