@@ -543,3 +543,21 @@ def test_connect_to_a_bad_url_or_to_nothing_is_one_line(free_ports, url, says):
     done = slamviz("play", str(BUNDLED_DATA), "--connect", *(["--url", url] if url else []), timeout=60)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and says in done.stderr, done.stderr
     assert "records processed" not in done.stdout
+
+
+def test_a_file_gets_longer_columns_than_a_viewer(tmp_path):
+    """Nobody watches a file while it is written: its small entities are sent every FILE_TICK
+    (fewer arrow conversions), a viewer's every TICK (Rerun's own flush interval)."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    from slamviz.sinks.rerun.columns import FILE_TICK, TICK, Columns
+    from slamviz.sinks.rerun.output import new_stream, recording_file
+
+    with recording_file(tmp_path / "x.rrd", rrb.Blueprint()) as rec:
+        columns = Columns(rec)
+        assert columns.tick == FILE_TICK > TICK
+        columns.add("metric", {"step": 0}, rr.Scalars, scalars=[1.0])
+        columns.flush()
+    assert rrd.rows(tmp_path / "x.rrd", "metric")
+    assert Columns(new_stream()).tick == TICK

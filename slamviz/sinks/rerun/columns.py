@@ -1,5 +1,5 @@
 """Rows of small entities gathered and sent as columns: one ``send_columns`` per entity every
-``TICK`` seconds instead of one ``log`` call per row (each costs 30-80 us of Python, its data a
+``TICK`` seconds (``FILE_TICK`` to a file) instead of one ``log`` call per row (each costs 30-80 us of Python, its data a
 few). Small entities only: a batch becomes one chunk, and ``rerun rrd verify`` slows with a
 chunk's rows times its bytes."""
 
@@ -7,12 +7,18 @@ from __future__ import annotations
 
 import itertools
 import time
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
 import rerun as rr
 
 TICK = 0.2  # seconds between sends: Rerun's own flush interval, so a live viewer waits no longer
+#: ... and to a file, which nobody watches while it is written: fewer, longer columns (each send
+#: costs its entity's arrow conversion; 1000 landmarks' 501 steps: 0.4 s less at 1 s than at 0.2 s).
+FILE_TICK = 1.0
+#: The streams that write a file (``output.recording_file``): their Columns send every FILE_TICK.
+FILE_STREAMS: weakref.WeakSet = weakref.WeakSet()
 
 Row = tuple[dict[str, int], dict[str, Sequence]]
 
@@ -22,6 +28,7 @@ class Columns:
 
     def __init__(self, rec: rr.RecordingStream) -> None:
         self.rec = rec
+        self.tick = FILE_TICK if rec in FILE_STREAMS else TICK
         self._rows: dict[tuple[str, type, tuple[str, ...]], list[Row]] = {}
         self._sent = time.monotonic()
 
@@ -29,7 +36,7 @@ class Columns:
         """One row of ``path`` at ``times`` (timeline -> sequence): each of ``archetype``'s
         ``fields`` given as the row's batch, a sequence of its values."""
         self._rows.setdefault((path, archetype, tuple(times)), []).append((times, fields))
-        if time.monotonic() - self._sent >= TICK:
+        if time.monotonic() - self._sent >= self.tick:
             self.flush()
 
     def flush(self) -> None:

@@ -27,10 +27,24 @@ def pooled(M: Matrix, head: int, width: int) -> Matrix:
     largest |value|, sign kept (the positive one of a +-v tie), so strong correlations stay
     visible, and a landmark's x and y are never split between two cells."""
     M = np.asarray(M)
-    starts = np.r_[0, np.arange(head, len(M), width)] if len(M) > head else np.array([0])
-    high = np.maximum.reduceat(np.maximum.reduceat(M, starts, axis=0), starts, axis=1)
-    low = np.minimum.reduceat(np.minimum.reduceat(M, starts, axis=0), starts, axis=1)
+
+    def reduce(op: np.ufunc) -> Matrix:  # over the rows of each group, then over its columns
+        return _by_rows(_by_rows(M, head, width, op).T, head, width, op).T
+
+    high, low = reduce(np.maximum), reduce(np.minimum)
     return np.where(high >= -low, high, low)
+
+
+def _by_rows(M: Matrix, head: int, width: int, op: np.ufunc) -> Matrix:
+    """``op`` (np.maximum or np.minimum) over each group of M's rows, the first ``head``, then
+    every ``width``: whole rows at a time, in place (a reduceat over the short groups of a row
+    took 17 ms a call on a 2003-state P, this 2)."""
+    body = M[head:]
+    out = body[::width].copy()
+    for i in range(1, width):
+        part = body[i::width]
+        op(out[: len(part)], part, out=out[: len(part)])
+    return np.concatenate([op.reduce(M[:head], axis=0, keepdims=True), out])
 
 
 def compact(M: Matrix) -> Matrix:

@@ -21,6 +21,7 @@ import rerun_cli
 from slamviz.core.net import refusal
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, cannot_write, unwritable
+from slamviz.sinks.rerun.columns import FILE_STREAMS
 from slamviz.sinks.rerun.pump import Pump, pumped
 from slamviz.sinks.rerun.serve import LOCAL, serving, until_stopped
 from slamviz.sinks.stopping import StopRequests, check_requests
@@ -46,6 +47,7 @@ def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> It
     ``SlamvizError`` at the next step."""
     with atomic_path(path) as tmp:
         rec = new_stream()
+        FILE_STREAMS.add(rec)  # its small entities sent in longer columns: nobody watches a file being written
         output = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
         try:
             with pumped(rec, output, lambda pump: cannot_write(path, pump.error)):

@@ -104,7 +104,10 @@ class Recorder(Sink):
     def scalar(self, path: str, values: float | np.ndarray | list[float]) -> None:
         """A metric's row at the step being logged."""
         values = np.atleast_1d(np.asarray(values, dtype=np.float64))
-        self.tops[path] = max([self.tops.get(path, -np.inf), *values[np.isfinite(values)]])
+        if (finite := values[np.isfinite(values)]).size:
+            self.tops[path] = max(self.tops.get(path, -np.inf), float(finite.max()))
+        else:
+            self.tops.setdefault(path, -np.inf)
         self.gather(path, rr.Scalars, scalars=values)
 
     @property
