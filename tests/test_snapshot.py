@@ -195,6 +195,15 @@ def test_the_world_views_titles_say_the_update_mode_the_description_states():
     assert "update)" not in plain.title
 
 
+def test_an_associating_runs_history_title_points_to_the_scan_figure():
+    """The association's History is a tangle at a map's scale: its title says where the pairings read."""
+    history = ViewInfo("h", "History (all past steps)", "2D", "/world")
+    scan = ViewInfo("s", "Scan (around the robot)", "2D", "/world/scan")
+    with_scan, _ = plan([(None, [history]), (None, [scan])], lambda view: True)
+    (without,) = plan([(None, [history])], lambda view: True)
+    assert with_scan.title.endswith("drawn in scan.png") and "scan.png" not in without.title
+
+
 def test_views_that_show_the_same_data_get_files_by_their_names():
     heatmap, values = pick_view(VIEWS, "P"), pick_view(VIEWS, "P (values)")
     assert stems_of([heatmap, values]) == ["p", "p-values"]

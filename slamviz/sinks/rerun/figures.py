@@ -91,7 +91,11 @@ def layout(blueprint: dict, views: list[ViewInfo]) -> list[tuple[str | None, lis
 
 
 #: The world views whose titles say the run's update mode (``plan``).
-WORLD_VIEWS = ("History (all past steps)", "Current step", "Scan (around the robot)")
+SCAN_VIEW = "Scan (around the robot)"
+WORLD_VIEWS = ("History (all past steps)", "Current step", SCAN_VIEW)
+#: Said in History's title where the layout has a Scan view: at a map's scale the pairings are a
+#: few pixels wide and History cannot show them.
+SCAN_POINTER = ": the pairings of each scan, a few pixels wide here, are drawn in {}.png"
 
 
 def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool = False,
@@ -113,6 +117,9 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
             title = title[:-1] + TRUTH_CLAUSE + ")"
         if mode and view.name in WORLD_VIEWS:
             title = title.replace(":", f" ({mode} update):", 1)
+        scans = [v for _, group in groups for v in group if v.name == SCAN_VIEW]
+        if view.name.startswith("History") and scans:
+            title += SCAN_POINTER.format(stem_of(scans[0]))
         stem = stem_of(view)
         if view.origin.startswith("/heatmaps/"):
             figures.append(Figure(f"{stem}-initial", f"{title}, initial", (view,), "first"))
