@@ -197,6 +197,12 @@ def test_the_recording_shows_the_region_global_updates_and_forgetting(tmp_path, 
     steps = [step for step, _ in rrd.rows(out, "/world/landmarks/forgotten") if step is not None]
     assert all(label.endswith(f"forgotten at step {step}") for step, row in zip(steps, rings)
                for label in row["Points2D:labels"])
+    # A predict that leaves the region ends a phase (a global update, a new region): the region's
+    # estimates are drawn again at that step, not left as the last update showed them.
+    estimated = {step for step, _ in rrd.rows(out, "/world/landmarks/estimates") if step is not None}
+    records = load(data).records
+    at_predicts = [s for s in (int(line.split(":")[0].split()[1]) for line in left) if not hasattr(records[s - 1], "z")]
+    assert at_predicts and set(at_predicts) <= estimated
     code, stdout, _ = run_cli(capsys, "eval", data, "--json", *options)
     assert len(json.loads(stdout)["landmark_ids"]) <= 60 + 20
 

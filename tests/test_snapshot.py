@@ -401,6 +401,15 @@ def test_the_first_updates_corrections_are_found_on_the_substep_timeline(substep
     assert first_corrections(substeps) == (3, 4, 5, 6, 7, 8)
 
 
+def test_the_first_run_of_corrections_has_two_or_more_and_stops_at_a_predict():
+    """An update of one correction is passed over; the next update's corrections, after a
+    predict's tick, are not joined to the first's (a panel once showed the predict after them)."""
+    from slamviz.sinks.rerun.figures import first_run
+
+    assert first_run([3, 5, 6, 9]) == (5, 6)  # one correction at 3, a predict at 4, two at 5-6
+    assert first_run([3, 4, 6, 7, 8]) == (3, 4) and first_run([3]) == first_run([]) == ()
+
+
 @needs_vulkan
 @pytest.mark.slow
 def test_figures_of_a_substeps_recording_draw_each_correction_of_the_first_update(substeps, tmp_path):

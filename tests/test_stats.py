@@ -25,3 +25,25 @@ def test_the_n_run_band_of_3_dof():
     # The issue's figure: 3 dof, 50 runs, two-sided 95%: about [2.36, 3.72].
     lo, hi = band(3, 50)
     assert lo == pytest.approx(2.36, abs=0.005) and hi == pytest.approx(3.72, abs=0.005)
+
+
+@pytest.mark.parametrize("dof", [1, 2, 3, 4, 7, 20])
+def test_log_survival_matches_scipy_far_into_the_tail(dof):
+    """ln P(X > x), the NIS's map to 2 dof where the dof vary: in log space, so a NIS of 3000
+    (a survival of 1e-650) is still a number; infinite x is -inf and NaN stays NaN."""
+    import math
+
+    from scipy.stats import chi2
+
+    from slamviz.core.stats import chi2_log_survival
+
+    for x in (1e-6, 0.3, 2.0, 11.0, 60.0, 400.0):
+        assert chi2_log_survival(x, dof) == pytest.approx(chi2.logsf(x, dof), rel=1e-8, abs=1e-12)
+    # Past scipy's underflow (it gives -inf at 3000): ln Q = ln Gamma(s, h) - ln Gamma(s), s = dof/2,
+    # h = x/2, with Gamma(s, h) ~ h^(s-1) e^-h (1 + (s-1)/h + (s-1)(s-2)/h^2), the incomplete gamma's
+    # asymptotic series.
+    s, h = dof / 2, 1500.0
+    series = (s - 1) * math.log(h) - h + math.log1p((s - 1) / h + (s - 1) * (s - 2) / h**2) - math.lgamma(s)
+    assert chi2_log_survival(2 * h, dof) == pytest.approx(series, rel=1e-9)
+    assert chi2_log_survival(0.0, dof) == 0.0 and chi2_log_survival(math.inf, dof) == -math.inf
+    assert math.isnan(chi2_log_survival(math.nan, dof))

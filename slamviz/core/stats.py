@@ -39,8 +39,10 @@ def chi2_log_survival(x: float, dof: int) -> float:
     (ln erfc(z) from its asymptotic series once erfc underflows, z > 26)."""
     if dof < 1:
         raise ValueError("dof must be a positive integer")
-    if x <= 0:
-        return 0.0
+    if not x > 0:  # 0, a negative x, or NaN (then NaN)
+        return 0.0 if x <= 0 else math.nan
+    if math.isinf(x):
+        return -math.inf
     h = x / 2
     first_power, count = (0.0, dof // 2) if dof % 2 == 0 else (0.5, (dof - 1) // 2)
     logs = [-h + (i + first_power) * math.log(h) - math.lgamma(i + first_power + 1) for i in range(count)]

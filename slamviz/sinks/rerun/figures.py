@@ -188,8 +188,9 @@ def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last
 
 def first_corrections(recording: Path) -> tuple[int, ...]:
     """The substeps of the recording's first update with two corrections or more, at most
-    SUBSTEP_PANELS (play --substeps): the narration's rows on the substep timeline alone, one per
-    correction but the last, then the one after them, the update's own tick (its last correction)."""
+    SUBSTEP_PANELS (play --substeps): each correction's narration has a row on the substep
+    timeline alone (the last one's tick is its update's step too), and a predict's tick between
+    two updates parts their corrections."""
     from rerun.chunk import RrdReader
 
     alone: set[int] = set()
@@ -201,12 +202,19 @@ def first_corrections(recording: Path) -> tuple[int, ...]:
                 alone.update(s for i, s in enumerate(batch.column("substep").to_pylist()) if not steps or steps[i] is None)
     except READ_ERRORS as exc:
         raise damaged(recording, exc) from None
+    return first_run(sorted(alone))[:SUBSTEP_PANELS]
+
+
+def first_run(ticks: list[int]) -> tuple[int, ...]:
+    """The first run of two or more consecutive ``ticks`` (sorted), () where there is none."""
     run: list[int] = []
-    for substep in sorted(alone):
-        if run and substep != run[-1] + 1:
-            break
-        run.append(substep)
-    return tuple([*run, run[-1] + 1][:SUBSTEP_PANELS]) if run else ()
+    for tick in ticks:
+        if run and tick != run[-1] + 1:
+            if len(run) >= 2:
+                break
+            run = []
+        run.append(tick)
+    return tuple(run) if len(run) >= 2 else ()
 
 
 def document_lines(recording: Path, origin: str) -> int:

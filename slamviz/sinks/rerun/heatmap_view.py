@@ -15,7 +15,7 @@ import numpy as np
 import rerun as rr
 
 from slamviz.core.numerics import Matrix
-from slamviz.sinks.rerun.heatmap import pooled
+from slamviz.sinks.rerun.heatmap import pooled, pooling
 
 SIDE = 100.0  # the cells' square, in view units
 DECADES = 4
@@ -61,7 +61,7 @@ def drawable(M: Matrix, b: int) -> tuple[Matrix, int]:
     if len(M) <= MAX_CELLS:
         return M, b
     if b == 0:
-        c = -(-((len(M) - 3) // 2) // (MAX_CELLS - 1))
+        c = pooling(len(M), MAX_CELLS)
         return pooled(M, 3, 2 * c), c
     c = -(-(len(M) - 1) // (MAX_CELLS - 1))
     return pooled(M, 1, c), b * c

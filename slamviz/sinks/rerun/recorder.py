@@ -284,8 +284,11 @@ class Recorder(Sink):
     def _log_landmarks(self, step: Step, state: State, last: bool) -> None:
         """The estimates and their names at every update, the ellipses at their cadence. A predict
         moves no landmark and leaves their blocks of P as they were, so what the last update logged
-        stands (the names of the landmarks it observed, at scale), except for the ``last`` step's ellipses."""
+        stands (the names of the landmarks it observed, at scale), except for the ``last`` step's
+        ellipses; but the compressed form's predict can end a phase (a global update, a new region)."""
         if isinstance(step, PredictStep):
+            if self._scaled(state):
+                self._log_estimates(state)
             if last:
                 self._log_landmark_ellipses(state, last)
             return
