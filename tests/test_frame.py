@@ -49,3 +49,9 @@ def test_nothing_seen_gives_no_frame_and_non_finite_points_are_ignored():
     assert Seen().frame() is None
     frame = seen([[0, 0], [np.nan, 5], [10, np.inf], [10, 10]]).frame()
     assert holds(frame, [[0, 0], [10, 10]]) and np.isfinite(frame).all()
+
+
+def test_a_lone_pose_keeps_a_dead_reckoning_that_stays_near_it():
+    """One pose (no landmarks yet) has an extent of span 0: the dead reckoning a metre away was dropped."""
+    frame = seen([[0.0, 0.0]], [[0.0, 0.0], [1.0, 0.5]]).frame()
+    assert holds(frame, [[0.0, 0.0], [1.0, 0.5]])

@@ -305,14 +305,15 @@ class Recorder(Sink):
         past NAMED landmarks, only the ``observed`` ones'; the compressed form's region alone: B's
         are drawn at each global update, ``ScaleView``)."""
         ids, means = self._scale.estimates(state) if self._scaled(state) else (state.landmark_ids, state.landmark_means())
-        self.log("world/landmarks/estimates", rr.Points2D(means, colors=style.ESTIMATE, radii=style.POINT))
+        self.gather("world/landmarks/estimates", rr.Points2D, positions=means, colors=[style.ESTIMATE], radii=[style.POINT])
         labels = self._landmark_labels(ids)
         half = np.zeros_like(means) if self._scaled(state) else extents(state.variances()[3:], self.ellipse_sigma)
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
             keep = np.flatnonzero(np.isin(np.asarray(ids), np.asarray(observed, dtype=np.int64)))
             means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
         where, labels = place(means, half, labels, self._span)
-        self.log("world/landmarks/names", rr.Points2D(where, labels=labels, radii=0.0, colors=style.ESTIMATE, show_labels=True))
+        self.gather("world/landmarks/names", rr.Points2D, positions=where, labels=labels, radii=[0.0], colors=[style.ESTIMATE],
+                    show_labels=[True])
 
     def _landmark_labels(self, ids: tuple[int, ...]) -> list[str]:
         """"L<id>" for each of ``ids``, made again only when the landmarks change."""

@@ -25,8 +25,9 @@ NUMBER_INSET = 0.06  # the grid numbers' distance inside the left and bottom edg
 VIEW_PX, CHAR_PX, GAP_PX = 600, 8, 16
 #: A figure's world view, width over height (``slamviz figures``: about 1025 x 640 px).
 VIEW_ASPECT = 1.6
-#: The dead-reckoned path is kept in the final frame while the frame it needs spans at most this
-#: many times the estimate's and the truth's (Victoria Park's left it); one drifting further is clipped.
+#: The dead-reckoned path is kept in the final frame while the extent it needs spans at most this
+#: many times the estimate's and the truth's with their margin (Victoria Park's left the frame); one
+#: drifting further is clipped.
 DEAD_RECKONING_SHARE = 2.0
 GRID = (80, 80, 80, 110)
 GRID_TEXT = (150, 150, 150)
@@ -82,7 +83,8 @@ class Seen:
         (``with_aspect``)."""
         if (extent := self.extent()) is None:
             return None
-        if self.reckoned is not None and span(union(extent, self.reckoned)) <= DEAD_RECKONING_SHARE * span(extent):
+        near = DEAD_RECKONING_SHARE * span(with_margin(extent))  # a lone pose's extent has a span of 0
+        if self.reckoned is not None and span(union(extent, self.reckoned)) <= near:
             extent = union(extent, self.reckoned)
         return with_aspect(with_margin(extent))
 
