@@ -204,6 +204,19 @@ def test_an_associating_runs_history_title_points_to_the_scan_figure():
     assert with_scan.title.endswith("drawn in scan.png") and "scan.png" not in without.title
 
 
+def test_a_big_maps_world_titles_say_that_only_some_landmarks_are_named(recording):
+    """Past 60 landmarks the world views name only those the last update observed: their titles say so."""
+    from slamviz.sinks.rerun.figures import estimates_at_end
+
+    assert estimates_at_end(recording) == 6  # the course's map at its last step
+    views = [ViewInfo("h", "History (all past steps)", "2D", "/world"), ViewInfo("n", "NIS", "TimeSeries", "/metrics/nis")]
+    history, nis = plan([(None, views[:1]), (None, views[1:])], lambda view: True, landmarks=151)
+    assert history.title.endswith("names only for the landmarks the last update observed, of a map of 151")
+    assert "names only" not in nis.title
+    (course,) = plan([(None, views[:1])], lambda view: True, landmarks=6)
+    assert "names only" not in course.title
+
+
 def test_views_that_show_the_same_data_get_files_by_their_names():
     heatmap, values = pick_view(VIEWS, "P"), pick_view(VIEWS, "P (values)")
     assert stems_of([heatmap, values]) == ["p", "p-values"]

@@ -15,6 +15,7 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_paths
 from slamviz.sinks.console import Progress
 from slamviz.sinks.rerun.documents import update_mode
+from slamviz.sinks.rerun.recorder import NAMED
 from slamviz.sinks.rerun.snapshot import check_output, make_folder, slug, stem_of
 from slamviz.sinks.rerun.viewer import READ_ERRORS, SPACER_SHARE, HeadlessViewer, ViewInfo, damaged
 
@@ -96,13 +97,16 @@ WORLD_VIEWS = ("History (all past steps)", "Current step", SCAN_VIEW)
 #: Said in History's title where the layout has a Scan view: at a map's scale the pairings are a
 #: few pixels wide and History cannot show them.
 SCAN_POINTER = ": the pairings of each scan, a few pixels wide here, are drawn in {}.png"
+#: Said in the world views' titles where the map has more landmarks than are named (recorder.NAMED).
+FEW_NAMES = "; names only for the landmarks the last update observed, of a map of {}"
 
 
 def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool = False,
-         mode: str | None = None) -> list[Figure]:
+         mode: str | None = None, landmarks: int = 0) -> list[Figure]:
     """The figures: each group with data, a heatmap at the first time and the last; ``truth``:
     the recording holds the true landmarks, which the History title then names; ``mode``: the
-    run's update mode (its description's), which the world views' titles say."""
+    run's update mode (its description's), which the world views' titles say; ``landmarks``:
+    the estimates the last step draws, past NAMED of which the world views name only some."""
     figures = []
     for name, views in groups:
         views = [v for v in views if v.kind not in NOT_FIGURES and v.name not in NOT_FIGURE_NAMES and has_data(v)]
@@ -120,6 +124,8 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
         scans = [v for _, group in groups for v in group if v.name == SCAN_VIEW]
         if view.name.startswith("History") and scans:
             title += SCAN_POINTER.format(stem_of(scans[0]))
+        if landmarks > NAMED and view.name in WORLD_VIEWS[:2]:
+            title += FEW_NAMES.format(landmarks)
         stem = stem_of(view)
         if view.origin.startswith("/heatmaps/"):
             figures.append(Figure(f"{stem}-initial", f"{title}, initial", (view,), "first"))
@@ -146,7 +152,8 @@ def figures(recording: Path, folder: Path, progress: Progress | None = None) -> 
             return any((e + "/").startswith(origin) for e in entities)
 
         truth = any(e == TRUTH_ENTITY or e.startswith(TRUTH_ENTITY + "/") for e in entities)
-        todo = plan(layout(viewer.blueprint, viewer.views), has_data, truth, update_mode(document(recording, "/description")))
+        todo = plan(layout(viewer.blueprint, viewer.views), has_data, truth, update_mode(document(recording, "/description")),
+                    estimates_at_end(recording))
         if not todo:
             raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
         current = [v for v in viewer.views if v.name == "Current step"]
@@ -184,6 +191,24 @@ def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last
     captions = [v.name for v in figure.views] if len(figure.views) > 1 else []
     progress.update()
     return f"{timeline} {at}", compose(panels, captions, f"{figure.title}. {timeline.capitalize()} {at}.")
+
+
+def estimates_at_end(recording: Path) -> int:
+    """How many landmark estimates the recording's last step draws (0 where it draws none)."""
+    from rerun.chunk import RrdReader
+
+    last, size = -1, 0
+    try:
+        for chunk in RrdReader(str(recording)).stream().filter(content="/world/landmarks/estimates"):
+            batch = chunk.to_record_batch()
+            if "step" in batch.schema.names and "Points2D:positions" in batch.schema.names:
+                sizes = batch.column("Points2D:positions").value_lengths().to_pylist()
+                for step, n in zip(batch.column("step").to_pylist(), sizes):
+                    if step is not None and step >= last:
+                        last, size = step, n or 0
+    except READ_ERRORS as exc:
+        raise damaged(recording, exc) from None
+    return size
 
 
 def first_corrections(recording: Path) -> tuple[int, ...]:
