@@ -322,6 +322,8 @@ def test_the_symmetric_P_is_built_from_the_lower_triangle_alone_tile_by_tile():
     stored = lower + np.triu(np.full((n, n), np.nan), 1)  # the strict upper triangle is never read
     expected = lower + np.tril(lower, -1).T
     np.testing.assert_array_equal(from_lower(stored), expected)
+    as32 = from_lower(stored, np.float32)  # the heatmaps' copy, in one pass
+    assert as32.dtype == np.float32 and np.array_equal(as32, expected.astype(np.float32))
 
 
 def test_a_map_beyond_this_machines_memory_is_refused_before_p_is_allocated():

@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
-from slamviz.sinks.rerun.heatmap import compact, correlation, pooled
+from slamviz.sinks.rerun.heatmap import LIMIT, compact, correlation, covariance, pooled
 from slamviz.sinks.rerun.heatmap_view import colors
 
 
@@ -68,6 +68,35 @@ def test_a_state_without_variance_correlates_with_nothing_and_warns_nothing():
     assert np.array_equal(rho[1], np.zeros(3)) and np.array_equal(rho[:, 1], np.zeros(3))
     assert rho[0, 2] == rho[2, 0] == 1.0 / (2.0 * 1.0) and rho[0, 0] == rho[2, 2] == 1.0
     assert colors(rho).dtype == np.uint8
+
+
+def test_correlation_in_place_is_the_one_in_a_new_array():
+    A = np.random.default_rng(4).normal(size=(9, 9))
+    P = A @ A.T
+    expected = P / np.sqrt(np.outer(np.diag(P), np.diag(P)))
+    np.testing.assert_allclose(correlation(P), expected, rtol=1e-12)
+    copy = P.copy()
+    assert correlation(copy, out=copy) is copy
+    np.testing.assert_allclose(copy, expected, rtol=1e-12)
+
+
+def test_the_heatmaps_read_p_itself_when_small_and_a_float32_copy_beyond_the_limit():
+    from slamviz.core.filters import EkfSlam, FilterConfig
+    from slamviz.core.records import measurement
+    from slamviz.core.steps import StateSnapshot
+
+    k = (LIMIT - 3) // 2 + 1  # one landmark past the limit
+    rng = np.random.default_rng(5)
+    engine = EkfSlam(FilterConfig())
+    z = np.column_stack([rng.uniform(1, 20, k), rng.uniform(-np.pi, np.pi, k)])
+    engine.initialise(measurement(tuple(range(k)), z, 1))
+    drawn = covariance(engine)  # StoresLower: from the lower triangle
+    assert len(drawn) > LIMIT and drawn.dtype == np.float32 and drawn.flags.writeable
+    np.testing.assert_array_equal(drawn, engine.P.astype(np.float32))
+    snapshot = StateSnapshot(engine.x, engine.P, engine.landmark_ids)  # no lower triangle: P, then a copy
+    np.testing.assert_array_equal(covariance(snapshot), drawn)
+    small = StateSnapshot(engine.x[:5], engine.P[:5, :5], engine.landmark_ids[:1])
+    assert covariance(small) is small.P
 
 
 def logged_heatmap(M, names, log_scale, at_least=0.0):

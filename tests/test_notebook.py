@@ -10,10 +10,11 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("rerun_notebook")
 
 
-def test_the_tour_notebook_runs():
+def test_the_tour_notebook_runs(tmp_path):
+    """In a folder of its own, as a reader's copy: its recordings/ is written there, not in the checkout."""
     notebook = nbformat.read(ROOT / "examples" / "tour.ipynb", as_version=4)
     client = nbclient.NotebookClient(
-        notebook, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(ROOT / "examples")}}
+        notebook, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
     )
     client.execute()
     outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
@@ -26,3 +27,4 @@ def test_the_tour_notebook_runs():
     pictures = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.data]
     assert pictures or "no renderer available" in text, "the picture of the run for the saved notebook is missing"
     assert "EkfSlam(landmarks=6, state=15" in text  # the filter's repr, before the table
+    assert (tmp_path / "recordings" / "tour.rrd").stat().st_size > 0

@@ -71,6 +71,10 @@ class EkfSlam:
         full.flags.writeable = False
         return full
 
+    def covariance_as(self, dtype: type) -> Matrix:
+        """P in ``dtype``, built from the stored lower triangle: a fresh writable array (``StoresLower``)."""
+        return from_lower(self._P, dtype)
+
     def variances(self) -> Vector:
         """The diagonal of P (3 + 2k,), read-only view."""
         return read_only_view(np.diagonal(self._P))

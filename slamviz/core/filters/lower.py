@@ -22,11 +22,12 @@ SCALE_FROM = 200
 TILE = 256  # rows of a tile of P, 512 KB: a tile and its transpose stay in cache
 
 
-def from_lower(B: Matrix) -> Matrix:
-    """The symmetric matrix whose lower triangle is B's (a new array), tile by tile: each tile
-    below the diagonal is copied and written transposed above it while both are in cache."""
+def from_lower(B: Matrix, dtype: type | None = None) -> Matrix:
+    """The symmetric matrix whose lower triangle is B's (a new array, of ``dtype``, default B's),
+    tile by tile: each tile below the diagonal is copied and written transposed above it while
+    both are in cache."""
     n = len(B)
-    out = np.empty_like(B)
+    out = np.empty(B.shape, dtype=dtype or B.dtype)
     for i in range(0, n, TILE):
         rows = slice(i, i + TILE)
         for j in range(0, i, TILE):

@@ -180,6 +180,14 @@ class Regional(Protocol):
 
 
 @runtime_checkable
+class StoresLower(Protocol):
+    """An engine that keeps only P's lower triangle current: P built from it in a dtype of the
+    caller's (a heatmap's float32 in one pass, not P and then a copy of it)."""
+
+    def covariance_as(self, dtype: type) -> Matrix: ...
+
+
+@runtime_checkable
 class Forgets(Protocol):
     """A filter that removes landmarks from its state: where each was when it went."""
 

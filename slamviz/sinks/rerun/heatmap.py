@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.core.filters import StoresLower, capability
 from slamviz.core.numerics import Matrix
+from slamviz.core.steps import State
 
 LIMIT = 512
 FLOAT16_RANGE = (1e-2, 6e4)  # |values| whose float16 rounding (1e-3 relative) a colormap cannot show
@@ -65,13 +67,23 @@ def max_abs(M: Matrix) -> float:
     return max(float(M.max()), -float(M.min()))
 
 
-def correlation(P: Matrix) -> Matrix:
-    """P normalised to correlations: P_ij / (sigma_i sigma_j), in one new array; 0 in the rows and
-    columns of a state without a positive variance (a student's P may have one), which correlates
-    with nothing."""
+def covariance(state: State) -> Matrix:
+    """P as the heatmaps read it: ``state.P`` up to LIMIT rows; beyond, where it is pooled anyway,
+    a float32 copy of it (half the memory traffic), built in one pass from an engine's lower
+    triangle (``StoresLower``: 2003 states, 20 ms, against 60 ms for P and then its copy)."""
+    if len(state.x) <= LIMIT:
+        return state.P
+    stores = capability(state, StoresLower)
+    return state.P.astype(np.float32) if stores is None else stores.covariance_as(np.float32)
+
+
+def correlation(P: Matrix, out: Matrix | None = None) -> Matrix:
+    """P normalised to correlations: P_ij / (sigma_i sigma_j), in one new array (or in ``out``,
+    which may be P itself); 0 in the rows and columns of a state without a positive variance (a
+    student's P may have one), which correlates with nothing."""
     with np.errstate(divide="ignore", invalid="ignore"):
         sigma = np.sqrt(np.diagonal(P))
-        rho = P / sigma[:, None]
+        rho = np.divide(P, sigma[:, None], out=out)
         rho /= sigma
     if not (sigma > 0).all():
         rho[~np.isfinite(rho)] = 0.0

@@ -38,23 +38,39 @@ BELOW_FIRST = SIDES[[3, 0, 1, 2]]  # the truth's names: below their crosses, the
 def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sides: Matrix = SIDES) -> tuple[Matrix, list[str]]:
     """(points, labels) of the names that fit: each beside its ellipse (``half_sides`` of its
     bounding box), its box clear of the names placed before it and of the other landmarks' means;
-    a name's point is ``DROP`` above its box's centre, where Rerun then draws it."""
+    a name's point is ``DROP`` above its box's centre, where Rerun then draws it. Every name's
+    candidate boxes are tried against the means at once; only the test against the names placed
+    before it goes name by name."""
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     half_sides = np.asarray(half_sides, dtype=np.float64).reshape(-1, 2)
-    placed = np.empty((0, 4))
-    centres, kept = [], []
+    half = np.array([name_box(label, span) for label in labels]).reshape(-1, 2)  # (n, 2)
+    candidates = means[:, None] + sides * (half_sides + GAP * span + half)[:, None]  # (n, sides, 2)
+    boxes = np.concatenate([candidates - half[:, None], candidates + half[:, None]], axis=2)  # x0, y0, x1, y1
+    clear = ~_holds_another(boxes, means)  # (n, sides)
+    placed = np.empty((len(labels), 4))
+    chosen, kept = [], []
     for j, label in enumerate(labels):
-        half = name_box(label, span)
-        candidates = means[j] + sides * (half_sides[j] + GAP * span + half)  # (4, 2)
-        boxes = np.hstack([candidates - half, candidates + half])  # (4, 4): x0, y0, x1, y1
-        others = np.delete(means, j, axis=0)
-        free = ~(_overlaps(boxes, placed).any(axis=1) | _holds(boxes, others).any(axis=1))
+        free = clear[j] & ~_overlaps(boxes[j], placed[: len(kept)]).any(axis=1)
         if free.any():
             k = int(np.argmax(free))
-            placed = np.vstack([placed, boxes[k]])
-            centres.append(candidates[k])
+            placed[len(kept)] = boxes[j, k]
+            chosen.append(candidates[j, k])
             kept.append(label)
-    return np.array(centres).reshape(-1, 2) + [0.0, DROP * span], kept
+    return np.array(chosen).reshape(-1, 2) + [0.0, DROP * span], kept
+
+
+def _holds_another(boxes: np.ndarray, points: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """(n, sides): whether box ``boxes[j, s]`` holds a point of ``points`` other than point j,
+    ``chunk`` names at a time (a 2000-cross truth: 4 x 2000 tests each)."""
+    n, count = boxes.shape[:2], len(points)
+    out = np.empty(n, dtype=bool)
+    for start in range(0, n[0], chunk):
+        block = boxes[start : start + chunk]
+        held = _holds(block.reshape(-1, 4), points).reshape(len(block), n[1], count)
+        own = np.arange(start, start + len(block))
+        held[np.arange(len(block)), :, own] = False
+        out[start : start + len(block)] = held.any(axis=2)
+    return out
 
 
 def _overlaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -22,7 +22,7 @@ from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.association import COLORS, log_association, log_association_metrics, narrate_association
 from slamviz.sinks.rerun.columns import Columns
 from slamviz.sinks.rerun.documents import description, evaluation, log_line
-from slamviz.sinks.rerun.heatmap import LIMIT, correlation, heatmap, max_abs, pooling
+from slamviz.sinks.rerun.heatmap import correlation, covariance, heatmap, max_abs, pooling
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
 from slamviz.sinks.rerun.legend import log_legend, play_legend
 from slamviz.sinks.rerun.metrics import AXES, dofs_vary, log_nis, log_per_dof, log_series_names
@@ -192,7 +192,7 @@ class Recorder(Sink):
         self._log_rays(pose.mean, Measurement(tuple(ids), np.array(z), 0))
         lines = [narrate_correction(inn, self.models, self._last_pose, jacobians_of(state)) for inn in innovations]
         if len(state.x) <= NARRATION_MAX_STATE:
-            self._log_covariance(state.P, state.landmark_ids, self._index)
+            self._log_covariance(state, self._index)
         else:
             lines.append(f"*P and the correlations are drawn per step: a state of {len(state.x)} entries is too big to draw at every correction.*")
         self._last_pose = pose
@@ -216,7 +216,7 @@ class Recorder(Sink):
         self._log_robot(step, state)
         self._log_landmarks(step, state, last)
         if last or index % self.heatmap_every == 0:
-            self._log_covariance(state.P, state.landmark_ids, index)
+            self._log_covariance(state, index)
         self._log_metrics(step, state)
         if self.true_poses is not None:
             self._log_consistency(step, self.true_poses[index])
@@ -357,16 +357,16 @@ class Recorder(Sink):
         self._last_pose = step.posterior
         self._previous_P, self._previous_ids = P, ids
 
-    def _log_covariance(self, P: Matrix, landmark_ids: tuple[int, ...], index: int) -> None:
+    def _log_covariance(self, state: State, index: int) -> None:
         """P and its correlations, pooled to at most 512 x 512 (max-abs) for big maps, which are
-        worked on in float32 (half the memory traffic; what is logged is float16 or float32):
-        as tensors (the numbers) and drawn with their states' names and colour bars (``heatmap_view``)."""
-        if len(P) > LIMIT:
-            P = P.astype(np.float32)
+        worked on in float32 (``heatmap.covariance``; what is logged is float16 or float32): as
+        tensors (the numbers) and drawn with their states' names and colour bars (``heatmap_view``)."""
+        P = covariance(state)
         scale = max_abs(P)
         b = pooling(len(P))
-        names = state_names(landmark_ids)
-        pooled_P, pooled_rho = heatmap(P, b), heatmap(correlation(P), b)
+        names = state_names(state.landmark_ids)
+        pooled_P = heatmap(P, b)  # pooled (a new array) when b > 0: P, a copy of ours then, becomes rho in place
+        pooled_rho = heatmap(correlation(P, out=P if b > 0 else None), b)
         self.log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
         self.log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
         log_heatmap(self.log, "P", pooled_P, names, b, f"P, step {index} (signed log scale)", True, self._drawn)
