@@ -7,11 +7,17 @@ start; each later one keeps the 20 nearest (partial observations by id).
   recording_s    play's recording of the same run to a file (heatmaps at the default cadence),
                  including the final flush and the verification
   rrd_mib        the recording's size
+  filter_inside_s  the filter's own operations inside the recording (a timing layer around it)
+  recorder_s     recording_s - filter_inside_s: what recording adds (the recorder, Rerun's
+                 logging calls, the flush and the verification)
 Goal: recording_s at most 1.3 x filter_only_s, and at most 200 MiB (idle). Each state measures
 ``--pairs`` pairs (filter, then recording) one after the other and prints the median of their
 ratios and times: a shared machine's memory bandwidth varies by 2x from one minute to the next,
-and a pair's two runs see the same minute. Both figures again with ``--load N`` busy processes
-beside them; slamviz's default configuration throughout.
+and a pair's two runs see the same minute. Even so the filter alone can take 30% more or less
+than the same filter inside the recording a few seconds later, so the recorder's own share is
+printed beside the ratio: 1 + recorder_s / filter_only_s, the ratio the recording would have
+with the filter's time the same in both runs. Both figures again with ``--load N`` busy
+processes beside them; slamviz's default configuration throughout.
 
     python benchmarks/recording.py [--landmarks 1000] [--controls 250] [--pairs 3] [--load 2] [--json]
 """
@@ -27,6 +33,7 @@ import numpy as np
 from busy import benchmark_parser, busy
 
 from slamviz.core.filters import EkfSlam, FilterConfig
+from slamviz.core.filters.layer import Layer
 from slamviz.core.records import Dataset, Measurement, measurement
 from slamviz.core.run import run
 from slamviz.dataset.simulate import Sensor, random_world, rngs, simulate
@@ -49,6 +56,30 @@ def nearest(m: Measurement, count: int) -> Measurement:
     return measurement(tuple(m.landmark_ids[i] for i in keep), m.z[keep], m.line)
 
 
+class Timed(Layer):
+    """The engine, with the time its operations take summed in ``seconds``."""
+
+    def __init__(self, engine: EkfSlam) -> None:
+        super().__init__(engine)
+        self.seconds = 0.0
+
+    def initialise(self, measurement):
+        return self._timed(self.engine.initialise, measurement)
+
+    def predict(self, control):
+        return self._timed(self.engine.predict, control)
+
+    def update(self, measurement, on_correction=None):
+        return self._timed(self.engine.update, measurement, on_correction)
+
+    def _timed(self, operation, *args):
+        start = time.perf_counter()
+        try:
+            return operation(*args)
+        finally:
+            self.seconds += time.perf_counter() - start
+
+
 def measure(data: Dataset, pairs: int) -> dict[str, float]:
     """The median of ``pairs`` pairs' figures (``pair``)."""
     runs = [pair(data) for _ in range(pairs)]
@@ -66,12 +97,15 @@ def pair(data: Dataset) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "big.rrd"
         start = time.perf_counter()
+        timed = Timed(EkfSlam(config))
         with recording_file(out, blueprint) as rec:
-            record_run(rec, data, config)
+            record_run(rec, data, config, filter=timed)
         recording = time.perf_counter() - start
         size = out.stat().st_size / 2**20
+    recorder = recording - timed.seconds
     return {"landmarks_mapped": len(engine.landmark_ids), "filter_only_s": filter_only, "recording_s": recording,
-            "ratio": recording / filter_only, "rrd_mib": size}
+            "ratio": recording / filter_only, "rrd_mib": size, "filter_inside_s": timed.seconds,
+            "recorder_s": recorder, "recorder_share": 1 + recorder / filter_only}
 
 
 def main() -> None:
@@ -96,6 +130,8 @@ def main() -> None:
         goal = " (goal: at most 1.3)" if state == "idle" else ""
         print(f"{state:>7}: filter only {r['filter_only_s']:6.2f} s, recording {r['recording_s']:6.2f} s, "
               f"ratio {r['ratio']:.2f}{goal} (medians of {args.pairs} pairs), rrd {r['rrd_mib']:.1f} MiB (goal: at most 200)")
+        print(f"{'':>7}  the filter inside the recording {r['filter_inside_s']:6.2f} s, what recording adds "
+              f"{r['recorder_s']:.2f} s: 1 + that / the filter alone = {r['recorder_share']:.2f}")
 
 
 if __name__ == "__main__":
