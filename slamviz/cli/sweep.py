@@ -19,7 +19,7 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks.console import Progress, say, status
 from slamviz.sinks.rerun.blueprint import world_bounds
 from slamviz.sinks.rerun.output import write_recording
-from slamviz.sinks.rerun.sweep import log_sweep, sweep_blueprint
+from slamviz.sinks.rerun.sweep import log_sweep, shared_bounds, sweep_blueprint
 from slamviz.studies.sweep import PARAMETERS, SIGMA_NAMES, RunResult, parse_param, plan, run_all, sigma_study
 
 
@@ -76,11 +76,12 @@ def main(args: argparse.Namespace) -> int:
     with Progress(len(runs), "runs") as bar:
         results = run_all(dataset, config, runs, args.workers, args.executor, bar.update)
     table = comparison_table(results, dataset.truth)
-    blueprint = sweep_blueprint(results, world_bounds(dataset, config), args.ellipse_sigma)
+    shared = shared_bounds(results, world_bounds(dataset, config), args.ellipse_sigma)  # every run's panel
+    blueprint = sweep_blueprint(results, shared)
     default_path = Path("recordings") / f"sweep-{Path(args.data).stem}.rrd"  # a named dataset: its name
     written = write_recording(
         options.target_from_args(args), blueprint, default_path,
-        lambda rec: log_sweep(rec, results, dataset, config, args.ellipse_sigma, table),
+        lambda rec: log_sweep(rec, results, dataset, config, args.ellipse_sigma, shared, table),
     )
     out = sys.stderr if args.stdout else None
     if args.json:

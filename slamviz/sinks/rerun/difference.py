@@ -11,6 +11,7 @@ from slamviz.core.steps import State, Step, state_names
 from slamviz.sinks.base import Sink
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.heatmap_view import log_heatmap
+from slamviz.sinks.rerun.world import extent_of
 
 
 class ReferenceDifference(Sink):
@@ -45,5 +46,4 @@ class ReferenceDifference(Sink):
 
     def extent(self) -> Matrix:
         """[[x_min, x_max], [y_min, y_max]] of the reference's poses and landmarks at every step."""
-        points = np.vstack([np.r_[x[:2], x[3:]].reshape(-1, 2) for x, _ in self.reference])
-        return np.stack([points.min(axis=0), points.max(axis=0)], axis=1)
+        return extent_of(np.vstack([np.r_[x[:2], x[3:]].reshape(-1, 2) for x, _ in self.reference]))

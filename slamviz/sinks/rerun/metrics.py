@@ -57,8 +57,9 @@ def log_nis(scalar, nis: float, dof: int, mapped: bool) -> None:
     """An update's ``nis`` of ``dof`` dof, per dof (at REFERENCE_DOF where ``mapped``), through
     ``scalar(path, values)`` (``log_per_dof``)."""
     if mapped:
-        nis, dof = nis_at_reference(nis, dof) * REFERENCE_DOF, REFERENCE_DOF
-    log_per_dof(scalar, "metrics/nis", nis / dof, dof)
+        log_per_dof(scalar, "metrics/nis", nis_at_reference(nis, dof), REFERENCE_DOF)
+    else:
+        log_per_dof(scalar, "metrics/nis", nis / dof, dof)
 
 
 def log_per_dof(scalar, path: str, value: float, dof: int) -> None:

@@ -29,7 +29,7 @@ from slamviz.sinks.rerun.metrics import AXES, dofs_vary, log_nis, log_per_dof, l
 from slamviz.sinks.rerun.narration import correlations_created, jacobians_of, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 from slamviz.sinks.rerun.names import extents, place
-from slamviz.sinks.rerun.world import HEADING, Seen, error_lines, log_grid, log_truth_landmarks, span, union
+from slamviz.sinks.rerun.world import HEADING, Seen, error_lines, extent_of, log_grid, log_truth_landmarks, span, union
 
 NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
@@ -125,7 +125,7 @@ class Recorder(Sink):
         self._nis_mapped = dofs_vary(dataset, self.models, self.config)
         log_series_names(self.log, self.true_poses is not None, self.ellipse_sigma, self._nis_mapped)
         path = self.models.dead_reckoning(np.array(self.config.initial_pose), dataset.records)
-        self.seen.reckoned = np.stack([path[:, :2].min(axis=0), path[:, :2].max(axis=0)], axis=1)
+        self.seen.reckoned = extent_of(path[:, :2])
         self.log(
             "world/robot/dead_reckoning",
             rr.LineStrips2D(path[None, :, :2], colors=style.DEAD_RECKONING, radii=style.THIN),

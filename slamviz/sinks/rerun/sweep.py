@@ -12,7 +12,7 @@ from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
 from slamviz.sinks import drive
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.blueprint import history_view, panels, world_bounds, y_up_bounds
+from slamviz.sinks.rerun.blueprint import history_view, panels, y_up_bounds
 from slamviz.sinks.rerun.names import extents
 from slamviz.sinks.rerun.recorder import Recorder
 from slamviz.sinks.rerun.world import log_grid, union
@@ -23,11 +23,10 @@ PAD = 0.05  # beyond the ellipses' extent, a share of its larger side
 PANEL_PX = 450  # a run's panel, three abreast in a figure: its x numbers are thinned to fit it
 
 
-def sweep_blueprint(results: list[RunResult], bounds: Matrix, ellipse_sigma: float = 3.0) -> rrb.Blueprint:
-    """One tab per parameter: its runs' history views in a grid with the same bounds, ``bounds``
-    widened to hold every run's ellipses; the landmark variance of every run in one plot; the
-    comparison table."""
-    visual_bounds = y_up_bounds(shared_bounds(results, bounds, ellipse_sigma))
+def sweep_blueprint(results: list[RunResult], shared: Matrix) -> rrb.Blueprint:
+    """One tab per parameter: its runs' history views in a grid with the same bounds, ``shared``
+    (``shared_bounds``); the landmark variance of every run in one plot; the comparison table."""
+    visual_bounds = y_up_bounds(shared)
     groups = by_parameter(results)
     tabs = []
     for parameter, group in groups.items():
@@ -103,12 +102,12 @@ def ellipses_extent(results: list[RunResult], sigma: float) -> Matrix:
 
 
 def log_sweep(
-    rec: rr.RecordingStream, results: list[RunResult], dataset: Dataset, config: FilterConfig, ellipse_sigma: float, table: str
+    rec: rr.RecordingStream, results: list[RunResult], dataset: Dataset, config: FilterConfig, ellipse_sigma: float,
+    shared: Matrix, table: str,
 ) -> None:
-    """Every run with play's entities under its prefix, then the comparison table; ``config``:
-    the study's own (``sweep_blueprint``'s bounds are its ``world_bounds``)."""
+    """Every run with play's entities under its prefix, each run's grid numbered on the panels'
+    ``shared`` bounds (``sweep_blueprint``'s), then the comparison table; ``config``: the study's own."""
     colors = run_colors(results)
-    shared = shared_bounds(results, world_bounds(dataset, config), ellipse_sigma)
     for result in results:
         run_config = result.run.config(config)
         prefix = f"runs/{result.run.path}/"

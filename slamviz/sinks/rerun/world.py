@@ -89,10 +89,15 @@ class Seen:
         return with_aspect(with_margin(extent))
 
 
+def extent_of(points: Matrix) -> Matrix:
+    """[[x_min, x_max], [y_min, y_max]] of ``points`` (n, 2)."""
+    points = np.asarray(points, dtype=np.float64)
+    return np.stack([points.min(axis=0), points.max(axis=0)], axis=1)
+
+
 def bounds_of(points: Matrix) -> Matrix:
     """``with_margin`` of the extent of ``points`` (n, 2)."""
-    points = np.asarray(points, dtype=np.float64)
-    return with_margin(np.stack([points.min(axis=0), points.max(axis=0)], axis=1))
+    return with_margin(extent_of(points))
 
 
 def union(a: Matrix, b: Matrix) -> Matrix:
