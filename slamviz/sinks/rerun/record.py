@@ -21,7 +21,7 @@ HEATMAP_CHEAP_LANDMARKS = 1000
 
 def default_heatmap_every(k: int, steps: int) -> int:
     """Every step for maps up to 100 landmarks; else about 10 heatmaps per run up to 1000
-    landmarks (the pair for a 1000-landmark P costs ~60 ms, a few update steps: materialise,
+    landmarks (the pair for a 1000-landmark P costs ~45 ms, two update steps: materialise,
     normalise, pool twice), and fewer as k^2 above (a heatmap reads all of P: the compressed
     form's local step does not), down to the first step and the last."""
     if k <= 100:
