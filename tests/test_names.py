@@ -53,3 +53,17 @@ def test_a_lone_landmark_is_named_to_its_right():
     assert kept == ["L0"]
     (x, y), = points
     assert x > 5.0 + 1.0 and abs(y - DROP * 20.0 - 5.0) < 1e-12
+
+
+def test_names_of_some_landmarks_cover_none_of_the_others():
+    """A big map names only the landmarks just observed; the unnamed ones' means stay uncovered."""
+    rng = np.random.default_rng(2)
+    named, unnamed = rng.uniform(0, 30, size=(20, 2)), rng.uniform(0, 30, size=(400, 2))
+    half = np.full((20, 2), 0.2)
+    points, kept = place(named, half, [f"L{j}" for j in range(20)], span=30.0, others=unnamed)
+    assert kept, "a 30 m map with 420 landmarks still has room for some names"
+    for box in boxes(points, kept, 30.0):
+        inside = (box[0] <= unnamed[:, 0]) & (unnamed[:, 0] <= box[2]) & (box[1] <= unnamed[:, 1]) & (unnamed[:, 1] <= box[3])
+        assert not inside.any()
+    free, _ = place(named, half, [f"L{j}" for j in range(20)], span=30.0)
+    assert len(free) > len(kept)  # without the others, names would have sat on some of them

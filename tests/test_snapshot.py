@@ -166,6 +166,16 @@ def test_the_output_cannot_be_the_recording(recording, tmp_path):
     assert same.read_bytes() == recording.read_bytes()
 
 
+@pytest.mark.parametrize("command", ["figures", "snapshot"])
+def test_an_output_under_a_file_is_refused_before_any_rendering(recording, tmp_path, command):
+    """A path below a file cannot be made: said first, not after every figure is rendered."""
+    (tmp_path / "afile").write_text("mine")
+    result = slamviz(command, str(recording), "-o", str(tmp_path / "afile" / "sub"), timeout=60)
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1, result.stderr
+    assert "afile is a file, not a folder; nothing written" in result.stderr
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
 def test_empty_paths_and_timelines_are_refused(recording, tmp_path):
     result = slamviz("figures", str(recording), "-o", "", cwd=tmp_path, timeout=60)
     assert result.returncode == 2 and "expected a path, found ''" in result.stderr and list(tmp_path.iterdir()) == []
@@ -223,8 +233,10 @@ def test_views_that_show_the_same_data_get_files_by_their_names():
     assert stems_of([heatmap, pick_view(VIEWS, "NIS")]) == ["p", "nis"]
 
 
-def test_a_whole_recording_without_a_footer_is_accepted(tmp_path):
-    """A stream that stopped between messages has no footer, yet every message is whole: it reads."""
+def test_a_whole_recording_without_a_footer_is_accepted_with_a_note(tmp_path, capsys):
+    """A stream that stopped between messages has no footer, yet every message is whole: it reads,
+    and a note says that its run may go on past it (a file cut at a message's end is drawn as if
+    complete otherwise)."""
     path = tmp_path / "no-footer.rrd"
     code = (
         "import os, rerun as rr\nrec = rr.RecordingStream('t')\nrec.save(r'%s')\n"
@@ -232,6 +244,8 @@ def test_a_whole_recording_without_a_footer_is_accepted(tmp_path):
     )
     subprocess.run([sys.executable, "-c", code], check=True)
     check_whole(path)  # no error
+    said = capsys.readouterr().err
+    assert said.count("\n") == 1 and "has no footer: its run may go on past its last message" in said
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(path.read_bytes()[:-10])
     with pytest.raises(SlamvizError, match="cut short"):
@@ -406,21 +420,45 @@ def test_the_first_updates_corrections_are_found_on_the_substep_timeline(substep
     from slamviz.core.filters import EkfSlam
     from slamviz.core.run import run_steps
     from slamviz.dataset import load
-    from slamviz.sinks.rerun.figures import first_corrections
+    from slamviz.sinks.rerun.figures import updates_corrections
 
     steps = list(run_steps(EkfSlam(), load(BUNDLED_DATA)))
     first_update = next(step for step in steps if step.kind == "update" and step.innovations)
     assert len(first_update.innovations) == 6 and [s.kind for s in steps[:3]] == ["init", "predict", "update"]
-    assert first_corrections(substeps) == (3, 4, 5, 6, 7, 8)
+    assert updates_corrections(substeps)[0] == (3, 4, 5, 6, 7, 8)
 
 
-def test_the_first_run_of_corrections_has_two_or_more_and_stops_at_a_predict():
-    """An update of one correction is passed over; the next update's corrections, after a
-    predict's tick, are not joined to the first's (a panel once showed the predict after them)."""
-    from slamviz.sinks.rerun.figures import first_run
+def test_each_updates_corrections_are_a_run_of_their_own():
+    """Updates part at a predict's tick, and at an update's own tick (its last correction's), so
+    that two updates with no control between them are not joined (a panel once showed the
+    predict after them, another the second update's rays without the first's)."""
+    from slamviz.sinks.rerun.figures import runs
 
-    assert first_run([3, 5, 6, 9]) == (5, 6)  # one correction at 3, a predict at 4, two at 5-6
-    assert first_run([3, 4, 6, 7, 8]) == (3, 4) and first_run([3]) == first_run([]) == ()
+    assert runs([3, 5, 6, 9], {4, 6, 9}) == [(3,), (5, 6), (9,)]  # a predict at 4
+    assert runs([2, 3, 4, 5], {1, 2, 5}) == [(2,), (3, 4, 5)]  # two observe lines in a row
+    assert runs([], set()) == []
+
+
+def test_a_substeps_recording_whose_first_update_has_one_correction_says_which_update_it_shows(tmp_path):
+    """Two observe lines in a row: one correction, then three. The figure shows the second update's
+    three, titled as the first update with two corrections or more."""
+    from slamviz.sinks.rerun.figures import SUBSTEP_PANELS, substeps_title, updates_corrections
+
+    data = tmp_path / "two-updates.log"
+    data.write_text("slamviz-log 1\n"
+                    "observe 0 1.107149 6.708204 1 0.851966 10.630146 2 1.176005 13.000000 3 0.380506 10.770330\n"
+                    "observe 0 1.107149 6.708204\n"
+                    "observe 1 0.851966 10.630146 2 1.176005 13.000000 3 0.380506 10.770330\n"
+                    "control 1.0 0.0\n")
+    out = tmp_path / "two.rrd"
+    done = slamviz("play", str(data), "--substeps", "--save", str(out))
+    assert done.returncode == 0, done.stderr
+    runs = updates_corrections(out)
+    assert runs[:2] == [(2,), (3, 4, 5)]
+    shown = next(r for r in runs if len(r) >= 2)[:SUBSTEP_PANELS]
+    assert substeps_title(runs, shown).startswith("The first update with two corrections or more, one sequential")
+    assert substeps_title([(3, 4, 5, 6, 7, 8, 9, 10)], (3, 4, 5, 6, 7, 8)).startswith(
+        "The first update, one sequential correction at a time (the first 6 of its 8):")
 
 
 @needs_vulkan

@@ -47,3 +47,19 @@ def test_log_survival_matches_scipy_far_into_the_tail(dof):
     assert chi2_log_survival(2 * h, dof) == pytest.approx(series, rel=1e-9)
     assert chi2_log_survival(0.0, dof) == 0.0 and chi2_log_survival(math.inf, dof) == -math.inf
     assert math.isnan(chi2_log_survival(math.nan, dof))
+    assert chi2_log_survival(5e-324, dof) == 0.0  # the smallest float: x/2 underflows to 0
+
+
+@pytest.mark.parametrize("dof", [1, 3, 5])
+@pytest.mark.parametrize("x", [1400.0, 1420.0, 1450.0, 1480.0, 1500.0])
+def test_log_survival_of_odd_dof_holds_where_erfc_is_subnormal(dof, x):
+    """Between x = 1405 and 1482, erfc(sqrt(x/2)) is a subnormal float with few bits left: the
+    asymptotic series takes over before it (the incomplete gamma's series, four terms, as reference)."""
+    import math
+
+    from slamviz.core.stats import chi2_log_survival
+
+    s, h = dof / 2, x / 2
+    terms = [1.0, s - 1, (s - 1) * (s - 2), (s - 1) * (s - 2) * (s - 3)]
+    series = (s - 1) * math.log(h) - h + math.log(sum(t / h**k for k, t in enumerate(terms))) - math.lgamma(s)
+    assert chi2_log_survival(x, dof) == pytest.approx(series, rel=1e-10)

@@ -10,6 +10,7 @@ Written here rather than imported from scipy.special because importing scipy cos
 from __future__ import annotations
 
 import math
+import sys
 from functools import lru_cache
 
 
@@ -36,7 +37,8 @@ def chi2_log_survival(x: float, dof: int) -> float:
     the tail: 1 - F of the closed forms above, summed in log space,
         even n:  exp(-x/2) sum_{i<n/2} (x/2)^i / i!
         odd n:   erfc(sqrt(x/2)) + exp(-x/2) sum_{i<(n-1)/2} (x/2)^(i+1/2) / Gamma(i+3/2)
-    (ln erfc(z) from its asymptotic series once erfc underflows, z > 26)."""
+    (ln erfc(z) from its asymptotic series once erfc leaves the normal floats, z > 26.5: a
+    subnormal erfc keeps too few bits)."""
     if dof < 1:
         raise ValueError("dof must be a positive integer")
     if not x > 0:  # 0, a negative x, or NaN (then NaN)
@@ -44,12 +46,15 @@ def chi2_log_survival(x: float, dof: int) -> float:
     if math.isinf(x):
         return -math.inf
     h = x / 2
+    if h == 0:  # x/2 underflows (x subnormal): P(X > x) is 1 to double precision
+        return 0.0
     first_power, count = (0.0, dof // 2) if dof % 2 == 0 else (0.5, (dof - 1) // 2)
     logs = [-h + (i + first_power) * math.log(h) - math.lgamma(i + first_power + 1) for i in range(count)]
     if dof % 2:
         z = math.sqrt(h)
         tail = math.erfc(z)
-        logs.append(math.log(tail) if tail > 0 else -h - math.log(z * math.sqrt(math.pi)) + math.log1p(-0.5 / h))
+        asymptotic = -h - math.log(z * math.sqrt(math.pi)) + math.log1p(-0.5 / h + 0.75 / h**2)
+        logs.append(math.log(tail) if tail >= sys.float_info.min else asymptotic)
     top = max(logs)
     return min(0.0, top + math.log(sum(math.exp(v - top) for v in logs)))
 

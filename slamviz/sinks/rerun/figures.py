@@ -17,7 +17,7 @@ from slamviz.sinks.console import Progress
 from slamviz.sinks.rerun.documents import update_mode
 from slamviz.sinks.rerun.recorder import NAMED
 from slamviz.sinks.rerun.snapshot import check_output, make_folder, slug, stem_of
-from slamviz.sinks.rerun.viewer import READ_ERRORS, SPACER_SHARE, HeadlessViewer, ViewInfo, damaged
+from slamviz.sinks.rerun.viewer import SPACER_SHARE, HeadlessViewer, ViewInfo, read_batches
 
 NOT_FIGURES = {"TextLog", "Tensor"}  # the log is read in the viewer; a tensor's numbers are drawn as heatmaps
 NOT_FIGURE_NAMES = {"Narration", "About"}  # per-step prose and the recording's own description
@@ -44,10 +44,18 @@ MARGIN = 16  # pixels of background kept round a panel's content
 TEXT_TOP, TEXT_ROW, MAX_HEIGHT = 220, 40, 6000  # a document's height: its heading, a line (zoomed), at most
 
 
-#: A --substeps recording's corrections drawn one by one (``first_corrections``): at most this many.
+#: A --substeps recording's corrections drawn one by one (``updates_corrections``): at most this many.
 SUBSTEP_PANELS = 6
-SUBSTEPS_TITLE = ("The first update, one sequential correction at a time: after each, the pose, the rays to the "
-                  "points corrected so far and the landmarks")
+
+
+def substeps_title(runs: list[tuple[int, ...]], shown: tuple[int, ...]) -> str:
+    """The substeps figure's title for ``shown``, the first SUBSTEP_PANELS corrections of the first
+    of ``runs`` (``updates_corrections``) with two or more."""
+    run = next(r for r in runs if r[0] == shown[0])
+    which = "The first update" if run is runs[0] else "The first update with two corrections or more"
+    part = f" (the first {len(shown)} of its {len(run)})" if len(shown) < len(run) else ""
+    return (f"{which}, one sequential correction at a time{part}: after each, the pose, the rays to the points "
+            "corrected so far and the landmarks")
 
 
 @dataclass(frozen=True)
@@ -157,8 +165,10 @@ def figures(recording: Path, folder: Path, progress: Progress | None = None) -> 
         if not todo:
             raise SlamvizError(f"{recording}: the recording has no views with data to make figures of")
         current = [v for v in viewer.views if v.name == "Current step"]
-        if "substep" in viewer.timelines and current and len(substeps := first_corrections(recording)) >= 2:
-            todo.append(Figure("current-step-substeps", SUBSTEPS_TITLE, tuple(current), "substeps", substeps))
+        runs = updates_corrections(recording) if "substep" in viewer.timelines and current else []
+        if (run := next((r for r in runs if len(r) >= 2), None)) is not None:
+            shown = run[:SUBSTEP_PANELS]
+            todo.append(Figure("current-step-substeps", substeps_title(runs, shown), tuple(current), "substeps", shown))
         timeline = viewer.main_timeline
         first, last = viewer.timelines[timeline]
         texts = [f for f in todo if all(v.kind == "TextDocument" for v in f.views)]
@@ -195,51 +205,40 @@ def shot(viewer: HeadlessViewer, figure: Figure, timeline: str, first: int, last
 
 def estimates_at_end(recording: Path) -> int:
     """How many landmark estimates the recording's last step draws (0 where it draws none)."""
-    from rerun.chunk import RrdReader
-
     last, size = -1, 0
-    try:
-        for chunk in RrdReader(str(recording)).stream().filter(content="/world/landmarks/estimates"):
-            batch = chunk.to_record_batch()
-            if "step" in batch.schema.names and "Points2D:positions" in batch.schema.names:
-                sizes = batch.column("Points2D:positions").value_lengths().to_pylist()
-                for step, n in zip(batch.column("step").to_pylist(), sizes):
-                    if step is not None and step >= last:
-                        last, size = step, n or 0
-    except READ_ERRORS as exc:
-        raise damaged(recording, exc) from None
+    for batch in read_batches(recording, "/world/landmarks/estimates"):
+        if "step" in batch.schema.names and "Points2D:positions" in batch.schema.names:
+            sizes = batch.column("Points2D:positions").value_lengths().to_pylist()
+            for step, n in zip(batch.column("step").to_pylist(), sizes):
+                if step is not None and step >= last:
+                    last, size = step, n or 0
     return size
 
 
-def first_corrections(recording: Path) -> tuple[int, ...]:
-    """The substeps of the recording's first update with two corrections or more, at most
-    SUBSTEP_PANELS (play --substeps): each correction's narration has a row on the substep
-    timeline alone (the last one's tick is its update's step too), and a predict's tick between
-    two updates parts their corrections."""
-    from rerun.chunk import RrdReader
-
+def updates_corrections(recording: Path) -> list[tuple[int, ...]]:
+    """The substeps of each update's corrections, in order (play --substeps): each correction's
+    narration has a row on the substep timeline alone, and the last one's tick carries its
+    update's own row too (with a step), which ends the update; a predict's tick, never a
+    correction's, parts two updates as well."""
     alone: set[int] = set()
-    try:
-        for chunk in RrdReader(str(recording)).stream().filter(content="/narration"):
-            batch = chunk.to_record_batch()
-            if "substep" in batch.schema.names:
-                steps = batch.column("step").to_pylist() if "step" in batch.schema.names else None
-                alone.update(s for i, s in enumerate(batch.column("substep").to_pylist()) if not steps or steps[i] is None)
-    except READ_ERRORS as exc:
-        raise damaged(recording, exc) from None
-    return first_run(sorted(alone))[:SUBSTEP_PANELS]
+    ends: set[int] = set()
+    for batch in read_batches(recording, "/narration"):
+        if "substep" in batch.schema.names:
+            steps = batch.column("step").to_pylist() if "step" in batch.schema.names else None
+            for i, tick in enumerate(batch.column("substep").to_pylist()):
+                (alone if not steps or steps[i] is None else ends).add(tick)
+    return runs(sorted(alone), ends)
 
 
-def first_run(ticks: list[int]) -> tuple[int, ...]:
-    """The first run of two or more consecutive ``ticks`` (sorted), () where there is none."""
-    run: list[int] = []
+def runs(ticks: list[int], ends: set[int]) -> list[tuple[int, ...]]:
+    """``ticks`` (sorted) cut into runs of consecutive ticks, each run also ending at a tick of ``ends``."""
+    out: list[list[int]] = []
     for tick in ticks:
-        if run and tick != run[-1] + 1:
-            if len(run) >= 2:
-                break
-            run = []
-        run.append(tick)
-    return tuple(run) if len(run) >= 2 else ()
+        if out and tick == out[-1][-1] + 1 and out[-1][-1] not in ends:
+            out[-1].append(tick)
+        else:
+            out.append([tick])
+    return [tuple(run) for run in out]
 
 
 def document_lines(recording: Path, origin: str) -> int:
@@ -254,16 +253,10 @@ def document(recording: Path, origin: str) -> str:
 
 def documents(recording: Path, origin: str) -> list[str]:
     """Every TextDocument's text at ``origin``, in the recording's order."""
-    from rerun.chunk import RrdReader
-
     out: list[str] = []
-    try:
-        for chunk in RrdReader(str(recording)).stream().filter(content=origin):
-            batch = chunk.to_record_batch()
-            if "TextDocument:text" in batch.schema.names:
-                out += [t for texts in batch.column("TextDocument:text").to_pylist() for t in (texts or [""])]
-    except READ_ERRORS as exc:
-        raise damaged(recording, exc) from None
+    for batch in read_batches(recording, origin):
+        if "TextDocument:text" in batch.schema.names:
+            out += [t for texts in batch.column("TextDocument:text").to_pylist() for t in (texts or [""])]
     return out
 
 

@@ -308,10 +308,13 @@ class Recorder(Sink):
         self.gather("world/landmarks/estimates", rr.Points2D, positions=means, colors=[style.ESTIMATE], radii=[style.POINT])
         labels = self._landmark_labels(ids)
         half = np.zeros_like(means) if self._scaled(state) else extents(state.variances()[3:], self.ellipse_sigma)
+        others = None
         if len(ids) > NAMED:  # a big map: the names of the landmarks seen now, not a carpet of them
-            keep = np.flatnonzero(np.isin(np.asarray(ids), np.asarray(observed, dtype=np.int64)))
+            seen = np.isin(np.asarray(ids), np.asarray(observed, dtype=np.int64))
+            keep = np.flatnonzero(seen)
+            others = means[~seen]  # not named, but no name may cover them
             means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
-        where, labels = place(means, half, labels, self._span)
+        where, labels = place(means, half, labels, self._span, others=others)
         self.gather("world/landmarks/names", rr.Points2D, positions=where, labels=labels, radii=[0.0], colors=[style.ESTIMATE],
                     show_labels=[True])
 

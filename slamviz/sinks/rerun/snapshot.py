@@ -40,6 +40,8 @@ def check_output(output: Path, recording: Path) -> None:
     if output.exists() and output.resolve() == recording.resolve():
         raise SlamvizError(f"{output}: that is the recording being rendered; write the picture elsewhere")
     folder = next(p for p in (output.absolute(), *output.absolute().parents) if p.exists())
+    if folder != output.absolute() and not folder.is_dir():
+        raise cannot_write(output, f"{folder} is a file, not a folder")
     if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
         raise cannot_write(output, "permission denied")
 

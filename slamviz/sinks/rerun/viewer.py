@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
+import sys
 import time
 import uuid
 import warnings
@@ -92,16 +93,37 @@ def check_whole(recording: Path) -> None:
     """A one-line error unless every message of ``recording`` reads (Rerun's own reader: its frames,
     checksums and Arrow decoding): the viewer would wait for the rest of a file cut short (a full
     disk, a copy stopped) until its load timed out, and draw a damaged one in part without a word.
-    A flipped byte inside a value can still pass. Reading costs about 7 ms per MB."""
+    A flipped byte inside a value can still pass. A recording without a footer (a stream stopped
+    between two messages, a file cut at a message's end) reads whole and is drawn, with a note on
+    stderr that its run may go on past its last message: every file slamviz writes has a footer.
+    Reading costs about 7 ms per MB."""
+    _read(recording, None, lambda batch: None)
+
+
+def read_batches(recording: Path, content: str) -> list:
+    """The record batches of ``recording``'s chunks at ``content``, read with Rerun's reader; a
+    ``damaged`` error where they cannot be (a missing footer is ``check_whole``'s to say)."""
+    batches: list = []
+    _read(recording, content, batches.append)
+    return batches
+
+
+def _read(recording: Path, content: str | None, use) -> None:
+    """Every chunk of ``recording`` (at ``content``, if given) decoded and handed to ``use`` as a
+    record batch; a missing footer noted on stderr when the whole recording is read."""
     from rerun.chunk import RrdReader
 
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # "no footer": a stream saved without one reads all the same
-            for chunk in RrdReader(str(recording)).stream():
-                chunk.to_record_batch()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            stream = RrdReader(str(recording)).stream()
+            for chunk in stream if content is None else stream.filter(content=content):
+                use(chunk.to_record_batch())
     except READ_ERRORS as exc:
         raise damaged(recording, exc) from None
+    if content is None and any("footer" in str(w.message) for w in caught):
+        print(f"slamviz: note: {recording} has no footer: its run may go on past its last message "
+              "(a stream stopped between two); drawn as it is", file=sys.stderr)
 
 
 def damaged(recording: Path, exc: Exception) -> SlamvizError:
