@@ -66,7 +66,8 @@ STUDIES: dict[str, tuple[list[list[str]], dict[str, str]]] = {
                               "--range", "8", "--format", "log", "-o", "TMP/g.log"],
                              ["play", "TMP/g.log", "--save", "REC"]], {
         "history-all-past-steps": "60 landmarks without ids, one clutter return per scan, JCBB, 300 steps: the true "
-        "landmarks' T<n> names around the edge where they fit, the map's few L<n> names apart, no carpet of names. "
+        "landmarks' T<n> names around the edge where they fit, the map's L<n> names only where they cover no truth "
+        "name and no landmark (L35 alone at step 300), no carpet of names. "
         "The interior is a tangle of 300 steps' ellipses: the association itself (pairings, mistakes) does not "
         "show at this scale, which is what the Scan view is for.",
         "scan": "The Scan tab at the last step: a window 10 m either side of the robot (blue ellipse, white heading) that "

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slamviz.sinks.rerun.names import DROP, extents, name_box, place
+from slamviz.sinks.rerun.names import DROP, extents, name_box, name_boxes, place
 
 
 def boxes(points, labels, span):
@@ -67,3 +67,19 @@ def test_names_of_some_landmarks_cover_none_of_the_others():
         assert not inside.any()
     free, _ = place(named, half, [f"L{j}" for j in range(20)], span=30.0)
     assert len(free) > len(kept)  # without the others, names would have sat on some of them
+
+
+def test_name_boxes_are_the_boxes_place_tested():
+    points, kept = place([[5.0, 5.0], [12.0, 5.0]], [[1.0, 0.5], [0.5, 0.5]], ["L0", "L17"], span=20.0)
+    np.testing.assert_allclose(name_boxes(points, kept, 20.0), boxes(points, kept, 20.0))
+
+
+def test_names_keep_off_the_names_already_drawn():
+    """The estimates' names keep off the truth's (drawn first, static): one map's L3 beside the
+    truth's T3 box is moved to another side, or left out, never drawn over it."""
+    means, half = np.array([[5.0, 5.0]]), np.array([[1.0, 0.5]])
+    alone, _ = place(means, half, ["L3"], span=20.0)
+    taken = boxes(alone, ["L3"], 20.0)  # a truth name exactly where L3 would go first
+    moved, kept = place(means, half, ["L3"], span=20.0, taken=taken)
+    assert kept == ["L3"] and not overlap(boxes(moved, kept, 20.0)[0], taken[0])
+    assert moved[0][0] < alone[0][0]  # the next side: left of the ellipse, not right

@@ -35,14 +35,21 @@ SIDES = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=np.float64)  # right,
 BELOW_FIRST = SIDES[[3, 0, 1, 2]]  # the truth's names: below their crosses, the estimates' beside theirs
 
 
+def name_boxes(points: Matrix, labels: list[str], span: float) -> Matrix:
+    """The boxes (n, 4: x0, y0, x1, y1) of names drawn at ``points`` (as ``place`` returns them)."""
+    centres = np.asarray(points, dtype=np.float64).reshape(-1, 2) - [0.0, DROP * span]
+    halves = np.array([name_box(label, span) for label in labels]).reshape(-1, 2)
+    return np.hstack([centres - halves, centres + halves])
+
+
 def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sides: Matrix = SIDES,
-          others: Matrix | None = None) -> tuple[Matrix, list[str]]:
+          others: Matrix | None = None, taken: Matrix | None = None) -> tuple[Matrix, list[str]]:
     """(points, labels) of the names that fit: each beside its ellipse (``half_sides`` of its
-    bounding box), its box clear of the names placed before it and of the other landmarks' means
-    (``others``: those of landmarks not named, a big map's unobserved ones); a name's point is
-    ``DROP`` above its box's centre, where Rerun then draws it. Every name's candidate boxes are
-    tried against the means at once; only the test against the names placed before it goes name
-    by name."""
+    bounding box), its box clear of the names placed before it, of ``taken`` (the boxes of names
+    already in the view: the truth's) and of the other landmarks' means (``others``: those of
+    landmarks not named, a big map's unobserved ones); a name's point is ``DROP`` above its box's
+    centre, where Rerun then draws it. Every name's candidate boxes are tried against the means
+    at once; only the test against the names placed before it goes name by name."""
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     points = means if others is None else np.vstack([means, np.asarray(others, dtype=np.float64).reshape(-1, 2)])
     half_sides = np.asarray(half_sides, dtype=np.float64).reshape(-1, 2)
@@ -50,13 +57,14 @@ def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sid
     candidates = means[:, None] + sides * (half_sides + GAP * span + half)[:, None]  # (n, sides, 2)
     boxes = np.concatenate([candidates - half[:, None], candidates + half[:, None]], axis=2)  # x0, y0, x1, y1
     clear = ~_holds_another(boxes, points)  # (n, sides): name j's own mean is points[j]
-    placed = np.empty((len(labels), 4))
+    taken = np.empty((0, 4)) if taken is None else np.asarray(taken, dtype=np.float64).reshape(-1, 4)
+    placed = np.vstack([taken, np.empty((len(labels), 4))])
     chosen, kept = [], []
     for j, label in enumerate(labels):
-        free = clear[j] & ~_overlaps(boxes[j], placed[: len(kept)]).any(axis=1)
+        free = clear[j] & ~_overlaps(boxes[j], placed[: len(taken) + len(kept)]).any(axis=1)
         if free.any():
             k = int(np.argmax(free))
-            placed[len(kept)] = boxes[j, k]
+            placed[len(taken) + len(kept)] = boxes[j, k]
             chosen.append(candidates[j, k])
             kept.append(label)
     return np.array(chosen).reshape(-1, 2) + [0.0, DROP * span], kept

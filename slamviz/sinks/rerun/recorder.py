@@ -78,6 +78,7 @@ class Recorder(Sink):
         self._updated: set[int] = set()
         self._corrected: list[tuple[int, np.ndarray]] = []  # (landmark, z) corrected so far in the update being logged
         self._labels: tuple[tuple[int, ...], list[str]] = ((), [])  # the last landmark ids and their labels
+        self._truth_names = np.empty((0, 4))  # the boxes of the truth's names, which the estimates' keep off
         self._previous_P: Matrix | None = None  # kept for narration while P is small, with its landmarks
         self._previous_ids: tuple[int, ...] = ()  # (correlations are compared only over the same ones)
         self._last_pose: PoseBelief | None = None  # the pose after the last step or substep logged
@@ -146,7 +147,7 @@ class Recorder(Sink):
         self.seen.widen(positions)
         named = pose_truth and len(ids) <= MANY  # a simulation's truth: its own names (a course truth file is in id order)
         letter = "T" if associated else "L"  # without ids the map's L<n> are other landmarks than the truth's
-        log_truth_landmarks(self.log, positions, [f"{letter}{j}" for j in ids] if named else None, bounds)
+        self._truth_names = log_truth_landmarks(self.log, positions, [f"{letter}{j}" for j in ids] if named else None, bounds)
         if pose_truth:
             self.log(
                 "world/robot/truth/trajectory",
@@ -314,7 +315,7 @@ class Recorder(Sink):
             keep = np.flatnonzero(seen)
             others = means[~seen]  # not named, but no name may cover them
             means, labels, half = means[keep], [labels[i] for i in keep], half[keep]
-        where, labels = place(means, half, labels, self._span, others=others)
+        where, labels = place(means, half, labels, self._span, others=others, taken=self._truth_names)
         self.gather("world/landmarks/names", rr.Points2D, positions=where, labels=labels, radii=[0.0], colors=[style.ESTIMATE],
                     show_labels=[True])
 

@@ -13,7 +13,7 @@ import rerun as rr
 
 from slamviz.core.numerics import MANY, Matrix
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.names import BELOW_FIRST, place
+from slamviz.sinks.rerun.names import BELOW_FIRST, name_boxes, place
 
 GRID_LINES = 8  # about this many lines across the span
 MARK = 0.012  # a truth cross's half arm, as a share of the span
@@ -173,10 +173,11 @@ def neighbour_distance(points: Matrix, sample: int = 256, block: int = 64) -> fl
     return float(np.median(np.concatenate(nearest)))
 
 
-def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> None:
+def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds: Matrix) -> Matrix:
     """The true landmarks as gold crosses on a dark outline (the smallest ellipse shows through),
     above the estimates, their points (``world/landmarks/truth``, tiny) and, when known, their
-    names beside them."""
+    names beside them; returns the boxes of the names drawn (``names.name_boxes``), for the
+    estimates' names to keep off."""
     size = span(bounds)
     arm = min(MARK * size, NEIGHBOUR_SHARE * neighbour_distance(positions))  # a dense city: crosses apart, not a lattice
     marks = crosses(positions, arm)
@@ -188,10 +189,13 @@ def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds:
         static=True)
     log("world/landmarks/truth", rr.Points2D(positions, colors=style.TRUTH, radii=rr.Radius.ui_points(1.0),
                                              draw_order=TRUTH_ORDER + 2), static=True)
-    if names:  # below each cross where they fit (``names.place``): a dense world shows some, not a carpet
-        where, shown = place(positions, np.full((len(positions), 2), arm), names, size, sides=BELOW_FIRST)
-        log("world/landmarks/truth/names", rr.Points2D(where, labels=shown, radii=0.0, colors=style.TRUTH,
-                                                       show_labels=True), static=True)
+    if not names:
+        return np.empty((0, 4))
+    # below each cross where they fit (``names.place``): a dense world shows some, not a carpet
+    where, shown = place(positions, np.full((len(positions), 2), arm), names, size, sides=BELOW_FIRST)
+    log("world/landmarks/truth/names", rr.Points2D(where, labels=shown, radii=0.0, colors=style.TRUTH,
+                                                   show_labels=True), static=True)
+    return name_boxes(where, shown, size)
 
 
 def error_lines(estimates: Matrix, truth: Matrix) -> np.ndarray:
