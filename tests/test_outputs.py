@@ -171,6 +171,27 @@ def test_a_stream_whose_reader_stops_reading_still_ends_on_sigterm(tmp_path):
     assert one_line(stderr.decode()) == "slamviz: stopped by SIGTERM; the stream was cut short"
 
 
+def test_a_sigterm_once_the_recording_is_in_place_still_ends_with_its_summary(tmp_path):
+    """A signal after the rename (the new file complete and verified) is dropped: the run says what
+    it wrote and exits 0, not killed by the default handler with no word (seen at 4.7-5.3 s into a
+    1000-tree play). The signal is sent by play's own summary line, just before it prints."""
+    out = tmp_path / "x.rrd"
+    code = (
+        "import os, signal, sys\n"
+        "import slamviz.cli.play as play\n"
+        "said = play.status\n"
+        "def late(*a, **k):\n"
+        "    os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    said(*a, **k)\n"
+        "play.status = late\n"
+        "from slamviz.cli import main\n"
+        f"sys.exit(main(['play', {str(BUNDLED_DATA)!r}, '--save', {str(out)!r}]))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, (done.returncode, done.stderr)
+    assert f"wrote {out}" in done.stdout and rrd.rows(out, "covariance/P")
+
+
 @pytest.mark.parametrize("signum, code, said", [
     (signal.SIGTERM, 143, "slamviz: stopped by SIGTERM; no output written"),
     (signal.SIGINT, 130, "slamviz: interrupted"),

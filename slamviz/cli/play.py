@@ -149,14 +149,15 @@ def main(args: argparse.Namespace) -> int:
             stop.check()
         stop.check()  # a signal during the final flush or verification
         write_tum(tum, sys.stderr if args.stdout else None)
-    out = sys.stderr if args.stdout else None
-    status(summary(len(dataset.records) + 1, written, errors), out)
-    if quiet() and errors is not None:  # -q drops what was done, not the result
-        say(f"slamviz: {error_means(errors)}", out)
-    for note in run_notes(engine):  # warnings (landmarks never placed) and association's scores: kept by -q
-        say(note, out)
-    for view in views:
-        say(view.summary(engine), out)
+        # still inside: a signal once the output is in place is dropped, not the default kill
+        out = sys.stderr if args.stdout else None
+        status(summary(len(dataset.records) + 1, written, errors), out)
+        if quiet() and errors is not None:  # -q drops what was done, not the result
+            say(f"slamviz: {error_means(errors)}", out)
+        for note in run_notes(engine):  # warnings (landmarks never placed) and association's scores: kept by -q
+            say(note, out)
+        for view in views:
+            say(view.summary(engine), out)
     return 0
 
 
