@@ -442,7 +442,7 @@ def test_each_updates_corrections_are_a_run_of_their_own():
 def test_a_substeps_recording_whose_first_update_has_one_correction_says_which_update_it_shows(tmp_path):
     """Two observe lines in a row: one correction, then three. The figure shows the second update's
     three, titled as the first update with two corrections or more."""
-    from slamviz.sinks.rerun.figures import SUBSTEP_PANELS, substeps_title, updates_corrections
+    from slamviz.sinks.rerun.figures import substeps_title, updates_corrections
 
     data = tmp_path / "two-updates.log"
     data.write_text("slamviz-log 1\n"
@@ -455,9 +455,9 @@ def test_a_substeps_recording_whose_first_update_has_one_correction_says_which_u
     assert done.returncode == 0, done.stderr
     runs = updates_corrections(out)
     assert runs[:2] == [(2,), (3, 4, 5)]
-    shown = next(r for r in runs if len(r) >= 2)[:SUBSTEP_PANELS]
-    assert substeps_title(runs, shown).startswith("The first update with two corrections or more, one sequential")
-    assert substeps_title([(3, 4, 5, 6, 7, 8, 9, 10)], (3, 4, 5, 6, 7, 8)).startswith(
+    run = next(r for r in runs if len(r) >= 2)
+    assert substeps_title(run, run is runs[0]).startswith("The first update with two corrections or more, one sequential")
+    assert substeps_title((3, 4, 5, 6, 7, 8, 9, 10), True).startswith(
         "The first update, one sequential correction at a time (the first 6 of its 8):")
 
 

@@ -48,12 +48,13 @@ TEXT_TOP, TEXT_ROW, MAX_HEIGHT = 220, 40, 6000  # a document's height: its headi
 SUBSTEP_PANELS = 6
 
 
-def substeps_title(runs: list[tuple[int, ...]], shown: tuple[int, ...]) -> str:
-    """The substeps figure's title for ``shown``, the first SUBSTEP_PANELS corrections of the first
-    of ``runs`` (``updates_corrections``) with two or more."""
-    run = next(r for r in runs if r[0] == shown[0])
-    which = "The first update" if run is runs[0] else "The first update with two corrections or more"
-    part = f" (the first {len(shown)} of its {len(run)})" if len(shown) < len(run) else ""
+def substeps_title(run: tuple[int, ...], first: bool) -> str:
+    """The substeps figure's title for its update's corrections ``run`` (the first of
+    ``updates_corrections`` with two or more; ``first``: the run's first update too), of which it
+    shows the first SUBSTEP_PANELS."""
+    which = "The first update" if first else "The first update with two corrections or more"
+    shown = min(len(run), SUBSTEP_PANELS)
+    part = f" (the first {shown} of its {len(run)})" if shown < len(run) else ""
     return (f"{which}, one sequential correction at a time{part}: after each, the pose, the rays to the points "
             "corrected so far and the landmarks")
 
@@ -116,6 +117,7 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
     run's update mode (its description's), which the world views' titles say; ``landmarks``:
     the estimates the last step draws, past NAMED of which the world views name only some."""
     figures = []
+    scans = [v for _, group in groups for v in group if v.name == SCAN_VIEW]
     for name, views in groups:
         views = [v for v in views if v.kind not in NOT_FIGURES and v.name not in NOT_FIGURE_NAMES and has_data(v)]
         if not views:
@@ -129,7 +131,6 @@ def plan(groups: list[tuple[str | None, list[ViewInfo]]], has_data, truth: bool 
             title = title[:-1] + TRUTH_CLAUSE + ")"
         if mode and view.name in WORLD_VIEWS:
             title = title.replace(":", f" ({mode} update):", 1)
-        scans = [v for _, group in groups for v in group if v.name == SCAN_VIEW]
         if view.name.startswith("History") and scans:
             title += SCAN_POINTER.format(stem_of(scans[0]))
         if landmarks > NAMED and view.name in WORLD_VIEWS[:2]:
@@ -167,8 +168,8 @@ def figures(recording: Path, folder: Path, progress: Progress | None = None) -> 
         current = [v for v in viewer.views if v.name == "Current step"]
         runs = updates_corrections(recording) if "substep" in viewer.timelines and current else []
         if (run := next((r for r in runs if len(r) >= 2), None)) is not None:
-            shown = run[:SUBSTEP_PANELS]
-            todo.append(Figure("current-step-substeps", substeps_title(runs, shown), tuple(current), "substeps", shown))
+            todo.append(Figure("current-step-substeps", substeps_title(run, run is runs[0]), tuple(current), "substeps",
+                               run[:SUBSTEP_PANELS]))
         timeline = viewer.main_timeline
         first, last = viewer.timelines[timeline]
         texts = [f for f in todo if all(v.kind == "TextDocument" for v in f.views)]

@@ -38,8 +38,13 @@ BELOW_FIRST = SIDES[[3, 0, 1, 2]]  # the truth's names: below their crosses, the
 def name_boxes(points: Matrix, labels: list[str], span: float) -> Matrix:
     """The boxes (n, 4: x0, y0, x1, y1) of names drawn at ``points`` (as ``place`` returns them)."""
     centres = np.asarray(points, dtype=np.float64).reshape(-1, 2) - [0.0, DROP * span]
-    halves = np.array([name_box(label, span) for label in labels]).reshape(-1, 2)
+    halves = _half_boxes(labels, span)
     return np.hstack([centres - halves, centres + halves])
+
+
+def _half_boxes(labels: list[str], span: float) -> Matrix:
+    """Each name's half width and half height (n, 2), ``name_box``."""
+    return np.array([name_box(label, span) for label in labels]).reshape(-1, 2)
 
 
 def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sides: Matrix = SIDES,
@@ -53,7 +58,7 @@ def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sid
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     points = means if others is None else np.vstack([means, np.asarray(others, dtype=np.float64).reshape(-1, 2)])
     half_sides = np.asarray(half_sides, dtype=np.float64).reshape(-1, 2)
-    half = np.array([name_box(label, span) for label in labels]).reshape(-1, 2)  # (n, 2)
+    half = _half_boxes(labels, span)
     candidates = means[:, None] + sides * (half_sides + GAP * span + half)[:, None]  # (n, sides, 2)
     boxes = np.concatenate([candidates - half[:, None], candidates + half[:, None]], axis=2)  # x0, y0, x1, y1
     clear = ~_holds_another(boxes, points)  # (n, sides): name j's own mean is points[j]
