@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import os
 import signal
 import socket
 import tempfile
@@ -19,6 +20,11 @@ BUNDLED_DATA = ROOT / "data" / "data.txt"
 BUNDLED_TRUTH = ROOT / "data" / "truth.txt"
 SHARED_DATA = ROOT.parent / "shared" / "data"
 COURSE_TRUTH = "3,6;3,12;7,8;7,14;11,6;11,12"
+
+# A machine's PYTHONDONTWRITEBYTECODE would make each of the hundreds of ``slamviz`` processes the
+# tests start compile the package again (0.1 s each); a user's Python keeps its .pyc caches. Tests
+# that run a command under a file-size limit set it again for that command.
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 @pytest.fixture

@@ -23,8 +23,10 @@ from docs_blocks import RUN, Block, blocks, console_commands
 
 DOCS = ROOT / "docs"
 SESSION = Path(__file__).with_name("docs_session.py")
-#: pages whose blocks install venvs, start clusters or run Victoria Park: minutes, not seconds
-SLOW = {"getting-started.md", "datasets.md", "interop.md", "smoother.md", "consistency.md", "models.md", "scale.md"}
+#: pages whose blocks take over 20 s on an idle 2-core machine: venvs installed, clusters started,
+#: Victoria Park run, a Monte Carlo study or a sweep, a served run left for its reader to stop
+SLOW = {"getting-started.md", "datasets.md", "interop.md", "smoother.md", "consistency.md", "models.md", "scale.md",
+        "teaching.md", "studies.md", "recordings.md"}
 #: pages that start a Ray head and end with ``ray stop``, which stops every Ray on the machine
 RAY = {"interop.md"}
 

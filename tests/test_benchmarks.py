@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import ctypes.util
 import json
+import os
 import subprocess
 import sys
 
@@ -38,8 +39,9 @@ def benchmark(name: str) -> dict:
         pytest.importorskip("gtsam", reason="the Plaza data, the batch optimum and the smoother come with gtsam")
     if name == "watch.py" and ctypes.util.find_library("vulkan") is None:
         pytest.skip("watch.py's viewer renders headless: no Vulkan loader installed")
+    # At the lowest priority, its busy processes with it: they spin on what the suite's other tests leave.
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
-                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+                          capture_output=True, text=True, timeout=600, cwd=ROOT, preexec_fn=lambda: os.nice(19))
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout)
 
@@ -59,7 +61,10 @@ def test_fingerprints_tell_runs_apart_and_agree_where_the_math_does():
     assert all(len(h) == 64 for h in hashes.values())
 
 
-@pytest.mark.parametrize("name", sorted(TINY))
+SLOW = {"smoother.py", "watch.py"}  # over 20 s even at their tiny sizes: a batch optimum solved, a viewer rendering
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] if n in SLOW else []) for n in sorted(TINY)])
 def test_the_json_of(name):
     result = benchmark(name)
     if name == "engine.py":
