@@ -4,7 +4,8 @@ single-threaded idle figure"). Every other figure is slamviz's default configura
 
 Each busy process spins in plain Python (one core's worth of work, no memory, no I/O) until the
 benchmark ends it, or at most ``LIMIT_S`` seconds, whichever comes first: nothing outlives a
-benchmark that is killed. Figures measured under load are printed beside the idle ones, so that
+benchmark that is killed. ``BUSY_NICE=N`` in the environment starts them at niceness N (the test
+suite's tiny runs: 19, so that they spin only on what the suite's other tests leave idle). Figures measured under load are printed beside the idle ones, so that
 each ratio compares runs of one machine state.
 """
 
@@ -25,7 +26,9 @@ SPIN = f"import time\nend = time.monotonic() + {LIMIT_S}\nprint(flush=True)\nwhi
 def busy(n: int) -> Iterator[None]:
     """``n`` spinning processes while the block runs (it starts once every one spins); ended
     (killed and reaped) on leaving it."""
-    processes = [subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.PIPE) for _ in range(n)]
+    niceness = int(os.environ.get("BUSY_NICE", "0"))
+    nice = (lambda: os.nice(niceness)) if niceness else None
+    processes = [subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.PIPE, preexec_fn=nice) for _ in range(n)]
     try:
         for p in processes:
             p.stdout.readline()  # it prints a line just before it spins

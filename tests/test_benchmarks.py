@@ -39,9 +39,9 @@ def benchmark(name: str) -> dict:
         pytest.importorskip("gtsam", reason="the Plaza data, the batch optimum and the smoother come with gtsam")
     if name == "watch.py" and ctypes.util.find_library("vulkan") is None:
         pytest.skip("watch.py's viewer renders headless: no Vulkan loader installed")
-    # At the lowest priority, its busy processes with it: they spin on what the suite's other tests leave.
+    # Its --load spinners at the lowest priority: they spin on what the suite's other tests leave.
     done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *TINY[name], "--json"],
-                          capture_output=True, text=True, timeout=600, cwd=ROOT, preexec_fn=lambda: os.nice(19))
+                          capture_output=True, text=True, timeout=600, cwd=ROOT, env={**os.environ, "BUSY_NICE": "19"})
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout)
 
