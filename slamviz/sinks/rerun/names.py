@@ -53,27 +53,27 @@ def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sid
     bounding box), its box clear of the names placed before it, of ``taken`` (the boxes of names
     already in the view: the truth's) and of the other landmarks' means (``others``: those of
     landmarks not named, a big map's unobserved ones); a name's point is ``DROP`` above its box's
-    centre, where Rerun then draws it. Every name's candidate boxes are tried against the means,
-    the taken boxes and each other at once; only the choice, given the names placed before it,
-    goes name by name."""
+    centre, where Rerun then draws it. Every name's candidate boxes are tried against the means
+    at once (only those near the candidates: ``_within``); only the test against the names placed
+    before it goes name by name."""
     means = np.asarray(means, dtype=np.float64).reshape(-1, 2)
     half_sides = np.asarray(half_sides, dtype=np.float64).reshape(-1, 2)
     half = _half_boxes(labels, span)
     candidates = means[:, None] + sides * (half_sides + GAP * span + half)[:, None]  # (n, sides, 2)
     boxes = np.concatenate([candidates - half[:, None], candidates + half[:, None]], axis=2)  # x0, y0, x1, y1
     points = means if others is None else np.vstack([means, _within(boxes, others)])
-    flat = boxes.reshape(-1, 4)
     clear = ~_holds_another(boxes, points)  # (n, sides): name j's own mean is points[j]
-    if taken is not None and len(taken):
-        clear &= ~_overlaps(flat, np.asarray(taken, dtype=np.float64).reshape(-1, 4)).any(axis=1).reshape(clear.shape)
-    meets = _overlaps(flat, flat).reshape(*clear.shape, len(flat))  # (n, sides, n * sides): candidate meets candidate
-    chosen: list[int] = []  # the flat index (j * sides + side) of each name placed
-    for j in range(len(labels)):
-        free = clear[j] & ~meets[j][:, chosen].any(axis=1)
+    taken = np.empty((0, 4)) if taken is None else np.asarray(taken, dtype=np.float64).reshape(-1, 4)
+    placed = np.vstack([taken, np.empty((len(labels), 4))])
+    chosen, kept = [], []
+    for j, label in enumerate(labels):
+        free = clear[j] & ~_overlaps(boxes[j], placed[: len(taken) + len(kept)]).any(axis=1)
         if free.any():
-            chosen.append(j * len(sides) + int(np.argmax(free)))
-    where = candidates.reshape(-1, 2)[chosen] + [0.0, DROP * span]
-    return where, [labels[i // len(sides)] for i in chosen]
+            k = int(np.argmax(free))
+            placed[len(taken) + len(kept)] = boxes[j, k]
+            chosen.append(candidates[j, k])
+            kept.append(label)
+    return np.array(chosen).reshape(-1, 2) + [0.0, DROP * span], kept
 
 
 def _within(boxes: np.ndarray, points: Matrix) -> np.ndarray:
