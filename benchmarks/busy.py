@@ -5,8 +5,9 @@ single-threaded idle figure"). Every other figure is slamviz's default configura
 Each busy process spins in plain Python (one core's worth of work, no memory, no I/O) until the
 benchmark ends it, or at most ``LIMIT_S`` seconds, whichever comes first: nothing outlives a
 benchmark that is killed. ``BUSY_NICE=N`` in the environment starts them at niceness N (the test
-suite's tiny runs: 19, so that they spin only on what the suite's other tests leave idle). Figures measured under load are printed beside the idle ones, so that
-each ratio compares runs of one machine state.
+suite's tiny runs: 19, so that they spin only on what the suite's other tests leave idle).
+Figures measured under load are printed beside the idle ones, so that each ratio compares runs of
+one machine state.
 """
 
 from __future__ import annotations
