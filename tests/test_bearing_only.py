@@ -10,9 +10,12 @@ from inprocess import one_line_error, run_cli
 from test_models import central_difference
 
 import slamviz
-from slamviz.core.models.bearing_only import measure_bearing, triangulate
+from slamviz.core.filters import EkfSlam, FilterConfig, unplaced
+from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
-from slamviz.core.steps import PoseBelief
+from slamviz.core.models.sigmas import Sigmas
+from slamviz.core.records import Control, Measurement
+from slamviz.core.steps import StateSnapshot
 from slamviz.dataset.log import format_log, parse_log
 
 POSES = [np.array([0.0, 0.0, 0.0]), np.array([1.5, -2.0, 2.5]), np.array([-3.0, 4.0, -1.2])]
@@ -40,14 +43,71 @@ def test_triangulation_meets_the_rays_and_refuses_parallel_or_backward_ones():
     assert triangulate(poses, wrap(behind), np.radians(5)) is None
 
 
-def test_a_landmark_is_placed_once_its_rays_diverge_enough():
-    model = slamviz.core.models.bearing_only.Bearing(1e-4, min_observations=2, min_parallax=np.radians(10))
-    initialiser = model.initialiser()
-    Q = np.full((1, 1, 1), 1e-4)
-    path = [np.array([0.0, 0.0, 0.0]), np.array([0.2, 0.0, 0.0]), np.array([3.0, -2.0, 0.0])]
-    placed = [initialiser.place(PoseBelief(p, np.eye(3) * 1e-6), (3,), measure_bearing(p, LANDMARK[None])[0], Q) for p in path]
-    assert [len(p) for p in placed] == [0, 0, 1]  # 2 rays 2 degrees apart are not enough; the third is
-    np.testing.assert_allclose(placed[2][0].mean, LANDMARK, atol=1e-6)
+@pytest.mark.parametrize("pose", POSES)
+def test_a_rays_line_matches_finite_differences(pose):
+    beta = 0.4
+    a, G_pose, G_z = ray_line(pose, beta)
+    assert abs(np.array([-np.sin(a[0]), np.cos(a[0])]) @ pose[:2] - a[1]) < 1e-12  # the robot is on its line
+    np.testing.assert_allclose(G_pose, central_difference(lambda p: ray_line(p, beta)[0], pose), atol=1e-7)
+    np.testing.assert_allclose(G_z, central_difference(lambda b: ray_line(pose, b[0])[0], np.array([beta])), atol=1e-7)
+
+
+def test_two_rays_meet_at_the_landmark_with_the_jacobians_of_finite_differences():
+    first, now = np.array([0.0, 0.0, 0.3]), np.array([3.0, -2.0, -0.2])
+    betas = [float(measure_bearing(p, LANDMARK[None])[0][0, 0]) for p in (first, now)]
+    a = ray_line(first, betas[0])[0]
+    l, F_a, F_pose, F_z = meet(a, first[:2], now, betas[1], np.radians(5))
+    np.testing.assert_allclose(l, LANDMARK, atol=1e-12)
+    np.testing.assert_allclose(F_a, central_difference(lambda q: meet(q, first[:2], now, betas[1], 0.0)[0], a), atol=1e-6)
+    np.testing.assert_allclose(F_pose, central_difference(lambda p: meet(a, first[:2], p, betas[1], 0.0)[0], now), atol=1e-6)
+    np.testing.assert_allclose(F_z, central_difference(lambda b: meet(a, first[:2], now, b[0], 0.0)[0], np.array([betas[1]])), atol=1e-6)
+
+
+def test_rays_too_close_in_angle_or_meeting_behind_do_not_meet():
+    first, now = np.array([0.0, 0.0, 0.0]), np.array([0.2, 0.0, 0.0])
+    betas = [float(measure_bearing(p, LANDMARK[None])[0][0, 0]) for p in (first, now)]
+    a = ray_line(first, betas[0])[0]
+    assert meet(a, first[:2], now, betas[1], np.radians(5)) is None  # 0.9 degrees apart
+    assert meet(a, first[:2], now, betas[1], np.radians(0.5)) is not None
+    assert meet(ray_line(first, betas[0] + np.pi)[0], first[:2], now, betas[1] + np.pi, np.radians(0.5)) is None
+
+
+def test_an_anchor_made_a_point_is_the_first_order_law_of_the_joint_state():
+    """Landmark 7 first seen from p_0 enters as its ray's line a (L0 is a point already, correlated
+    with the pose); after a move it is seen again and becomes l = f(a, p, z). The engine's P must be
+    the dense first-order law step by step: augment with G, move with F, resolve with T."""
+    models = bearing_only_models(Sigmas(sigma_x=0.001, sigma_y=0.001, sigma_alpha=0.001, sigma_beta=0.002))
+    Q = np.array([[0.002**2]])
+    x0 = np.array([0.0, 0.0, 0.3, -2.0, 5.0])
+    A = np.random.default_rng(3).normal(size=(5, 5)) * 0.01
+    P0 = A @ A.T + np.eye(5) * 1e-6
+    engine = EkfSlam.holding(StateSnapshot(x0, P0, (0,)), FilterConfig(), models)
+    z_first = measure_bearing(x0[:3], LANDMARK[None])[0]
+    step = engine.update(Measurement((7,), z_first, 2))
+    assert step.initialised == () and engine.landmark_ids == (0,) and unplaced(engine) == {7: 1}
+    np.testing.assert_array_equal(engine.P, P0)  # the anchor is out of every view: the exact marginal
+    a, G_pose, G_z = ray_line(x0[:3], float(z_first[0, 0]))
+    G = np.vstack([np.eye(5), np.hstack([G_pose, np.zeros((2, 2))])])
+    P1 = G @ P0 @ G.T
+    P1[5:, 5:] += G_z @ Q @ G_z.T
+    control = Control(3.5, -0.6, 3)
+    moved, F_motion, R_world = models.motion.move(x0[:3], control)
+    engine.predict(control)
+    F = np.eye(7)
+    F[:3, :3] = F_motion
+    P2 = F @ P1 @ F.T
+    P2[:3, :3] += R_world
+    z_now = measure_bearing(moved, LANDMARK[None])[0]
+    step = engine.update(Measurement((7,), z_now, 4))
+    assert step.initialised == (7,) and engine.landmark_ids == (0, 7) and unplaced(engine) == {}
+    l, F_a, F_pose, F_z = meet(a, x0[:2], moved, float(z_now[0, 0]), np.radians(5))
+    T = np.eye(7)
+    T[5:, :3], T[5:, 5:] = F_pose, F_a
+    P3 = T @ P2 @ T.T
+    P3[5:, 5:] += F_z @ Q @ F_z.T
+    np.testing.assert_allclose(engine.x, np.concatenate([moved, x0[3:], l]), atol=1e-12)
+    np.testing.assert_allclose(engine.P, P3, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(engine.x[5:], LANDMARK, atol=1e-9)  # noise-free bearings: the landmark
 
 
 def test_a_bearing_only_log_reads_back_as_written(tmp_path):
@@ -78,11 +138,14 @@ def test_the_sensor_setting_comes_before_the_records(tmp_path, capsys):
 
 def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
     data, out = tmp_path / "b.log", tmp_path / "b.rrd"
-    code, _, err = run_cli(capsys, "simulate", "random", "--landmarks", "12", "--steps", "20", "--sensor", "bearing", "-o", data)
+    quiet = {"x": "0.1", "y": "0.05", "alpha": "0.03"}  # odometry a bearing-only map can be made from (docs/models.md)
+    code, _, err = run_cli(capsys, "simulate", "random", "--landmarks", "12", "--steps", "20", "--sensor", "bearing", "-o", data,
+                           "--start-sigmas", "0.001,0.001,0.001", *(a for k, v in quiet.items() for a in (f"--sim-sigma-{k}", v)))
     assert code == 0, err
     one_line_error(*run_cli(capsys, "simulate", "random", "--sensor", "bearing", "--format", "course", "-o", tmp_path / "c.txt"),
                    "a bearing-only run needs --format log")
-    code, _, err = run_cli(capsys, "play", data, "--save", out)
+    code, _, err = run_cli(capsys, "play", data, "--save", out, "--pose-sigmas", "0.001,0.001,0.001",
+                           *(a for k, v in quiet.items() for a in (f"--sigma-{k}", v)))
     assert code == 0, err
     rays = [row for step, row in rrd.rows(out, "world/measurements") if step is not None]
     assert rays and all(len(strip) == 2 for row in rays for strip in rrd.strips(row))
@@ -90,6 +153,7 @@ def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
     corrections = [line for text in texts for line in text.splitlines() if line.startswith("- **L")]
     assert corrections and all("for 1 dof" in line for line in corrections)  # a bearing's NIS has one degree
     one_line_error(*run_cli(capsys, "eval", data, "--association", "jcbb"), "needs a sensor one observation of which fixes")
+    one_line_error(*run_cli(capsys, "eval", data, "--jacobians", "first-estimate"), "enters as its first sighting's locus")
 
 
 def test_the_legend_names_what_each_sensor_draws():

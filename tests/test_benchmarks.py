@@ -97,6 +97,7 @@ def test_the_json_of(name):
         assert row["ekf_rms_truth"] > 0 and row["batch_rms_truth"] > 0 and row["ekf_s_load"] > 0
     elif name == "bearing_only.py":
         assert 0 <= result["bearing-only"]["in_band"] <= 1 and result["range-bearing"]["median_nees"] > 0
+        assert result["range-bearing"]["mapped"] == 1 and 0 < result["bearing-only"]["mapped"] <= 1
         assert result["load 1"]["bearing_only_s"] > 0
     elif name == "jacobians.py":
         loop = result["studies"]["loop 40 steps, moderate noise, heading prior 0.02 rad"]

@@ -31,6 +31,8 @@ def cases():
         pytest.param(lambda: load(BUNDLED_DATA), Region(5.0, 2.0), id="course"),
         pytest.param(lambda: simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi)), Region(6.0, 2.0), id="log-loop"),
         pytest.param(lambda: simulated("city", landmarks=300, steps=300, sensor=Sensor(10.0)), Region(20.0, 9.0), id="log-city"),
+        pytest.param(lambda: simulated("loop", landmarks=60, steps=100, sensor=Sensor(15.0, bearing_only=True)),
+                     Region(6.0, 2.0), id="log-loop-bearing-only"),  # anchors stay in A; a point's rows follow in Phi
         pytest.param(lambda: load("victoria-park-1k"), Region(30.0, 9.0), id="g2o-victoria-park-1k"),
         pytest.param(lambda: load("victoria-park"), Region(30.0, 9.0), id="isam-victoria-park"),
     ]
@@ -38,7 +40,7 @@ def cases():
 
 def same_as_full(data, region, update, jacobians="current"):
     family = family_of(data)
-    config = FilterConfig(sigmas=SMALL if family.name == "course" else Sigmas(), update=update,
+    config = FilterConfig(sigmas=SMALL if family.name in ("course", "bearing-only") else Sigmas(), update=update,
                           initial_pose_sigmas=family.pose_sigmas, region=region, jacobians=jacobians)
     models = models_for(data, config.sigmas)
     full = run(EkfSlam(config, models), data)
@@ -67,7 +69,7 @@ def compressed_equals_full(load_data, region, update, jacobians):
         pytest.skip("needs gtsam's datasets (pip install 'slamviz[datasets]')")
     full, compressed = same_as_full(data, region, update, jacobians)
     assert len(compressed.updates) >= 5  # the region changed many times
-    assert compressed.landmark_ids == full.landmark_ids
+    assert compressed.landmark_ids == full.landmark_ids and len(full.landmark_ids) >= 0.5 * len(data.truth.landmarks if data.truth else full.landmark_ids)
     scale = np.abs(full.P).max()
     assert np.abs(compressed.x - full.x).max() <= 1e-9 * np.abs(full.x).max()
     assert np.abs(compressed.P - full.P).max() <= 1e-9 * scale

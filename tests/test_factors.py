@@ -210,9 +210,12 @@ def test_compare_runs_on_every_course_file_year_beside_its_truth(tmp_path, name)
 def test_both_solutions_are_scored_against_the_truth_on_the_same_landmarks(tmp_path):
     """A bearing-only EKF places few of the landmarks the optimum has: the table says so and
     scores both on those (an attack found the optimum's row over all 20, the EKF's over 1)."""
-    made = slamviz("simulate", "loop", "--sensor", "bearing", "--range", "8", "-o", str(tmp_path / "b.txt"))
+    quiet = ("x", "0.05"), ("y", "0.02"), ("alpha", "0.01")  # odometry a bearing-only map can be made from (docs/models.md)
+    made = slamviz("simulate", "loop", "--sensor", "bearing", "--range", "8", "-o", str(tmp_path / "b.txt"),
+                   *(a for k, v in quiet for a in (f"--sim-sigma-{k}", v)))
     assert made.returncode == 0, made.stderr
-    result = slamviz("compare", str(tmp_path / "b.txt"), "--save", str(tmp_path / "b.rrd"))
+    result = slamviz("compare", str(tmp_path / "b.txt"), "--save", str(tmp_path / "b.rrd"), *(a for k, v in quiet for a in (f"--sigma-{k}", v)))
     assert result.returncode == 0, result.stderr
     placed = int(result.stdout.split("landmark")[0].split(", ")[-1])
+    assert 0 < placed < 20
     assert f"(the EKF placed {placed} of the optimum's 20: both are scored on those)" in result.stdout.splitlines()[0]

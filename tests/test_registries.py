@@ -16,6 +16,7 @@ from slamviz.core.filters import FILTERS, FilterConfig, filter_for
 from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.jacobians import translation_column, unobservable_basis
 from slamviz.core.models import FAMILIES, Invertible
+from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.numerics import wrap
 from slamviz.core.records import Control, Measurement, Odometry
@@ -109,19 +110,28 @@ def test_the_measurement_jacobian_is_zero_along_the_unobservable_directions(name
 @pytest.mark.parametrize("name", sorted(FAMILIES))
 def test_the_initialiser_places_a_landmark_where_noise_free_observations_put_it(name):
     """Observed from poses along an arc (at once for a model one observation inverts, after
-    enough of them for a delayed one): placed once, at the landmark."""
+    enough of them for a delayed one, from its anchor for an anchored one): placed once, at the landmark."""
     models = models_of(FAMILIES[name])
     initialiser = models.measurement.initialiser()
     d = len(models.measurement.components)
-    placed = ()
+    anchor, point = None, None
     for k, t in enumerate(np.linspace(0.0, 3.0, 12)):
         pose = np.array([6 * np.cos(t) - 6, 6 * np.sin(t), t])
         z = models.measurement.predict(pose, LANDMARKS[:1])[0]
-        if placed := initialiser.place(PoseBelief(pose, np.eye(3) * 1e-8), (5,), z, np.eye(d)[None] * 1e-6):
-            break
-    assert [p.landmark for p in placed] == [5] and initialiser.waiting() == {}
+        if anchor is not None:
+            if (found := initialiser.resolve(5, anchor, pose, np.eye(5) * 1e-8, z[0], np.eye(d) * 1e-6)) is not None:
+                point = found[0]
+                initialiser.resolved(5)
+                break
+        elif placed := initialiser.place(PoseBelief(pose, np.eye(3) * 1e-8), (5,), z, np.eye(d)[None] * 1e-6):
+            assert [p.landmark for p in placed] == [5]
+            if not isinstance(initialiser, Anchors):
+                point = placed[0].mean
+                break
+            anchor = placed[0].mean
+    assert point is not None and initialiser.waiting() == {}
     assert k == 0 or not isinstance(models.measurement, Invertible)  # an invertible model places at once
-    np.testing.assert_allclose(placed[0].mean, LANDMARKS[0], atol=1e-5)
+    np.testing.assert_allclose(point, LANDMARKS[0], atol=1e-5)
 
 
 @pytest.mark.parametrize("name", sorted(FAMILIES))

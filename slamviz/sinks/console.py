@@ -20,6 +20,7 @@ from slamviz.core.association.decisions import Tally
 from slamviz.core.evaluation import LandmarkErrors
 from slamviz.core.filters import Associates, Filter, FilterConfig, capability, unplaced
 from slamviz.core.models import family_of
+from slamviz.core.models.anchored import SPREAD as ANCHOR_SPREAD
 from slamviz.core.models.delayed import SPREAD
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset
@@ -115,9 +116,9 @@ def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
     outcome = "none is in the map, so the pose is dead reckoning" if not mapped else f"{mapped} {'is' if mapped == 1 else 'are'} in the map"
     return (
         f"slamviz: {len(waiting)} landmark{'s' if len(waiting) > 1 else ''} observed but never placed "
-        f"(observations: {listed}{more}); {outcome}. Delayed initialisation places a landmark once a fit of its "
-        f"observations passes its chi-square test and its spread is within {100 * SPREAD:.0f}% of its distance: "
-        "bearings need rays from far enough apart, ranges a baseline off their line"
+        f"(observations: {listed}{more}); {outcome}. A landmark is placed once its observations fix it: ranges "
+        f"need a baseline off their line (a fit within {100 * SPREAD:.0f}% of its distance), bearings two rays far "
+        f"enough apart for the odometry between them (within {100 * ANCHOR_SPREAD:.0f}%; docs/models.md)"
     )
 
 

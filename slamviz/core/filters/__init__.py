@@ -21,7 +21,8 @@ from slamviz.core.filters.protocol import (
     CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped, StoresLower,
     Settles, capability, unplaced,
 )
-from slamviz.core.models import Invertible, models_for
+from slamviz.core.models import Invertible, Models, models_for
+from slamviz.core.models.anchored import Anchoring
 from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
@@ -64,7 +65,7 @@ def filter_for(dataset: Dataset, config: FilterConfig = FilterConfig()) -> Filte
             f"one {models.measurement.components[0][0]} puts its landmark anywhere on its sighting ({models.sighting}), "
             "so it can't pair a return by itself: use the data's ids (--association known)"
         )
-    _check_jacobians(config, method)
+    _check_jacobians(config, method, models)
     engine = filter_class(config.form)(config, models, jacobians=jacobians_for(config.jacobians, config.initial_pose, dataset))
     if method != "known":
         from slamviz.core.filters.associating import Associating
@@ -82,8 +83,15 @@ def filter_class(form: str) -> type:
     return getattr(importlib.import_module(module), name)
 
 
-def _check_jacobians(config: FilterConfig, method: str) -> None:
-    """One line where ``config.jacobians`` can't apply: the ideal EKF's true landmarks are the data's ids."""
+def _check_jacobians(config: FilterConfig, method: str, models: Models) -> None:
+    """One line where ``config.jacobians`` can't apply: the ideal EKF's true landmarks are the data's
+    ids; the others place each landmark from a point, and an anchored one enters as a line."""
+    if config.jacobians != "current" and isinstance(models.measurement, Anchoring):
+        raise SlamvizError(
+            f"--jacobians {config.jacobians} takes each landmark's Jacobians at the point it was placed at; "
+            f"a {models.measurement.components[0][0]}-only landmark enters as its first sighting's locus "
+            f"({models.sighting}) and its Jacobians there are its own: use --jacobians current"
+        )
     if config.jacobians == "ideal" and method != "known":
         raise SlamvizError(
             f"--jacobians ideal evaluates H at each landmark's true position, which needs the data's ids: "

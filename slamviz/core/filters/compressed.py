@@ -9,6 +9,7 @@ phase's start, accumulate what B needs:
     predict:       Phi <- J_A Phi                      (only the pose rows: J_A = blkdiag(G, I))
     correction:    M = H_A Phi;  Psi += M^T S^-1 M;  theta += M^T S^-1 nu;  Phi -= W_A M
     new landmark:  Phi gains the rows L_pose Phi[pose]  (P_yB = L_pose P_pose,B)
+    anchor made a point (``models.anchored``): its rows <- F_p Phi[pose] + F_a its rows
 
 and the global update applies them: P_AB = Phi P_AB0, P_BB = P_BB0 - P_AB0^T Psi P_AB0 (one
 symmetric rank-n_A downdate, in place), x_B = x_B0 + P_AB0^T theta. No Jacobian involves x_B, so
@@ -18,7 +19,8 @@ never inverted.
 The global update runs when the robot leaves its region, when a B landmark is observed, at the end
 of a run (``settle``) and when a reader asks for the whole P. During a phase ``x`` and the A part
 of every view are exact; B's covariances (``variances``, ``landmark_covariances``) are those of
-the last global update, which is what the recording draws dimmer.
+the last global update, which is what the recording draws dimmer. Anchors stay in A until they
+are points; A's rows (Phi's, P_AB0's) are its stored ones, anchors included.
 """
 
 from __future__ import annotations
@@ -35,10 +37,11 @@ from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_low
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
 from slamviz.core.filters.protocol import Correction, FilterConfig, filter_repr
 from slamviz.core.models import Models
+from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import InitStep, Placement, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
+from slamviz.core.steps import InitStep, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,8 @@ class CompressedEkf:
         self.P_AB0 = np.zeros((3, 0))
         self.centre = np.array(config.initial_pose[:2], dtype=np.float64)
         self.updates: list[GlobalUpdate] = []  # every global update so far
-        self._added: list[int] = []  # the landmarks in the order they were first added
+        self._entered: list[int] = []  # every slot's landmark (anchors too), in the order it entered
+        self._added: list[int] = []  # the landmarks (points) among them, in that order
         self._slots: dict[int, int] = {}  # slot() of each, remade when landmarks come or go
         self._orders: tuple[np.ndarray, np.ndarray] | None = None  # see _indices
         self._b_changed = True  # B changed since the run loop last checked the state
@@ -81,7 +85,7 @@ class CompressedEkf:
 
     # -- the phase's bookkeeping ---------------------------------------------------------
     def _start_phase(self) -> None:
-        n = len(self.local.x)
+        n = len(self.local.stored_x)
         self.Phi, self.theta = np.eye(n), np.zeros(n)
         self._Psi_rows: list[Matrix] = []  # Psi = R^T R with R these rows stacked (see _Psi_factor)
         self._pending = False  # whether Phi, Psi, theta hold anything B has not been given
@@ -130,9 +134,9 @@ class CompressedEkf:
         the old ones (P_AA, P_AB, P_BB's lower triangle): one pass over P_BB, no whole P formed."""
         start = time.perf_counter()
         self._apply()
-        x_A, x_B, a_ids = self.local.x, self.x_B, self.local.landmark_ids
+        x_A, x_B, a_ids = self.local.stored_x, self.x_B, self.local.stored_ids
         pose = x_A[:3]
-        wanted = np.array(sorted(into_a), dtype=np.int64)
+        wanted = np.array(sorted(into_a | set(self._anchored())), dtype=np.int64)  # anchors stay in A
         near_a = np.hypot(*(x_A[3:].reshape(-1, 2) - pose[:2]).T) <= self.region.radius
         near_a |= np.isin(np.array(a_ids, dtype=np.int64), wanted)
         near_b = np.hypot(*(x_B.reshape(-1, 2) - pose[:2]).T) <= self.region.radius
@@ -171,12 +175,12 @@ class CompressedEkf:
         from the local state and P_AB's rows."""
         gone = set(landmarks)
         self.jacobians.forgot(list(gone))
-        self._added = [j for j in self._added if j not in gone]
+        self._entered = [j for j in self._entered if j not in gone]
         self._changed()
-        a_ids = self.local.landmark_ids
+        a_ids = self.local.stored_ids
         if in_a := [j for j in a_ids if j in gone]:
             self.global_update("forgetting landmarks of A")
-            rows = [i for i in range(len(self.local.x)) if i < 3 or a_ids[(i - 3) // 2] not in gone]
+            rows = [i for i in range(len(self.local.stored_x)) if i < 3 or a_ids[(i - 3) // 2] not in gone]
             self.local.forget(in_a)
             self.P_AB0 = self.P_AB0[rows]
             self._start_phase()
@@ -212,11 +216,16 @@ class CompressedEkf:
         return np.concatenate([self.local.x, x_B])
 
     def _parts(self) -> Partitioned:
-        """The whole P as its parts, with nothing pending."""
-        return Partitioned(self.local.P, self.P_AB0, self.P_BB)
+        """The whole P as its parts, with nothing pending (A's anchors left out)."""
+        return Partitioned(self.local.P, self.P_AB0[self.local.shown()], self.P_BB)
+
+    def _anchored(self) -> dict[int, np.ndarray]:
+        return self.local.initialiser.origins if isinstance(self.local.initialiser, Anchors) else {}
 
     def _changed(self) -> None:
-        """Landmarks came, went or moved between A and B: the orders are made again when read."""
+        """Landmarks came, went, moved between A and B or became points: the orders are made again when read."""
+        anchored = self._anchored()
+        self._added = [j for j in self._entered if j not in anchored]
         self._orders = None
         self._slots = {}
 
@@ -289,9 +298,9 @@ class CompressedEkf:
     def initialise(self, measurement: Measurement) -> InitStep:
         """The first measurement's landmarks; those beyond the region's radius go to B at once."""
         step = self.local.initialise(measurement)
-        self._added += step.landmarks
+        self._entered += self.local.stored_ids
         self._changed()
-        self.P_AB0 = np.zeros((len(self.local.x), 0))
+        self.P_AB0 = np.zeros((len(self.local.stored_x), 0))
         self._start_phase()
         far = np.hypot(*(self.local.landmark_means() - self.local.x[:2]).T) > self.region.radius
         if far.any():
@@ -320,10 +329,11 @@ class CompressedEkf:
             if on_correction is not None:
                 on_correction(correction)
 
+        held = len(self.local.stored_ids)
         step = self.local.update(measurement, accumulate)
-        if step.placements:
-            self._new_rows(step.placements)
-            self._added += step.initialised
+        if self.local.resolved or self.local.appended:
+            self._follow_placements()
+            self._entered += self.local.stored_ids[held:]
             self._changed()
         return step
 
@@ -338,8 +348,12 @@ class CompressedEkf:
         self.Phi -= correction.W_t.T @ M
         self._pending = True
 
-    def _new_rows(self, placements: tuple[Placement, ...]) -> None:
-        """Phi's rows for the landmarks the update added: L_pose Phi[pose], L_pose at the pose
-        they were placed from (the corrected one)."""
-        self.Phi = np.vstack([self.Phi, *(p.L_pose @ self.Phi[:3] for p in placements)])
+    def _follow_placements(self) -> None:
+        """Phi after the local update's placements (module docstring): each anchor made a point,
+        its rows F_p Phi[pose] + F_a its rows; then each slot appended, rows L_pose Phi[pose],
+        L_pose at the pose it was placed from (the corrected one)."""
+        Phi = self.Phi
+        for start, F_pose, F_a in self.local.resolved:
+            Phi[start : start + 2] = F_pose @ Phi[:3] + F_a @ Phi[start : start + 2]
+        self.Phi = np.vstack([Phi, *(L_pose @ Phi[:3] for L_pose in self.local.appended)])
         self._pending = True

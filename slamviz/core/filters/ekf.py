@@ -4,35 +4,34 @@ Block operations only, in place: predict touches the 3 pose rows/columns of P (O
 correction forms H P = (P H^T)^T from the pose and observed landmark rows (O(k m)), factorises S
 (Cholesky, never inverted), solves W^T = L^-1 H P in place (BLAS trsm) and subtracts the
 symmetric rank-2m term W W^T from P (BLAS syrk). Everything is formed row-wise (2m x n), so the
-BLAS calls take it as it lies in memory, with no copy.
-Only the lower triangle of the stored P is kept current (syrk writes one triangle; mirroring the
-other would cost more than the update); ``P`` materialises the exactly symmetric matrix for
-readers. Which state slots belong to which landmark is kept in one place (``_slot``).
+BLAS calls take it as it lies in memory, with no copy. The state and its views are
+``stored.StoredState``'s: only P's lower triangle is kept current (syrk writes one triangle;
+mirroring the other would cost more than the update). Nothing corrects with an anchored slot
+(``models.anchored``); an observation of one may make it a point where it stands (``_resolve``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 
 import numpy as np
 
 from slamviz.core import threads
 from slamviz.core.divergence import block_nis, innovation_factor
-from slamviz.core.errors import SlamvizError
-from slamviz.core.filters.lower import downdate_lower, from_lower, read_only_view, solve_lower, symmetric_take
 from slamviz.core.filters.jacobians import Jacobians, jacobians_for
 from slamviz.core.filters.linearisation import Linearisation
+from slamviz.core.filters.lower import check_room, downdate_lower, solve_lower, symmetric_take
 from slamviz.core.filters.protocol import Correction, FilterConfig, filter_repr
+from slamviz.core.filters.stored import POSE, StoredState
 from slamviz.core.models import Initialiser, Models
+from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.course import course_models
-from slamviz.core.numerics import Matrix, Vector, every_landmark_block, landmark_blocks, symmetric, wrap
+from slamviz.core.numerics import Matrix, Vector, landmark_blocks, symmetric, wrap
 from slamviz.core.records import Measurement, Motion
-from slamviz.core.steps import InitStep, Innovation, Placement, PoseBelief, PredictStep, StateSnapshot, UpdateStep, frozen
+from slamviz.core.steps import InitStep, Innovation, Placement, PredictStep, StateSnapshot, UpdateStep, frozen
 
-POSE = slice(0, 3)
 
-class EkfSlam:
+class EkfSlam(StoredState):
     """2D landmark EKF-SLAM with known correspondences (docs/model.md), in the motion and measurement
     ``models`` of the data (``core.models.models_for``; default: the course's, with the
     config's sigmas), its Jacobians where ``jacobians`` says (default: ``config.jacobians``'s
@@ -52,56 +51,15 @@ class EkfSlam:
         self.initialiser = initialiser or self.models.measurement.initialiser()
         self.jacobians = jacobians or jacobians_for(config.jacobians, config.initial_pose)
         self.G: Matrix = np.eye(3)  # the motion Jacobian the last predict used (the compressed form's Phi takes it)
+        # The last update's row maps besides its corrections, which the compressed form's Phi follows: anchors
+        # made points (start, F_p, F_a: rows start, start + 1 <- F_p x_pose + F_a them), then slots appended (L_pose).
+        self.resolved: list[tuple[int, Matrix, Matrix]] = []
+        self.appended: list[Matrix] = []
+        self._anchors = self.initialiser if isinstance(self.initialiser, Anchors) else None
+        self._shown: tuple[np.ndarray, dict[int, int]] | None = None  # see _view
 
     def __repr__(self) -> str:
         return filter_repr(self)
-
-    # -- read-only views for sinks -------------------------------------------------------
-    @property
-    def x(self) -> Vector:
-        """The state (3 + 2k,), read-only view."""
-        return read_only_view(self._x)
-
-    @property
-    def P(self) -> Matrix:
-        """The covariance (3 + 2k, 3 + 2k), exactly symmetric, built from the stored lower
-        triangle: a fresh read-only array, O(k^2) (use ``variances`` and
-        ``landmark_covariances`` for the cheap parts)."""
-        full = from_lower(self._P)
-        full.flags.writeable = False
-        return full
-
-    def covariance_as(self, dtype: type) -> Matrix:
-        """P in ``dtype``, built from the stored lower triangle: a fresh writable array (``StoresLower``)."""
-        return from_lower(self._P, dtype)
-
-    def variances(self) -> Vector:
-        """The diagonal of P (3 + 2k,), read-only view."""
-        return read_only_view(np.diagonal(self._P))
-
-    @property
-    def landmark_ids(self) -> tuple[int, ...]:
-        """Landmark ids in state order."""
-        return tuple(self._slot)
-
-    def slot(self, landmark: int) -> int:
-        """Index in x of landmark ``landmark``'s x coordinate (its y follows)."""
-        return self._slot[landmark]
-
-    def pose_belief(self) -> PoseBelief:
-        return PoseBelief(frozen(self._x[POSE]), frozen(self._block(POSE)))
-
-    def landmark_means(self) -> Matrix:
-        """Landmark positions (k, 2) in state order, read-only view."""
-        return read_only_view(self._x[3:].reshape(-1, 2))
-
-    def landmark_covariances(self) -> Matrix:
-        """Each landmark's 2x2 position covariance block, (k, 2, 2), in state order."""
-        return every_landmark_block(self._P)
-
-    def snapshot(self) -> StateSnapshot:
-        """A copy of the current state that later steps do not change."""
-        return StateSnapshot(frozen(self._x), self.P, self.landmark_ids)
 
     @classmethod
     def holding(
@@ -117,14 +75,6 @@ class EkfSlam:
         engine._slot = {j: 3 + 2 * i for i, j in enumerate(state.landmark_ids)}
         return engine
 
-    def pose_rows(self) -> Matrix:
-        """P[pose, :] (3 x n, a copy), O(n)."""
-        return self._pose_rows()
-
-    def covariance_block(self, idx: np.ndarray) -> Matrix:
-        """P[idx, idx] (a copy) for state indices ``idx``, from the lower triangle."""
-        return symmetric_take(self._P, idx, idx)
-
     def forget(self, landmarks: tuple[int, ...] | list[int]) -> None:
         """Remove ``landmarks`` from the state: their entries of x, their rows and columns of P.
         In covariance form that is their exact marginal (ALGORITHMS.md "Marginalisation")."""
@@ -134,29 +84,8 @@ class EkfSlam:
         self._x = self._x[keep]
         self._P = self._P[np.ix_(keep, keep)]  # rows and columns kept in order: the lower triangle stays lower
         self._slot = {j: 3 + 2 * i for i, j in enumerate(kept)}
+        self._shown = None
         self.jacobians.forgot(list(gone))
-
-    # -- reading the lower-triangle storage ----------------------------------------------
-    def _block(self, rows: slice) -> Matrix:
-        """The symmetric diagonal block P[rows, rows] (a copy), from its lower triangle."""
-        return from_lower(self._P[rows, rows])
-
-    def _pose_rows(self) -> Matrix:
-        """P[pose, :] (3 x n, a copy), from the lower triangle."""
-        return np.concatenate([self._block(POSE), self._P[3:, POSE].T], axis=1)
-
-    def _landmark_rows(self, starts: np.ndarray) -> Matrix:
-        """P[idx, :] (2m x n, a copy) for the landmarks whose x sits at ``starts``, idx their 2m
-        entries, from the lower triangle: each landmark's rows left of its 2x2 block are its own
-        two rows, the rest its two columns (read strided, both at once)."""
-        P = self._P
-        rows = np.empty((2 * len(starts), len(P)))
-        for i, s in enumerate(starts):
-            pair = rows[2 * i : 2 * i + 2]
-            pair[:, :s] = P[s : s + 2, :s]
-            pair[:, s:] = P[s:, s : s + 2].T
-            pair[1, s] = P[s + 1, s]  # the block's upper entry P[s, s + 1] is stale; mirror it
-        return rows
 
     # -- the three operations ------------------------------------------------------------
     def initialise(self, measurement: Measurement) -> InitStep:
@@ -166,14 +95,17 @@ class EkfSlam:
         Each placed landmark l_i gets the block L_p,i P_pose L_p,i^T + N_i (N_i its placement's
         noise, L_z,i Q_i L_z,i^T when inverted); with ``init_cross_cov="exact"`` also the cross
         terms L_p,i P[pose, :] (pose and existing landmarks) and L_p,i P_pose L_p,j^T (between
-        new ones); with ``"zero"`` (the course run) those cross terms start at zero.
+        new ones); with ``"zero"`` (the course run) those cross terms start at zero, but for an
+        anchor (``models.anchored``): without them its locus would be as uncertain as the prior
+        whatever the pose, and no later sighting could make it a point.
         """
         ids = measurement.landmark_ids
         if known := [i for i in ids if i in self._slot]:
             raise ValueError(f"landmarks {known} are already in the state")
         placements = self._place(ids, measurement.z, self.models.measurement.noise(measurement))
-        self._augment(placements, exact=self.config.init_cross_cov == "exact")
-        return InitStep(measurement, tuple(p.landmark for p in placements), self.pose_belief())
+        self._augment(placements, exact=self.config.init_cross_cov == "exact" or self._anchors is not None)
+        points = tuple(p.landmark for p in placements if self._anchors is None or p.landmark not in self._anchors.origins)
+        return InitStep(measurement, points, self.pose_belief())
 
     def _place(self, ids, z, Q) -> tuple[Placement, ...]:
         """The initialiser's placements of landmarks ``ids`` (not in the state) from the pose now."""
@@ -188,9 +120,10 @@ class EkfSlam:
         n, m = len(self._x), len(placements)
         if not m:
             return placements
-        placements = self.jacobians.placing(placements)  # L_p where the Jacobians are evaluated
+        if self._anchors is None:  # an anchor's G_p is its locus's own (``_check_jacobians``)
+            placements = self.jacobians.placing(placements)  # L_p where the Jacobians are evaluated
         P_pose = self._block(POSE)
-        _check_room(n + 2 * m, m)
+        check_room(n + 2 * m, m)
         means = np.concatenate([p.mean for p in placements])
         L_pose = np.concatenate([p.L_pose for p in placements])  # (2m, 3)
         sensor_blocks = np.stack([p.noise for p in placements])
@@ -212,7 +145,34 @@ class EkfSlam:
         self._x, self._P = np.concatenate([self._x, means]), P
         for i, placement in enumerate(placements):
             self._slot[placement.landmark] = n + 2 * i
+        self.appended += [p.L_pose for p in placements]
+        self._shown = None
         return placements
+
+    def _resolve(self, landmark: int, z: Vector, Q: Matrix) -> Placement | None:
+        """Make anchor ``landmark`` the point its model finds from it and z (noise Q) observed now,
+        when determined (``models.anchored``): x_l = f(a, p, z), its rows of P [F_p F_a] P[(pose,
+        a), :], its block those rows' [F_p F_a]^T plus F_z Q F_z^T; in place, O(n). Returns it as
+        a Placement (mean l, L_pose F_p, noise F_z Q F_z^T), or None (it stays an anchor)."""
+        s, P = self._slot[landmark], self._P
+        pose, joint = self.pose_belief(), np.array([0, 1, 2, s, s + 1])
+        found = self._anchors.resolve(landmark, self._x[s : s + 2].copy(), pose.mean, symmetric_take(P, joint, joint), z, Q)
+        if found is None:
+            return None
+        l, F_a, F_pose, F_z = found
+        rows = F_pose @ self._pose_rows() + F_a @ self._landmark_rows(np.array([s]))
+        noise = F_z @ Q @ F_z.T
+        block = symmetric(rows[:, POSE] @ F_pose.T + rows[:, s : s + 2] @ F_a.T + noise)
+        if not self._anchors.determined(l, block, rows[:, POSE], pose):
+            return None
+        P[s : s + 2, :s] = rows[:, :s]
+        P[s + 2 :, s : s + 2] = rows[:, s + 2 :].T
+        P[s : s + 2, s : s + 2] = block
+        self._x[s : s + 2] = l
+        self._anchors.resolved(landmark)
+        self._shown = None
+        self.resolved.append((s, F_pose, F_a))
+        return Placement(landmark, l, F_pose, noise)
 
     def predict(self, control: Motion) -> PredictStep:
         """Apply the control (docs/model.md "Motion"), touching only the pose rows/columns of P.
@@ -242,8 +202,11 @@ class EkfSlam:
         prior = self.pose_belief()
         Q = self.models.measurement.noise(measurement)
         observed = list(zip(measurement.landmark_ids, measurement.z, Q))
-        known = [obs for obs in observed if obs[0] in self._slot]
+        anchored = self._anchors.origins if self._anchors is not None else {}
+        known = [obs for obs in observed if obs[0] in self._slot and obs[0] not in anchored]
+        anchors = [obs for obs in observed if obs[0] in anchored]
         new = [i for i, obs in enumerate(observed) if obs[0] not in self._slot]
+        self.resolved, self.appended = [], []
         groups = [known] if self.config.update == "batch" and known else [[obs] for obs in known]
         innovations, nis = (), 0.0
         for group in groups:
@@ -252,12 +215,12 @@ class EkfSlam:
             nis += done.nis
             if on_correction is not None:
                 on_correction(done)
+        resolved = tuple(point for obs in anchors if (point := self._resolve(*obs)) is not None)
         ids = measurement.landmark_ids
         placed = self._place([ids[i] for i in new], np.asarray(measurement.z)[new], np.asarray(Q)[new])
         placements = self._augment(placed, exact=True)
-        return UpdateStep(
-            measurement, prior, self.pose_belief(), innovations, nis, self._dim * len(known), placements
-        )
+        points = resolved + tuple(p for p in placements if p.landmark not in anchored)  # anchored: now with the new
+        return UpdateStep(measurement, prior, self.pose_belief(), innovations, nis, self._dim * len(known), points)
 
     def linearise(self, observed: list[tuple[int, Vector, Matrix]]) -> Linearisation:
         """The linearisation of one correction with the stacked observations ``observed`` of
@@ -333,17 +296,3 @@ class EkfSlam:
             for i, j in enumerate(lin.ids)
         )
 
-
-def _check_room(rows: int, new: int) -> None:
-    """A ``SlamvizError`` before P grows to ``rows`` x ``rows`` (the old P copied in beside it) past
-    this machine's memory: a first scan of 10^5 returns asked for 298 GiB and died in numpy."""
-    try:
-        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):  # not a POSIX system: numpy will say
-        return
-    needed = 2 * rows * rows * np.dtype(np.float64).itemsize
-    if needed > memory:
-        raise SlamvizError(
-            f"{new} new landmarks would make P {rows} x {rows}, {needed / 2**30:.1f} GiB with the copy, more than "
-            f"this machine's {memory / 2**30:.1f} GiB: bound the map (--max-landmarks N, --forget-beyond M)"
-        )

@@ -8,9 +8,12 @@ downdate (docs/model.md "Update": P - W W^T).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from slamviz.core import threads
+from slamviz.core.errors import SlamvizError
 from slamviz.core.numerics import Matrix
 
 #: From this state size on, the downdate is BLAS syrk and the triangular solve BLAS trsm, both in
@@ -84,3 +87,17 @@ def read_only_view(a: np.ndarray) -> np.ndarray:
     view.flags.writeable = False
     return view
 
+
+def check_room(rows: int, new: int) -> None:
+    """A ``SlamvizError`` before P grows to ``rows`` x ``rows`` (the old P copied in beside it) past
+    this machine's memory: a first scan of 10^5 returns asked for 298 GiB and died in numpy."""
+    try:
+        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: numpy will say
+        return
+    needed = 2 * rows * rows * np.dtype(np.float64).itemsize
+    if needed > memory:
+        raise SlamvizError(
+            f"{new} new landmarks would make P {rows} x {rows}, {needed / 2**30:.1f} GiB with the copy, more than "
+            f"this machine's {memory / 2**30:.1f} GiB: bound the map (--max-landmarks N, --forget-beyond M)"
+        )

@@ -3,10 +3,11 @@ drive-then-turn controls and the bearing beta = wrap(atan2(dy, dx) - theta) alon
 with no depth gives it.
 
 Plain functions of plain arrays, tested against finite differences; the measurement model, whose
-landmarks wait for delayed initialisation (``delayed.Delayed``) from a triangulation
-(``triangulate``) once the rays' parallax is enough; and the family of data written in it (slamviz
-logs with ``setting sensor bearing``: ``simulate --sensor bearing``), noise from the filter's
-sigmas (sigma_beta; sigma_r is not used).
+landmarks enter anchored (``anchored.Anchors``) as the line of their first ray (``ray_line``) and
+become the point where a later ray meets it (``meet``) once the parallax is enough; and the family
+of data written in it (slamviz logs with ``setting sensor bearing``: ``simulate --sensor bearing``),
+noise from the filter's sigmas (sigma_beta; sigma_r is not used). ``triangulate`` gives the batch
+smoother (``studies.factors``) its first guesses.
 """
 
 from __future__ import annotations
@@ -15,12 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.course import POSE_SIGMAS, DriveTurn, measure, measurement_jacobians
-from slamviz.core.models.delayed import Delayed, polar_placement
 from slamviz.core.models.protocols import Family, Models
-from slamviz.core.numerics import Matrix, Pose, wrap
+from slamviz.core.numerics import Matrix, Pose, Vector, wrap
 from slamviz.core.records import Measurement
-from slamviz.core.steps import Placement
 
 
 def measure_bearing(pose: Pose, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]:
@@ -46,10 +46,56 @@ def triangulate(poses: Matrix, bearings: Matrix, min_parallax: float) -> Matrix 
     return l if np.all(ahead > 0) else None
 
 
+def _normal(phi: float) -> Vector:
+    return np.array([-np.sin(phi), np.cos(phi)])
+
+
+def _direction(phi: float) -> Vector:
+    return np.array([np.cos(phi), np.sin(phi)])
+
+
+def ray_line(pose: Pose, beta: float) -> tuple[Vector, Matrix, Matrix]:
+    """The line a = (phi, c) of the ray from ``pose`` at bearing beta: phi = theta + beta, c = n^T t
+    with n = (-sin phi, cos phi) (the points l with n^T l = c), with da/dp (2, 3) and da/dbeta (2, 1)."""
+    phi = pose[2] + beta
+    n, along = _normal(phi), -_direction(phi) @ pose[:2]  # dc/dphi = -u^T t
+    G_pose = np.array([[0.0, 0.0, 1.0], [n[0], n[1], along]])
+    return np.array([phi, n @ pose[:2]]), G_pose, np.array([[1.0], [along]])
+
+
+def meet(a: Vector, origin: Vector, pose: Pose, beta: float, min_parallax: float) -> tuple[Vector, Matrix, Matrix, Matrix] | None:
+    """The point l where line a = (phi_1, c_1) of a ray from ``origin`` meets the ray from ``pose``
+    at bearing beta: A l = (c_1, c_2), A = [n_1^T; n_2^T], with
+
+        dl/dphi_1 = A^-1 e_1 u_1^T l,  dl/dc_1 = A^-1 e_1,  dl/dt = A^-1 e_2 n_2^T,
+        dl/dtheta = dl/dbeta = A^-1 e_2 u_2^T (l - t)
+
+    (u = (cos phi, sin phi)): (l, F_a, F_p, F_z). None when the rays are less than
+    ``min_parallax`` (rad) apart, or when l is behind either."""
+    phi_1, phi_2 = float(a[0]), pose[2] + beta
+    if abs(wrap(phi_2 - phi_1)) < min_parallax:
+        return None
+    A_inv = np.linalg.inv(np.array([_normal(phi_1), _normal(phi_2)]))
+    t = pose[:2]
+    l = A_inv @ np.array([a[1], _normal(phi_2) @ t])
+    u_1, u_2 = _direction(phi_1), _direction(phi_2)
+    depth = u_2 @ (l - t)
+    if u_1 @ (l - origin) <= 0 or depth <= 0:
+        return None
+    first, second = A_inv[:, 0], A_inv[:, 1]
+    F_a = np.column_stack([first * (u_1 @ l), first])
+    F_pose = np.column_stack([np.outer(second, _normal(phi_2)), second * depth])
+    return l, F_a, F_pose, (second * depth)[:, None]
+
+
+PARALLAX_SHARE = 0.1  # two rays meet once the angle between them is known to this share of itself
+
+
 @dataclass(frozen=True)
 class Bearing:
-    """z = beta with noise sigma_beta^2; a landmark waits until ``Delayed`` can place it from
-    ``min_observations`` bearings with ``min_parallax`` (rad) between two of their rays."""
+    """z = beta with noise sigma_beta^2; a landmark enters as its first ray's line and becomes a
+    point once a later ray meets it ``min_parallax`` (rad) or more apart (``anchored.Anchors``);
+    the batch smoother starts it from ``min_observations`` bearings (``guess``)."""
 
     variance: float
     components = (("bearing", True),)  # (name, is an angle) of z's entries
@@ -76,15 +122,20 @@ class Bearing:
         """A first landmark position from bearings z (K, 1) taken at poses (K, 3), or None."""
         return triangulate(poses, z, self.min_parallax)
 
-    def complete(self, landmark: int, pose: Pose, z: Matrix, Q: Matrix, l: Matrix, C: Matrix) -> Placement:
-        """Along the bearing measured now (its noise Q), at the fit's depth rho = u^T (l - t) with
-        the fit's variance along the ray, u^T C u."""
-        phi = pose[2] + float(z[0])
-        u = np.array([np.cos(phi), np.sin(phi)])
-        return polar_placement(landmark, pose, phi, float(u @ (l - pose[:2])), float(Q[0, 0]), float(u @ C @ u), True)
+    def anchor(self, pose: Pose, z: Vector) -> tuple[Vector, Matrix, Matrix]:
+        return ray_line(pose, float(z[0]))
 
-    def initialiser(self) -> Delayed:
-        return Delayed(self, self.min_observations)
+    def resolve(
+        self, a: Vector, origin: Vector, pose: Pose, joint: Matrix, z: Vector, Q: Matrix
+    ) -> tuple[Vector, Matrix, Matrix, Matrix] | None:
+        """``meet``, with the rays at least ``min_parallax`` apart and the angle between them,
+        phi_2 - phi_1 = theta + beta - phi_1, known to ``PARALLAX_SHARE`` of itself: f bends with
+        that angle's error over the angle, so its doubt must not move the point far."""
+        doubt = np.sqrt(max(joint[2, 2] + joint[3, 3] - 2 * joint[2, 3] + Q[0, 0], 0.0))
+        return meet(a, origin, pose, float(z[0]), max(self.min_parallax, doubt / PARALLAX_SHARE))
+
+    def initialiser(self) -> Anchors:
+        return Anchors(self)
 
 
 def bearing_only_models(sigmas) -> Models:

@@ -15,8 +15,8 @@ The model then places the landmark from the pose now (``complete``): the compone
 observation measures from the observation now, with their noise, the others from the fit, with
 its variance (a range's direction, a bearing's depth); the two taken as independent, and the
 observations used to place it are not used again as corrections. This is first order and ignores
-that landmarks placed together share the odometry between their observations: the price shows in
-the bearing-only NEES (benchmarks/bearing_only.py; docs/models.md).
+that landmarks placed together share the odometry between their observations: placing bearing-only
+landmarks so was in the NEES band at 7% of steps (docs/models.md), hence ``anchored`` for them.
 
 A fit is accepted when Gauss-Newton converged and sum r_k^T N_k^-1 r_k is below the chi-square
 quantile ``CONSISTENT`` of d K - 2 degrees (else the oldest observation is dropped and the
@@ -43,7 +43,9 @@ SPREAD = 0.05  # placed once the fit's largest standard deviation is at most thi
 
 
 class Guessing(Protocol):
-    """A measurement model whose landmarks a set of observations fixes (``guess``)."""
+    """A measurement model whose landmarks a set of ``min_observations`` or more fixes (``guess``)."""
+
+    min_observations: int
 
     def predict(self, pose: Vector, landmarks: Matrix) -> tuple[Matrix, Matrix, Matrix]: ...
 
@@ -52,6 +54,10 @@ class Guessing(Protocol):
     def guess(self, poses: Matrix, z: Matrix) -> Vector | None:
         """A first position (2,) of the landmark observed at z (K, d) from poses (K, 3), or None."""
         ...
+
+
+class Completing(Guessing, Protocol):
+    """A ``Guessing`` model that places a fitted landmark from the pose now (``Delayed``)."""
 
     def complete(self, landmark: int, pose: Vector, z: Vector, Q: Matrix, l: Vector, C: Matrix) -> Placement:
         """The placement from ``pose`` of a landmark observed at z (noise Q) there and fitted at l
@@ -82,7 +88,7 @@ def _consistent(dof: int) -> float:
 class Delayed:
     """The landmarks waiting, each with its (pose mean, pose covariance, z, Q) observations."""
 
-    def __init__(self, model: Guessing, min_observations: int, window: int = 40) -> None:
+    def __init__(self, model: Completing, min_observations: int, window: int = 40) -> None:
         self.model = model
         self.min_observations = min_observations
         self.window = window
