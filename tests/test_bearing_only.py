@@ -3,6 +3,8 @@ hand-made rays, the log format's bearing-only lines read back, and the command l
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import rrd
@@ -10,13 +12,15 @@ from inprocess import one_line_error, run_cli
 from test_models import central_difference
 
 import slamviz
-from slamviz.core.filters import EkfSlam, FilterConfig, unplaced
+from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, filter_for, unplaced
 from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Control, Measurement
+from slamviz.core.run import run
 from slamviz.core.steps import StateSnapshot
 from slamviz.dataset.log import format_log, parse_log
+from slamviz.dataset.simulate import Scenario, Sensor
 
 POSES = [np.array([0.0, 0.0, 0.0]), np.array([1.5, -2.0, 2.5]), np.array([-3.0, 4.0, -1.2])]
 LANDMARK = np.array([6.0, 4.0])
@@ -200,3 +204,17 @@ def test_landmarks_never_placed_are_said_not_left_out_silently(tmp_path, capsys)
     assert "none is in the map, so the pose is dead reckoning" in said[0]
     code, out, err = run_cli(capsys, "play", data, "--save", tmp_path / "b.rrd")
     assert code == 0 and "6 landmarks observed but never placed" in out + err
+
+
+@pytest.mark.parametrize("form", sorted(FILTERS))
+def test_every_filter_form_maps_a_bearing_only_world_as_the_full_form_does(form):
+    """Anchors are stored but not shown: a variant (``--form joseph``) and the compressed form
+    (``--form compressed``) must work on the stored state, and agree with the full form."""
+    small = Sigmas(0.05, 0.02, 0.01)
+    data = Scenario("loop", landmarks=30, steps=60, sensor=Sensor(15.0, bearing_only=True), sigmas=small).run().dataset()
+    config = FilterConfig(sigmas=small, form=form)
+    full = run(filter_for(data, dataclasses.replace(config, form="full")), data)
+    other = run(filter_for(data, config), data)
+    assert len(full.landmark_ids) >= 20 and other.landmark_ids == full.landmark_ids
+    assert np.abs(other.x - full.x).max() <= 1e-9 * np.abs(full.x).max()
+    assert np.abs(other.P - full.P).max() <= 1e-9 * np.abs(full.P).max()

@@ -274,7 +274,7 @@ class EkfSlam(StoredState):
     def update_covariance(self, lin: Linearisation) -> None:
         """P -= W W^T (= (I - K H) P), in place on the stored lower triangle (BLAS syrk), for the
         corrected ``lin`` (its W^T = L^-1 H P, S = L L^T, H's blocks and Q). What a variant overrides
-        to write P another way (``joseph.py``), through ``P`` and ``set_covariance``."""
+        to write P another way (``joseph.py``), through ``stored_P`` and ``set_covariance``."""
         downdate_lower(self._P, lin.W_t)
 
     def set_covariance(self, P: Matrix) -> None:

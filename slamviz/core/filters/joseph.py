@@ -20,9 +20,9 @@ class JosephEkf(EkfSlam):
     """``EkfSlam`` whose corrections write P in Joseph form (module docstring)."""
 
     def update_covariance(self, lin: Linearisation) -> None:
-        n, (m, d) = len(self.x), lin.z.shape
+        n, (m, d) = len(self.stored_x), lin.z.shape
         K = np.linalg.solve(lin.L.T, lin.W_t).T  # K = W L^-1: L^T K^T = W^T
-        P = self.P
+        P = self.stored_P()
         A = P - K @ lin.H_times(P)  # (I - K H) P
         KQ = np.einsum("nid,ide->nie", K.reshape(n, m, d), lin.Q).reshape(n, m * d)  # K blockdiag(Q_i)
         self.set_covariance(A - lin.H_times(A.T).T @ K.T + KQ @ K.T)  # A (I - K H)^T + K Q K^T

@@ -94,6 +94,11 @@ class StoredState:
         """The state as stored, anchors included (``x`` leaves them out), read-only view."""
         return read_only_view(self._x)
 
+    def stored_P(self) -> Matrix:
+        """P as stored, anchors included, exactly symmetric (a fresh array): what a linearisation's
+        indices address and ``set_covariance`` takes."""
+        return from_lower(self._P)
+
     @property
     def stored_ids(self) -> tuple[int, ...]:
         """The ids of the stored slots, anchors included, in state order (``holding`` takes them)."""
