@@ -120,7 +120,8 @@ def test_no_bar_is_drawn_into_a_pipe_nor_with_q(flags, stream, monkeypatch, at_o
 def test_a_real_terminal_shows_the_bar_after_a_second_and_a_pipe_nothing():
     """The command as a user starts it, its stderr a pseudo-terminal: the bar appears once the
     runs have taken DELAY_S and is erased before the command ends."""
-    study = ("consistency", "loop", "--landmarks", "8", "--steps", "60", "--runs", "8", "--workers", "1", "--json")
+    # 150 steps: the runs take about 2 s on an idle machine; with 60 they took 0.8 s, under DELAY_S, and no bar was drawn
+    study = ("consistency", "loop", "--landmarks", "8", "--steps", "150", "--runs", "8", "--workers", "1", "--json")
     leader, follower = os.openpty()
     with subprocess.Popen([sys.executable, "-m", "slamviz", *study], stdout=subprocess.PIPE, stderr=follower) as child:
         os.close(follower)
