@@ -13,12 +13,13 @@ from test_models import central_difference
 
 import slamviz
 from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, filter_for, unplaced
+from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Control, Measurement
 from slamviz.core.run import run
-from slamviz.core.steps import StateSnapshot
+from slamviz.core.steps import PoseBelief, StateSnapshot
 from slamviz.dataset.log import format_log, parse_log
 from slamviz.dataset.simulate import Scenario, Sensor
 
@@ -218,3 +219,16 @@ def test_every_filter_form_maps_a_bearing_only_world_as_the_full_form_does(form)
     assert len(full.landmark_ids) >= 20 and other.landmark_ids == full.landmark_ids
     assert np.abs(other.x - full.x).max() <= 1e-9 * np.abs(full.x).max()
     assert np.abs(other.P - full.P).max() <= 1e-9 * np.abs(full.P).max()
+
+
+def test_a_point_is_determined_by_its_spread_from_the_robot_not_by_the_robots_own():
+    """P_ll|p = P_ll - P_lp P_pp^-1 P_pl: a point held rigidly by an uncertain robot is known from
+    it; the same spread independent of the robot is not (SPREAD of its 10 m distance: 0.3 m)."""
+    pose = PoseBelief(np.array([0.0, 0.0, 0.0]), np.diag([0.5, 0.5, 0.2]) ** 2)
+    l = np.array([10.0, 0.0])
+    L = np.array([[1.0, 0.0, -l[1]], [0.0, 1.0, l[0]]])  # a point rigid with the pose: [I, J (l - t)]
+    rigid = L @ pose.cov @ L.T
+    assert np.sqrt(np.linalg.eigvalsh(rigid)[-1]) > 1.0  # 2 m along y: far beyond 3% of 10 m
+    assert Anchors.determined(l, rigid + np.eye(2) * 0.2**2, L @ pose.cov, pose)
+    assert not Anchors.determined(l, rigid + np.eye(2) * 0.4**2, L @ pose.cov, pose)
+    assert not Anchors.determined(l, rigid, np.zeros((2, 3)), pose)  # as uncertain, but not with the robot

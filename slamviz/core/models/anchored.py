@@ -13,8 +13,8 @@ model's l = f(a, p', z') replaces a where it stands, to first order with every c
 
 so the odometry between the two sightings, shared by every landmark anchored before it, is in P
 (a delayed fit, ``delayed.Delayed``, treats each landmark's as its own: the bearing-only NEES of
-docs/models.md). Determined means: the model finds a point (its rays far enough apart for how well
-their directions are known, ahead of both), and l's largest standard deviation given the pose now,
+docs/models.md). Determined means: the model finds a point (a bearing's two rays far enough apart
+for how well the angle between them is known, ahead of both), and l's largest standard deviation given the pose now,
 
     P_ll|p = P_ll - P_lp P_pp^-1 P_pl    (where it is from the robot: the robot's own doubt left out),
 
