@@ -189,7 +189,8 @@ def add_filter_settings(parser: argparse.ArgumentParser, side_by_side: bool = Fa
         choices=CROSS_COV_MODES,
         help="initial pose-landmark and landmark-landmark covariance: zero, as the course run "
         "(default), or the exact first-order terms (the default with any --jacobians but current: "
-        "landmarks uncorrelated with the pose's heading are inconsistent whatever the Jacobians)",
+        "landmarks uncorrelated with the pose's heading are inconsistent whatever the Jacobians); a "
+        "bearing-only landmark's first ray always enters exact (docs/models.md)",
     )
     group.add_argument(
         "--jacobians",
