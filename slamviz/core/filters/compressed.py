@@ -37,7 +37,6 @@ from slamviz.core.filters.lower import downdate_lower, read_only_view, solve_low
 from slamviz.core.filters.partition import Partitioned, entries, gather_into
 from slamviz.core.filters.protocol import Correction, FilterConfig, filter_repr
 from slamviz.core.models import Models
-from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.course import course_models
 from slamviz.core.numerics import Matrix, Vector, every_landmark_block
 from slamviz.core.records import Measurement, Motion
@@ -136,7 +135,7 @@ class CompressedEkf:
         self._apply()
         x_A, x_B, a_ids = self.local.stored_x, self.x_B, self.local.stored_ids
         pose = x_A[:3]
-        wanted = np.array(sorted(into_a | set(self._anchored())), dtype=np.int64)  # anchors stay in A
+        wanted = np.array(sorted(into_a | set(self.local.anchored)), dtype=np.int64)  # anchors stay in A
         near_a = np.hypot(*(x_A[3:].reshape(-1, 2) - pose[:2]).T) <= self.region.radius
         near_a |= np.isin(np.array(a_ids, dtype=np.int64), wanted)
         near_b = np.hypot(*(x_B.reshape(-1, 2) - pose[:2]).T) <= self.region.radius
@@ -219,12 +218,9 @@ class CompressedEkf:
         """The whole P as its parts, with nothing pending (A's anchors left out)."""
         return Partitioned(self.local.P, self.P_AB0[self.local.shown()], self.P_BB)
 
-    def _anchored(self) -> dict[int, np.ndarray]:
-        return self.local.initialiser.origins if isinstance(self.local.initialiser, Anchors) else {}
-
     def _changed(self) -> None:
         """Landmarks came, went, moved between A and B or became points: the orders are made again when read."""
-        anchored = self._anchored()
+        anchored = self.local.anchored
         self._added = [j for j in self._entered if j not in anchored]
         self._orders = None
         self._slots = {}

@@ -104,7 +104,7 @@ class EkfSlam(StoredState):
             raise ValueError(f"landmarks {known} are already in the state")
         placements = self._place(ids, measurement.z, self.models.measurement.noise(measurement))
         self._augment(placements, exact=self.config.init_cross_cov == "exact" or self._anchors is not None)
-        points = tuple(p.landmark for p in placements if self._anchors is None or p.landmark not in self._anchors.origins)
+        points = tuple(p.landmark for p in placements if p.landmark not in self.anchored)
         return InitStep(measurement, points, self.pose_belief())
 
     def _place(self, ids, z, Q) -> tuple[Placement, ...]:
@@ -202,7 +202,7 @@ class EkfSlam(StoredState):
         prior = self.pose_belief()
         Q = self.models.measurement.noise(measurement)
         observed = list(zip(measurement.landmark_ids, measurement.z, Q))
-        anchored = self._anchors.origins if self._anchors is not None else {}
+        anchored = self.anchored
         known = [obs for obs in observed if obs[0] in self._slot and obs[0] not in anchored]
         anchors = [obs for obs in observed if obs[0] in anchored]
         new = [i for i, obs in enumerate(observed) if obs[0] not in self._slot]

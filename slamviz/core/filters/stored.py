@@ -62,13 +62,19 @@ class StoredState:
         """Index in x of landmark ``landmark``'s x coordinate (its y follows)."""
         return self._slot[landmark] if (shown := self._view()) is None else shown[1][landmark]
 
+    @property
+    def anchored(self) -> dict[int, Vector]:
+        """The stored slots that hold an anchor, each with where it was first seen from (empty for
+        a model whose landmarks enter as points); kept current as anchors come and become points."""
+        return {} if self._anchors is None else self._anchors.origins
+
     def _view(self) -> tuple[np.ndarray, dict[int, int]] | None:
         """Where the views' entries are in the stored state, and each landmark's slot() among them;
         None when no slot holds an anchor (the views are the stored state)."""
-        if self._anchors is None or not self._anchors.origins:
+        if not (anchored := self.anchored):
             return None
         if self._shown is None:
-            placed = [j for j in self._slot if j not in self._anchors.origins]
+            placed = [j for j in self._slot if j not in anchored]
             at = np.array([(self._slot[j] - 3) // 2 for j in placed], dtype=int)
             self._shown = np.concatenate([np.arange(3), entries(at, 3)]), {j: 3 + 2 * i for i, j in enumerate(placed)}
         return self._shown

@@ -116,7 +116,7 @@ class Bearing:
     def locus(self, pose: Pose, z: Matrix, length: float = 50.0) -> Matrix:
         """The ray from the robot along the bearing, ``length`` metres of it."""
         phi = pose[2] + float(z[0])
-        return np.array([pose[:2], pose[:2] + length * np.array([np.cos(phi), np.sin(phi)])])
+        return np.array([pose[:2], pose[:2] + length * _direction(phi)])
 
     def guess(self, poses: Matrix, z: Matrix) -> Matrix | None:
         """A first landmark position from bearings z (K, 1) taken at poses (K, 3), or None."""
