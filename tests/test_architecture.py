@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 PACKAGE = ROOT / "slamviz"
@@ -108,6 +110,24 @@ def test_eval_imports_neither_rerun_nor_the_forms_it_does_not_run():
 
     assert imported() == "[]"
     assert imported("--form", "compressed") == "['slamviz.core.filters.compressed']"
+
+
+def test_play_does_not_import_pandas_and_pyarrow_still_converts_it_after(tmp_path):
+    """pyarrow imported pandas (0.24 s of play's start-up) at its first conversion of a list, to
+    ask whether it was a pandas object; the CLI asks that first question with pandas hidden. Once
+    something asks pyarrow for pandas by name (``from_pandas``), it converts pandas objects as usual."""
+    pytest.importorskip("pandas")
+    code = (
+        "import sys, runpy\nsys.argv = ['slamviz', 'play', %r, '--save', %r]\n"
+        "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
+        "print('pandas' in sys.modules)\n"
+        "import pandas as pd, pyarrow as pa\n"
+        "print(pa.Table.from_pandas(pd.DataFrame({'a': [1]})).num_rows, pa.array(pd.Series([1.5, None])).to_pylist(),\n"
+        "      pa.array(pd.Categorical(['u', 'v'])).type)"
+    ) % (str(ROOT / "data" / "data.txt"), str(tmp_path / "x.rrd"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out[-2] == "False"
+    assert out[-1].startswith("1 [1.5, None] dictionary<")  # pandas' missing value a null, a categorical a dictionary
 
 
 def test_snapshot_imports_neither_the_recorder_nor_the_filter_options(tmp_path):

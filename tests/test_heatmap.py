@@ -101,10 +101,10 @@ def test_the_heatmaps_read_p_itself_when_small_and_a_float32_copy_beyond_the_lim
 
 def logged_heatmap(M, names, log_scale, at_least=0.0):
     """What ``log_heatmap`` logs: {entity: archetype}."""
-    from slamviz.sinks.rerun.heatmap_view import log_heatmap
+    from slamviz.sinks.rerun.heatmap_view import Immediate, log_heatmap
 
     logged = {}
-    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", M, names, 0, "P (signed log scale)",
+    log_heatmap(Immediate(logged.__setitem__), "P", M, names, 0, "P (signed log scale)",
                 log_scale, {}, at_least)
     return logged
 
@@ -168,12 +168,12 @@ def test_no_two_state_names_overlap_at_any_map_size(landmarks):
     520 px; measured on a rendered figure: 10 px a character plus 10 px of chip, 20 px tall), is
     clear of the next one's on both axes."""
     from slamviz.sinks.rerun.heatmap import heatmap, pooling
-    from slamviz.sinks.rerun.heatmap_view import SIDE, log_heatmap
+    from slamviz.sinks.rerun.heatmap_view import SIDE, Immediate, log_heatmap
 
     n = 3 + 2 * landmarks
     names = ["x", "y", "theta", *(f"L{j}.{a}" for j in range(1000, 1000 + 7 * landmarks, 7) for a in "xy")]
     logged = {}
-    log_heatmap(lambda path, thing: logged.__setitem__(path, thing), "P", heatmap(np.eye(n), pooling(n)), names,
+    log_heatmap(Immediate(logged.__setitem__), "P", heatmap(np.eye(n), pooling(n)), names,
                 pooling(n), "P", False, {})
     unit_px = 520 / SIDE
     for part, axis, size in (("rows", 1, lambda text: 20.0), ("columns", 0, lambda text: 10.0 * len(text) + 10.0)):

@@ -15,6 +15,8 @@ from pathlib import Path
 from urllib.parse import quote
 
 import pytest
+import rerun as rr
+import rerun.blueprint as rrb
 import rrd
 from conftest import BUNDLED_DATA, slamviz
 
@@ -209,6 +211,40 @@ def test_a_signal_to_eval_mid_run_is_one_line(tmp_path, signum, code, said):
     finally:
         proc.kill()
     assert proc.returncode == code and err.splitlines() == [said] and out == "", err[-2000:]
+
+
+# -- verification, beside the writing --------------------------------------------------------------
+
+def _recording(path: Path) -> bytes:
+    from slamviz.sinks.rerun.output import recording_file
+
+    with recording_file(path, rrb.Blueprint()) as rec:
+        rec.log("x", rr.Points2D([[0.0, 1.0]]))
+    return path.read_bytes()
+
+
+def test_the_verifier_reads_what_is_written_and_passes_a_whole_recording_only(tmp_path):
+    from slamviz.sinks.rerun.output import verifying
+
+    whole = _recording(tmp_path / "whole.rrd")
+    with verifying(tmp_path / "whole.rrd", "whole.rrd") as stdin:
+        os.write(stdin, whole)
+    cut = pytest.raises(SlamvizError, match=r"^cut\.rrd: the recording failed verification \(.*footer.*\); nothing written$")
+    with cut, verifying(tmp_path / "whole.rrd", "cut.rrd") as stdin:
+        os.write(stdin, whole[: len(whole) // 2])
+
+
+def test_a_verifier_that_ends_early_fails_the_recording_and_keeps_the_old_file(tmp_path, monkeypatch):
+    """The pump's copies to a verifier gone away (EPIPE) end quietly; its verdict is the answer."""
+    from slamviz.sinks.rerun import output
+
+    monkeypatch.setattr(output, "rerun_command", lambda: [sys.executable, "-c", "print('refused'); raise SystemExit(3)"])
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"an earlier recording")
+    with pytest.raises(SlamvizError, match=r"out\.rrd: the recording failed verification \(refused\); nothing written"):
+        _recording(out)
+    assert out.read_bytes() == b"an earlier recording"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
 
 
 # -- temporary files ---------------------------------------------------------------------------

@@ -119,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _stopped)  # a run's StopRequests take over while they are in place
     try:
         args = build_parser(argv).parse_args(argv)  # inside: Ctrl-C while the commands import is one line too
+        if argv is None:  # the command is the process (its console script, python -m slamviz)
+            _pyarrow_without_pandas()
         _say_at(args.verbosity)
         started = time.perf_counter()
         code = args.handler(args)
@@ -162,6 +164,34 @@ def _say_at(level: int) -> None:
     LOG.propagate = False
     if not any(isinstance(h, _ToStderr) for h in LOG.handlers):
         LOG.addHandler(_ToStderr())
+
+
+def _pyarrow_without_pandas() -> None:
+    """pyarrow's first conversion of a Python list imports pandas, when it is installed, to ask
+    whether the list is a pandas object: 0.24 s, most of what ``play`` took beyond Rerun's own
+    import. slamviz never hands it one, so when the command is the process and its modules have
+    imported pyarrow (Rerun), that first question is asked here with pandas hidden: pyarrow then
+    takes pandas as absent for such checks (a pandas object given to ``pa.array`` would read as a
+    plain sequence) until something asks it for pandas by name (``from_pandas``, ``to_pandas``).
+    A program that calls ``main(argv)`` keeps pyarrow as it was."""
+    if "pyarrow" not in sys.modules or "pandas" in sys.modules:
+        return
+    sys.meta_path.insert(0, _NO_PANDAS)
+    try:
+        sys.modules["pyarrow"].array([0])
+    finally:
+        sys.meta_path.remove(_NO_PANDAS)
+
+
+class _NoPandas:
+    """A finder (``sys.meta_path``) that says pandas is not installed."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "pandas":
+            raise ModuleNotFoundError("No module named 'pandas'", name=name)
+
+
+_NO_PANDAS = _NoPandas()
 
 
 def _complete() -> NoReturn:

@@ -106,13 +106,14 @@ class Models:
             return self.measurement.sighting
         return "rays to the measured points"
 
-    def sightings(self, pose: Pose, measurement: Measurement) -> list[Matrix]:
+    def sightings(self, pose: Pose, measurement: Measurement) -> list[Matrix] | np.ndarray:
         """What each observation of ``measurement`` says from ``pose``, as a polyline (n, 2): the ray
-        to the point it fixes (an ``Invertible`` model), else the model's ``locus``."""
+        to the point it fixes (an ``Invertible`` model: all of them one array (m, 2, 2), which Rerun
+        converts at once), else the model's ``locus``."""
         if isinstance(self.measurement, Locating):
             return [self.measurement.locus(pose, z) for z in measurement.z]
         points = self.points(pose, measurement)
-        return list(np.stack([np.broadcast_to(pose[:2], points.shape), points], axis=1))
+        return np.stack([np.broadcast_to(pose[:2], points.shape), points], axis=1)
 
     def points(self, pose: Pose, measurement: Measurement) -> Matrix:
         """Where each observation of ``measurement`` puts its landmark, seen from ``pose``, (m, 2);

@@ -24,17 +24,26 @@ def all_past(timeline: str) -> rrb.VisibleTimeRange:
 
 
 TIMELINES = ("step", "t", "substep")
-#: The trajectory is logged a segment per step: the path so far is every segment up to the
-#: cursor, on whichever timeline the user scrubs.
-PATH_SO_FAR = rrb.VisibleTimeRanges([all_past(timeline) for timeline in TIMELINES])
-NOW_ONLY = rrb.VisibleTimeRanges([
-    rrb.VisibleTimeRange(
-        timeline,
-        start=rrb.TimeRangeBoundary.cursor_relative(seq=0),
-        end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
-    )
-    for timeline in TIMELINES
-])
+
+
+# The time ranges are made when a layout is (not at import: the CLI's first conversion of a
+# list to Arrow is asked with pandas hidden, ``cli._pyarrow_without_pandas``).
+def path_so_far() -> rrb.VisibleTimeRanges:
+    """The trajectory is logged a segment per step: the path so far is every segment up to the
+    cursor, on whichever timeline the user scrubs."""
+    return rrb.VisibleTimeRanges([all_past(timeline) for timeline in TIMELINES])
+
+
+def now_only() -> rrb.VisibleTimeRanges:
+    """The cursor's step only, on every timeline."""
+    return rrb.VisibleTimeRanges([
+        rrb.VisibleTimeRange(
+            timeline,
+            start=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+            end=rrb.TimeRangeBoundary.cursor_relative(seq=0),
+        )
+        for timeline in TIMELINES
+    ])
 DIVERGING = rr.components.Colormap.CyanToYellow
 
 
@@ -194,7 +203,6 @@ def default_blueprint(
     )
 
 
-STEP_ZERO_TO_CURSOR = rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seq=0), end=rrb.TimeRangeBoundary.cursor_relative(seq=0))
 #: NIS and NEES per degree of freedom: their 95% bands sit in [0, 4] from a few dof on; a value
 #: above is marked at the top edge (``metrics.beyond``; the numbers are in the log and the narration).
 CONSISTENCY_RANGE = (0.0, CONSISTENCY_TOP)
@@ -213,7 +221,9 @@ def plot(name: str, origin: str, y_range: tuple[float, float] | None = None) -> 
     first update, NEES has one at step 0)."""
     return rrb.TimeSeriesView(
         name=name, origin=origin, plot_legend=rrb.PlotLegend(visible=False),
-        axis_x=rrb.TimeAxis(view_range=STEP_ZERO_TO_CURSOR),
+        axis_x=rrb.TimeAxis(view_range=rrb.TimeRange(
+            start=rrb.TimeRangeBoundary.absolute(seq=0), end=rrb.TimeRangeBoundary.cursor_relative(seq=0)
+        )),
         **({"axis_y": rrb.ScalarAxis(range=y_range)} if y_range else {}),
     )
 
@@ -253,10 +263,10 @@ def current_view(name: str, origin: str, visual_bounds: rrb.VisualBounds2D, leav
         ],
         visual_bounds=visual_bounds,
         overrides={
-            "/world/measurements": NOW_ONLY,
-            "/world/robot/trajectory": PATH_SO_FAR,
-            "/world/reference/trajectory": PATH_SO_FAR,
-            **{f"/world/association/{name}": NOW_ONLY for name in (*NOW, "mistakes")},
+            "/world/measurements": now_only(),
+            "/world/robot/trajectory": path_so_far(),
+            "/world/reference/trajectory": path_so_far(),
+            **{f"/world/association/{name}": now_only() for name in (*NOW, "mistakes")},
         },
     )
 
@@ -284,11 +294,11 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D,
             f"- {prefix}/world/smoother/pose",
             f"- {prefix}/world/smoother/covariance/pose",
         ],
-        time_ranges=PATH_SO_FAR,  # on every timeline: substep shows each correction's ellipses too
+        time_ranges=path_so_far(),  # on every timeline: substep shows each correction's ellipses too
         visual_bounds=visual_bounds,
         overrides={
-            **{f"{prefix}/world/landmarks/{name}": NOW_ONLY for name in ("estimates", "names", "errors")},
-            f"{prefix}/world/robot/trajectory": PATH_SO_FAR,
+            **{f"{prefix}/world/landmarks/{name}": now_only() for name in ("estimates", "names", "errors")},
+            f"{prefix}/world/robot/trajectory": path_so_far(),
             **({} if smoother_every is None else {
                 f"{prefix}/world/smoother/{name}": last_of_every(smoother_every)
                 for name in ("trajectory", "landmarks", "covariance/landmarks")

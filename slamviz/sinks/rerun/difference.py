@@ -10,7 +10,7 @@ from slamviz.core.numerics import Matrix, Vector, wrap
 from slamviz.core.steps import State, Step, state_names
 from slamviz.sinks.base import Sink
 from slamviz.sinks.rerun import style
-from slamviz.sinks.rerun.heatmap_view import log_heatmap
+from slamviz.sinks.rerun.heatmap_view import Immediate, log_heatmap
 from slamviz.sinks.rerun.world import extent_of
 
 
@@ -36,7 +36,7 @@ class ReferenceDifference(Sink):
         tolerance = self.tolerance * (1.0 + float(np.abs(P_ref).max()))
         scale = max(float(np.abs(dP).max()), tolerance)
         self.rec.log("compare/P_difference", rr.Tensor(dP, value_range=(-scale, scale)))
-        log_heatmap(self.rec.log, "P_difference", dP, state_names(state.landmark_ids), 0,
+        log_heatmap(Immediate(self.rec.log), "P_difference", dP, state_names(state.landmark_ids), 0,
                     f"P - reference P, step {index} (signed log scale; grey: within {self.tolerance:g})", True,
                     self._drawn, at_least=tolerance)
         if index > 0:

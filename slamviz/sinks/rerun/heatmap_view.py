@@ -11,6 +11,9 @@ labels), ``blocks`` (LineStrips2D), ``scale/bar`` (Image), ``scale/ticks`` (Poin
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
 import numpy as np
 import rerun as rr
 
@@ -37,6 +40,25 @@ LABEL_GAP = 4.0  # view units between the cells and their names
 #: lies this many view units below the point, so every label's point is set this much above.
 LABEL_DROP = 3.5
 TICK_SPACING = 7.0  # the least distance between two colour-bar numbers, in view units
+
+
+class Out(Protocol):
+    """Where a heatmap goes (a ``Recorder``): ``log`` an archetype now; ``gather`` a row of one
+    at the step being logged, its fields as batches, sent with the next columns."""
+
+    def log(self, path: str, archetype: object) -> None: ...
+
+    def gather(self, path: str, kind: type, **fields: Sequence) -> None: ...
+
+
+class Immediate:
+    """An ``Out`` that logs every row at once, at the stream's time, through ``log(path, archetype)``."""
+
+    def __init__(self, log: Callable[[str, object], None]) -> None:
+        self.log = log
+
+    def gather(self, path: str, kind: type, **fields: Sequence) -> None:
+        self.log(path, kind.from_fields(**fields))
 
 
 def symlog(M: Matrix, largest: float) -> Matrix:
@@ -68,12 +90,12 @@ def drawable(M: Matrix, b: int) -> tuple[Matrix, int]:
 
 
 def log_heatmap(
-    log, path: str, M: Matrix, names: list[str], b: int, title: str, log_scale: bool, drawn: dict[str, object],
+    out: Out, path: str, M: Matrix, names: list[str], b: int, title: str, log_scale: bool, drawn: dict[str, object],
     at_least: float = 0.0,
 ) -> None:
     """Draw ``M`` (its cells ``b`` landmarks each, 0: one state each; pooled further by ``drawable``)
-    at ``heatmaps/<path>/`` through ``log(path,
-    archetype)``; ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
+    at ``heatmaps/<path>/`` through ``out`` (what changes at every step gathered, the rest logged);
+    ``names`` are the states' names (x, y, theta, L<id>.x, ...), ``title`` heads the
     colour bar. ``drawn`` remembers what each entity last showed (the caller keeps it from step to
     step): the parts that change only with the state's names (the names, the block lines, the
     cells' size) or never (the colour bar) are logged again only when they change, and the viewer's
@@ -95,13 +117,14 @@ def log_heatmap(
 
     layout = (m, per_cell, tuple(names))
     if changed("layout", layout):
-        log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
-        _log_names(log, base, names, per_cell, cell)
-    log(f"{base}/cells", rr.Image(colors(u)))
+        out.log(f"{base}/cells", rr.Transform3D(scale=[cell, cell, 1.0]))
+        _log_names(out.log, base, names, per_cell, cell)
+    rgb = rr.components.ImageFormat(width=m, height=m, color_model="RGB", channel_datatype="U8")
+    out.gather(f"{base}/cells", rr.Image, buffer=[colors(u).tobytes()], format=[rgb])
     if changed("bar", True):
-        log(f"{base}/scale/bar", rr.Transform3D(translation=[BAR[0], 0.0, 0.0], scale=[BAR[1], SIDE / 256, 1.0]))
-        log(f"{base}/scale/bar", rr.Image(colors(np.linspace(1.0, -1.0, 256)[:, None])))
-    _log_scale(log, base, largest, title, log_scale)
+        out.log(f"{base}/scale/bar", rr.Transform3D(translation=[BAR[0], 0.0, 0.0], scale=[BAR[1], SIDE / 256, 1.0]))
+        out.log(f"{base}/scale/bar", rr.Image(colors(np.linspace(1.0, -1.0, 256)[:, None])))
+    _log_scale(out, base, largest, title, log_scale)
 
 
 def _log_names(log, base: str, names: list[str], per_cell: int, cell: float) -> None:
@@ -153,7 +176,7 @@ def _named(pose: list[Slot], marks: list[Slot], per_state: bool, size_px) -> lis
     return [whole, *clear]
 
 
-def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> None:
+def _log_scale(out: Out, base: str, largest: float, title: str, log_scale: bool) -> None:
     """The colour bar's numbers (the bar itself, +1 at the top, never changes); the title under the cells."""
     left, width = BAR
     if log_scale:
@@ -169,7 +192,7 @@ def _log_scale(log, base: str, largest: float, title: str, log_scale: bool) -> N
     points = np.c_[np.full(len(keep), left + width + 1.0), y[keep]]
     points = np.vstack([points, [SIDE / 2, SIDE + 1.5 * LABEL_GAP]])
     points[:, 1] -= LABEL_DROP
-    log(f"{base}/scale/ticks", rr.Points2D(points, labels=[*labels, title], radii=0.01, colors=LABEL_COLOR))
+    out.gather(f"{base}/scale/ticks", rr.Points2D, positions=points, labels=[*labels, title], radii=[0.01], colors=[LABEL_COLOR])
 
 
 def _spaced(y: np.ndarray) -> list[int]:

@@ -26,11 +26,13 @@ READ_BYTES = 1 << 16
 
 
 class Pump(threading.Thread):
-    """Copy the pipe ``source`` to the file descriptor ``output`` until end of file."""
+    """Copy the pipe ``source`` to the file descriptor ``output`` until end of file, and to
+    ``copy`` too when given (a verifier's standard input: a failure there is the verifier's to
+    report, the run's output is unaffected)."""
 
-    def __init__(self, source: int, output: int, failure: Callable[[Pump], SlamvizError]) -> None:
+    def __init__(self, source: int, output: int, failure: Callable[[Pump], SlamvizError], copy: int | None = None) -> None:
         super().__init__(name="slamviz-pump", daemon=True)
-        self.source, self.output, self.failure = source, output, failure
+        self.source, self.output, self.failure, self.copy = source, output, failure, copy
         self.regular = stat.S_ISREG(os.fstat(output).st_mode)  # never blocks: no need to wait
         self.error: OSError | None = None
         self.written = 0  # bytes that reached the output
@@ -42,21 +44,34 @@ class Pump(threading.Thread):
             while data := os.read(self.source, READ_BYTES):
                 if self.error is None and not self.abandoned:
                     self._write(memoryview(data))
+                if self.copy is not None and not self.abandoned:
+                    self._copy(memoryview(data))
         finally:
             os.close(self.source)
 
     def _write(self, data: memoryview) -> None:
         try:
-            while data and not self.abandoned:
-                if not self.regular and not select.select([], [self.output], [], POLL_S)[1]:
-                    continue
-                n = os.write(self.output, data if self.regular else data[: select.PIPE_BUF])
-                self.written += n
-                data = data[n:]
+            self._put(self.output, data, self.regular, counted=True)
         except OSError as exc:
             self.error = exc
             if self.stop is not None:
                 self.stop.fail(self.failure(self))
+
+    def _copy(self, data: memoryview) -> None:
+        try:
+            self._put(self.copy, data, False, counted=False)
+        except OSError:  # the verifier ended early: what it read is cut short, and it says so
+            self.copy = None
+
+    def _put(self, fd: int, data: memoryview, regular: bool, counted: bool) -> None:
+        """Write all of ``data`` to ``fd`` (a pipe's writes waited for with ``select``, at most
+        PIPE_BUF at a time) unless the pump is abandoned meanwhile; ``counted``: in ``written``."""
+        while data and not self.abandoned:
+            if not regular and not select.select([], [fd], [], POLL_S)[1]:
+                continue
+            n = os.write(fd, data if regular else data[: select.PIPE_BUF])
+            self.written += n if counted else 0
+            data = data[n:]
 
     def finish(self) -> None:
         """Wait for the end of the pipe (answering stops meanwhile); the output's failure, if any."""
@@ -68,12 +83,14 @@ class Pump(threading.Thread):
 
 
 @contextlib.contextmanager
-def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], SlamvizError]) -> Iterator[None]:
-    """Point ``rec`` at a pump into ``output`` for the block; then flush it, close it, and raise
-    ``failure(pump)`` if the output failed. On an exception the output is abandoned first, so
-    closing the stream cannot wait on it."""
+def pumped(
+    rec: rr.RecordingStream, output: int, failure: Callable[[Pump], SlamvizError], copy: int | None = None
+) -> Iterator[None]:
+    """Point ``rec`` at a pump into ``output`` (and ``copy``) for the block; then flush it, close
+    it, and raise ``failure(pump)`` if the output failed. On an exception the output is abandoned
+    first, so closing the stream cannot wait on it."""
     source, sink = os.pipe()
-    pump = Pump(source, output, failure)
+    pump = Pump(source, output, failure, copy)
     pump.start()
     try:
         rec.save(f"/dev/fd/{sink}")  # Rerun opens its own descriptor of the pipe

@@ -373,8 +373,8 @@ class Recorder(Sink):
         pooled_rho = heatmap(correlation(P, out=P if b > 0 else None), b)
         self.log("covariance/P", rr.Tensor(pooled_P, value_range=(-scale, scale)))
         self.log("covariance/correlation", rr.Tensor(pooled_rho, value_range=(-1.0, 1.0)))
-        log_heatmap(self.log, "P", pooled_P, names, b, f"P, step {index} (signed log scale)", True, self._drawn)
-        log_heatmap(self.log, "correlation", pooled_rho, names, b, f"correlation, step {index}", False, self._drawn)
+        log_heatmap(self, "P", pooled_P, names, b, f"P, step {index} (signed log scale)", True, self._drawn)
+        log_heatmap(self, "correlation", pooled_rho, names, b, f"correlation, step {index}", False, self._drawn)
 
     def _log_metrics(self, step: Step, state: State) -> None:
         variances = state.variances()
