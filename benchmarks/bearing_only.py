@@ -7,7 +7,7 @@ drawn from a tight prior (1 mm, 1 mrad) so that the heading's unobservability do
 NEES. The same runs (world and noise draws) for both sensors; the bearing-only sensor sees the
 range-bearing sensor's bearings. Per sensor: the share of steps whose average pose NEES (3 dof)
 over the runs is inside the two-sided 95% band, the median and largest average NEES, and the
-share of the landmarks in the map at the end (first 5 runs): a filter that maps nothing is dead
+share of the landmarks in the map at the end (the first 5 runs, or fewer with ``--runs``): a filter that maps nothing is dead
 reckoning, consistent and useless, and dead reckoning alone is in band at 88.6% of the steps
 where range-bearing is.
 
@@ -66,7 +66,7 @@ def main() -> None:
     for name, bearing_only in (("range-bearing", False), ("bearing-only", True)):
         inside, mean, seconds = study(bearing_only, args.runs)
         rows[name] = {"in_band": float(inside.mean()), "median_nees": float(np.median(mean)), "max_nees": float(mean.max()),
-                      "seconds": seconds, "mapped": mapped(bearing_only), "inside": inside}
+                      "seconds": seconds, "mapped": mapped(bearing_only, min(5, args.runs)), "inside": inside}
     reference = rows["range-bearing"]["inside"]
     both = float(rows["bearing-only"]["inside"][reference].mean()) if reference.any() else float("nan")
     out = {name: {k: v for k, v in row.items() if k != "inside"} for name, row in rows.items()}

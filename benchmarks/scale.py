@@ -18,7 +18,8 @@ Part 3, bounded: 20,000 trees and 20,000 controls of 2 m, the full form with --m
 peak memory, and the mean time per step in the first and the last quarter of the run.
 Part 4, recording (--record-trees, default 5000): the compressed form on part 1's city, filtered
 alone and then recorded as ``play --save`` records it (default cadences; the final flush and the
-verification included); the two times, their ratio and the .rrd's size.
+verification included), --record-pairs times after an untimed filter run: the medians of the two
+times and of their ratio, and the .rrd's size.
 
 Goals: compressed equals full to 1e-9; its local steps within 1.5x from 500 to 5000 trees; 10x
 faster than full at 5000 trees (at a stated update rate); the bounded run under 2 minutes and
@@ -28,7 +29,8 @@ With ``--load N`` (default 2), part 1's largest size and part 4 again with N bus
 beside them. slamviz's default configuration throughout (BLAS threads by the work).
 
     python benchmarks/scale.py [--sizes 500,1000,2000,5000] [--steps 400] [--step-length 0.1]
-                               [--rates 0.05,0.5] [--bounded 20000] [--record-trees 5000] [--load 2] [--json]
+                               [--rates 0.05,0.5] [--bounded 20000] [--record-trees 5000] [--record-pairs 3]
+                               [--load 2] [--json]
 """
 
 from __future__ import annotations
@@ -116,28 +118,37 @@ def run_form(args: tuple) -> dict[str, object]:
 
 def record_form(args: tuple) -> dict[str, object]:
     """The compressed form over one city, filtered alone, then recorded to a file as ``play``
-    records it; in a fresh process (rerun is imported here alone: the other parts' peak memory
-    leaves it out)."""
+    records it, ``pairs`` times one after the other, after one filter run untimed (the medians: a
+    shared machine's speed varies by 1.5x from one minute to the next, and a pair's two runs see
+    the same minute; the first run in a process pays for its memory: this VM's first touch of
+    800 MB of P took 5 s more); in a fresh process (rerun is imported here alone: the other parts'
+    peak memory leaves it out)."""
     from slamviz.sinks.rerun.blueprint import play_blueprint
     from slamviz.sinks.rerun.output import recording_file
     from slamviz.sinks.rerun.record import record_run
 
-    trees, steps, step_length = args
+    trees, steps, step_length, pairs = args
     data = city(trees, steps, step_length, True)
     config = FORMS["compressed"]
-    start = time.perf_counter()
-    for _ in run_steps(filter_for(data, config), data):
-        pass
-    filter_only = time.perf_counter() - start
-    with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "city.rrd"
+    runs = []
+    for i in range(pairs + 1):
         start = time.perf_counter()
-        with recording_file(out, play_blueprint(data, config)) as rec:
-            record_run(rec, data, config)
-        recording = time.perf_counter() - start
-        size = out.stat().st_size / 2**20
-    return {"trees": trees, "steps": len(data.records) + 1, "filter_only_s": filter_only, "recording_s": recording,
-            "ratio": recording / filter_only, "rrd_mib": size}
+        for _ in run_steps(filter_for(data, config), data):
+            pass
+        filter_only = time.perf_counter() - start
+        if i == 0:
+            continue
+        with tempfile.TemporaryDirectory() as folder:
+            out = Path(folder) / "city.rrd"
+            start = time.perf_counter()
+            with recording_file(out, play_blueprint(data, config)) as rec:
+                record_run(rec, data, config)
+            recording = time.perf_counter() - start
+            size = out.stat().st_size / 2**20
+        runs.append((filter_only, recording, recording / filter_only))
+    filter_only, recording, ratio = np.median(runs, axis=0)
+    return {"trees": trees, "steps": len(data.records) + 1, "pairs": pairs, "filter_only_s": float(filter_only),
+            "recording_s": float(recording), "ratio": float(ratio), "rrd_mib": size}
 
 
 def peak_mib() -> float:
@@ -174,6 +185,7 @@ def main() -> None:
     parser.add_argument("--bounded", type=int, default=20000, metavar="N",
                         help="part 3's trees and controls (default 20000; 0: skip)")
     parser.add_argument("--record-trees", type=int, default=5000, help="part 4's city (0: skip)")
+    parser.add_argument("--record-pairs", type=int, default=3, help="part 4's pairs of runs (default 3)")
     args = parser.parse_args()
     result: dict[str, object] = {"step_length": args.step_length}
     sizes = [int(v) for v in args.sizes.split(",")]
@@ -210,12 +222,13 @@ def main() -> None:
                   f"(goal < 120), peak {bounded['peak_mib']:.0f} MiB (goal < 500); per step {bounded['first_quarter_ms']:.2f} ms "
                   f"in the first quarter, {bounded['last_quarter_ms']:.2f} ms in the last; {bounded['landmarks_at_end']} landmarks kept")
     if args.record_trees:
-        recorded = in_process((args.record_trees, args.steps, args.step_length), record_form)
+        recorded = in_process((args.record_trees, args.steps, args.step_length, args.record_pairs), record_form)
         result["recording"] = recorded
         if not args.json:
             print(f"\nrecording: {recorded['trees']} trees, compressed, {recorded['steps']} steps: filter alone "
                   f"{recorded['filter_only_s']:.2f} s, recorded {recorded['recording_s']:.2f} s, ratio "
-                  f"{recorded['ratio']:.2f} (goal at most 1.5), rrd {recorded['rrd_mib']:.1f} MiB (goal under 300)")
+                  f"{recorded['ratio']:.2f} (goal at most 1.5) (medians of {recorded['pairs']} pairs), "
+                  f"rrd {recorded['rrd_mib']:.1f} MiB (goal under 300)")
     if args.load:
         with busy(args.load):
             pair = {form: in_process((sizes[-1], args.steps, args.step_length, True, form, None))
@@ -224,7 +237,8 @@ def main() -> None:
             loaded = {"trees": sizes[-1], "full_s": pair["full"]["total_s"], "compressed_s": pair["compressed"]["total_s"],
                       "speedup": pair["full"]["total_s"] / pair["compressed"]["total_s"]}
             if args.record_trees:
-                loaded["recording"] = in_process((args.record_trees, args.steps, args.step_length), record_form)
+                loaded["recording"] = in_process((args.record_trees, args.steps, args.step_length, args.record_pairs),
+                                                 record_form)
         result[f"load {args.load}"] = loaded
         if not args.json:
             print(f"\nunder a load of {args.load}: {sizes[-1]} trees, full {loaded['full_s']:.1f} s, compressed "

@@ -19,7 +19,7 @@ TINY = {
     "engine.py": ["--sizes", "10,100", "--repeats", "2", "--load", "1"],
     "recording.py": ["--landmarks", "30", "--controls", "10", "--pairs", "1", "--load", "1"],
     "scale.py": ["--sizes", "40,80", "--steps", "20", "--rates", "0.5", "--bounded", "300", "--record-trees", "40",
-                 "--load", "1"],
+                 "--record-pairs", "1", "--load", "1"],
     "association.py": ["--steps", "15", "--no-victoria-park", "--load", "1"],
     "startup.py": ["--runs", "1", "--load", "1"],
     "snapshot.py": ["--repeat", "1", "--no-victoria-park", "--load", "0"],

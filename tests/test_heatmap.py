@@ -99,6 +99,24 @@ def test_the_heatmaps_read_p_itself_when_small_and_a_float32_copy_beyond_the_lim
     assert covariance(small) is small.P
 
 
+def test_the_compressed_form_gathers_its_heatmaps_p_straight_into_float32():
+    """Its P is gathered from its parts: 800 MB of float64 for 5000 landmarks, then a copy, took
+    most of a city recording's heatmaps; gathered as float32 it is the same numbers, rounded once."""
+    from slamviz.core.filters import FilterConfig, Region
+    from slamviz.core.filters.compressed import CompressedEkf
+    from slamviz.core.records import measurement
+
+    k = (LIMIT - 3) // 2 + 1
+    rng = np.random.default_rng(6)
+    engine = CompressedEkf(FilterConfig(form="compressed", region=Region()))
+    z = np.column_stack([rng.uniform(-np.pi, np.pi, k), rng.uniform(1, 40, k)])  # (bearing, range): A and B
+    engine.initialise(measurement(tuple(range(k)), z, 1))
+    assert 0 < len(engine.a_ids) < k
+    drawn = covariance(engine)
+    assert drawn.dtype == np.float32
+    np.testing.assert_array_equal(drawn, engine.P.astype(np.float32))
+
+
 def logged_heatmap(M, names, log_scale, at_least=0.0):
     """What ``log_heatmap`` logs: {entity: archetype}."""
     from slamviz.sinks.rerun.heatmap_view import Immediate, log_heatmap

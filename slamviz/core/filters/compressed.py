@@ -248,10 +248,15 @@ class CompressedEkf:
     @property
     def P(self) -> Matrix:
         """The whole covariance, after a global update (exact; O(n_A n_B^2) when one is pending)."""
-        self.global_update("read")
-        full = self._parts().gathered(self._state_index())
+        full = self.covariance_as(np.float64)
         full.flags.writeable = False
         return full
+
+    def covariance_as(self, dtype: type) -> Matrix:
+        """P gathered straight into ``dtype`` (``StoresLower``: a heatmap's float32 in one pass,
+        not 800 MB of float64 for 5000 landmarks and then its copy)."""
+        self.global_update("read")
+        return self._parts().gathered(self._state_index(), dtype)
 
     @property
     def landmark_ids(self) -> tuple[int, ...]:

@@ -78,14 +78,14 @@ class Partitioned:
         full[n_a:, n_a:] = from_lower(self.P_BB)
         return full
 
-    def gathered(self, idx: np.ndarray) -> Matrix:
-        """whole()[idx][:, idx] (a new array) for a permutation ``idx``: block by block over its
-        runs, each block read from the part where it is current and written with its mirror
-        image; a fancy gather of ``whole()`` when the runs are many."""
+    def gathered(self, idx: np.ndarray, dtype: type = np.float64) -> Matrix:
+        """whole()[idx][:, idx] (a new array of ``dtype``) for a permutation ``idx``: block by
+        block over its runs, each block read from the part where it is current and written with
+        its mirror image; a fancy gather of ``whole()`` when the runs are many."""
         spans = runs(idx, split=len(self.P_AA))
         if len(spans) > MANY_RUNS:
-            return self.whole()[np.ix_(idx, idx)]
-        out = np.empty((len(idx), len(idx)))
+            return self.whole()[np.ix_(idx, idx)].astype(dtype, copy=False)
+        out = np.empty((len(idx), len(idx)), dtype=dtype)
         for p, (r, i, h) in enumerate(spans):
             for c, j, w in spans[: p + 1]:
                 put_mirrored(out, i, j, self.block(r, h, c, w))

@@ -73,6 +73,7 @@ def verifying(path: Path, shown_as: str) -> Iterator[int]:
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
     )
     try:
+        os.set_blocking(child.stdin.fileno(), False)  # the pump writes what fits (``Pump._put``)
         yield child.stdin.fileno()
         output = _verdict(child)
     finally:

@@ -27,8 +27,8 @@ READ_BYTES = 1 << 16
 
 class Pump(threading.Thread):
     """Copy the pipe ``source`` to the file descriptor ``output`` until end of file, and to
-    ``copy`` too when given (a verifier's standard input: a failure there is the verifier's to
-    report, the run's output is unaffected)."""
+    ``copy`` too when given (a verifier's standard input, non-blocking: a failure there is the
+    verifier's to report, the run's output is unaffected)."""
 
     def __init__(self, source: int, output: int, failure: Callable[[Pump], SlamvizError], copy: int | None = None) -> None:
         super().__init__(name="slamviz-pump", daemon=True)
@@ -59,17 +59,24 @@ class Pump(threading.Thread):
 
     def _copy(self, data: memoryview) -> None:
         try:
-            self._put(self.copy, data, False, counted=False)
+            self._put(self.copy, data, True, counted=False)
         except OSError:  # the verifier ended early: what it read is cut short, and it says so
             self.copy = None
 
-    def _put(self, fd: int, data: memoryview, regular: bool, counted: bool) -> None:
-        """Write all of ``data`` to ``fd`` (a pipe's writes waited for with ``select``, at most
-        PIPE_BUF at a time) unless the pump is abandoned meanwhile; ``counted``: in ``written``."""
+    def _put(self, fd: int, data: memoryview, whole: bool, counted: bool) -> None:
+        """Write all of ``data`` to ``fd`` unless the pump is abandoned meanwhile; ``counted``: in
+        ``written``. ``whole``: ``fd`` takes what fits at once (a regular file, or a pipe of ours
+        made non-blocking: one write per read, where PIPE_BUF pieces made 6000 switches of the GIL
+        for a 25 MB recording); else a pipe's writes are waited for with ``select``, at most
+        PIPE_BUF at a time (a pipe we share must stay blocking)."""
         while data and not self.abandoned:
-            if not regular and not select.select([], [fd], [], POLL_S)[1]:
+            if not whole and not select.select([], [fd], [], POLL_S)[1]:
                 continue
-            n = os.write(fd, data if regular else data[: select.PIPE_BUF])
+            try:
+                n = os.write(fd, data if whole else data[: select.PIPE_BUF])
+            except BlockingIOError:  # our non-blocking pipe is full: wait for room
+                select.select([], [fd], [], POLL_S)
+                continue
             self.written += n if counted else 0
             data = data[n:]
 
