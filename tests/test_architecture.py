@@ -9,7 +9,6 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT
 
 PACKAGE = ROOT / "slamviz"
@@ -117,14 +116,15 @@ def test_play_does_not_import_pandas_and_pyarrow_still_converts_it_after(tmp_pat
     ask whether it was a pandas object; the CLI asks that first question with pandas hidden. Once
     something asks pyarrow for pandas by name (``from_pandas``), it converts pandas objects as usual."""
     pytest.importorskip("pandas")
+    argv = ["slamviz", "play", str(ROOT / "data" / "data.txt"), "--save", str(tmp_path / "x.rrd")]
     code = (
-        "import sys, runpy\nsys.argv = ['slamviz', 'play', %r, '--save', %r]\n"
+        f"import sys, runpy\nsys.argv = {argv!r}\n"
         "try:\n    runpy.run_module('slamviz', run_name='__main__')\nexcept SystemExit:\n    pass\n"
         "print('pandas' in sys.modules)\n"
         "import pandas as pd, pyarrow as pa\n"
         "print(pa.Table.from_pandas(pd.DataFrame({'a': [1]})).num_rows, pa.array(pd.Series([1.5, None])).to_pylist(),\n"
         "      pa.array(pd.Categorical(['u', 'v'])).type)"
-    ) % (str(ROOT / "data" / "data.txt"), str(tmp_path / "x.rrd"))
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.splitlines()
     assert out[-2] == "False"
     assert out[-1].startswith("1 [1.5, None] dictionary<")  # pandas' missing value a null, a categorical a dictionary
