@@ -23,11 +23,20 @@ LIMIT_S = 1800  # a busy process ends by itself after this, even if its benchmar
 SPIN = f"import time\nend = time.monotonic() + {LIMIT_S}\nprint(flush=True)\nwhile time.monotonic() < end:\n    pass\n"
 
 
+def _niceness() -> int:
+    """``BUSY_NICE``, an integer; a value that is not one stops the benchmark in one line."""
+    value = os.environ.get("BUSY_NICE", "0")
+    try:
+        return int(value)
+    except ValueError:
+        raise SystemExit(f"BUSY_NICE={value!r}: the busy processes' niceness is an integer (0 to 19)") from None
+
+
 @contextmanager
 def busy(n: int) -> Iterator[None]:
     """``n`` spinning processes while the block runs (it starts once every one spins); ended
     (killed and reaped) on leaving it."""
-    niceness = int(os.environ.get("BUSY_NICE", "0"))
+    niceness = _niceness()
     nice = (lambda: os.nice(niceness)) if niceness else None
     processes = [subprocess.Popen([sys.executable, "-c", SPIN], stdout=subprocess.PIPE, preexec_fn=nice) for _ in range(n)]
     try:
