@@ -90,9 +90,16 @@ def plot_ranges(path: Path, store: int = -1) -> dict[str, list[float]]:
     return _view_values(path, store, "ScalarAxis:range")
 
 
-def _view_values(path: Path, store: int, component: str) -> dict[str, object]:
+def view_contents(path: Path, store: int = -1) -> dict[str, list[str]]:
+    """{view display name: its contents query, one line per entity expression} in the recording's
+    ``store``-th blueprint sent (default: the last, the one shown)."""
+    return _view_values(path, store, "ViewContents:query", whole=True)
+
+
+def _view_values(path: Path, store: int, component: str, whole: bool = False) -> dict[str, object]:
     """{view display name: the value of its blueprint component whose column starts with
-    ``component``}, for the views that set one, in the ``store``-th blueprint sent."""
+    ``component``}, for the views that set one, in the ``store``-th blueprint sent (``whole``: a
+    list value as it is, else its first item)."""
     reader = RrdReader(str(path))
     names, values = {}, {}
     for chunk in reader.stream(store=sent(reader)[store]):
@@ -104,7 +111,7 @@ def _view_values(path: Path, store: int, component: str) -> dict[str, object]:
         for column in batch.schema.names:
             if column.startswith(component):
                 value = batch.column(column)[0].as_py()
-                values[view] = value[0] if isinstance(value, list) else value
+                values[view] = value[0] if isinstance(value, list) and not whole else value
     return {names[v]: value for v, value in values.items() if v in names}
 
 

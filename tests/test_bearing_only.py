@@ -12,14 +12,16 @@ from inprocess import one_line_error, run_cli
 from test_models import central_difference
 
 import slamviz
+from slamviz.cli import build_parser
+from slamviz.cli.options import config_from_args, load_inputs
 from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, filter_for, unplaced
 from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Control, Measurement
-from slamviz.core.run import run
-from slamviz.core.steps import PoseBelief, StateSnapshot
+from slamviz.core.run import run, run_steps
+from slamviz.core.steps import PoseBelief, PredictStep, StateSnapshot
 from slamviz.dataset.log import format_log, parse_log
 from slamviz.dataset.simulate import Scenario, Sensor
 
@@ -154,6 +156,18 @@ def test_simulate_then_play_draws_each_bearing_as_a_ray(tmp_path, capsys):
     assert code == 0, err
     rays = [row for step, row in rrd.rows(out, "world/measurements") if step is not None]
     assert rays and all(len(strip) == 2 for row in rays for strip in rrd.strips(row))
+    pending = {step: rrd.strips(row) for step, row in rrd.rows(out, "world/landmarks/pending") if step is not None}
+    argv = ["play", str(data), "--pose-sigmas", "0.001,0.001,0.001", *(a for k, v in quiet.items() for a in (f"--sigma-{k}", v))]
+    args = build_parser(argv).parse_args(argv)
+    dataset = load_inputs(args)
+    engine = filter_for(dataset, config_from_args(args, dataset))
+    waiting = {k: dict(engine.anchored) for k, step in enumerate(run_steps(engine, dataset)) if not isinstance(step, PredictStep)}
+    assert set(pending) == set(waiting) and len(waiting[0]) == 12 and not waiting[max(waiting)]
+    for k, strips in pending.items():  # each first ray from where its landmark was first seen, 50 m of it
+        starts = sorted(tuple(np.round(strip[0], 6)) for strip in strips)
+        assert starts == sorted(tuple(np.round(origin, 6)) for origin in waiting[k].values())
+        assert all(np.hypot(*np.subtract(strip[1], strip[0])) == pytest.approx(50.0) for strip in strips)
+    assert "- /world/landmarks/pending" in rrd.view_contents(out)["History (all past steps)"]
     texts = [row["TextDocument:text"][0] for step, row in rrd.rows(out, "narration") if step is not None]
     corrections = [line for text in texts for line in text.splitlines() if line.startswith("- **L")]
     assert corrections and all("for 1 dof" in line for line in corrections)  # a bearing's NIS has one degree
@@ -170,7 +184,10 @@ def test_the_legend_names_what_each_sensor_draws():
     assert words == {"course": "rays to the measured points", "relative-pose": "rays to the measured points",
                      "range-only": "range rings around the robot", "bearing-only": "bearing rays from the robot"}
     bearing = FAMILIES["bearing-only"].make(Sigmas())
-    assert "bearing rays from the robot" in [w for _, w in legend_entries(False, False, None, False, bearing)]
+    said = [w for _, w in legend_entries(False, False, None, False, bearing)]
+    assert "bearing rays from the robot" in said and "first ray of a landmark not yet placed" in said
+    course = FAMILIES["course"].make(Sigmas())
+    assert "first ray of a landmark not yet placed" not in [w for _, w in legend_entries(False, False, None, False, course)]
 
 
 def test_a_bearing_noise_below_double_precisions_reach_is_no_traceback(tmp_path, capsys):

@@ -18,7 +18,7 @@ from slamviz.core.filters.ekf import EkfSlam
 from slamviz.core.filters.forgetting import Forgetful
 from slamviz.core.filters.jacobians import JACOBIANS, jacobians_for
 from slamviz.core.filters.protocol import (
-    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, Linearises, Places, Region, Regional, Scoped, StoresLower,
+    CROSS_COV_MODES, FORMS, UPDATE_MODES, Associates, Filter, FilterConfig, Forgets, Forgetting, HoldsAnchors, Linearises, Places, Region, Regional, Scoped, StoresLower,
     Settles, capability, unplaced,
 )
 from slamviz.core.models import Invertible, Models, models_for
@@ -27,7 +27,7 @@ from slamviz.core.records import Dataset, Measurement
 
 __all__ = [
     "CROSS_COV_MODES", "FILTERS", "FORMS", "JACOBIANS", "UPDATE_MODES", "Associates", "EkfSlam",
-    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles", "StoresLower",
+    "Filter", "FilterConfig", "Forgets", "Forgetful", "Forgetting", "HoldsAnchors", "Linearises", "Places", "unplaced", "Region", "Regional", "Scoped", "Settles", "StoresLower",
     "association_method", "capability", "filter_class", "filter_for",
 ]
 

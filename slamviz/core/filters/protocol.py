@@ -164,6 +164,22 @@ class Scoped(Protocol):
 
 
 @runtime_checkable
+class HoldsAnchors(Protocol):
+    """An engine whose state holds landmarks not yet placed, as their first sighting's locus
+    (``core.models.anchored``): ``anchored`` maps each to where it was first seen from, and its
+    locus a = (phi, c) is in ``stored_x`` at its place among ``stored_ids``."""
+
+    @property
+    def anchored(self) -> dict[int, Vector]: ...
+
+    @property
+    def stored_x(self) -> Vector: ...
+
+    @property
+    def stored_ids(self) -> tuple[int, ...]: ...
+
+
+@runtime_checkable
 class Regional(Protocol):
     """The compressed form as sinks draw it: its region (A, around ``centre``), the landmarks
     outside it (B) and every global update so far."""

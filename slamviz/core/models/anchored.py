@@ -51,6 +51,11 @@ class Anchoring(Protocol):
         well enough for f to be linear over their doubt."""
         ...
 
+    def drawn(self, a: Vector, origin: Vector) -> Matrix:
+        """Points (n, 2) along locus a, first seen from the position ``origin``: what a recording
+        draws while the landmark waits for the observation that places it."""
+        ...
+
 
 class Anchors:
     """The landmarks in the state as anchors: where each was first seen from, and its sightings."""

@@ -125,6 +125,10 @@ class Bearing:
     def anchor(self, pose: Pose, z: Vector) -> tuple[Vector, Matrix, Matrix]:
         return ray_line(pose, float(z[0]))
 
+    def drawn(self, a: Vector, origin: Vector) -> Matrix:
+        """The first ray: from ``origin`` along the line's direction phi."""
+        return self.locus(np.r_[origin, a[0]], np.zeros(1))
+
     def resolve(
         self, a: Vector, origin: Vector, pose: Pose, joint: Matrix, z: Vector, Q: Matrix
     ) -> tuple[Vector, Matrix, Matrix, Matrix] | None:

@@ -284,6 +284,7 @@ def history_view(name: str, prefix: str, visual_bounds: rrb.VisualBounds2D,
         contents=[
             f"+ {prefix}/world/**",
             f"- {prefix}/world/measurements",
+            f"- {prefix}/world/landmarks/pending",
             *(f"- {prefix}/world/association/{name}" for name in NOW),
             f"- {prefix}/world/region",
             f"- {prefix}/world/landmarks/outside_region",

@@ -9,6 +9,7 @@ import rerun as rr
 
 from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import Models
+from slamviz.core.models.anchored import Anchoring
 from slamviz.core.records import Dataset
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.association import COLORS, GATE
@@ -37,6 +38,7 @@ def legend_entries(
     """What this recording's world views use, in the legend's order (a measurement drawn as the
     ``models`` draw it: ``Models.sighting``)."""
     entries = [*ALWAYS, (style.RAY, models.sighting)]
+    entries += [(style.PENDING, "first ray of a landmark not yet placed")] if isinstance(models.measurement, Anchoring) else []
     entries += TRUTH if truth else []
     entries += POSE_TRUTH if pose_truth else []
     if association:

@@ -29,7 +29,7 @@ from slamviz.sinks.rerun.metrics import AXES, dofs_vary, log_nis, log_per_dof, l
 from slamviz.sinks.rerun.narration import correlations_created, jacobians_of, narrate, narrate_correction
 from slamviz.sinks.rerun.scale import ScaleView
 from slamviz.sinks.rerun.names import extents, place
-from slamviz.sinks.rerun.world import HEADING, Seen, error_lines, extent_of, log_grid, log_truth_landmarks, span, union
+from slamviz.sinks.rerun.world import HEADING, Seen, error_lines, extent_of, log_grid, log_pending, log_truth_landmarks, span, union
 
 NAMED = 60  # landmarks up to which every one is named at every step
 NARRATION_MAX_STATE = 203  # keep the previous P for "new correlations" up to 100 landmarks
@@ -241,9 +241,8 @@ class Recorder(Sink):
         xy, theta = pose.mean[:2], pose.mean[2]
         segment = [xy if self._last_xy is None else self._last_xy, xy]  # O(1) per step; the views show all past ones
         self._last_xy = xy
-        self.gather(
-            "world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY], radii=[style.THIN]
-        )
+        self.gather("world/robot/trajectory", rr.LineStrips2D, strips=np.array([segment]), colors=[style.TRAJECTORY],
+                    radii=[style.THIN])
         self._log_pose(pose, "predicted" if isinstance(step, PredictStep) else "updated", self._in_history)
         self.seen.widen(xy)
         heading = HEADING * self._span * np.array([np.cos(theta), np.sin(theta)])
@@ -294,6 +293,7 @@ class Recorder(Sink):
                 self._log_landmark_ellipses(state, last)
             return
         self._log_estimates(state, tuple(inn.landmark for inn in step.innovations) if isinstance(step, UpdateStep) else ())
+        log_pending(self.gather, state, self.models)
         if isinstance(step, UpdateStep):
             self._updated.update(set(step.record.landmark_ids) - set(step.initialised))
             self._updates += 1

@@ -20,6 +20,7 @@ DIM = (120, 120, 120, 110)  # landmarks outside the region
 FORGOTTEN = (150, 150, 150)  # a hollow grey ring where a landmark was forgotten
 BACKGROUND = (18, 18, 18)  # the viewer's own: a ring's hole
 RAY = (120, 230, 230, 140)  # measurement rays, translucent
+PENDING = (255, 85, 85, 90)  # a landmark's first ray while no second one has placed it: the new-landmark red, translucent
 
 BAND = (150, 150, 150)  # chi-square bands and +-n sigma bounds in the metric plots
 SERIES = (90, 220, 230)  # the statistic itself

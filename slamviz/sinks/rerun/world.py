@@ -11,7 +11,11 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from slamviz.core.filters.protocol import HoldsAnchors, capability
+from slamviz.core.models import Models
+from slamviz.core.models.anchored import Anchoring
 from slamviz.core.numerics import MANY, Matrix
+from slamviz.core.steps import State
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.names import BELOW_FIRST, name_boxes, place
 
@@ -201,3 +205,20 @@ def log_truth_landmarks(log, positions: Matrix, names: list[str] | None, bounds:
 def error_lines(estimates: Matrix, truth: Matrix) -> np.ndarray:
     """A segment from each estimate to its truth: (m, 2, 2)."""
     return np.stack([np.asarray(estimates, dtype=np.float64), np.asarray(truth, dtype=np.float64)], axis=1)
+
+
+def log_pending(gather, state: State, models: Models) -> None:
+    """``world/landmarks/pending`` through ``gather`` (a ``Recorder``'s), for a model whose landmarks
+    enter anchored (``core.models.anchored``): each landmark seen but not yet placed as the locus
+    of its first sighting (a bearing's first ray), until an observation places it: why it has no
+    ellipse yet. The viewer shows the latest set at every step; the compressed form's are not drawn."""
+    if not isinstance(models.measurement, Anchoring):
+        return
+    held = capability(state, HoldsAnchors)
+    anchored = {} if held is None else held.anchored
+    strips = np.zeros((0, 2, 2))
+    if anchored:
+        where = {j: 3 + 2 * i for i, j in enumerate(held.stored_ids)}
+        x = held.stored_x
+        strips = np.array([models.measurement.drawn(x[where[j] : where[j] + 2], origin) for j, origin in anchored.items()])
+    gather("world/landmarks/pending", rr.LineStrips2D, strips=strips, colors=[style.PENDING], radii=[style.THIN])
