@@ -14,13 +14,13 @@ from test_models import central_difference
 import slamviz
 from slamviz.cli import build_parser
 from slamviz.cli.options import config_from_args, load_inputs
-from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, filter_for, unplaced
+from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, HoldsAnchors, capability, filter_for, unplaced
 from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Control, Measurement
-from slamviz.core.run import run, run_steps
+from slamviz.core.run import run_steps
 from slamviz.core.steps import PoseBelief, PredictStep, StateSnapshot
 from slamviz.dataset.log import format_log, parse_log
 from slamviz.dataset.simulate import Scenario, Sensor
@@ -231,9 +231,14 @@ def test_every_filter_form_maps_a_bearing_only_world_as_the_full_form_does(form)
     small = Sigmas(0.05, 0.02, 0.01)
     data = Scenario("loop", landmarks=30, steps=60, sensor=Sensor(15.0, bearing_only=True), sigmas=small).run().dataset()
     config = FilterConfig(sigmas=small, form=form)
-    full = run(filter_for(data, dataclasses.replace(config, form="full")), data)
-    other = run(filter_for(data, config), data)
-    assert len(full.landmark_ids) >= 20 and other.landmark_ids == full.landmark_ids
+    full, other = filter_for(data, dataclasses.replace(config, form="full")), filter_for(data, config)
+    waited = 0
+    for _ in zip(run_steps(full, data), run_steps(other, data), strict=True):  # what the recording draws as waiting
+        mine, theirs = capability(full, HoldsAnchors).anchors(), capability(other, HoldsAnchors).anchors()
+        assert mine.keys() == theirs.keys()
+        assert all(np.allclose(np.r_[mine[j]], np.r_[theirs[j]], rtol=1e-9, atol=1e-12) for j in mine)
+        waited += len(mine)
+    assert waited > 0 and len(full.landmark_ids) >= 20 and other.landmark_ids == full.landmark_ids
     assert np.abs(other.x - full.x).max() <= 1e-9 * np.abs(full.x).max()
     assert np.abs(other.P - full.P).max() <= 1e-9 * np.abs(full.P).max()
 

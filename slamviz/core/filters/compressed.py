@@ -283,6 +283,10 @@ class CompressedEkf:
     def pose_belief(self) -> PoseBelief:
         return self.local.pose_belief()
 
+    def anchors(self) -> dict[int, tuple[Vector, Vector]]:
+        """A's (an anchor stays in A until it is a point: ``HoldsAnchors``)."""
+        return self.local.anchors()
+
     def snapshot(self) -> StateSnapshot:
         return StateSnapshot(frozen(self.x), self.P, self.landmark_ids)
 

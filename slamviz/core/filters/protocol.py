@@ -165,18 +165,12 @@ class Scoped(Protocol):
 
 @runtime_checkable
 class HoldsAnchors(Protocol):
-    """An engine whose state holds landmarks not yet placed, as their first sighting's locus
-    (``core.models.anchored``): ``anchored`` maps each to where it was first seen from, and its
-    locus a = (phi, c) is in ``stored_x`` at its place among ``stored_ids``."""
+    """An engine whose state may hold landmarks not yet placed, as their first sighting's locus
+    (``core.models.anchored``)."""
 
-    @property
-    def anchored(self) -> dict[int, Vector]: ...
-
-    @property
-    def stored_x(self) -> Vector: ...
-
-    @property
-    def stored_ids(self) -> tuple[int, ...]: ...
+    def anchors(self) -> dict[int, tuple[Vector, Vector]]:
+        """Each such landmark: (where it was first seen from, its locus a)."""
+        ...
 
 
 @runtime_checkable

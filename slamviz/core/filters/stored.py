@@ -68,6 +68,10 @@ class StoredState:
         a model whose landmarks enter as points); kept current as anchors come and become points."""
         return {} if self._anchors is None else self._anchors.origins
 
+    def anchors(self) -> dict[int, tuple[Vector, Vector]]:
+        """Each landmark held as an anchor: (where it was first seen from, its locus a) (``HoldsAnchors``)."""
+        return {j: (origin, read_only_view(self._x[self._slot[j] : self._slot[j] + 2])) for j, origin in self.anchored.items()}
+
     def _view(self) -> tuple[np.ndarray, dict[int, int]] | None:
         """Where the views' entries are in the stored state, and each landmark's slot() among them;
         None when no slot holds an anchor (the views are the stored state)."""

@@ -211,14 +211,10 @@ def log_pending(gather, state: State, models: Models) -> None:
     """``world/landmarks/pending`` through ``gather`` (a ``Recorder``'s), for a model whose landmarks
     enter anchored (``core.models.anchored``): each landmark seen but not yet placed as the locus
     of its first sighting (a bearing's first ray), until an observation places it: why it has no
-    ellipse yet. The viewer shows the latest set at every step; the compressed form's are not drawn."""
+    ellipse yet. The viewer shows the latest set at every step."""
     if not isinstance(models.measurement, Anchoring):
         return
     held = capability(state, HoldsAnchors)
-    anchored = {} if held is None else held.anchored
-    strips = np.zeros((0, 2, 2))
-    if anchored:
-        where = {j: 3 + 2 * i for i, j in enumerate(held.stored_ids)}
-        x = held.stored_x
-        strips = np.array([models.measurement.drawn(x[where[j] : where[j] + 2], origin) for j, origin in anchored.items()])
+    anchors = {} if held is None else held.anchors()
+    strips = np.array([models.measurement.drawn(a, origin) for origin, a in anchors.values()]) if anchors else np.zeros((0, 2, 2))
     gather("world/landmarks/pending", rr.LineStrips2D, strips=strips, colors=[style.PENDING], radii=[style.THIN])
