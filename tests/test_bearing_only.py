@@ -14,16 +14,26 @@ from test_models import central_difference
 import slamviz
 from slamviz.cli import build_parser
 from slamviz.cli.options import config_from_args, load_inputs
-from slamviz.core.filters import FILTERS, EkfSlam, FilterConfig, HoldsAnchors, capability, filter_for, unplaced
+from slamviz.core.filters import (
+    FILTERS,
+    EkfSlam,
+    FilterConfig,
+    Forgetting,
+    HoldsAnchors,
+    capability,
+    filter_for,
+    unplaced,
+)
 from slamviz.core.models.anchored import Anchors
 from slamviz.core.models.bearing_only import bearing_only_models, measure_bearing, meet, ray_line, triangulate
 from slamviz.core.models.course import wrap
 from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.records import Control, Measurement
-from slamviz.core.run import run_steps
-from slamviz.core.steps import PoseBelief, PredictStep, StateSnapshot
+from slamviz.core.run import run, run_steps
+from slamviz.core.steps import PoseBelief, PredictStep, StateSnapshot, UpdateStep
 from slamviz.dataset.log import format_log, parse_log
 from slamviz.dataset.simulate import Scenario, Sensor
+from slamviz.sinks.console import run_notes
 
 POSES = [np.array([0.0, 0.0, 0.0]), np.array([1.5, -2.0, 2.5]), np.array([-3.0, 4.0, -1.2])]
 LANDMARK = np.array([6.0, 4.0])
@@ -254,3 +264,25 @@ def test_a_point_is_determined_by_its_spread_from_the_robot_not_by_the_robots_ow
     assert Anchors.determined(l, rigid + np.eye(2) * 0.2**2, L @ pose.cov, pose)
     assert not Anchors.determined(l, rigid + np.eye(2) * 0.4**2, L @ pose.cov, pose)
     assert not Anchors.determined(l, rigid, np.zeros((2, 3)), pose)  # as uncertain, but not with the robot
+
+
+@pytest.mark.parametrize("form", ["full", "compressed"])
+def test_landmarks_not_yet_placed_count_against_the_bound_and_are_forgotten_too(form):
+    """An anchor takes a landmark's room in the state; --max-landmarks once saw points only, so a
+    bearing-only run whose landmarks wait (a short sensor, seen from few places) grew P without
+    bound. Forgotten anchors had no place: counted, not drawn as forgotten landmarks."""
+    small = Sigmas(0.05, 0.02, 0.01)
+    data = Scenario("random", landmarks=200, steps=80, sensor=Sensor(8.0, bearing_only=True), sigmas=small).run().dataset()
+    bound = 20
+    engine = filter_for(data, FilterConfig(sigmas=small, form=form, forgetting=Forgetting(most=bound)))
+    for step in run_steps(engine, data):
+        held = len(engine.landmark_ids) + len(capability(engine, HoldsAnchors).anchors())
+        if isinstance(step, UpdateStep):
+            assert held <= bound
+            assert all(j in engine.forgotten for j in step.forgotten)  # points only, each with where it was
+    assert engine.unplaced_forgotten and engine.forgotten  # (one may be both: forgotten waiting, seen again, placed, forgotten)
+    said = f"slamviz: {len(engine.unplaced_forgotten)} landmarks were forgotten before they were placed"
+    assert any(note.startswith(said) for note in run_notes(engine))
+    free = run(filter_for(data, FilterConfig(sigmas=small, form=form)), data)  # what the bound saves
+    assert len(free.landmark_ids) + len(capability(free, HoldsAnchors).anchors()) > 5 * bound
+    assert not any("forgotten" in note for note in run_notes(free))

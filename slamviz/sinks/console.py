@@ -18,7 +18,7 @@ import numpy as np
 
 from slamviz.core.association.decisions import Tally
 from slamviz.core.evaluation import LandmarkErrors
-from slamviz.core.filters import Associates, Filter, FilterConfig, capability, unplaced
+from slamviz.core.filters import Associates, Filter, FilterConfig, Forgets, capability, unplaced
 from slamviz.core.models import family_of
 from slamviz.core.models.anchored import SPREAD as ANCHOR_SPREAD
 from slamviz.core.models.delayed import SPREAD
@@ -125,6 +125,9 @@ def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
 def run_notes(engine: Filter) -> list[str]:
     """What a run's summary adds about ``engine``: the landmarks it never placed, its associations."""
     notes = [unplaced_summary(unplaced(engine), len(engine.landmark_ids))]
+    if (forgets := capability(engine, Forgets)) is not None and (n := len(forgets.unplaced_forgotten)):
+        notes.append(f"slamviz: {n} landmark{'s were' if n > 1 else ' was'} forgotten before {'they were' if n > 1 else 'it was'} "
+                     "placed (--max-landmarks, --forget-beyond); one seen again enters anew")
     if (associates := capability(engine, Associates)) is not None:
         notes.append(association_summary(associates.tally))
     return [note for note in notes if note is not None]

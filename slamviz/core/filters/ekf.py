@@ -79,6 +79,8 @@ class EkfSlam(StoredState):
         """Remove ``landmarks`` from the state: their entries of x, their rows and columns of P.
         In covariance form that is their exact marginal (ALGORITHMS.md "Marginalisation")."""
         gone = set(landmarks)
+        for j in gone & set(self.anchored):  # an anchor forgotten is no anchor
+            self._anchors.resolved(j)
         kept = [j for j in self._slot if j not in gone]
         keep = np.concatenate([np.arange(3), *(self._slot[j] + np.arange(2) for j in kept)]).astype(int)
         self._x = self._x[keep]

@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from slamviz.core.filters.layer import Layer
-from slamviz.core.filters.protocol import Correction, Filter, Forgetting
+from slamviz.core.filters.protocol import Correction, Filter, Forgetting, HoldsAnchors, capability
 from slamviz.core.records import Measurement
 from slamviz.core.steps import UpdateStep
 
@@ -27,13 +27,17 @@ BEYOND_SHARE = 0.05
 
 class Forgetful(Layer):
     """``engine`` with the landmarks ``forgetting`` says removed after each update; the step says
-    which (``UpdateStep.forgotten``), and ``forgotten`` keeps where each was when it went."""
+    which (``UpdateStep.forgotten``), and ``forgotten`` keeps where each was when it went. A
+    landmark not yet placed (an anchor, ``models.anchored``: it takes a landmark's room in the
+    state) counts against the bound and is forgotten like the others, by where it was first seen
+    from; it had no place, so its id goes to ``unplaced_forgotten`` instead."""
 
     def __init__(self, engine: Filter, forgetting: Forgetting) -> None:
         super().__init__(engine)
         self.forgetting = forgetting
         self.last_seen: dict[int, int] = {}  # landmark -> the update that last observed it
         self.forgotten: dict[int, np.ndarray] = {}  # landmark -> its mean when it was forgotten
+        self.unplaced_forgotten: set[int] = set()  # landmarks forgotten while anchors, before they were points
         self._updates = 0
 
     def __repr__(self) -> str:
@@ -47,19 +51,26 @@ class Forgetful(Layer):
         if gone := self.choose():
             means = dict(zip(self.landmark_ids, self.landmark_means()))
             for j in gone:
-                self.forgotten[j] = means[j].copy()
+                if j in means:
+                    self.forgotten[j] = means[j].copy()
+                else:
+                    self.unplaced_forgotten.add(j)
                 self.last_seen.pop(j, None)
             self.forget(gone)
-            step = dataclasses.replace(step, forgotten=tuple(gone))
+            step = dataclasses.replace(step, forgotten=tuple(j for j in gone if j in means))
         return step
 
     def choose(self) -> list[int]:
-        """The landmarks to forget now: beyond the distance (once there are enough of them), and
-        over the bound the least recently seen, the farthest first among equals."""
-        ids = self.landmark_ids
+        """The landmarks to forget now (the anchors too, where they were first seen from): beyond
+        the distance (once there are enough of them), and over the bound the least recently seen,
+        the farthest first among equals."""
+        held = capability(self.engine, HoldsAnchors)
+        anchors = {} if held is None else held.anchors()
+        ids = self.landmark_ids + tuple(anchors)
         if not ids:
             return []
-        distance = np.hypot(*(self.landmark_means() - self.pose_belief().mean[:2]).T)
+        where = np.vstack([self.landmark_means(), *(origin[None] for origin, _ in anchors.values())])
+        distance = np.hypot(*(where - self.pose_belief().mean[:2]).T)
         gone: set[int] = set()
         if (beyond := self.forgetting.beyond) is not None:
             far = [j for j, d in zip(ids, distance) if d > beyond]

@@ -199,9 +199,11 @@ class StoresLower(Protocol):
 
 @runtime_checkable
 class Forgets(Protocol):
-    """A filter that removes landmarks from its state: where each was when it went."""
+    """A filter that removes landmarks from its state: where each was when it went, and those that
+    went before they were placed (anchors: ``models.anchored``)."""
 
     forgotten: dict[int, Vector]
+    unplaced_forgotten: set[int]
 
 
 @runtime_checkable

@@ -92,5 +92,5 @@ class Anchors:
         return bool(np.sqrt(max(np.linalg.eigvalsh(given)[-1], 0.0)) <= SPREAD * np.hypot(*(l - pose.mean[:2])))
 
     def resolved(self, landmark: int) -> None:
-        """``landmark`` is a point now."""
+        """``landmark`` is no anchor now: a point, or forgotten (``filters.forgetting``)."""
         del self.origins[landmark], self._sightings[landmark]
