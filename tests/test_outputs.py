@@ -213,7 +213,7 @@ def test_a_signal_to_eval_mid_run_is_one_line(tmp_path, signum, code, said):
     assert proc.returncode == code and err.splitlines() == [said] and out == "", err[-2000:]
 
 
-# -- verification, beside the writing --------------------------------------------------------------
+# -- verification ------------------------------------------------------------------------------------
 
 def _recording(path: Path) -> bytes:
     from slamviz.sinks.rerun.output import recording_file
@@ -223,19 +223,18 @@ def _recording(path: Path) -> bytes:
     return path.read_bytes()
 
 
-def test_the_verifier_reads_what_is_written_and_passes_a_whole_recording_only(tmp_path):
-    from slamviz.sinks.rerun.output import verifying
+def test_the_verifier_passes_a_whole_recording_only_and_names_the_first_problem(tmp_path):
+    from slamviz.sinks.rerun.output import verify
 
     whole = _recording(tmp_path / "whole.rrd")
-    with verifying(tmp_path / "whole.rrd", "whole.rrd") as stdin:
-        os.write(stdin, whole)
-    cut = pytest.raises(SlamvizError, match=r"^cut\.rrd: the recording failed verification \(.*footer.*\); nothing written$")
-    with cut, verifying(tmp_path / "whole.rrd", "cut.rrd") as stdin:
-        os.write(stdin, whole[: len(whole) // 2])
+    verify(tmp_path / "whole.rrd", "whole.rrd")
+    (tmp_path / "cut.rrd").write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(SlamvizError, match=r"^cut\.rrd: the recording failed verification \(.*footer.*\); nothing written$"):
+        verify(tmp_path / "cut.rrd", "cut.rrd")
 
 
 def test_a_verifier_that_ends_early_fails_the_recording_and_keeps_the_old_file(tmp_path, monkeypatch):
-    """The pump's copies to a verifier gone away (EPIPE) end quietly; its verdict is the answer."""
+    """The verifier's verdict is the answer, in one line."""
     from slamviz.sinks.rerun import output
 
     monkeypatch.setattr(output, "rerun_command", lambda: [sys.executable, "-c", "print('refused'); raise SystemExit(3)"])

@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import urllib.parse
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -49,52 +50,48 @@ def recording_file(path: str | os.PathLike[str], blueprint: rrb.Blueprint) -> It
         FILE_STREAMS.add(rec)  # its small entities sent in longer columns: nobody watches a file being written
         output = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
         try:
-            with (
-                verifying(tmp, shown_as=str(path)) as verifier,
-                pumped(rec, output, lambda pump: cannot_write(path, pump.error), copy=verifier),
-            ):
+            with pumped(rec, output, lambda pump: cannot_write(path, pump.error)):
                 rec.send_blueprint(blueprint)
                 yield rec
         finally:
             os.close(output)
+        verify(tmp, shown_as=str(path))
 
 
-@contextlib.contextmanager
-def verifying(path: Path, shown_as: str) -> Iterator[int]:
-    """``rerun rrd verify`` reading the recording as it is written to ``path``: the block writes
-    every byte to the descriptor it is given, the verifier's standard input, so the verdict is
-    ready when the file is (0.03 s for the course, 0.15 s at 1000 landmarks, after the run
-    before). A ``SlamvizError`` at the end if it does not pass.
+def verify(path: Path, shown_as: str) -> None:
+    """Run ``rerun rrd verify`` on ``path``; a ``SlamvizError`` if it does not pass. (A verifier
+    that read the recording as it was written shared the cores with the filter: 0.6 s more at
+    1000 landmarks than the 0.13 s it takes after.)
 
     The child runs in its own session, so a signal sent to our process group does not kill it;
     a stop requested meanwhile ends it and raises ``Stopped`` (nothing is in place yet)."""
-    child = subprocess.Popen(
-        [*rerun_command(), "rrd", "verify"],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
-    )
-    try:
-        os.set_blocking(child.stdin.fileno(), False)  # the pump writes what fits (``Pump._put``)
-        yield child.stdin.fileno()
-        output = _verdict(child)
-    finally:
-        if child.returncode is None:  # not heard out: a stop, a failed write, or an error of the run
-            child.kill()
-            child.communicate()
+    with tempfile.TemporaryFile("w+") as log:
+        child = subprocess.Popen(
+            [*rerun_command(), "rrd", "verify", str(path)],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True,
+        )
+        try:
+            while not _exited(child):
+                check_requests()
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.wait()
+        log.seek(0)
+        output = log.read()
     if child.returncode != 0 or "1 file verified" not in output:
         if reason := unwritable(path):  # the footer did not fit
             raise cannot_write(shown_as, reason)
-        first = (output.strip().splitlines() or ["no output"])[0].removeprefix("stdin: ")  # the first problem found
+        first = (output.strip().splitlines() or ["no output"])[0]  # the first problem found, not the count
         raise SlamvizError(f"{shown_as}: the recording failed verification ({first}); nothing written")
 
 
-def _verdict(child: subprocess.Popen) -> str:
-    """What the verifier said once its input ended (``communicate`` closes it), answering stop
-    requests every POLL_S meanwhile."""
-    while True:
-        try:
-            return child.communicate(timeout=POLL_S)[0]
-        except subprocess.TimeoutExpired:
-            check_requests()
+def _exited(child: subprocess.Popen) -> bool:
+    try:
+        child.wait(timeout=POLL_S)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
 
 
 def answering(url: str) -> None:

@@ -26,13 +26,11 @@ READ_BYTES = 1 << 16
 
 
 class Pump(threading.Thread):
-    """Copy the pipe ``source`` to the file descriptor ``output`` until end of file, and to
-    ``copy`` too when given (a verifier's standard input, non-blocking: a failure there is the
-    verifier's to report, the run's output is unaffected)."""
+    """Copy the pipe ``source`` to the file descriptor ``output`` until end of file."""
 
-    def __init__(self, source: int, output: int, failure: Callable[[Pump], SlamvizError], copy: int | None = None) -> None:
+    def __init__(self, source: int, output: int, failure: Callable[[Pump], SlamvizError]) -> None:
         super().__init__(name="slamviz-pump", daemon=True)
-        self.source, self.output, self.failure, self.copy = source, output, failure, copy
+        self.source, self.output, self.failure = source, output, failure
         self.regular = stat.S_ISREG(os.fstat(output).st_mode)  # never blocks: no need to wait
         self.error: OSError | None = None
         self.written = 0  # bytes that reached the output
@@ -44,41 +42,21 @@ class Pump(threading.Thread):
             while data := os.read(self.source, READ_BYTES):
                 if self.error is None and not self.abandoned:
                     self._write(memoryview(data))
-                if self.copy is not None and not self.abandoned:
-                    self._copy(memoryview(data))
         finally:
             os.close(self.source)
 
     def _write(self, data: memoryview) -> None:
         try:
-            self._put(self.output, data, self.regular, counted=True)
+            while data and not self.abandoned:
+                if not self.regular and not select.select([], [self.output], [], POLL_S)[1]:
+                    continue
+                n = os.write(self.output, data if self.regular else data[: select.PIPE_BUF])
+                self.written += n
+                data = data[n:]
         except OSError as exc:
             self.error = exc
             if self.stop is not None:
                 self.stop.fail(self.failure(self))
-
-    def _copy(self, data: memoryview) -> None:
-        try:
-            self._put(self.copy, data, True, counted=False)
-        except OSError:  # the verifier ended early: what it read is cut short, and it says so
-            self.copy = None
-
-    def _put(self, fd: int, data: memoryview, whole: bool, counted: bool) -> None:
-        """Write all of ``data`` to ``fd`` unless the pump is abandoned meanwhile; ``counted``: in
-        ``written``. ``whole``: ``fd`` takes what fits at once (a regular file, or a pipe of ours
-        made non-blocking: one write per read, where PIPE_BUF pieces made 6000 switches of the GIL
-        for a 25 MB recording); else a pipe's writes are waited for with ``select``, at most
-        PIPE_BUF at a time (a pipe we share must stay blocking)."""
-        while data and not self.abandoned:
-            if not whole and not select.select([], [fd], [], POLL_S)[1]:
-                continue
-            try:
-                n = os.write(fd, data if whole else data[: select.PIPE_BUF])
-            except BlockingIOError:  # our non-blocking pipe is full: wait for room
-                select.select([], [fd], [], POLL_S)
-                continue
-            self.written += n if counted else 0
-            data = data[n:]
 
     def finish(self) -> None:
         """Wait for the end of the pipe (answering stops meanwhile); the output's failure, if any."""
@@ -90,14 +68,12 @@ class Pump(threading.Thread):
 
 
 @contextlib.contextmanager
-def pumped(
-    rec: rr.RecordingStream, output: int, failure: Callable[[Pump], SlamvizError], copy: int | None = None
-) -> Iterator[None]:
-    """Point ``rec`` at a pump into ``output`` (and ``copy``) for the block; then flush it, close
-    it, and raise ``failure(pump)`` if the output failed. On an exception the output is abandoned
-    first, so closing the stream cannot wait on it."""
+def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], SlamvizError]) -> Iterator[None]:
+    """Point ``rec`` at a pump into ``output`` for the block; then flush it, close it, and raise
+    ``failure(pump)`` if the output failed. On an exception the output is abandoned first, so
+    closing the stream cannot wait on it."""
     source, sink = os.pipe()
-    pump = Pump(source, output, failure, copy)
+    pump = Pump(source, output, failure)
     pump.start()
     try:
         rec.save(f"/dev/fd/{sink}")  # Rerun opens its own descriptor of the pipe
