@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from slamviz.core.filters.layer import Layer
-from slamviz.core.filters.protocol import Correction, Filter, Forgetting, HoldsAnchors, capability
+from slamviz.core.filters.protocol import Correction, Filter, Forgetting, anchors
 from slamviz.core.records import Measurement
 from slamviz.core.steps import UpdateStep
 
@@ -64,12 +64,11 @@ class Forgetful(Layer):
         """The landmarks to forget now (the anchors too, where they were first seen from): beyond
         the distance (once there are enough of them), and over the bound the least recently seen,
         the farthest first among equals."""
-        held = capability(self.engine, HoldsAnchors)
-        anchors = {} if held is None else held.anchors()
-        ids = self.landmark_ids + tuple(anchors)
+        waiting = anchors(self.engine)
+        ids = self.landmark_ids + tuple(waiting)
         if not ids:
             return []
-        where = np.vstack([self.landmark_means(), *(origin[None] for origin, _ in anchors.values())])
+        where = np.vstack([self.landmark_means(), *(origin[None] for origin, _ in waiting.values())])
         distance = np.hypot(*(where - self.pose_belief().mean[:2]).T)
         gone: set[int] = set()
         if (beyond := self.forgetting.beyond) is not None:

@@ -240,6 +240,13 @@ def capability(filter: object, kind: type[T]) -> T | None:
     return None
 
 
+def anchors(filter: Filter) -> dict[int, tuple[Vector, Vector]]:
+    """The landmarks ``filter`` holds but has not placed, each (where it was first seen from, its
+    locus a) (``HoldsAnchors``); empty for an engine whose landmarks all enter as points."""
+    held = capability(filter, HoldsAnchors)
+    return {} if held is None else held.anchors()
+
+
 def unplaced(filter: Filter) -> dict[int, int]:
     """The landmarks ``filter`` observed but has not placed, with their observation counts (a
     delayed initialiser's, ``core.models.delayed``); empty for one that places every landmark at once."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
@@ -26,14 +28,16 @@ def all_past(timeline: str) -> rrb.VisibleTimeRange:
 TIMELINES = ("step", "t", "substep")
 
 
-# The time ranges are made when a layout is (not at import: the CLI's first conversion of a
-# list to Arrow is asked with pandas hidden, ``cli._pyarrow_without_pandas``).
+# The time ranges are made when the first layout is, once (not at import: the CLI's first
+# conversion of a list to Arrow is asked with pandas hidden, ``cli._pyarrow_without_pandas``).
+@functools.cache
 def path_so_far() -> rrb.VisibleTimeRanges:
     """The trajectory is logged a segment per step: the path so far is every segment up to the
     cursor, on whichever timeline the user scrubs."""
     return rrb.VisibleTimeRanges([all_past(timeline) for timeline in TIMELINES])
 
 
+@functools.cache
 def now_only() -> rrb.VisibleTimeRanges:
     """The cursor's step only, on every timeline."""
     return rrb.VisibleTimeRanges([

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
-from slamviz.core.filters.protocol import HoldsAnchors, capability
+from slamviz.core.filters.protocol import anchors
 from slamviz.core.models import Models
 from slamviz.core.models.anchored import Anchoring
 from slamviz.core.numerics import MANY, Matrix
@@ -214,7 +214,6 @@ def log_pending(gather, state: State, models: Models) -> None:
     ellipse yet. The viewer shows the latest set at every step."""
     if not isinstance(models.measurement, Anchoring):
         return
-    held = capability(state, HoldsAnchors)
-    anchors = {} if held is None else held.anchors()
-    strips = np.array([models.measurement.drawn(a, origin) for origin, a in anchors.values()]) if anchors else np.zeros((0, 2, 2))
+    waiting = anchors(state).values()
+    strips = np.array([models.measurement.drawn(a, origin) for origin, a in waiting]) if waiting else np.zeros((0, 2, 2))
     gather("world/landmarks/pending", rr.LineStrips2D, strips=strips, colors=[style.PENDING], radii=[style.THIN])
