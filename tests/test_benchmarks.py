@@ -61,7 +61,9 @@ def test_fingerprints_tell_runs_apart_and_agree_where_the_math_does():
     assert all(len(h) == 64 for h in hashes.values())
 
 
-SLOW = {"smoother.py", "watch.py"}  # over 20 s even at their tiny sizes: a batch optimum solved, a viewer rendering
+#: Over 20 s even at their tiny sizes (17-20 s for startup.py in the suite): a batch optimum solved, a
+#: viewer rendering, 16 whole slamviz and Python processes timed one after another.
+SLOW = {"smoother.py", "startup.py", "watch.py"}
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.slow] if n in SLOW else []) for n in sorted(TINY)])
