@@ -151,6 +151,27 @@ def test_forgetting_is_the_marginal():
     np.testing.assert_allclose(compressed.P, full.P[np.ix_(idx, idx)], rtol=0, atol=1e-9 * np.abs(full.P).max())
 
 
+def test_the_variances_kept_between_changes_of_b_are_the_ones_read_afresh():
+    """``variances`` keeps P_BB's diagonal from one change of P_BB to the next: through phases,
+    global updates (a read of P every 7th step), new regions and forgetting, what it returns is
+    what it returns with nothing kept, and after a read of P, P's diagonal."""
+    config = FilterConfig(sigmas=SMALL, form="compressed", region=Region(6.0, 2.0), forgetting=Forgetting(most=30))
+    data = simulated("loop", landmarks=60, steps=100, sensor=Sensor(6.0, np.pi))
+    engine = filter_for(data, config)
+    compressed = engine.engine  # inside the forgetting layer
+    assert isinstance(compressed, CompressedEkf)
+    changes = set()
+    for i, _ in enumerate(run_steps(engine, data)):
+        kept = compressed.variances()
+        compressed._b_variances = None
+        np.testing.assert_array_equal(kept, compressed.variances())
+        if i % 7 == 0:
+            P = compressed.P
+            np.testing.assert_array_equal(compressed.variances(), np.diagonal(P))
+        changes.add((len(compressed.updates), len(compressed.landmark_ids)))
+    assert len({u for u, _ in changes}) >= 5 and len({k for _, k in changes}) >= 5
+
+
 @pytest.mark.parametrize("form", ["full", "compressed"])
 def test_a_bound_on_the_landmarks_keeps_the_state_small(form):
     data = simulated("city", landmarks=800, steps=600, sensor=Sensor(10.0))

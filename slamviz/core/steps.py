@@ -177,6 +177,12 @@ class State(Protocol):
         ...
 
 
+def state_size(state: State) -> int:
+    """The entries of ``state.x``, 3 + 2k (docs/model.md "State"), without reading x: the compressed
+    form builds x afresh at every read (x_B0 + P_AB0^T theta, O(n_A n_B))."""
+    return 3 + 2 * len(state.landmark_ids)
+
+
 @dataclass(frozen=True, eq=False)
 class StateSnapshot:
     """A copy of a filter's x and P after a step, read like the engine's own state views; for a

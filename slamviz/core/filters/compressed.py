@@ -68,6 +68,7 @@ class CompressedEkf:
         self.b_ids: list[int] = []
         self.x_B = np.zeros(0)
         self.P_BB = np.zeros((0, 0))  # lower triangle current: B's covariance at the phase's start
+        self._b_variances: Vector | None = None  # P_BB's diagonal (``variances``), None once P_BB changes
         self.P_AB0 = np.zeros((3, 0))
         self.centre = np.array(config.initial_pose[:2], dtype=np.float64)
         self.updates: list[GlobalUpdate] = []  # every global update so far
@@ -118,6 +119,7 @@ class CompressedEkf:
             R = self._Psi_factor()
             if len(R):
                 downdate_lower(self.P_BB, np.ascontiguousarray(R @ self.P_AB0))
+                self._b_variances = None
             self.x_B = self.x_B + self.P_AB0.T @ self.theta
         if self._pending:
             self.P_AB0 = self.Phi @ self.P_AB0  # (n_A, n_B): A may have grown
@@ -162,7 +164,7 @@ class CompressedEkf:
             StateSnapshot(x_local, new_a, local_ids), self.config, self.models, self.local.initialiser, self.jacobians
         )
         self.x_B = np.concatenate([x_B[stay], x_A[out]])
-        self.P_BB, self.P_AB0 = new_b, np.ascontiguousarray(new_ab)
+        self.P_BB, self.P_AB0, self._b_variances = new_b, np.ascontiguousarray(new_ab), None
         self.centre = pose[:2].copy()
         self._start_phase()
         self._changed()
@@ -190,6 +192,7 @@ class CompressedEkf:
             self.b_ids = [self.b_ids[i] for i in kept]
             self.x_B = self.x_B[cols]
             self.P_BB = self.P_BB[np.ix_(cols, cols)]  # kept in order: the lower triangle stays lower
+            self._b_variances = None
             self.P_AB0 = self.P_AB0[:, cols]
 
     @property
@@ -269,8 +272,11 @@ class CompressedEkf:
         return self._slots[landmark]
 
     def variances(self) -> Vector:
-        """The diagonal of P: A's exact, B's as of the last global update."""
-        return read_only_view(np.concatenate([self.local.variances(), np.diagonal(self.P_BB)])[self._state_index()])
+        """The diagonal of P: A's exact, B's as of the last global update (kept from one change of
+        P_BB to the next: its diagonal is one cache miss an entry, 0.2 ms a read at 5000 landmarks)."""
+        if self._b_variances is None:
+            self._b_variances = np.diagonal(self.P_BB).copy()
+        return read_only_view(np.concatenate([self.local.variances(), self._b_variances])[self._state_index()])
 
     def landmark_means(self) -> Matrix:
         return self.x[3:].reshape(-1, 2)

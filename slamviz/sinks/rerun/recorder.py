@@ -16,7 +16,7 @@ from slamviz.core.filters import FilterConfig, Forgets, Regional, association_me
 from slamviz.core.models import Models
 from slamviz.core.numerics import MANY, SAMPLES, SAMPLES_AT_SCALE, Matrix, ellipse_points
 from slamviz.core.records import Dataset, Measurement, Truth
-from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names
+from slamviz.core.steps import Innovation, PoseBelief, PredictStep, State, Step, UpdateStep, state_names, state_size
 from slamviz.sinks.base import Outcome, Sink
 from slamviz.sinks.rerun import style
 from slamviz.sinks.rerun.association import COLORS, log_association, log_association_metrics, narrate_association
@@ -192,10 +192,10 @@ class Recorder(Sink):
         ids, z = zip(*self._corrected)
         self._log_rays(pose.mean, Measurement(tuple(ids), np.array(z), 0))
         lines = [narrate_correction(inn, self.models, self._last_pose, jacobians_of(state)) for inn in innovations]
-        if len(state.x) <= NARRATION_MAX_STATE:
+        if (n := state_size(state)) <= NARRATION_MAX_STATE:
             self._log_covariance(state, self._index)
         else:
-            lines.append(f"*P and the correlations are drawn per step: a state of {len(state.x)} entries is too big to draw at every correction.*")
+            lines.append(f"*P and the correlations are drawn per step: a state of {n} entries is too big to draw at every correction.*")
         self._last_pose = pose
         text = f"### Step {self._index}, substep {self._substep}\n\n" + "\n".join(lines)
         self.gather("narration", rr.TextDocument, text=[text], media_type=[rr.MediaType.MARKDOWN])
@@ -344,7 +344,7 @@ class Recorder(Sink):
             self.log("world/landmarks/errors", rr.LineStrips2D(lines, colors=style.TRUTH_ERROR, radii=style.THIN))
 
     def _log_narration(self, index: int, step: Step, state: State, events: list[str]) -> None:
-        small = len(state.x) <= NARRATION_MAX_STATE
+        small = state_size(state) <= NARRATION_MAX_STATE
         P = state.P if small else None
         created = []
         ids = state.landmark_ids

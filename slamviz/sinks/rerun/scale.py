@@ -18,7 +18,7 @@ import rerun as rr
 
 from slamviz.core.filters import Forgets, Regional, capability
 from slamviz.core.numerics import ellipse_points
-from slamviz.core.steps import State, Step
+from slamviz.core.steps import State, Step, state_size
 from slamviz.sinks.rerun import style
 
 
@@ -34,7 +34,7 @@ class ScaleView:
         """Step ``index``'s entities; returns the sentences that say what happened at it."""
         events = []
         step_ms = 1000 * (time.perf_counter() - self._last)
-        recorder.scalar("metrics/scale/state_size", len(state.x))
+        recorder.scalar("metrics/scale/state_size", state_size(state))
         recorder.scalar("metrics/scale/step_ms", step_ms)
         regional = capability(state, Regional)
         updates = None if regional is None else regional.updates
