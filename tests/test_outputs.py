@@ -9,11 +9,13 @@ import socket
 import stat
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
 from urllib.parse import quote
 
+import numpy as np
 import pytest
 import rerun as rr
 import rerun.blueprint as rrb
@@ -242,6 +244,36 @@ def test_a_verifier_that_ends_early_fails_the_recording_and_keeps_the_old_file(t
     out.write_bytes(b"an earlier recording")
     with pytest.raises(SlamvizError, match=r"out\.rrd: the recording failed verification \(refused\); nothing written"):
         _recording(out)
+    assert out.read_bytes() == b"an earlier recording"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
+
+
+def test_a_failure_mid_recording_leaves_no_pump_behind_and_the_old_file_untouched(tmp_path, monkeypatch):
+    """The pump's output is closed once the block has failed: by then the abandoned pump has read
+    to the end of the pipe (a late write would land in whatever file reused the descriptor). Its
+    reads are made slow here, so that the end of the pipe comes well after Rerun's."""
+    from slamviz.sinks.rerun import pump
+    from slamviz.sinks.rerun.output import recording_file
+
+    class SlowReads:
+        def __getattr__(self, name):
+            return getattr(os, name)
+
+        def read(self, fd, n):
+            time.sleep(0.02)
+            return os.read(fd, n)
+
+    monkeypatch.setattr(pump, "os", SlowReads())
+    monkeypatch.setattr(pump, "READ_BYTES", 4096)
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"an earlier recording")
+    points = np.random.default_rng(0).random((2000, 2))
+    with pytest.raises(ZeroDivisionError), recording_file(out, rrb.Blueprint()) as rec:
+        for i in range(10):
+            rec.set_time("step", sequence=i)
+            rec.log("points", rr.Points2D(points + i))
+        1 / 0
+    assert [t for t in threading.enumerate() if t.name == "slamviz-pump"] == []
     assert out.read_bytes() == b"an earlier recording"
     assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
 

@@ -22,6 +22,7 @@ from slamviz.errors import SlamvizError
 from slamviz.sinks.stopping import StopRequests, check_requests
 
 POLL_S = 0.05  # how often a blocked wait looks for a stop
+ABANDON_S = 2.0  # the wait for an abandoned pump to read to the end of the pipe (it writes nothing more)
 READ_BYTES = 1 << 16
 
 
@@ -84,9 +85,12 @@ def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], Slamv
         _flush(rec)
     except BaseException:
         pump.abandoned = True
+        rec.disconnect()
+        # Its last write ended before the caller closes ``output``: a descriptor's number is
+        # reused by the next open, and a late write would land in that file.
+        pump.join(ABANDON_S)
         raise
-    finally:
-        rec.disconnect()  # closes Rerun's end of the pipe: the pump reads the end of file
+    rec.disconnect()  # closes Rerun's end of the pipe: the pump reads the end of file
     pump.finish()
 
 
