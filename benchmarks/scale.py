@@ -18,7 +18,8 @@ Part 3, bounded: 20,000 trees and 20,000 controls of 2 m, the full form with --m
 peak memory, and the mean time per step in the first and the last quarter of the run.
 Part 4, recording (--record-trees, default 5000): the compressed form on part 1's city, filtered
 alone and then recorded as ``play --save`` records it (default cadences; the final flush and the
-verification included), --record-pairs times after an untimed filter run: the medians of the two
+verification included; the blueprint made before the clock starts, as recording.py does: it is
+start-up's, measured by startup.py), --record-pairs times after an untimed filter run: the medians of the two
 times and of their ratio, and the .rrd's size.
 
 Goals: compressed equals full to 1e-9; its local steps within 1.5x from 500 to 5000 trees; 10x
@@ -138,10 +139,11 @@ def record_form(args: tuple) -> dict[str, object]:
         filter_only = time.perf_counter() - start
         if i == 0:
             continue
+        blueprint = play_blueprint(data, config)  # start-up's (startup.py), as in recording.py
         with tempfile.TemporaryDirectory() as folder:
             out = Path(folder) / "city.rrd"
             start = time.perf_counter()
-            with recording_file(out, play_blueprint(data, config)) as rec:
+            with recording_file(out, blueprint) as rec:
                 record_run(rec, data, config)
             recording = time.perf_counter() - start
             size = out.stat().st_size / 2**20
