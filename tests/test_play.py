@@ -446,3 +446,19 @@ def test_the_x_grid_numbers_never_run_together(bounds, every):
     metres_per_px = (bounds[0][1] - bounds[0][0]) / VIEW_PX
     assert every * step / metres_per_px >= max(map(len, labels)) * CHAR_PX + GAP_PX
     assert (where[:, 0] == where[:, 0].min()).sum() >= 3  # the y column
+
+
+def test_the_world_bounds_are_found_once_for_the_layout_and_the_recorder(monkeypatch):
+    """Both ask for them (a pass over every record each); each caller gets its own copy."""
+    from slamviz.core.filters import FilterConfig
+    from slamviz.sinks.rerun import blueprint
+
+    passes = []
+    sightings = blueprint.sightings
+    monkeypatch.setattr(blueprint, "sightings", lambda *args: passes.append(args) or sightings(*args))
+    data, config = parse_course(BUNDLED_DATA), FilterConfig()
+    first = blueprint.world_bounds(data, config)
+    expected = first.copy()
+    first[:] = 0.0
+    np.testing.assert_array_equal(blueprint.world_bounds(data, config), expected)
+    assert len(passes) == 1 and (expected[:, 1] > expected[:, 0]).all()

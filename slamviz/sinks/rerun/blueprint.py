@@ -77,7 +77,14 @@ def sightings(dataset: Dataset, config: FilterConfig):
 
 def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
-    seen from it and the dataset's truth, with a margin: known before the filter runs."""
+    seen from it and the dataset's truth, with a margin: known before the filter runs. The layout
+    and the recorder both ask, so the last two answers are kept (a pass over every record: 65 ms
+    for the 5000-tree city)."""
+    return _world_bounds(dataset, config).copy()
+
+
+@functools.lru_cache(maxsize=2)
+def _world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     truth = dataset.truth
     points = [np.vstack([position[None], seen]) for position, seen in sightings(dataset, config)]
     if truth is not None:
