@@ -73,7 +73,8 @@ SILENT = {  # what each says of an endpoint that never answers: ours after 15 s,
 }
 
 
-@pytest.mark.parametrize("scheme", [pytest.param(s, marks=[pytest.mark.slow] if s == "ray" else []) for s in CLIENTS])  # Ray's: 30 s
+@pytest.mark.slow  # each waits out its deadline: ours, 15 s (16-19 s in all), and Ray's own, 30 s
+@pytest.mark.parametrize("scheme", CLIENTS)
 def test_an_endpoint_that_accepts_but_never_answers_is_one_line_within_its_deadline(scheme):
     """Dask's own timeout waited for ever there; Ray's gave up after 30 s and warned in two more
     lines (a real Ray head can take past 15 s to start a session, so its deadline is Ray's own)."""
