@@ -449,14 +449,15 @@ def test_the_x_grid_numbers_never_run_together(bounds, every):
 
 
 def test_the_world_bounds_are_found_once_for_the_layout_and_the_recorder(monkeypatch):
-    """Both ask for them (a pass over every record each); each caller gets its own copy."""
+    """Both ask for them (a pass over every record each); each caller gets its own copy, whatever
+    the config holds."""
     from slamviz.core.filters import FilterConfig
     from slamviz.sinks.rerun import blueprint
 
     passes = []
     sightings = blueprint.sightings
     monkeypatch.setattr(blueprint, "sightings", lambda *args: passes.append(args) or sightings(*args))
-    data, config = parse_course(BUNDLED_DATA), FilterConfig()
+    data, config = parse_course(BUNDLED_DATA), FilterConfig(initial_pose=np.zeros(3))  # an array: no hash
     first = blueprint.world_bounds(data, config)
     expected = first.copy()
     first[:] = 0.0

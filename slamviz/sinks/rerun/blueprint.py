@@ -10,6 +10,7 @@ import rerun.blueprint as rrb
 
 from slamviz.core.filters import FilterConfig, association_method
 from slamviz.core.models import models_for
+from slamviz.core.models.sigmas import Sigmas
 from slamviz.core.numerics import Matrix
 from slamviz.core.records import Dataset, Measurement
 from slamviz.sinks.rerun.association import NOW
@@ -79,12 +80,14 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
     """[[x_min, x_max], [y_min, y_max]] covering the dead-reckoned path, every measured point
     seen from it and the dataset's truth, with a margin: known before the filter runs. The layout
     and the recorder both ask, so the last two answers are kept (a pass over every record: 65 ms
-    for the 5000-tree city)."""
-    return _world_bounds(dataset, config).copy()
+    for the 5000-tree city), by what they depend on (a config's own fields need not hash: an
+    initial pose given as an array)."""
+    return _world_bounds(dataset, config.sigmas, tuple(map(float, config.initial_pose))).copy()
 
 
 @functools.lru_cache(maxsize=2)
-def _world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
+def _world_bounds(dataset: Dataset, sigmas: Sigmas, initial_pose: tuple[float, float, float]) -> Matrix:
+    config = FilterConfig(sigmas=sigmas, initial_pose=initial_pose)  # all that ``sightings`` reads
     truth = dataset.truth
     points = [np.vstack([position[None], seen]) for position, seen in sightings(dataset, config)]
     if truth is not None:
