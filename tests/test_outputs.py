@@ -278,6 +278,41 @@ def test_a_failure_mid_recording_leaves_no_pump_behind_and_the_old_file_untouche
     assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
 
 
+def test_a_stop_while_the_pump_writes_the_last_of_the_pipe_leaves_no_pump_behind(tmp_path, monkeypatch):
+    """Ctrl-C as the pump writes the pipe's tail to a slow output: the stop is the answer, and the
+    pump has stopped writing before the output is closed (found by review: the wait above once
+    covered the block's own exceptions only)."""
+    from slamviz.sinks.rerun import pump
+    from slamviz.sinks.rerun.output import recording_file
+
+    class SlowWrites:
+        def __getattr__(self, name):
+            return getattr(os, name)
+
+        def write(self, fd, data):
+            time.sleep(0.01)
+            return os.write(fd, data[:4096])
+
+    finish = pump.Pump.finish
+
+    def stopped_meanwhile(self):
+        StopRequests.current().signum = signal.SIGINT
+        finish(self)
+
+    monkeypatch.setattr(pump, "os", SlowWrites())
+    monkeypatch.setattr(pump.Pump, "finish", stopped_meanwhile)
+    out = tmp_path / "out.rrd"
+    out.write_bytes(b"an earlier recording")
+    points = np.random.default_rng(0).random((2000, 2))
+    with StopRequests(), pytest.raises(Stopped, match="stopped by SIGINT"), recording_file(out, rrb.Blueprint()) as rec:
+        for i in range(5):
+            rec.set_time("step", sequence=i)
+            rec.log("points", rr.Points2D(points + i))
+    assert [t for t in threading.enumerate() if t.name == "slamviz-pump"] == []
+    assert out.read_bytes() == b"an earlier recording"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.rrd"]
+
+
 # -- temporary files ---------------------------------------------------------------------------
 
 def test_a_pipe_or_device_is_refused_not_replaced(tmp_path):

@@ -71,8 +71,9 @@ class Pump(threading.Thread):
 @contextlib.contextmanager
 def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], SlamvizError]) -> Iterator[None]:
     """Point ``rec`` at a pump into ``output`` for the block; then flush it, close it, and raise
-    ``failure(pump)`` if the output failed. On an exception the output is abandoned first, so
-    closing the stream cannot wait on it."""
+    ``failure(pump)`` if the output failed. On an exception (in the block, or a stop while the
+    pump writes the last of the pipe) the output is abandoned first, so closing the stream cannot
+    wait on it."""
     source, sink = os.pipe()
     pump = Pump(source, output, failure)
     pump.start()
@@ -83,6 +84,8 @@ def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], Slamv
     try:
         yield
         _flush(rec)
+        rec.disconnect()  # closes Rerun's end of the pipe: the pump reads the end of file
+        pump.finish()  # a stop may come meanwhile
     except BaseException:
         pump.abandoned = True
         rec.disconnect()
@@ -90,8 +93,6 @@ def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], Slamv
         # reused by the next open, and a late write would land in that file.
         pump.join(ABANDON_S)
         raise
-    rec.disconnect()  # closes Rerun's end of the pipe: the pump reads the end of file
-    pump.finish()
 
 
 def _flush(rec: rr.RecordingStream) -> None:
