@@ -62,11 +62,12 @@ def last_of_every(every: int) -> rrb.VisibleTimeRanges:
     ])
 
 
-def sightings(dataset: Dataset, config: FilterConfig):
+def sightings(dataset: Dataset, sigmas: Sigmas, initial_pose: tuple[float, float, float]):
     """(dead-reckoned position (2,), the points it sees (k, 2)) for each measurement, and each
-    pose of the dead-reckoned path with no points: what the views must hold, before the run."""
-    models = models_for(dataset, config.sigmas)
-    pose = np.array(config.initial_pose, dtype=np.float64)
+    pose of the dead-reckoned path from ``initial_pose`` with no points: what the views must hold,
+    before the run."""
+    models = models_for(dataset, sigmas)
+    pose = np.array(initial_pose, dtype=np.float64)
     yield pose[:2], np.zeros((0, 2))
     for record in (dataset.first, *dataset.records):
         if isinstance(record, Measurement):
@@ -87,9 +88,8 @@ def world_bounds(dataset: Dataset, config: FilterConfig) -> Matrix:
 
 @functools.lru_cache(maxsize=2)
 def _world_bounds(dataset: Dataset, sigmas: Sigmas, initial_pose: tuple[float, float, float]) -> Matrix:
-    config = FilterConfig(sigmas=sigmas, initial_pose=initial_pose)  # all that ``sightings`` reads
     truth = dataset.truth
-    points = [np.vstack([position[None], seen]) for position, seen in sightings(dataset, config)]
+    points = [np.vstack([position[None], seen]) for position, seen in sightings(dataset, sigmas, initial_pose)]
     if truth is not None:
         points.append(truth.positions(sorted(truth.landmarks)))
         if truth.poses is not None:
@@ -100,7 +100,7 @@ def _world_bounds(dataset: Dataset, sigmas: Sigmas, initial_pose: tuple[float, f
 def scan_reach(dataset: Dataset, config: FilterConfig) -> float:
     """The Scan view's half-width: the farthest return from the robot in the data, plus a quarter."""
     far = max((float(np.max(np.linalg.norm(seen - position, axis=1), initial=0.0))
-               for position, seen in sightings(dataset, config)), default=0.0)
+               for position, seen in sightings(dataset, config.sigmas, config.initial_pose)), default=0.0)
     return 1.25 * far if np.isfinite(far) and far > 0 else 10.0
 
 

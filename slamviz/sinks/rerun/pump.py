@@ -88,7 +88,7 @@ def pumped(rec: rr.RecordingStream, output: int, failure: Callable[[Pump], Slamv
         pump.finish()  # a stop may come meanwhile
     except BaseException:
         pump.abandoned = True
-        rec.disconnect()
+        rec.disconnect()  # a no-op where the block's end already did it
         # Its last write ended before the caller closes ``output``: a descriptor's number is
         # reused by the next open, and a late write would land in that file.
         pump.join(ABANDON_S)
