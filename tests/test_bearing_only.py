@@ -286,3 +286,16 @@ def test_landmarks_not_yet_placed_count_against_the_bound_and_are_forgotten_too(
     free = run(filter_for(data, FilterConfig(sigmas=small, form=form)), data)  # what the bound saves
     assert len(free.landmark_ids) + len(capability(free, HoldsAnchors).anchors()) > 5 * bound
     assert not any("forgotten" in note for note in run_notes(free))
+
+
+def test_an_empty_map_is_called_dead_reckoning_only_when_nothing_was_placed():
+    """A bound that forgot every placed landmark leaves an empty map that was not dead reckoning
+    (a hostile try: bearing-only with --max-landmarks 20 said it was)."""
+    from slamviz.sinks.console import unplaced_summary
+
+    never = unplaced_summary({4: 1, 7: 2}, mapped=0)
+    forgot = unplaced_summary({4: 1, 7: 2}, mapped=0, forgotten=16)
+    assert "none is in the map, so the pose is dead reckoning" in never
+    assert "none is in the map at the end: the 16 placed were forgotten" in forgot and "dead reckoning" not in forgot
+    assert "the 1 placed was forgotten" in unplaced_summary({4: 1}, mapped=0, forgotten=1)
+    assert "3 are in the map" in unplaced_summary({4: 1}, mapped=3, forgotten=16)

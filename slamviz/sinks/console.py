@@ -106,14 +106,20 @@ def error_means(errors: LandmarkErrors) -> str:
     )
 
 
-def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
+def unplaced_summary(waiting: dict[int, int], mapped: int, forgotten: int = 0) -> str | None:
     """One line on the landmarks observed but never placed (``filters.unplaced``), beside the
-    ``mapped`` ones; None when every landmark observed was placed."""
+    ``mapped`` ones and the ``forgotten`` ones (placed, then forgotten: an empty map at the end is
+    dead reckoning only when there were none); None when every landmark observed was placed."""
     if not waiting:
         return None
     listed = ", ".join(f"L{j} {n}" for j, n in sorted(waiting.items())[:MAX_UNPLACED])
     more = f" and {len(waiting) - MAX_UNPLACED} more" if len(waiting) > MAX_UNPLACED else ""
-    outcome = "none is in the map, so the pose is dead reckoning" if not mapped else f"{mapped} {'is' if mapped == 1 else 'are'} in the map"
+    if mapped:
+        outcome = f"{mapped} {'is' if mapped == 1 else 'are'} in the map"
+    elif forgotten:
+        outcome = f"none is in the map at the end: the {forgotten} placed {'was' if forgotten == 1 else 'were'} forgotten"
+    else:
+        outcome = "none is in the map, so the pose is dead reckoning"
     return (
         f"slamviz: {len(waiting)} landmark{'s' if len(waiting) > 1 else ''} observed but never placed "
         f"(observations: {listed}{more}); {outcome}. A landmark is placed once its observations fix it: ranges "
@@ -124,8 +130,9 @@ def unplaced_summary(waiting: dict[int, int], mapped: int) -> str | None:
 
 def run_notes(engine: Filter) -> list[str]:
     """What a run's summary adds about ``engine``: the landmarks it never placed, its associations."""
-    notes = [unplaced_summary(unplaced(engine), len(engine.landmark_ids))]
-    if (forgets := capability(engine, Forgets)) is not None and (n := len(forgets.unplaced_forgotten)):
+    forgets = capability(engine, Forgets)
+    notes = [unplaced_summary(unplaced(engine), len(engine.landmark_ids), len(forgets.forgotten) if forgets else 0)]
+    if forgets is not None and (n := len(forgets.unplaced_forgotten)):
         notes.append(f"slamviz: {n} landmark{'s were' if n > 1 else ' was'} forgotten before {'they were' if n > 1 else 'it was'} "
                      "placed (--max-landmarks, --forget-beyond); one seen again enters anew")
     if (associates := capability(engine, Associates)) is not None:
