@@ -30,34 +30,37 @@ def run_steps(filter: Filter, dataset: Dataset, on_correction: Innovations | Non
     compressed form) is settled after the last record, before its step is yielded."""
     outside = np.geterr()
     last = len(dataset.records)
+    scope = _scope(filter)
+    settles = capability(filter, Settles)
     for index, record in enumerate((dataset.first, *dataset.records)):
         try:
             with np.errstate(all="ignore"):
-                step = _apply(filter, record, index == 0, on_correction, outside)
-                if index == last and (settles := capability(filter, Settles)) is not None:
+                step = _apply(filter, record, index == 0, on_correction, outside, scope)
+                if index == last and settles is not None:
                     settles.settle()  # the compressed form's last global update: the last step's state exact
-                scope = _scope(filter)
+                checked = scope()
                 if isinstance(step, PredictStep):
-                    check_pose(scope, step.posterior)
+                    check_pose(checked, step.posterior)
                 else:
-                    check_numbers(scope, getattr(step, "innovations", ()), getattr(step, "nis", 0.0))
-                    check_blocks(scope, step.posterior)
+                    check_numbers(checked, getattr(step, "innovations", ()), getattr(step, "nis", 0.0))
+                    check_blocks(checked, step.posterior)
         except DivergenceError as exc:
             raise exc.at(index, record.line or None, dataset.path) from None
         yield step
 
 
-def _apply(filter: Filter, record: Record, first: bool, on_correction: Innovations | None, outside: dict) -> Step:
-    """The filter's operation for ``record``; each correction's numbers checked before the next
-    correction and before ``on_correction`` sees it (under the caller's floating-point settings,
-    ``outside``)."""
+def _apply(filter: Filter, record: Record, first: bool, on_correction: Innovations | None, outside: dict,
+           scope: Callable[[], object]) -> Step:
+    """The filter's operation for ``record``; each correction's numbers checked (in ``scope()``)
+    before the next correction and before ``on_correction`` sees it (under the caller's
+    floating-point settings, ``outside``)."""
     if first:
         return filter.initialise(record)
     if not isinstance(record, Measurement):
         return filter.predict(record)
 
     def checked(correction: Linearisation) -> None:
-        check_numbers(_scope(filter), correction.innovations)
+        check_numbers(scope(), correction.innovations)
         if on_correction is not None:
             with np.errstate(**outside):
                 on_correction(correction.innovations)
@@ -65,11 +68,14 @@ def _apply(filter: Filter, record: Record, first: bool, on_correction: Innovatio
     return filter.update(record, checked)
 
 
-def _scope(filter: Filter):
-    """The part of ``filter``'s state its last operation can have changed (``checked_scope``, the
-    compressed form's region between global updates), else the filter itself."""
+def _scope(filter: Filter) -> Callable[[], object]:
+    """What reads the part of ``filter``'s state its last operation can have changed
+    (``checked_scope``, the compressed form's region between global updates), else the filter
+    itself. Looked up once a run: a layer's engines are fixed, and the lookup (a protocol's
+    isinstance per layer) takes 27 us through one layer, 0.15-0.27 s over the 5500 corrections and
+    steps of a 1000-landmark run."""
     scoped = capability(filter, Scoped)
-    return filter if scoped is None else scoped.checked_scope()
+    return (lambda: filter) if scoped is None else scoped.checked_scope
 
 
 def check_final_covariance(filter: Filter, dataset: Dataset) -> None:
