@@ -71,7 +71,7 @@ def record(
     substeps : bool
         Also record each correction on a ``substep`` timeline (sequential updates).
     handle_signals : bool
-        Stop cleanly between steps on SIGTERM or Ctrl-C (installs handlers for the run's time).
+        Stop cleanly between steps on SIGTERM, Ctrl-C or SIGHUP (installs handlers for the run's time).
     compact : bool
         The layout for a notebook cell (800 to 1000 px wide), ``explore``'s: the world views above,
         the metrics, heatmaps, legend and documents below. By default ``play``'s, for a window.

@@ -323,8 +323,9 @@ def test_bad_input_writes_nothing_and_keeps_an_existing_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.txt", "out.rrd"]
 
 
-@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+@pytest.mark.parametrize("signum, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGHUP, 129)])
 def test_a_signal_mid_run_leaves_an_existing_file_byte_identical(tmp_path, signum, code):
+    """SIGHUP too (the terminal closed): it killed the run silently and left its temporary file."""
     long_file = tmp_path / "long.txt"
     lines = BUNDLED_DATA.read_text().splitlines()
     long_file.write_text("\n".join([lines[0]] + lines[1:] * 200) + "\n")  # ~11600 records
@@ -349,6 +350,24 @@ def test_a_signal_mid_run_leaves_an_existing_file_byte_identical(tmp_path, signu
     assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
     assert out.read_bytes() == b"an earlier recording"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt", "out.rrd"]
+
+
+def test_a_sighup_under_nohup_leaves_the_run_going(tmp_path):
+    """Started ignoring SIGHUP (``nohup``), the run keeps ignoring it and writes its recording."""
+    out = tmp_path / "out.rrd"
+    code = ("import os, signal, sys\n"
+            "import slamviz.cli.play as play\n"
+            "ran = play.record_run\n"
+            "def hung_up(*a, **k):\n"
+            "    os.kill(os.getpid(), signal.SIGHUP)\n"
+            "    return ran(*a, **k)\n"
+            "play.record_run = hung_up\n"
+            "from slamviz.cli import main\n"
+            f"sys.exit(main(['play', {str(BUNDLED_DATA)!r}, '--save', {str(out)!r}]))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False,
+                          preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    assert done.returncode == 0, done.stderr
+    assert rrd.rows(out, "covariance/P")
 
 
 def test_two_sinks_are_refused(tmp_path):

@@ -116,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
             print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
         return 2
     _whole_writes_to_a_file()
-    previous = signal.signal(signal.SIGTERM, _stopped)  # a run's StopRequests take over while they are in place
+    previous = {s: signal.signal(s, _stopped) for s in (signal.SIGTERM, signal.SIGHUP)  # a run's StopRequests
+                if signal.getsignal(s) != signal.SIG_IGN}  # take over while they are in place; nohup's SIGHUP stays ignored
     try:
         args = build_parser(argv).parse_args(argv)  # inside: Ctrl-C while the commands import is one line too
         if argv is None:  # the command is the process (its console script, python -m slamviz)
@@ -148,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"slamviz: {where}: {exc.strerror}", file=sys.stderr)
         return 2
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 class _ToStderr(logging.Handler):
@@ -209,8 +211,9 @@ def _complete() -> NoReturn:
 
 
 def _stopped(signum: int, frame: object) -> NoReturn:
-    """SIGTERM where no run handles it (the imports at start-up, ``eval``): ``Stopped``, as Ctrl-C
-    is KeyboardInterrupt, so it ends in one line, exit 143, and the outputs' temporary files go."""
+    """SIGTERM or SIGHUP where no run handles it (the imports at start-up, ``eval``): ``Stopped``,
+    as Ctrl-C is KeyboardInterrupt, so it ends in one line, exit 128 + the signal's number, and the
+    outputs' temporary files go."""
     raise Stopped(signum)
 
 

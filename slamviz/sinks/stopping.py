@@ -1,5 +1,5 @@
-"""Ending a long run cleanly on SIGTERM or Ctrl-C, between steps, so nothing is half-written; and
-``commit``, the one moment that decides whether an output was written."""
+"""Ending a long run cleanly on SIGTERM, Ctrl-C or SIGHUP (its terminal closed), between steps, so
+nothing is half-written; and ``commit``, the one moment that decides whether an output was written."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ WAIT_S = 0.1  # how often ``wait`` looks for a request
 
 
 class Stopped(SlamvizError):
-    """SIGTERM or Ctrl-C arrived: stop, keep nothing half-written."""
+    """SIGTERM, Ctrl-C or SIGHUP arrived: stop, keep nothing half-written."""
 
     def __init__(self, signum: int, streamed: bool = False) -> None:
         self.exit_code = 128 + signum
@@ -27,14 +27,15 @@ class Stopped(SlamvizError):
 
 
 class StopRequests(Sink):
-    """Record SIGTERM and SIGINT instead of raising inside whatever code runs when they arrive
-    (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
-    ``Stopped`` between steps. As a sink (last in the list) it checks after every step.
+    """Record SIGTERM, SIGINT and SIGHUP instead of raising inside whatever code runs when they
+    arrive (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
+    ``Stopped`` between steps. As a sink (last in the list) it checks after every step. A signal
+    the process was started ignoring stays ignored (``nohup``'s SIGHUP, a background job's SIGINT).
 
     Once ``commit`` has begun to put an output in place, a request is too late: it is dropped,
     so nothing reports "no output written" about a file that was written."""
 
-    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+    SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
     installed: ClassVar[list[StopRequests]] = []  # innermost last: it receives the signals
 
     def __init__(self) -> None:
@@ -63,13 +64,13 @@ class StopRequests(Sink):
             self.failure = failure
 
     def wait(self) -> None:
-        """Block until SIGTERM or Ctrl-C; the request is answered by returning (it ends a serve)."""
+        """Block until SIGTERM, Ctrl-C or SIGHUP; the request is answered by returning (it ends a serve)."""
         while not self.requested():
             time.sleep(WAIT_S)
         self.signum = None
 
     def __enter__(self) -> Self:
-        self._previous = {s: signal.signal(s, self._note) for s in self.SIGNALS}
+        self._previous = {s: signal.signal(s, self._note) for s in self.SIGNALS if signal.getsignal(s) != signal.SIG_IGN}
         StopRequests.installed.append(self)
         return self
 
