@@ -10,6 +10,8 @@ import socket
 import tempfile
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +61,30 @@ def slamviz(*args: str, **kwargs) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "slamviz", *args], capture_output=True, text=True, **kwargs
     )
+
+
+@contextlib.contextmanager
+def foreground(code: str) -> Iterator[subprocess.Popen[str]]:
+    """``python -c code`` as a terminal's foreground job: Ctrl-C's default handler, a process group
+    of its own (the group is what a terminal signals), its output piped; the group killed after."""
+    ctrl_c = "import signal\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    process = subprocess.Popen([sys.executable, "-c", ctrl_c + code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True)
+    try:
+        yield process
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.communicate()
+
+
+def signal_group(process: subprocess.Popen[str], signum: int, timeout: float = 60) -> tuple[str, float]:
+    """``signum`` to every process of ``process``'s group, as a terminal sends it; then its stderr
+    and the seconds it took to end."""
+    os.killpg(process.pid, signum)
+    started = time.monotonic()
+    stderr = process.communicate(timeout=timeout)[1]
+    return stderr, time.monotonic() - started
 
 
 def assert_same_records(expected, actual) -> None:

@@ -20,7 +20,7 @@ import types
 from pathlib import Path
 
 import pytest
-from conftest import free_port, machine_lock, slamviz
+from conftest import foreground, free_port, machine_lock, signal_group, slamviz
 from students import student_file
 
 from slamviz.core.net import refusal
@@ -201,6 +201,23 @@ def test_a_local_worker_process_that_dies_is_one_line():
     with pytest.raises(SlamvizError, match=r"^a worker process died during a run \(killed by a signal, or out of memory\)$"):
         list(parallel_map(os._exit, [3], workers=1))
 
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGHUP], ids=["SIGINT", "SIGHUP"])
+def test_a_terminal_signal_to_the_process_group_stops_local_runs_at_once_and_quietly(signum):
+    """Ctrl-C or a closed terminal reaches every process of the group: the workers leave it to the
+    parent, which ends the runs still going (30 s each) instead of waiting for them, and nothing
+    but the parent prints (no worker's traceback, no warning of multiprocessing's tracker)."""
+    code = ("import signal, sys, time\nfrom slamviz.studies.pool import parallel_map\n"
+            "signal.signal(signal.SIGHUP, lambda *a: sys.exit(129))\n"
+            "try:\n"
+            "    list(parallel_map(time.sleep, [0, 30, 30, 30], workers=2, tick=lambda: print('running', flush=True)))\n"
+            "except KeyboardInterrupt:\n    sys.exit(130)\n")
+    with foreground(code) as runs:
+        assert runs.stdout.readline() == "running\n"  # the first run is done, the others under way
+        time.sleep(1.0)  # the second worker in its run too, on a slow machine
+        stderr, took = signal_group(runs, signum)
+    assert (runs.returncode, stderr) == (128 + signum, "")
+    assert took < 10
 
 @pytest.fixture(scope="module")
 def dask_scheduler():

@@ -3,11 +3,14 @@ and Gradescope's results.json."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
+import time
 from pathlib import Path
 
 import pytest
-from conftest import slamviz
+from conftest import foreground, signal_group, slamviz
 from students import BUGS, CORRECT, HABITS, student_file
 
 from slamviz.teaching.check import SUITES
@@ -157,6 +160,37 @@ def test_o_writes_the_file_whole_or_not_at_all(tmp_path):
     done = slamviz("check", str(student_file(tmp_path)), "-o", str(report))
     assert done.returncode == 0 and done.stdout == ""
     assert report.read_text().splitlines()[-1].endswith(": all 22 checks passed")
+
+
+def test_ctrl_c_ends_a_class_at_once_and_leaves_no_student_running(tmp_path):
+    """Ctrl-C while submissions are graded (each predict call sleeps 4 s, under a 10 s limit): the
+    grades under way end at once, their students' processes killed, none left to finish its calls."""
+    slow = CORRECT.replace("    n = 3 + 2 * k\n", "    n = 3 + 2 * k\n    __import__('time').sleep(4)\n", 1)
+    folders = [tmp_path / f"student{i}" for i in range(4)]
+    for folder in folders:
+        folder.mkdir()
+        (folder / "ekf_slam.py").write_text(slow)
+    code = ("import sys\nfrom slamviz.cli import main\n"
+            f"sys.exit(main(['check', *{[str(f) for f in folders]!r}, '--timeout', '10', '--workers', '2']))\n")
+    with foreground(code) as grading:
+        deadline = time.monotonic() + 60
+        while not _running(tmp_path) and time.monotonic() < deadline:  # a student's worker has started
+            time.sleep(0.1)
+        time.sleep(1.0)  # its import done, a predict call sleeping
+        stderr, took = signal_group(grading, signal.SIGINT)
+    assert (grading.returncode, stderr) == (130, "slamviz: interrupted\n")
+    assert took < 3
+    assert _running(tmp_path) == []
+
+
+def _running(folder: Path) -> list[int]:
+    """The processes whose command line names a file under ``folder`` (a student's worker)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        with contextlib.suppress(OSError):
+            if str(folder) in cmdline.read_bytes().decode(errors="replace"):
+                found.append(int(cmdline.parent.name))
+    return found
 
 
 def test_the_class_table_fits_long_names(tmp_path):

@@ -356,6 +356,7 @@ def test_a_sighup_under_nohup_leaves_the_run_going(tmp_path):
     """Started ignoring SIGHUP (``nohup``), the run keeps ignoring it and writes its recording."""
     out = tmp_path / "out.rrd"
     code = ("import os, signal, sys\n"
+            "signal.signal(signal.SIGHUP, signal.SIG_IGN)\n"  # what nohup does before it starts the command
             "import slamviz.cli.play as play\n"
             "ran = play.record_run\n"
             "def hung_up(*a, **k):\n"
@@ -364,8 +365,7 @@ def test_a_sighup_under_nohup_leaves_the_run_going(tmp_path):
             "play.record_run = hung_up\n"
             "from slamviz.cli import main\n"
             f"sys.exit(main(['play', {str(BUNDLED_DATA)!r}, '--save', {str(out)!r}]))\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False,
-                          preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     assert rrd.rows(out, "covariance/P")
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
 import sys
 import threading
 import time
@@ -92,15 +93,55 @@ def parallel_map(
 
 
 def _on_processes(fn: Callable[..., T], iterables: tuple[Iterable, ...], workers: int | None, chunksize: int) -> Iterator[T]:
-    """``pool.map`` in spawned processes, a worker that died (killed, out of memory) one line."""
+    """``pool.map`` in spawned processes, a worker that died (killed, out of memory) one line.
+
+    A terminal's Ctrl-C and hang-up reach the whole process group; they are the parent's to
+    answer, so the workers are started with them blocked, and ignore them. The parent, stopped or
+    failed, ends the runs still going (SIGTERM: they need no cleaning up) rather than wait for them."""
     workers = workers or (getattr(os, "process_cpu_count", None) or os.cpu_count)() or 1  # the pool's own default
     LOG.info("runs on local: %d worker processes", workers)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=threads.pin) as pool:
+    with _blocked(TERMINAL_SIGNALS):  # and in the processes started meanwhile: multiprocessing's
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start)  # tracker,
+        results = pool.map(fn, *iterables, chunksize=chunksize)  # the workers (it submits every item)
+    with pool:
         try:
-            yield from pool.map(fn, *iterables, chunksize=chunksize)
+            yield from results
         except BrokenProcessPool:
             raise SlamvizError(f"a worker process died during a run (killed by a signal, or out of memory{_unguarded()})") from None
+        except BaseException:  # a stop, a run's error, or the caller done early
+            _end_workers(pool)
+            raise
+
+
+TERMINAL_SIGNALS = {signal.SIGINT, signal.SIGHUP}
+
+
+@contextmanager
+def _blocked(signals: set[signal.Signals]) -> Iterator[None]:
+    """``signals`` held back in this thread (and in the processes it starts) for the block."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _worker_start() -> None:
+    """A local worker: BLAS on one thread (``threads.pin``), the terminal's signals ignored."""
+    threads.pin()
+    for s in TERMINAL_SIGNALS:
+        signal.signal(s, signal.SIG_IGN)  # discards one pending since the worker started
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, TERMINAL_SIGNALS)
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel the runs not started and end the running ones (Python 3.14 has this as
+    ``terminate_workers``; before it, the pool's processes are ended one by one)."""
+    processes = list((pool._processes or {}).values())  # shutdown forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
 
 
 def _unguarded() -> str:

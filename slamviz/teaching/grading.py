@@ -13,7 +13,8 @@ from __future__ import annotations
 import logging
 import os
 import re
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from itertools import repeat
@@ -126,19 +127,22 @@ def _unreadable(path: Path) -> str:
         return exc.strerror or type(exc).__name__
 
 
-def grade(path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | None = None) -> Report:
+def grade(
+    path: Path, timeout: float, sigmas: Sigmas = Sigmas(), python: str | None = None,
+    poll: Callable[[], None] | None = None,
+) -> Report:
     """``check_student`` of one file in its worker (of a folder: of its one candidate, or of the
     candidate named ``HANDOUT_NAME``); an import that fails is one failed finding, and so is a
-    folder without a file to grade."""
+    folder without a file to grade. ``poll`` is called while the worker is awaited (it may raise)."""
     if why := _unreadable(path):  # bad input, not the student's code: a row saying so, exit 2
         return Report(str(path), error=f"{path}: cannot read it ({why})")
     if not path.is_dir():
-        return _graded(path, timeout, sigmas, python)
+        return _graded(path, timeout, sigmas, python, poll)
     found = candidates(path)
     named = [p for p in found if p.name == HANDOUT_NAME]
     if len(found) == 1 or len(named) == 1:
         chosen = found[0] if len(found) == 1 else named[0]
-        report = _graded(chosen, timeout, sigmas, python)
+        report = _graded(chosen, timeout, sigmas, python, poll)
         if len(found) > 1:
             others = ", ".join(str(p.relative_to(path)) for p in found if p != chosen)
             message = (f"graded {chosen.relative_to(path)}, one of {len(found)} files defining predict and update "
@@ -168,9 +172,9 @@ def _contents(folder: Path, shown: int = 5) -> str:
     return "; ".join(parts) + (f"; and {len(files) - shown} more .py files" if len(files) > shown else "")
 
 
-def _graded(path: Path, timeout: float, sigmas: Sigmas, python: str | None) -> Report:
+def _graded(path: Path, timeout: float, sigmas: Sigmas, python: str | None, poll: Callable[[], None] | None) -> Report:
     """``check_student`` of the file ``path`` in its worker (under ``python``, else slamviz's own)."""
-    with StudentFilter(path, timeout, python) as student:
+    with StudentFilter(path, timeout, python, poll) as student:
         try:
             student.start()
             findings = check_student(student, sigmas)
@@ -201,8 +205,23 @@ def grade_all(
         return
     workers = workers or os.cpu_count() or 1
     LOG.info("grades on local: %d submissions at once, each in a process of its own", workers)
+    abandoned = threading.Event()
+
+    def poll() -> None:
+        if abandoned.is_set():
+            raise Abandoned
+
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        yield from pool.map(lambda p: grade(p, timeout, sigmas, python), paths)
+        try:
+            yield from pool.map(lambda p: grade(p, timeout, sigmas, python, poll), paths)
+        except BaseException:  # Ctrl-C, a stop, or the caller done early: the grades under way
+            abandoned.set()  # end at their next wait, their workers killed, instead of running on
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+class Abandoned(BaseException):
+    """The class's grading stopped: a grade under way ends (no check's ``except`` catches it)."""
 
 
 def check_names() -> list[tuple[str, str]]:
