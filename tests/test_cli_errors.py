@@ -109,11 +109,21 @@ def test_bad_option_value_is_a_usage_error(tmp_path):
     (["snapshot"], "slamviz snapshot: the following arguments are required: REC.rrd, -o/--output"),
     (["nosuch"], "slamviz: argument COMMAND: invalid choice: 'nosuch'"),
     (["snapshot", "x.rrd", "-o", "x.png", "--step", "soon"], "slamviz snapshot: argument --step: expected a whole number"),
+    (["simulate", "course", "-o", ""], "slamviz simulate: argument -o/--output: expected a path, found ''"),
+    (["check", "s.py", "-o", ""], "slamviz check: argument -o/--output: expected a path, found ''"),
+    (["export-tum", "course", "-o", ""], "slamviz export-tum: argument -o/--output: expected a path, found ''"),
 ])
 def test_usage_errors_are_one_line_naming_the_help(tmp_path, args, says):
     result = slamviz(*args, cwd=tmp_path)
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr.startswith(says) and result.stderr.count("\n") == 1 and "--help)" in result.stderr
+
+
+def test_an_empty_save_path_is_refused_not_taken_for_the_default(tmp_path):
+    """``--save "$OUT"`` with OUT unset: an error, not a recording at recordings/<stem>.rrd."""
+    result = slamviz("play", "course", "--save", "", cwd=tmp_path)
+    assert (result.returncode, result.stderr) == (2, "slamviz: --save: expected a path, found ''\n")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_an_output_that_cannot_be_written_is_one_line(tmp_path):

@@ -12,7 +12,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from slamviz.cli.options import add_executor_options, add_python_option
-from slamviz.cli.values import timeout_seconds
+from slamviz.cli.values import path, timeout_seconds
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
 from slamviz.sinks.console import Progress
@@ -74,7 +74,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "--json", action="store_const", const="json", dest="output_format", help="the same as --format json"
     )
     parser.add_argument(
-        "-o", "--output", metavar="FILE",
+        "-o", "--output", type=path, metavar="FILE",
         help="write the report to FILE (atomically: a reader never sees half of it) instead of stdout, "
         "e.g. /autograder/results/results.json",
     )

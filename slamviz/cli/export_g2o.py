@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from slamviz.cli.options import add_data_options, load_inputs
+from slamviz.cli.values import path
 from slamviz.dataset.g2o import format_g2o
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import write_texts_atomic
@@ -24,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "of their problem; 'slamviz compare' solves their own factor graph.",
     )
     add_data_options(parser)
-    parser.add_argument("-o", "--output", required=True, metavar="FILE", help="the g2o file to write")
+    parser.add_argument("-o", "--output", required=True, type=path, metavar="FILE", help="the g2o file to write")
     parser.set_defaults(handler=main)
 
 

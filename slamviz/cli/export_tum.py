@@ -7,6 +7,7 @@ import argparse
 from typing import TextIO
 
 from slamviz.cli.options import add_filter_options, config_from_args, load_inputs
+from slamviz.cli.values import path
 from slamviz.core.filters import FilterConfig, filter_for
 from slamviz.core.models import models_for
 from slamviz.core.records import Dataset
@@ -31,7 +32,7 @@ def add_every_step_option(parser: argparse.ArgumentParser) -> None:
 
 def add_tum_options(parser: argparse.ArgumentParser) -> None:
     """--tum-out DIR and --tum-every-step, for the commands that run the filter."""
-    parser.add_argument("--tum-out", metavar="DIR", help=f"also write the trajectories for evo into DIR: {FILES_HELP}")
+    parser.add_argument("--tum-out", type=path, metavar="DIR", help=f"also write the trajectories for evo into DIR: {FILES_HELP}")
     add_every_step_option(parser)
 
 
@@ -59,7 +60,7 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "Read them with evo: 'evo_ape tum DIR/truth.tum DIR/estimate.tum'.",
     )
     add_filter_options(parser)
-    parser.add_argument("-o", "--output", dest="tum_out", required=True, metavar="DIR", help="the folder to write")
+    parser.add_argument("-o", "--output", dest="tum_out", required=True, type=path, metavar="DIR", help="the folder to write")
     add_every_step_option(parser)
     parser.set_defaults(handler=main)
 

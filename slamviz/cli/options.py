@@ -71,6 +71,8 @@ def target_from_args(args: argparse.Namespace) -> Target:
     from slamviz.sinks.rerun.output import Target
     from slamviz.sinks.rerun.serve import LOCAL
 
+    if args.save == "":  # --save "$OUT" with OUT unset: not the default path, which --save omitted means
+        raise SlamvizError("--save: expected a path, found ''")
     for flag, given in (("--bind ADDR", args.bind), ("--port N", args.port)):
         if given and not args.serve:
             raise SlamvizError(f"{flag} says where --serve listens; add --serve or drop {flag.split()[0]}")

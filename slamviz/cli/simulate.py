@@ -8,7 +8,15 @@ import os
 import numpy as np
 
 from slamviz.cli.options import add_sigma_options, sigmas_from_args
-from slamviz.cli.values import nonnegative_float, number_to, positive_float, probability, sigma_triple, whole_number_to
+from slamviz.cli.values import (
+    nonnegative_float,
+    number_to,
+    path,
+    positive_float,
+    probability,
+    sigma_triple,
+    whole_number_to,
+)
 from slamviz.dataset import format_truth
 from slamviz.dataset.simulate import DEFAULT_SEED, FORMATS, SCENARIOS, Scenario, Sensor, simulation_text
 from slamviz.errors import SlamvizError
@@ -101,14 +109,14 @@ def add_parser(sub: argparse._SubParsersAction, help: str | None = None) -> None
         "observation, true poses and landmarks, the settings). The same seed gives the same bytes.",
     )
     add_scenario_options(parser)
-    parser.add_argument("-o", "--output", required=True, metavar="FILE", help="data file to write")
+    parser.add_argument("-o", "--output", required=True, type=path, metavar="FILE", help="data file to write")
     parser.add_argument(
         "--format", choices=FORMATS,
         help="course or log (the slamviz log format: docs/datasets.md); default: course when every "
         "landmark is seen at every update (what that format holds), else log",
     )
     parser.add_argument(
-        "--truth-out", metavar="FILE", help="also write the true landmarks, one 'x y' per line"
+        "--truth-out", type=path, metavar="FILE", help="also write the true landmarks, one 'x y' per line"
     )
     parser.add_argument(
         "--hide-ids", action="store_true",
