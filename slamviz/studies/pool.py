@@ -101,11 +101,12 @@ def _on_processes(fn: Callable[..., T], iterables: tuple[Iterable, ...], workers
     workers = workers or (getattr(os, "process_cpu_count", None) or os.cpu_count)() or 1  # the pool's own default
     LOG.info("runs on local: %d worker processes", workers)
     context = multiprocessing.get_context("spawn")
-    with _blocked(TERMINAL_SIGNALS):  # and in the processes started meanwhile: multiprocessing's
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start)  # tracker,
-        results = pool.map(fn, *iterables, chunksize=chunksize)  # the workers (it submits every item)
+    with _blocked(TERMINAL_SIGNALS):  # multiprocessing's tracker starts with the pool's queues
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start)
     with pool:
         try:
+            with _blocked(TERMINAL_SIGNALS):  # the workers start as map submits every item; a signal
+                results = pool.map(fn, *iterables, chunksize=chunksize)  # held back arrives just below
             yield from results
         except BrokenProcessPool:
             raise SlamvizError(f"a worker process died during a run (killed by a signal, or out of memory{_unguarded()})") from None
