@@ -5,6 +5,7 @@ completion that stays off the start-up path."""
 from __future__ import annotations
 
 import ctypes.util
+import gc
 import io
 import os
 import re
@@ -237,3 +238,16 @@ def test_an_unknown_option_is_the_commands_error_pointing_at_its_help():
     result = slamviz("play", str(BUNDLED_DATA), "--bogus")
     assert result.returncode == 2 and result.stdout == ""
     assert result.stderr == "slamviz play: unrecognized arguments: --bogus (see slamviz play --help)\n"
+
+
+def test_only_the_command_as_a_process_freezes_its_objects_before_the_interpreter_ends():
+    """The console script's main() ends with gc.freeze (the interpreter's teardown then skips a
+    full collection over every object: 0.15-0.2 s of a 1 s play); main(argv) in a caller's process
+    leaves the collector as it was."""
+    frozen = gc.get_freeze_count()
+    assert main(["eval", str(BUNDLED_DATA)]) == 0
+    assert gc.get_freeze_count() == frozen
+    code = (f"import gc, sys\nsys.argv = ['slamviz', 'eval', {str(BUNDLED_DATA)!r}]\n"
+            "from slamviz.cli import main\ncode = main()\nprint(gc.get_freeze_count() > 0, code)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert done.stdout.splitlines()[-1] == "True 0", done.stderr

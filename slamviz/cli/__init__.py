@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import gc
 import importlib
 import io
 import logging
@@ -151,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        if argv is None:  # the process ends next: its interpreter's teardown need not walk every object
+            gc.freeze()  # again for cycles (0.15-0.2 s of a 1 s play); atexit and refcounts still run
 
 
 class _ToStderr(logging.Handler):
