@@ -36,6 +36,8 @@ CASES = [
      "found 0.0", None),
     ("binary", (GOOD_FIRST + "3 0\n").encode() + b"\x89PNG\x00\xff\n", "binary.txt:3: expected "
      "text, found binary bytes", None),
+    ("binary after CRs", (GOOD_FIRST + "3 0\n").replace("\n", "\r").encode() + b"\x89PNG\x00\xff\r",
+     "binary-after-crs.txt:3: expected text, found binary bytes", None),
     ("truth count", GOOD_FIRST.encode(), "--truth: expected 2 landmarks (as many as the data file "
      "measures), found 3", "1,2;3,4;5,6"),
     ("truth token", GOOD_FIRST.encode(), "--truth:2: expected numbers, found 'y' (field 2)",

@@ -27,6 +27,17 @@ def test_accepts_tabs_spaces_trailing_separators_crlf_blank_lines_and_no_final_n
     np.testing.assert_array_equal(measurement.z, [[1.2, 6.1], [1.4, 12.0]])
 
 
+def test_lines_ended_by_a_carriage_return_alone_are_lines(tmp_path):
+    """A classic Mac's endings (Excel's "Macintosh" CSV): each CR ends a line, as LF and CR LF do;
+    before, the whole file was one line of 1 + 2 + 1 measurements' numbers."""
+    path = tmp_path / "mac.txt"
+    path.write_bytes(b"1.1 6.7 1.3 12.4\r3.0 0.0\r\r1.2 6.1 1.4 12.0\r")
+    data = parse_course(path)
+    control, measurement = data.records
+    assert control == Control(3.0, 0.0, 2) and measurement.line == 4
+    np.testing.assert_array_equal(measurement.z, [[1.2, 6.1], [1.4, 12.0]])
+
+
 @pytest.mark.parametrize("scenario", ["course", "loop"])
 def test_a_byte_order_mark_windows_editors_write_is_read_past(tmp_path, scenario):
     """A log saved by Notepad starts with U+FEFF: it was read as course-format numbers and refused."""

@@ -11,6 +11,7 @@ import math
 import os
 import re
 from pathlib import Path
+from typing import AnyStr
 
 from slamviz.core.files import kind_of
 from slamviz.errors import DataError
@@ -38,8 +39,9 @@ MAX_BYTES = 2 * 2**30  # a data file beyond this is not one slamviz can hold in 
 
 
 def read_lines(path: str | os.PathLike[str]) -> list[str]:
-    """The lines of a text file, CR/LF endings and a leading byte-order mark (Windows editors write
-    one) removed; a ``DataError`` for anything unreadable."""
+    """The lines of a text file, ended by LF, CR LF or CR alone (a classic Mac's, Excel's
+    "Macintosh" CSV), a leading byte-order mark (Windows editors write one) removed; a
+    ``DataError`` for anything unreadable."""
     name = str(path)
     if not name:
         raise DataError("''", None, "expected a file name, found an empty one")
@@ -63,9 +65,15 @@ def read_lines(path: str | os.PathLike[str]) -> list[str]:
             raise UnicodeDecodeError("utf-8", raw, raw.index(b"\0"), raw.index(b"\0") + 1, "NUL")
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
+        line = _as_lf(raw[: exc.start]).count(b"\n") + 1
         raise DataError(name, line, "expected text, found binary bytes") from None
-    return [line.rstrip("\r") for line in text.split("\n")]
+    return _as_lf(text).split("\n")
+
+
+def _as_lf(text: AnyStr) -> AnyStr:
+    """``text`` with its CR LF and lone CR line endings as LF."""
+    lf, cr = ("\n", "\r") if isinstance(text, str) else (b"\n", b"\r")
+    return text.replace(cr + lf, lf).replace(cr, lf)
 
 
 def tokens_of(line: str) -> list[str]:
