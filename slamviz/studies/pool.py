@@ -116,6 +116,7 @@ def _on_processes(fn: Callable[..., T], iterables: tuple[Iterable, ...], workers
 
 
 TERMINAL_SIGNALS = {signal.SIGINT, signal.SIGHUP}
+MANAGER_S = 5.0  # at most, for the pool's manager thread to see its terminated workers go
 
 
 @contextmanager
@@ -137,12 +138,17 @@ def _worker_start() -> None:
 
 
 def _end_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel the runs not started and end the running ones (Python 3.14 has this as
-    ``terminate_workers``; before it, the pool's processes are ended one by one)."""
-    processes = list((pool._processes or {}).values())  # shutdown forgets them
+    """Cancel the runs not started, end the running ones (Python 3.14 has this as
+    ``terminate_workers``; before it, the pool's processes are ended one by one) and wait for the
+    pool's manager thread to see them go: left running, it closes its wake-up pipe while Python's
+    exit writes to it ("Exception ignored ... Bad file descriptor", once in about 12 stops here)."""
+    processes = list((pool._processes or {}).values())  # shutdown forgets them, and the thread
+    manager = pool._executor_manager_thread
     pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
+    if manager is not None:
+        manager.join(MANAGER_S)
 
 
 def _unguarded() -> str:
