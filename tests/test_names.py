@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from slamviz.sinks.rerun import names
 from slamviz.sinks.rerun.names import DROP, extents, name_box, name_boxes, place
 
 
@@ -83,3 +84,22 @@ def test_names_keep_off_the_names_already_drawn():
     moved, kept = place(means, half, ["L3"], span=20.0, taken=taken)
     assert kept == ["L3"] and not overlap(boxes(moved, kept, 20.0)[0], taken[0])
     assert moved[0][0] < alone[0][0]  # the next side: left of the ellipse, not right
+
+
+def test_the_truth_names_far_from_the_candidates_are_skipped_without_changing_a_placement(monkeypatch):
+    """``place`` tests its candidates only against the truth's boxes near them (``_meeting``):
+    in random crowded scenes the names and points are those of testing every truth box."""
+    rng = np.random.default_rng(3)
+    span = 60.0
+    scenes = []
+    for _ in range(30):
+        means = rng.uniform(20, 30, (15, 2))
+        half = rng.uniform(0.0, 1.0, (15, 2))
+        truth = rng.uniform(0, 60, (400, 2))
+        taken = name_boxes(truth, [f"T{j}" for j in range(400)], span)
+        scenes.append((means, half, [f"L{j}" for j in range(15)], taken))
+    skipping = [place(m, h, labels, span, taken=t) for m, h, labels, t in scenes]
+    monkeypatch.setattr(names, "_meeting", lambda taken, boxes: taken)
+    every = [place(m, h, labels, span, taken=t) for m, h, labels, t in scenes]
+    assert all(a[1] == b[1] and np.array_equal(a[0], b[0]) for a, b in zip(skipping, every))
+    assert len({len(kept) for _, kept in every}) > 1  # the truth's boxes did move names in and out

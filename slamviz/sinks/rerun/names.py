@@ -63,7 +63,7 @@ def place(means: Matrix, half_sides: Matrix, labels: list[str], span: float, sid
     boxes = np.concatenate([candidates - half[:, None], candidates + half[:, None]], axis=2)  # x0, y0, x1, y1
     points = means if others is None else np.vstack([means, _within(boxes, others)])
     clear = ~_holds_another(boxes, points)  # (n, sides): name j's own mean is points[j]
-    taken = np.empty((0, 4)) if taken is None else np.asarray(taken, dtype=np.float64).reshape(-1, 4)
+    taken = np.empty((0, 4)) if taken is None else _meeting(np.asarray(taken, dtype=np.float64).reshape(-1, 4), boxes)
     placed = np.vstack([taken, np.empty((len(labels), 4))])
     chosen, kept = [], []
     for j, label in enumerate(labels):
@@ -80,11 +80,21 @@ def _within(boxes: np.ndarray, points: Matrix) -> np.ndarray:
     """The ``points`` (m, 2) inside the box round all of ``boxes`` (..., 4): the only ones a box can hold
     (a 1000-landmark map's 20 names are tested against the few means near the robot, not all)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    flat = boxes.reshape(-1, 4)
-    if not len(flat):
-        return points[:0]
-    low, high = flat[:, :2].min(axis=0), flat[:, 2:].max(axis=0)
+    low, high = _round(boxes)
     return points[((low <= points) & (points <= high)).all(axis=1)]
+
+
+def _meeting(taken: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """The ``taken`` boxes (m, 4) that meet the box round all of ``boxes``: the only ones a
+    candidate can overlap (a city's thousands of truth names, against the few near the robot)."""
+    low, high = _round(boxes)
+    return taken[((taken[:, :2] < high) & (low < taken[:, 2:])).all(axis=1)]
+
+
+def _round(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lower and upper corners of the box round all of ``boxes`` (..., 4); of none, an empty one."""
+    flat = boxes.reshape(-1, 4)
+    return flat[:, :2].min(axis=0, initial=np.inf), flat[:, 2:].max(axis=0, initial=-np.inf)
 
 
 def _holds_another(boxes: np.ndarray, points: np.ndarray, chunk: int = 256) -> np.ndarray:
