@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
+import random
 import signal
 import socket
 import tempfile
@@ -43,6 +44,26 @@ def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         return probe.getsockname()[1]
+
+
+def consecutive_free_ports(count: int) -> int:
+    """The first of ``count`` consecutive ports of 127.0.0.1 that bind now, drawn at random below
+    Linux's ephemeral range (32768 up): there no outgoing connection's local port takes one
+    meanwhile (a browser's, a kernel's), and two xdist workers rarely draw the same."""
+    draw = random.Random()
+    for _ in range(200):
+        first = draw.randrange(20000, 32768 - count)
+        probes = [socket.socket() for _ in range(count)]
+        try:
+            for port, probe in enumerate(probes, start=first):
+                probe.bind(("127.0.0.1", port))
+            return first
+        except OSError:
+            continue
+        finally:
+            for probe in probes:
+                probe.close()
+    pytest.skip(f"no {count} consecutive free ports here")
 
 
 @contextlib.contextmanager

@@ -20,7 +20,7 @@ import pytest
 import rerun as rr
 import rerun.blueprint as rrb
 import rrd
-from conftest import BUNDLED_DATA, slamviz
+from conftest import BUNDLED_DATA, consecutive_free_ports, slamviz
 
 from slamviz.errors import SlamvizError
 from slamviz.sinks.atomic import atomic_path, write_texts_atomic
@@ -601,14 +601,6 @@ def test_serve_on_a_taken_port_is_one_line(free_ports):
     assert result.returncode == 2
     assert one_line(result.stderr) == f"slamviz: --serve: cannot listen on 127.0.0.1 port {WEB_PORT}: Address already in use"
     assert not listeners(GRPC_PORT)
-
-
-def consecutive_free_ports(count: int) -> int:
-    """The first of ``count`` consecutive ports nothing listens on, from 20000 up."""
-    for first in range(20000, 60000, count):
-        if not any(listeners(port) for port in range(first, first + count)):
-            return first
-    pytest.skip("no consecutive free ports here")
 
 
 def test_a_second_serve_beside_the_first_on_its_own_port():

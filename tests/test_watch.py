@@ -16,7 +16,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, consecutive_free_ports, free_port
 from inprocess import one_line_error, run_cli
 from rerun.chunk import RrdReader
 from rrd import rows
@@ -391,9 +391,7 @@ def test_a_served_watch_keeps_every_try_for_viewers_that_come_later(tmp_path):
     (folder / "data.txt").write_bytes(BUNDLED_DATA.read_bytes())
     config = folder / "sigmas.toml"
     config.write_text("sigma_r = 0.08\n")
-    web = free_port()
-    while socket.socket().connect_ex(("127.0.0.1", web + 1)) == 0:
-        web = free_port()
+    web = consecutive_free_ports(2)  # the page's and, on the next, the recording's
     watcher = Watcher(folder, "data.txt", "--config", "sigmas.toml", "--serve", "--port", str(web))
     saved = tmp_path / "student.rrd"
     try:
