@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import BUNDLED_DATA, BUNDLED_TRUTH, free_port, machine_lock, slamviz
+from conftest import BUNDLED_DATA, BUNDLED_TRUTH, consecutive_free_ports, machine_lock, slamviz
 
 import slamviz as api
 from slamviz.errors import SlamvizError
@@ -89,7 +89,7 @@ def lab(tmp_path):
            "JUPYTERLAB_WORKSPACES_DIR": str(tmp_path / "workspaces"), "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime")}
     env.pop("RERUN_NOTEBOOK_ASSET", None)  # explore's own default, inline, is what is tested
     with machine_lock("quiet"):  # not beside the docs' slow pages: see conftest.machine_lock
-        port = free_port()
+        port = consecutive_free_ports(1)
         server = subprocess.Popen(
             [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip", "127.0.0.1", f"--port={port}",
              f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={tmp_path}", "--allow-root",
@@ -104,6 +104,10 @@ def lab(tmp_path):
             yield f"http://127.0.0.1:{port}/lab/tree/explore.ipynb?token={token}"
         finally:
             end(server, grace=30)
+
+
+class ViewerNeverCame(AssertionError):
+    """The viewer's canvas never took its cell's width (``_viewer_canvas``)."""
 
 
 def _viewer_canvas(page):
@@ -129,7 +133,7 @@ def _viewer_canvas(page):
             canvases = page.evaluate("[...document.querySelectorAll('canvas')].map(c => [c.clientWidth, c.clientHeight])")
             output = page.inner_text(".jp-OutputArea") if page.query_selector(".jp-OutputArea") else "(no output area)"
             said = "\n".join(page.said[-25:])
-            raise AssertionError(f"the viewer's canvas never came in 150 s, a resize between; canvases {canvases}; the cell's "
+            raise ViewerNeverCame(f"the viewer's canvas never came in 150 s, a resize between; canvases {canvases}; the cell's "
                                  f"output:\n{output[-1500:]}\nthe page's console (last 25):\n{said}") from None
     return max(page.query_selector_all("canvas"), key=lambda c: c.bounding_box()["width"] if c.bounding_box() else 0)
 
@@ -161,7 +165,7 @@ def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
             page.on("pageerror", lambda error: page.said.append(f"page error: {str(error)[:300]}"))
             page.goto(lab)
             _run_the_cell(page)
-            before = _settled(page)
+            before = _first_look(page)
             readout = page.locator(".widget-slider", has_text="sigma_r").locator(".widget-readout")
             readout.click()
             page.keyboard.press("Control+A")
@@ -177,13 +181,15 @@ def test_a_slider_moved_in_jupyterlab_shows_the_new_run(lab):
     assert changed.mean() > 0.005, f"{changed.mean():.4%} of the History view's pixels changed"
 
 
-def _run_the_cell(page) -> None:
+def _run_the_cell(page, cleared: bool = False) -> None:
     """Run the notebook through JupyterLab's own command once its kernel is idle (a key press sent
-    while the page or the kernel still starts can be lost). JupyterLab may ask for the kernel when
-    it opens the notebook before it has read the kernels' list: its choice, Python 3, is taken;
-    any other dialog is named in the failure."""
+    while the page or the kernel still starts can be lost), its outputs ``cleared`` first (a run
+    again). JupyterLab may ask for the kernel when it opens the notebook before it has read the
+    kernels' list: its choice, Python 3, is taken; any other dialog is named in the failure."""
     page.wait_for_function("window.jupyterapp !== undefined && document.querySelector('.jp-Notebook') !== null",
                            timeout=90_000)
+    if cleared:
+        page.evaluate("() => window.jupyterapp.commands.execute('notebook:clear-all-cell-outputs')")
     deadline, started = time.monotonic() + 240, False
     while not page.query_selector("pre.slamviz-evaluation"):
         if (dialog := page.query_selector(".jp-Dialog")) is not None:
@@ -194,6 +200,22 @@ def _run_the_cell(page) -> None:
             started = True
         assert time.monotonic() < deadline, f"the explorer's table never showed: {page.inner_text('.jp-Notebook')[-2000:]}"
         time.sleep(0.5)
+
+
+def _first_look(page) -> np.ndarray:
+    """``_settled`` once the viewer has come. Where its canvas never takes its cell's width (seen
+    in CI under load: 200 x 200 for 150 s, a resize between), what a reader would do next is done,
+    once: the page reloaded, the cell's output cleared and the cell run again; a second failure
+    says both."""
+    try:
+        return _settled(page)
+    except ViewerNeverCame as first:
+        page.reload()
+        _run_the_cell(page, cleared=True)
+        try:
+            return _settled(page)
+        except ViewerNeverCame as second:
+            raise AssertionError(f"after a reload and a second run of the cell: {second}\n\nbefore it: {first}") from None
 
 
 def _settled(page, tries: int = 20) -> np.ndarray:
