@@ -24,7 +24,7 @@ from typing import NoReturn
 
 from slamviz import __version__
 from slamviz.errors import SlamvizError
-from slamviz.sinks.stopping import Stopped
+from slamviz.sinks.stopping import Stopped, take_over
 
 LOG = logging.getLogger("slamviz")  # -q and -v set its level (see sinks.console)
 
@@ -117,8 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             print("slamviz: cannot write the output: standard output is closed", file=sys.stderr)
         return 2
     _whole_writes_to_a_file()
-    previous = {s: signal.signal(s, _stopped) for s in (signal.SIGTERM, signal.SIGHUP)  # a run's StopRequests
-                if signal.getsignal(s) != signal.SIG_IGN}  # take over while they are in place; nohup's SIGHUP stays ignored
+    previous = take_over((signal.SIGTERM, signal.SIGHUP), _stopped)  # a run's StopRequests take over while in place
     try:
         args = build_parser(argv).parse_args(argv)  # inside: Ctrl-C while the commands import is one line too
         if argv is None:  # the command is the process (its console script, python -m slamviz)

@@ -26,6 +26,12 @@ class Stopped(SlamvizError):
         super().__init__(f"stopped by {signal.Signals(signum).name}; {outcome}")
 
 
+def take_over(signals: tuple[signal.Signals, ...], handler: Callable[[int, object], object]) -> dict:
+    """``handler`` for each of ``signals`` the process was not started ignoring (``nohup``'s SIGHUP,
+    a background job's SIGINT stay ignored); the handlers it replaced, to put back."""
+    return {s: signal.signal(s, handler) for s in signals if signal.getsignal(s) != signal.SIG_IGN}
+
+
 class StopRequests(Sink):
     """Record SIGTERM, SIGINT and SIGHUP instead of raising inside whatever code runs when they
     arrive (Rerun turns exceptions raised inside its logging calls into warnings); ``check`` raises
@@ -70,7 +76,7 @@ class StopRequests(Sink):
         self.signum = None
 
     def __enter__(self) -> Self:
-        self._previous = {s: signal.signal(s, self._note) for s in self.SIGNALS if signal.getsignal(s) != signal.SIG_IGN}
+        self._previous = take_over(self.SIGNALS, self._note)
         StopRequests.installed.append(self)
         return self
 
